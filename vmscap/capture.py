@@ -1,0 +1,139 @@
+"""Post-capture dynamics, one class per capture model: M(q) q-ddot + C(q, q-dot) = tau.
+
+After the impact the arm and the satellite move as one system. Each model here says what its
+coordinates q are, gives M and C in them, and maps (q, q-dot) back to the VMS's (p, p-dot) and the
+satellite's (psi, psi-dot) for output.
+
+- `PinvCapture` (the thesis, eqs. 4.14-4.19, 4.21): q = p. The satellite's pose is tied to the
+  end-effector, theta_O = theta_EE + pi - gamma (4.21), and its velocity is psi-dot = J_O^+ J p-dot
+  (4.14). M' and C' follow (4.19).
+- `TreeCapture` for ``weld`` (q = p) and ``hinge`` (q = (p, phi)): the satellite is a body of one
+  Pinocchio tree (see `models.captured_tree`), whose M is the constrained system's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .engine import Multibody, PlanarVMS, Satellite, yaw
+from .impact import ImpactResult
+from .models import captured_tree
+
+
+def _pinv_rate(A: np.ndarray, A_dot: np.ndarray) -> np.ndarray:
+    """d/dt of A^+ = A^T (A A^T)^-1 for A of full row rank."""
+    A_pinv = np.linalg.pinv(A)
+    AAt_inv = A_pinv.T @ A_pinv
+    return -A_pinv @ A_dot @ A_pinv + (np.eye(A.shape[1]) - A_pinv @ A) @ A_dot.T @ AAt_inv
+
+
+class PinvCapture:
+    """The thesis's post-capture model, eq. (4.19): M' = M + P^T M_O P, P = J_O^+ J, with the
+    satellite's orientation tied to the end-effector by eq. (4.21)."""
+
+    capture = "pinv"
+
+    def __init__(self, vms: PlanarVMS, satellite: Satellite, p0, psi0):
+        self.vms, self.satellite = vms, satellite
+        self.coordinate_names = vms.coordinate_names
+        self.nv = vms.nv
+        # The satellite's contact frame keeps the orientation it had relative to the end-effector
+        # at capture (the identity when theta_O comes from eq. 4.20).
+        _, ee_rot = vms.frame_placement(vms.ee_frame, p0)
+        _, c_rot = satellite.frame_placement(satellite.contact_frame, psi0)
+        self._offset = ee_rot.T @ c_rot
+
+    def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]:
+        return hit.vms_position.copy(), hit.vms_velocity.copy()
+
+    def satellite_pose(self, p) -> np.ndarray:
+        """psi(p): the contact point on the end-effector, theta_O by eq. (4.21)."""
+        pos, rot = self.vms.frame_placement(self.vms.ee_frame, p)
+        return self.satellite.pose_at(pos, rot @ self._offset)
+
+    def _terms(self, p, pdot):
+        psi = self.satellite_pose(p)
+        J = self.vms.ee_jacobian(p)
+        J_O = self.satellite.contact_jacobian(psi)
+        J_O_pinv = np.linalg.pinv(J_O)
+        return psi, J, J_O, J_O_pinv
+
+    def mass_matrix(self, p) -> np.ndarray:
+        psi, J, _, J_O_pinv = self._terms(p, None)
+        P = J_O_pinv @ J
+        return self.vms.mass_matrix(p) + P.T @ self.satellite.mass_matrix(psi) @ P
+
+    def bias(self, p, pdot) -> np.ndarray:
+        """C' of eq. (4.19): C + P^T M_O (d/dt(J_O^+) J p-dot + J_O^+ J-dot p-dot) + J^T J_O^+T C_O."""
+        psi, J, J_O, J_O_pinv = self._terms(p, pdot)
+        P = J_O_pinv @ J
+        psidot = self._tied_satellite_velocity(p, pdot, psi)
+        J_O_dot = self.satellite.frame_jacobian_rate(self.satellite.contact_frame, psi, psidot, rows=(0, 1))
+        M_O = self.satellite.mass_matrix(psi)
+        drift = _pinv_rate(J_O, J_O_dot) @ J @ pdot + J_O_pinv @ self.vms.ee_drift(p, pdot)
+        return self.vms.bias(p, pdot) + P.T @ (M_O @ drift + self.satellite.bias(psi, psidot))
+
+    def forward_dynamics(self, p, pdot, tau) -> np.ndarray:
+        return np.linalg.solve(self.mass_matrix(p), tau - self.bias(p, pdot))
+
+    def _tied_satellite_velocity(self, p, pdot, psi) -> np.ndarray:
+        """Time derivative of psi(p) under the tie (4.21): the satellite moves rigidly with the
+        end-effector frame. This is what J_O's time derivative needs; it differs from (4.14)."""
+        twist = self.vms.frame_velocity(self.vms.ee_frame, p, pdot)
+        ee = self.vms.ee_pose(p)
+        omega = twist[5]
+        rel = psi[:2] - ee[:2]
+        return np.array([twist[0] - omega * rel[1], twist[1] + omega * rel[0], omega])
+
+    def vms_state(self, q, v):
+        return np.asarray(q, float), np.asarray(v, float)
+
+    def satellite_state(self, q, v):
+        """psi(p) and the thesis's psi-dot = J_O^+ J p-dot, eq. (4.14)."""
+        psi, J, _, J_O_pinv = self._terms(q, v)
+        return psi, J_O_pinv @ J @ np.asarray(v, float)
+
+
+class TreeCapture:
+    """``weld`` or ``hinge``: the captured satellite as a body of one Pinocchio tree."""
+
+    def __init__(self, vms: PlanarVMS, satellite: Satellite, p0, psi0, capture: str):
+        model, frame = captured_tree(vms.built, satellite.built, np.asarray(p0, float), np.asarray(psi0, float), capture)
+        self.capture = capture
+        self.vms = vms
+        self.tree = Multibody(model)
+        self._frame = frame
+        self._n = vms.nv
+        self.coordinate_names = self.tree.coordinate_names
+        self.nv = self.tree.nv
+
+    def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]:
+        q, v = hit.vms_position.copy(), hit.vms_velocity.copy()
+        if self.capture == "hinge":
+            spin = hit.satellite_velocity[2] - self.vms.frame_velocity(self.vms.ee_frame, q, v)[5]
+            q, v = np.append(q, 0.0), np.append(v, spin)
+        return q, v
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return self.tree.mass_matrix(q)
+
+    def bias(self, q, v) -> np.ndarray:
+        return self.tree.bias(q, v)
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        return self.tree.forward_dynamics(q, v, tau)
+
+    def vms_state(self, q, v):
+        return np.asarray(q, float)[: self._n], np.asarray(v, float)[: self._n]
+
+    def satellite_state(self, q, v):
+        pos, rot = self.tree.frame_placement(self._frame, q)
+        twist = self.tree.frame_velocity(self._frame, q, v)
+        return np.array([pos[0], pos[1], yaw(rot)]), twist[[0, 1, 5]]
+
+
+def captured_dynamics(vms: PlanarVMS, satellite: Satellite, p0, psi0, capture: str):
+    """The post-capture model of a capture model, built at the capture configuration (p0, psi0)."""
+    if capture == "pinv":
+        return PinvCapture(vms, satellite, p0, psi0)
+    return TreeCapture(vms, satellite, p0, psi0, capture)

@@ -1,0 +1,148 @@
+"""The `vmscap` command: parse, call the Python API, print JSON or a summary, write files.
+
+User errors print one line on stderr and exit 2; "not identifiable" exits 3; internal errors 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from .config import CAPTURE_MODELS
+from .errors import UserError, VmscapError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as every other user error
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _common(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("scenario", nargs="?", default=None,
+                     help="scenario TOML file (default: the thesis's Simulation 1, shipped with vmscap)")
+    sub.add_argument("--capture", choices=CAPTURE_MODELS, help="capture model (default: the scenario's)")
+    sub.add_argument("--restitution", type=float, metavar="E", help="coefficient of restitution in [0, 1] (weld, hinge)")
+    sub.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="vmscap", description="Dynamics of a space robot capturing a tumbling satellite.")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"vmscap {__version__}")
+    subs = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    imp = subs.add_parser("impact", help="velocities, impulse, energy and momenta across the impact")
+    _common(imp)
+
+    sim = subs.add_parser("simulate", help="impact, then the post-capture motion")
+    _common(sim)
+    sim.add_argument("--duration", type=float, metavar="T", help="seconds after the impact (default: the scenario's)")
+    sim.add_argument("--out", type=Path, metavar="DIR", help="write trajectory.csv and coordinates.png into DIR")
+    sim.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    return parser
+
+
+def _load(args):
+    """The scenario, after the command-line overrides have been checked as the file's values are."""
+    from .config import check_simulation_value
+    from .scenario import Scenario
+
+    for key in ("capture", "restitution", "duration"):
+        value = getattr(args, key, None)
+        if value is not None:
+            check_simulation_value(None, key, value, label="--" + key)
+    return Scenario.load(args.scenario)
+
+
+def _vec(x) -> str:
+    return "[" + ", ".join(f"{v: .6g}" for v in x) + "]"
+
+
+def _print_impact(hit) -> None:
+    print(f"capture model        {hit.capture} (restitution {hit.restitution:g})")
+    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   (x_b, y_b, theta0, q1, q2)")
+    print(f"satellite vel. after {_vec(hit.satellite_velocity)}   (x_O, y_O, theta_O)")
+    print(f"impulse on the VMS   {_vec(hit.impulse)}")
+    ke = hit.kinetic_energy
+    print(f"kinetic energy       {ke.before:.6g} J -> {ke.after:.6g} J (loss {hit.energy_loss:.6g} J)")
+    print(f"linear momentum      {_vec(hit.linear_momentum.before)} -> {_vec(hit.linear_momentum.after)} N s")
+    print(f"angular momentum     {_vec(hit.angular_momentum.before)} -> {_vec(hit.angular_momentum.after)} N m s")
+
+
+def cmd_impact(args) -> int:
+    sc = _load(args)
+    hit = sc.impact(capture=args.capture, restitution=args.restitution)
+    if args.json:
+        print(json.dumps(hit.to_dict()))
+    else:
+        _print_impact(hit)
+    return 0
+
+
+def _check_outputs(out: Path | None, names, force: bool) -> None:
+    if out is None:
+        return
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    clash = [n for n in names if (out / n).exists()]
+    if clash and not force:
+        raise UserError(f"--out {out}: {clash[0]} exists; use --force to overwrite")
+
+
+def cmd_simulate(args) -> int:
+    outputs = ("trajectory.csv", "coordinates.png")
+    _check_outputs(args.out, outputs, args.force)
+    sc = _load(args)
+    traj = sc.simulate(capture=args.capture, duration=args.duration, restitution=args.restitution)
+    written = []
+    if args.out is not None:
+        written.append(str(traj.to_csv(args.out / outputs[0])))
+        written.append(str(traj.plot(args.out / outputs[1])))
+    if args.json:
+        result = {
+            "capture": traj.capture,
+            "t_final": float(traj.t[-1]),
+            "final_vms_position": traj.p[-1].tolist(),
+            "final_vms_velocity": traj.pdot[-1].tolist(),
+            "final_satellite_position": traj.psi[-1].tolist(),
+            "final_satellite_velocity": traj.psidot[-1].tolist(),
+            "kinetic_energy": {"initial": float(traj.kinetic_energy[0]), "final": float(traj.kinetic_energy[-1])},
+            "impact": traj.impact.to_dict(),
+            "files": written,
+        }
+        print(json.dumps(result))
+    else:
+        _print_impact(traj.impact)
+        print(f"after {traj.t[-1]:g} s   p = {_vec(traj.p[-1])}")
+        print(f"               p-dot = {_vec(traj.pdot[-1])}")
+        for path in written:
+            print(f"wrote {path}")
+    return 0
+
+
+COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate}
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except VmscapError as exc:
+        print(f"vmscap: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("vmscap: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal error: one line, or the traceback with VMSCAP_DEBUG=1
+        if os.environ.get("VMSCAP_DEBUG"):
+            raise
+        print(f"vmscap: internal error: {type(exc).__name__}: {exc} (set VMSCAP_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

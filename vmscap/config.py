@@ -1,0 +1,228 @@
+"""Scenario files: TOML in, validated frozen dataclasses out.
+
+Every check names the file, the key and the value, so that a user can fix a scenario from the
+message alone. The file is data: it is parsed with a TOML parser and never evaluated.
+
+Vector lengths depend on the URDF (nv of the VMS), so they are checked when the scenario is built
+(`vmscap.scenario`), with the same kind of message.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+from .errors import ScenarioError
+
+CAPTURE_MODELS = ("pinv", "weld", "hinge")
+
+
+@dataclass(frozen=True)
+class VmsSpec:
+    urdf: Path
+    ee_frame: str = "ee"
+
+
+@dataclass(frozen=True)
+class SatelliteSpec:
+    urdf: Path
+    mass: float | None = None  # None: the URDF's mass
+    radius: float | None = None  # None: the radius of the URDF's disk
+    contact_angle: float = 0.0  # gamma, eq. (2.31)
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    vms_position: tuple[float, ...]
+    satellite_velocity: tuple[float, ...]
+    vms_velocity: tuple[float, ...] | None = None  # None: at rest
+    satellite_position: tuple[float, ...] | None = None  # None: eq. (4.20) and contact on the EE
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    capture: str = "weld"
+    restitution: float = 0.0
+    duration: float = 10.0
+    output_step: float = 0.01
+    rtol: float = 1e-10
+    atol: float = 1e-12
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    path: Path | None
+    vms: VmsSpec
+    satellite: SatelliteSpec
+    initial: InitialSpec
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
+
+    def with_simulation(self, **changes: Any) -> "ScenarioSpec":
+        """The same scenario with some simulation settings changed (validated like the file)."""
+        checked = {k: check_simulation_value(self.path, k, v) for k, v in changes.items() if v is not None}
+        simulation = replace(self.simulation, **checked)
+        check_simulation(self.path, simulation)
+        return replace(self, simulation=simulation)
+
+
+# --- value checks, shared by the file parser and the command-line overrides --------------------
+
+
+def _fail(path, key, value, expected):
+    raise ScenarioError(path, key, expected, value)
+
+
+def as_float(path, key, value, *, positive=False, nonnegative=False, low=None, high=None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        _fail(path, key, value, "expected a number")
+    value = float(value)
+    if not math.isfinite(value):
+        _fail(path, key, value, "expected a finite number")
+    if positive and value <= 0:
+        _fail(path, key, value, "expected a number > 0")
+    if nonnegative and value < 0:
+        _fail(path, key, value, "expected a number >= 0")
+    if low is not None and high is not None and not low <= value <= high:
+        _fail(path, key, value, f"expected a number in [{low:g}, {high:g}]")
+    return value
+
+
+def as_vector(path, key, value, length: int | None = None) -> tuple[float, ...]:
+    if not isinstance(value, list):
+        _fail(path, key, value, "expected a list of numbers")
+    out = tuple(as_float(path, f"{key}[{i}]", x) for i, x in enumerate(value))
+    if length is not None and len(out) != length:
+        _fail(path, key, value, f"expected {length} numbers, got {len(out)}")
+    return out
+
+
+def as_str(path, key, value) -> str:
+    if not isinstance(value, str) or not value:
+        _fail(path, key, value, "expected a non-empty string")
+    return value
+
+
+def as_choice(path, key, value, choices) -> str:
+    if value not in choices:
+        _fail(path, key, value, "expected one of " + ", ".join(repr(c) for c in choices))
+    return value
+
+
+def check_simulation_value(path, key: str, value, label: str | None = None):
+    """Check one [simulation] value; `label` names it in the message (a command-line option, say)."""
+    full = label or f"simulation.{key}"
+    if key == "capture":
+        return as_choice(path, full, value, CAPTURE_MODELS)
+    if key == "restitution":
+        return as_float(path, full, value, low=0.0, high=1.0)
+    if key in ("duration", "output_step", "rtol", "atol"):
+        return as_float(path, full, value, positive=True)
+    raise ScenarioError(path, full, "unknown key")
+
+
+def check_simulation(path, simulation: SimulationSpec) -> None:
+    """Checks across keys of [simulation]."""
+    if simulation.capture == "pinv" and simulation.restitution != 0.0:
+        raise ScenarioError(
+            path, "simulation.restitution", "the thesis's pinv map is plastic: expected 0", simulation.restitution
+        )
+
+
+# --- the file -------------------------------------------------------------------------------
+
+_SECTIONS = {
+    "vms": {"urdf", "ee_frame"},
+    "satellite": {"urdf", "mass", "radius", "contact_angle"},
+    "initial": {"vms_position", "vms_velocity", "satellite_velocity", "satellite_position"},
+    "simulation": {"capture", "restitution", "duration", "output_step", "rtol", "atol"},
+}
+_REQUIRED = {
+    "vms": {"urdf"},
+    "satellite": {"urdf"},
+    "initial": {"vms_position", "satellite_velocity"},
+    "simulation": set(),
+}
+
+
+def read_toml(path: Path) -> dict:
+    """Parse a TOML file; an unreadable or malformed file is a user error naming the file."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(path, None, "no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(path, None, "is a directory, expected a TOML file") from None
+    except PermissionError:
+        raise ScenarioError(path, None, "cannot be read (permission denied)") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(path, None, "is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(path, None, f"invalid TOML: {exc}") from None
+
+
+def resolve_file(path: Path, key: str, value) -> Path:
+    """A file named in the scenario, relative to the scenario's folder."""
+    text = as_str(path, key, value)
+    target = (path.parent / text).resolve()
+    if not target.is_file():
+        _fail(path, key, value, f"no such file ({target})")
+    return target
+
+
+def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
+    """Validate the parsed TOML of a scenario (keys, types, ranges) into a ScenarioSpec."""
+    for name, value in data.items():
+        if name not in _SECTIONS:
+            # Later issues add sections (control, flexible): they are parsed by their own modules.
+            raise ScenarioError(path, name, "unknown section; expected one of " + ", ".join(_SECTIONS))
+        if not isinstance(value, dict):
+            _fail(path, name, value, "expected a table")
+    tables = {}
+    for name, keys in _SECTIONS.items():
+        table = data.get(name, {})
+        for key in table:
+            if key not in keys:
+                raise ScenarioError(path, f"{name}.{key}", "unknown key; expected one of " + ", ".join(sorted(keys)))
+        for key in _REQUIRED[name]:
+            if key not in table:
+                raise ScenarioError(path, f"{name}.{key}", "missing")
+        tables[name] = table
+
+    vms_t, sat_t, ini_t, sim_t = (tables[n] for n in ("vms", "satellite", "initial", "simulation"))
+    vms = VmsSpec(
+        urdf=resolve_file(path, "vms.urdf", vms_t["urdf"]),
+        ee_frame=as_str(path, "vms.ee_frame", vms_t.get("ee_frame", "ee")),
+    )
+    opt = lambda t, k, key, **kw: None if k not in t else as_float(path, key, t[k], **kw)  # noqa: E731
+    satellite = SatelliteSpec(
+        urdf=resolve_file(path, "satellite.urdf", sat_t["urdf"]),
+        mass=opt(sat_t, "mass", "satellite.mass", positive=True),
+        radius=opt(sat_t, "radius", "satellite.radius", positive=True),
+        contact_angle=as_float(path, "satellite.contact_angle", sat_t.get("contact_angle", 0.0)),
+    )
+    vec = lambda k: None if k not in ini_t else as_vector(path, f"initial.{k}", ini_t[k])  # noqa: E731
+    initial = InitialSpec(
+        vms_position=vec("vms_position"),
+        vms_velocity=vec("vms_velocity"),
+        satellite_velocity=as_vector(path, "initial.satellite_velocity", ini_t["satellite_velocity"], 3),
+        satellite_position=None
+        if "satellite_position" not in ini_t
+        else as_vector(path, "initial.satellite_position", ini_t["satellite_position"], 3),
+    )
+    simulation = SimulationSpec(**{k: check_simulation_value(path, k, v) for k, v in sim_t.items()})
+    check_simulation(path, simulation)
+    return ScenarioSpec(path=path, vms=vms, satellite=satellite, initial=initial, simulation=simulation)
+
+
+def load_spec(path: str | Path) -> ScenarioSpec:
+    path = Path(path)
+    return parse_scenario(read_toml(path), path)

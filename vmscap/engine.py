@@ -1,0 +1,189 @@
+"""The engine layer: numpy in, numpy out, Pinocchio inside.
+
+Each `Multibody` owns one Pinocchio `Model` (constant) and its `Data` (workspace), and answers
+questions about it with plain arrays: mass matrix (CRBA), bias forces (RNEA), frame Jacobians,
+kinetic energy, momentum, impulses. Nothing outside this module and `models.py` sees a Pinocchio
+object. Hand-derived dynamics have no place here: the closed forms of the thesis's Appendix A are
+test oracles only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import UserError
+from .models import SatelliteModel, VmsModel, combined_model
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: The in-plane rows (v_x, v_y, omega_z) of a 6D twist or Jacobian.
+PLANAR_ROWS = (0, 1, 5)
+
+
+def yaw(rotation: np.ndarray) -> float:
+    """Angle of a rotation about z, in (-pi, pi]."""
+    return math.atan2(rotation[1, 0], rotation[0, 0])
+
+
+class Multibody:
+    """One Pinocchio model and its workspace, answering with numpy arrays."""
+
+    def __init__(self, model: pin.Model):
+        self._model = model
+        self._data = model.createData()
+
+    @property
+    def nq(self) -> int:
+        return self._model.nq
+
+    @property
+    def nv(self) -> int:
+        return self._model.nv
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return tuple(self._model.names[i] for i in range(1, self._model.njoints))
+
+    def frame_id(self, name: str) -> int:
+        return self._model.getFrameId(name)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) by the composite rigid body algorithm."""
+        return pin.crba(self._model, self._data, np.asarray(q, float)).copy()
+
+    def bias(self, q, v) -> np.ndarray:
+        """C(q, q-dot): Coriolis and centrifugal forces by RNEA (no gravity in space)."""
+        return pin.nonLinearEffects(self._model, self._data, np.asarray(q, float), np.asarray(v, float)).copy()
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """q-ddot = M^-1 (tau - C) by the articulated body algorithm."""
+        return pin.aba(self._model, self._data, np.asarray(q, float), np.asarray(v, float), np.asarray(tau, float)).copy()
+
+    def frame_placement(self, frame: int, q) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), rotation (3, 3)) of a frame in the world."""
+        pin.framesForwardKinematics(self._model, self._data, np.asarray(q, float))
+        oMf = self._data.oMf[frame]
+        return oMf.translation.copy(), oMf.rotation.copy()
+
+    def frame_jacobian(self, frame: int, q, rows=PLANAR_ROWS) -> np.ndarray:
+        """Rows of the frame's Jacobian, world-aligned axes at the frame's origin."""
+        J = pin.computeFrameJacobian(self._model, self._data, np.asarray(q, float), frame, LWA)
+        return J[list(rows)].copy()
+
+    def frame_velocity(self, frame: int, q, v) -> np.ndarray:
+        """Twist (v, omega) of the frame's origin, world-aligned axes, (6,)."""
+        pin.forwardKinematics(self._model, self._data, np.asarray(q, float), np.asarray(v, float))
+        return pin.getFrameVelocity(self._model, self._data, frame, LWA).vector.copy()
+
+    def frame_drift(self, frame: int, q, v) -> np.ndarray:
+        """J-dot q-dot of the frame's origin: its classical acceleration at zero q-ddot, (6,)."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        pin.forwardKinematics(self._model, self._data, q, v, np.zeros(self.nv))
+        return pin.getFrameClassicalAcceleration(self._model, self._data, frame, LWA).vector.copy()
+
+    def frame_jacobian_rate(self, frame: int, q, v, rows=PLANAR_ROWS) -> np.ndarray:
+        """Time derivative of `frame_jacobian` along the motion (q, v)."""
+        pin.computeJointJacobiansTimeVariation(self._model, self._data, np.asarray(q, float), np.asarray(v, float))
+        pin.updateFramePlacements(self._model, self._data)
+        return pin.getFrameJacobianTimeVariation(self._model, self._data, frame, LWA)[list(rows)].copy()
+
+    def kinetic_energy(self, q, v) -> float:
+        return float(pin.computeKineticEnergy(self._model, self._data, np.asarray(q, float), np.asarray(v, float)))
+
+    def momentum(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """Linear momentum (3,) and angular momentum about the world origin (3,)."""
+        h = pin.computeCentroidalMomentum(self._model, self._data, np.asarray(q, float), np.asarray(v, float))
+        linear = h.linear.copy()
+        return linear, h.angular + np.cross(self._data.com[0], linear)
+
+    def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity after an impulsive constraint J v+ = -e J v-, and the impulse, by Pinocchio."""
+        v_after = pin.impulseDynamics(
+            self._model, self._data, np.asarray(q, float), np.asarray(v, float),
+            np.asarray(constraint_jacobian, float), float(restitution), 0.0,
+        )
+        return v_after.copy(), self._data.impulse_c.copy()
+
+
+class PlanarVMS(Multibody):
+    """The vehicle-manipulator system: p = (x_b, y_b, theta0, q1, q2) for the thesis's URDF."""
+
+    def __init__(self, built: VmsModel):
+        super().__init__(built.model)
+        self.built = built
+        self.ee_frame = built.ee_frame
+
+    def ee_jacobian(self, p) -> np.ndarray:
+        """J (2, nv): end-effector point velocity in the plane, eq. (2.24)."""
+        return self.frame_jacobian(self.ee_frame, p, rows=(0, 1))
+
+    def ee_pose(self, p) -> np.ndarray:
+        """(x, y, angle) of the end-effector frame, eq. (2.23)."""
+        pos, rot = self.frame_placement(self.ee_frame, p)
+        return np.array([pos[0], pos[1], yaw(rot)])
+
+    def ee_drift(self, p, pdot) -> np.ndarray:
+        """J-dot p-dot (2,): the end-effector's acceleration at zero p-ddot."""
+        return self.frame_drift(self.ee_frame, p, pdot)[:2]
+
+
+class Satellite(Multibody):
+    """The tumbling satellite: psi = (x_O, y_O, theta_O)."""
+
+    def __init__(self, built: SatelliteModel):
+        super().__init__(built.model)
+        self.built = built
+        self.contact_frame = built.contact_frame
+        self.mass, self.radius, self.contact_angle = built.mass, built.radius, built.contact_angle
+        self._contact_inv = built.model.frames[built.contact_frame].placement.inverse()
+        self.check_planar_chain()
+
+    def contact_jacobian(self, psi) -> np.ndarray:
+        """J_O (2, 3): contact point velocity in the plane, eq. (2.33)."""
+        return self.frame_jacobian(self.contact_frame, psi, rows=(0, 1))
+
+    def contact_point(self, psi) -> np.ndarray:
+        """Contact point in the plane, eq. (2.32)."""
+        return self.frame_placement(self.contact_frame, psi)[0][:2]
+
+    def contact_drift(self, psi, psidot) -> np.ndarray:
+        return self.frame_drift(self.contact_frame, psi, psidot)[:2]
+
+    def pose_at(self, contact_position: np.ndarray, contact_rotation: np.ndarray) -> np.ndarray:
+        """psi that puts the contact frame at a world placement (the end-effector's, at capture).
+
+        Assumes the planar chain x -> y -> theta of the satellite URDF, which `check_planar_chain`
+        verifies once. theta_O is returned in [0, 2 pi), as in the thesis's Table 4.2.
+        """
+        oMs = pin.SE3(contact_rotation, contact_position) * self._contact_inv
+        return np.array([oMs.translation[0], oMs.translation[1], yaw(oMs.rotation) % (2 * math.pi)])
+
+    def check_planar_chain(self) -> None:
+        """psi = (x, y, theta) must place the satellite at translation (x, y), rotated by theta about z."""
+        if self.nv != 3:
+            raise UserError(f"{self.built.urdf}: the satellite URDF must have 3 joints (x_O, y_O, theta_O), it has {self.nv}")
+        psi = np.array([0.3, -0.7, 1.1])
+        pos, rot = self.frame_placement(self.contact_frame, psi)
+        if np.linalg.norm(self.pose_at(pos, rot) - psi) > 1e-9:
+            raise UserError(f"{self.built.urdf}: the satellite URDF must be a planar chain: prismatic x, prismatic y, revolute z")
+
+
+class System(Multibody):
+    """VMS and satellite side by side, q = (p, psi): energies, momenta, the impact's constraints."""
+
+    def __init__(self, vms: PlanarVMS, satellite: Satellite):
+        model, visual, ee, contact = combined_model(vms.built, satellite.built)
+        super().__init__(model)
+        self.visual = visual
+        self.ee_frame, self.contact_frame = ee, contact
+        self.n_vms = vms.nv
+
+    def split(self, x) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, float)
+        return x[: self.n_vms], x[self.n_vms :]
+
+    def constraint_jacobian(self, q, rows) -> np.ndarray:
+        """Relative velocity of end-effector and contact frames, the given rows of (v, omega)."""
+        return self.frame_jacobian(self.ee_frame, q, rows) - self.frame_jacobian(self.contact_frame, q, rows)

@@ -1,0 +1,145 @@
+"""Impact maps: the velocities just after the satellite hits the end-effector.
+
+Positions do not change during the impact (the thesis's assumption 1, §4); only velocities jump.
+Three capture models, all evaluated on the combined model q = (p, psi) of `engine.System`:
+
+- ``pinv``: the thesis's map, eqs. (4.9)-(4.11), exactly as written. The satellite's velocity is the
+  minimum-norm solution psi-dot = J_O^+ J p-dot of "the contact points move together". J_O mixes
+  metres and radians, so this map does not conserve momentum (NOTES.md item 1); it reproduces the
+  thesis's numbers.
+- ``weld``: a rigid grasp. End-effector and contact frame end with equal point velocities and
+  equal angular velocities (three constraints in the plane).
+- ``hinge``: a point contact that transmits no moment (the thesis's assumption 2): two constraints,
+  the satellite keeps its spin.
+
+``weld`` and ``hinge`` solve M (v+ - v-) = J_c^T lambda, J_c v+ = -e J_c v- with Pinocchio's
+`impulseDynamics`, J_c the relative Jacobian of the two frames: momentum is conserved exactly, and
+kinetic energy is lost for e < 1 and kept for e = 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .engine import PLANAR_ROWS, System
+
+#: Rows of the relative twist (v_x, v_y, omega_z) that each physical capture model constrains.
+CONSTRAINED_ROWS = {"weld": PLANAR_ROWS, "hinge": (0, 1)}
+
+
+class BeforeAfter(NamedTuple):
+    before: float | np.ndarray
+    after: float | np.ndarray
+
+
+@dataclass(frozen=True)
+class ImpactResult:
+    """Velocities across the impact, the impulse, and what is conserved or lost.
+
+    `impulse` acts on the VMS at the end-effector (the satellite gets its opposite): (F_x, F_y)
+    for ``pinv`` and ``hinge``, (F_x, F_y, M_z) for ``weld``, in N s and N m s. Momenta are about the
+    world origin, in the world frame, as 3-vectors (only x, y of the linear and z of the angular
+    momentum are non-zero in the plane).
+    """
+
+    capture: str
+    restitution: float
+    vms_position: np.ndarray
+    satellite_position: np.ndarray
+    vms_velocity_before: np.ndarray
+    satellite_velocity_before: np.ndarray
+    vms_velocity: np.ndarray
+    satellite_velocity: np.ndarray
+    impulse: np.ndarray
+    kinetic_energy: BeforeAfter
+    linear_momentum: BeforeAfter
+    angular_momentum: BeforeAfter
+
+    @property
+    def energy_loss(self) -> float:
+        return float(self.kinetic_energy.before - self.kinetic_energy.after)
+
+    def to_dict(self) -> dict:
+        pair = lambda ba: {"before": _plain(ba.before), "after": _plain(ba.after)}  # noqa: E731
+        return {
+            "capture": self.capture,
+            "restitution": self.restitution,
+            "vms_position": _plain(self.vms_position),
+            "satellite_position": _plain(self.satellite_position),
+            "vms_velocity_before": _plain(self.vms_velocity_before),
+            "satellite_velocity_before": _plain(self.satellite_velocity_before),
+            "vms_velocity": _plain(self.vms_velocity),
+            "satellite_velocity": _plain(self.satellite_velocity),
+            "impulse": _plain(self.impulse),
+            "kinetic_energy": pair(self.kinetic_energy),
+            "energy_loss": self.energy_loss,
+            "linear_momentum": pair(self.linear_momentum),
+            "angular_momentum": pair(self.angular_momentum),
+        }
+
+
+def _plain(x):
+    return np.asarray(x).tolist() if isinstance(x, np.ndarray) else float(x)
+
+
+def pinv_map(system: System, q, v) -> tuple[np.ndarray, np.ndarray]:
+    """The thesis's plastic impact, eqs. (4.9)-(4.11): post-impact v and the impulse on the VMS.
+
+    G p-dot_f = H with G = M + J^T J_O^+T M_O J_O^+ J, H = M p-dot_i + J^T J_O^+T M_O psi-dot_i, then
+    psi-dot_f = J_O^+ J p-dot_f (4.9). The impulse is F = -J_O^+T M_O (psi-dot_f - psi-dot_i), from (4.5).
+    """
+    n = system.n_vms
+    M_all = system.mass_matrix(q)
+    M, M_O = M_all[:n, :n], M_all[n:, n:]
+    J = system.frame_jacobian(system.ee_frame, q, rows=(0, 1))[:, :n]
+    J_O = system.frame_jacobian(system.contact_frame, q, rows=(0, 1))[:, n:]
+    pdot_i, psidot_i = system.split(v)
+    P = np.linalg.pinv(J_O) @ J  # psi-dot = P p-dot, eq. (4.9)
+    G = M + P.T @ M_O @ P
+    H = M @ pdot_i + P.T @ M_O @ psidot_i
+    pdot_f = np.linalg.solve(G, H)  # eq. (4.10)
+    psidot_f = P @ pdot_f
+    impulse = -np.linalg.pinv(J_O).T @ M_O @ (psidot_f - psidot_i)
+    return np.concatenate([pdot_f, psidot_f]), impulse
+
+
+def constrained_map(system: System, q, v, capture: str, restitution: float) -> tuple[np.ndarray, np.ndarray]:
+    """Impulsive constraint between end-effector and contact frames (weld or hinge), by Pinocchio."""
+    J_c = system.constraint_jacobian(q, CONSTRAINED_ROWS[capture])
+    return system.impulse_dynamics(q, v, J_c, restitution)
+
+
+def impact(system: System, p, pdot, psi, psidot, capture: str = "weld", restitution: float = 0.0) -> ImpactResult:
+    """Apply a capture model at the configuration (p, psi) to the velocities (p-dot, psi-dot)."""
+    if capture not in ("pinv", *CONSTRAINED_ROWS):
+        raise ValueError(f"unknown capture model {capture!r}; expected pinv, weld or hinge")
+    if not 0.0 <= restitution <= 1.0:
+        raise ValueError(f"restitution must lie in [0, 1], got {restitution}")
+    if capture == "pinv" and restitution != 0.0:
+        raise ValueError("the thesis's pinv map is plastic: restitution must be 0")
+    q = np.concatenate([p, psi]).astype(float)
+    v = np.concatenate([pdot, psidot]).astype(float)
+    if capture == "pinv":
+        v_after, impulse = pinv_map(system, q, v)
+    else:
+        v_after, impulse = constrained_map(system, q, v, capture, restitution)
+    pdot_f, psidot_f = system.split(v_after)
+    lin_b, ang_b = system.momentum(q, v)
+    lin_a, ang_a = system.momentum(q, v_after)
+    return ImpactResult(
+        capture=capture,
+        restitution=float(restitution),
+        vms_position=np.asarray(p, float).copy(),
+        satellite_position=np.asarray(psi, float).copy(),
+        vms_velocity_before=np.asarray(pdot, float).copy(),
+        satellite_velocity_before=np.asarray(psidot, float).copy(),
+        vms_velocity=pdot_f,
+        satellite_velocity=psidot_f,
+        impulse=impulse,
+        kinetic_energy=BeforeAfter(system.kinetic_energy(q, v), system.kinetic_energy(q, v_after)),
+        linear_momentum=BeforeAfter(lin_b, lin_a),
+        angular_momentum=BeforeAfter(ang_b, ang_a),
+    )

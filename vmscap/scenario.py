@@ -1,0 +1,98 @@
+"""A capture case: the scenario file's data, the engine built from its URDFs, and the entry points.
+
+    >>> sc = Scenario.load("models/scenarios/thesis_sim1.toml")
+    >>> hit = sc.impact(capture="weld")
+    >>> traj = sc.simulate(capture="weld", duration=10.0)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .capture import captured_dynamics
+from .config import ScenarioSpec, load_spec
+from .engine import PlanarVMS, Satellite, System
+from .errors import ScenarioError
+from .impact import ImpactResult, impact
+from .models import build_satellite, build_vms, default_scenario
+from .simulate import integrate, sample
+from .trajectory import Trajectory
+
+#: How far the satellite's given contact point may be from the end-effector at capture (m).
+CONTACT_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated capture case. `vms` and `satellite` answer M, C, J questions with numpy arrays;
+    `p0`, `pdot0`, `psi0`, `psidot0` are the states just before the impact."""
+
+    spec: ScenarioSpec
+    vms: PlanarVMS
+    satellite: Satellite
+    system: System
+    p0: np.ndarray
+    pdot0: np.ndarray
+    psi0: np.ndarray
+    psidot0: np.ndarray
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "Scenario":
+        """Load a scenario file (default: the thesis's Simulation 1 shipped with vmscap)."""
+        return cls.from_spec(load_spec(default_scenario() if path is None else path))
+
+    @classmethod
+    def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
+        vms = PlanarVMS(build_vms(spec.vms.urdf, spec.vms.ee_frame))
+        sat_spec = spec.satellite
+        satellite = Satellite(build_satellite(sat_spec.urdf, sat_spec.mass, sat_spec.radius, sat_spec.contact_angle))
+        ini, path = spec.initial, spec.path
+        p0 = _vector(path, "initial.vms_position", ini.vms_position, vms.nv)
+        pdot0 = np.zeros(vms.nv) if ini.vms_velocity is None else _vector(path, "initial.vms_velocity", ini.vms_velocity, vms.nv)
+        psidot0 = np.array(ini.satellite_velocity, float)
+        ee_pos, ee_rot = vms.frame_placement(vms.ee_frame, p0)
+        if ini.satellite_position is None:
+            psi0 = satellite.pose_at(ee_pos, ee_rot)  # eq. (4.20): contact point on the end-effector
+        else:
+            psi0 = np.array(ini.satellite_position, float)
+            gap = np.linalg.norm(satellite.frame_placement(satellite.contact_frame, psi0)[0] - ee_pos)
+            if gap > CONTACT_TOLERANCE:
+                raise ScenarioError(path, "initial.satellite_position",
+                                    f"the contact point is {gap:.3g} m from the end-effector; it must touch it",
+                                    list(ini.satellite_position))
+        return cls(spec, vms, satellite, System(vms, satellite), p0, pdot0, psi0, psidot0)
+
+    def with_simulation(self, **changes) -> "Scenario":
+        """The same case with simulation settings changed (capture, restitution, duration, ...)."""
+        spec = self.spec.with_simulation(**changes)
+        return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0)
+
+    def impact(self, capture: str | None = None, restitution: float | None = None) -> ImpactResult:
+        """The impact map of a capture model (default: the scenario's), eqs. (4.9)-(4.11) for pinv."""
+        sim = self.spec.with_simulation(capture=capture, restitution=restitution).simulation
+        return impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
+
+    def captured(self, capture: str | None = None):
+        """The post-capture dynamics of a capture model, built at the capture configuration."""
+        sim = self.spec.with_simulation(capture=capture).simulation
+        return captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
+
+    def simulate(self, capture: str | None = None, duration: float | None = None,
+                 restitution: float | None = None, **settings) -> Trajectory:
+        """Impact, then the free (uncontrolled) post-capture motion over `duration` seconds."""
+        sim = self.spec.with_simulation(capture=capture, duration=duration, restitution=restitution,
+                                        **settings).simulation
+        hit = impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
+        dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
+        q0, v0 = dynamics.initial_state(hit)
+        t, Q, V = integrate(dynamics, q0, v0, sim.duration, sim.output_step, sim.rtol, sim.atol)
+        return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0)
+
+
+def _vector(path, key, values, length) -> np.ndarray:
+    if len(values) != length:
+        raise ScenarioError(path, key, f"expected {length} numbers (one per VMS coordinate), got {len(values)}", list(values))
+    return np.array(values, float)

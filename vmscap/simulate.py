@@ -1,0 +1,74 @@
+"""Integration of the post-capture motion, and its sampling into a `Trajectory`.
+
+The right-hand side is the post-capture model's forward dynamics q-ddot = M^-1 (tau - C); the
+integrator is scipy's error-controlled DOP853 (8th order, smooth motion, tight tolerances make the
+conservation checks meaningful).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .engine import System
+from .errors import VmscapError
+from .impact import ImpactResult
+from .trajectory import Trajectory
+
+#: tau(t, q, v) -> generalized forces on the post-capture coordinates
+TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+def integrate(dynamics, q0, v0, duration: float, output_step: float, rtol: float, atol: float,
+              torque: TorqueLaw | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate M q-ddot + C = tau from (q0, v0) over [0, duration]; samples every output_step."""
+    n = len(q0)
+    zero = np.zeros(n)
+
+    def rhs(t, x):
+        q, v = x[:n], x[n:]
+        tau = zero if torque is None else torque(t, q, v)
+        return np.concatenate([v, dynamics.forward_dynamics(q, v, tau)])
+
+    steps = max(1, int(round(duration / output_step)))
+    t_eval = np.linspace(0.0, duration, steps + 1)
+    sol = solve_ivp(rhs, (0.0, duration), np.concatenate([q0, v0]), method="DOP853", t_eval=t_eval,
+                    rtol=rtol, atol=atol)
+    if sol.status != 0 or not np.all(np.isfinite(sol.y)):
+        t_fail = sol.t[-1] if sol.t.size else 0.0
+        state = sol.y[:, -1] if sol.y.size else np.concatenate([q0, v0])
+        raise VmscapError(f"integration failed at t = {t_fail:.6g} s ({sol.message}); state = {np.array2string(state, precision=6)}")
+    return sol.t, sol.y[:n].T, sol.y[n:].T
+
+
+def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, psi0=None,
+           actuated: tuple[str, ...] = (), torque: np.ndarray | None = None) -> Trajectory:
+    """Map post-capture coordinates to VMS and satellite states, with energy and momenta."""
+    rows = [dynamics.vms_state(q, v) + dynamics.satellite_state(q, v) for q, v in zip(Q, V)]
+    p, pdot, psi, psidot = (np.array(col) for col in zip(*rows))
+    psi[:, 2] = np.unwrap(psi[:, 2])
+    if psi0 is not None:  # keep the satellite's angle on the branch the scenario gave (eq. 4.20)
+        psi[:, 2] += 2 * math.pi * round((psi0[2] - psi[0, 2]) / (2 * math.pi))
+    x = np.hstack([p, psi])
+    xdot = np.hstack([pdot, psidot])
+    energy = np.array([system.kinetic_energy(a, b) for a, b in zip(x, xdot)])
+    momenta = [system.momentum(a, b) for a, b in zip(x, xdot)]
+    return Trajectory(
+        capture=dynamics.capture,
+        t=np.asarray(t, float),
+        p=p,
+        pdot=pdot,
+        psi=psi,
+        psidot=psidot,
+        kinetic_energy=energy,
+        linear_momentum=np.array([m[0] for m in momenta]),
+        angular_momentum=np.array([m[1] for m in momenta]),
+        coordinate_names=system.coordinate_names[: p.shape[1]],
+        impact=hit,
+        actuated=actuated,
+        torque=torque,
+        extra={"q": np.asarray(Q), "v": np.asarray(V), "coordinates": dynamics.coordinate_names},
+    )

@@ -1,0 +1,63 @@
+"""The result of a simulation: a time series of the VMS, the satellite and what they conserve."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .impact import ImpactResult
+from .safeio import atomic_write
+
+SATELLITE_NAMES = ("x_O", "y_O", "theta_O")
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Post-capture motion sampled at times `t` (s, from the impact).
+
+    p, pdot: (N, n) VMS coordinates (x_b, y_b, theta0, q1, q2) and rates; psi, psidot: (N, 3) the
+    satellite's (x_O, y_O, theta_O); kinetic_energy (N,); linear_momentum and angular_momentum
+    (N, 3), about the world origin. `torque` (N, k) holds the actuator torques on the coordinates
+    `actuated` when a controller ran.
+    """
+
+    capture: str
+    t: np.ndarray
+    p: np.ndarray
+    pdot: np.ndarray
+    psi: np.ndarray
+    psidot: np.ndarray
+    kinetic_energy: np.ndarray
+    linear_momentum: np.ndarray
+    angular_momentum: np.ndarray
+    coordinate_names: tuple[str, ...]
+    impact: ImpactResult | None = None
+    actuated: tuple[str, ...] = ()
+    torque: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        """Header names and the matching (N, k) table written by `to_csv`."""
+        names = ["t", *self.coordinate_names, *(f"{c}_dot" for c in self.coordinate_names)]
+        names += [*SATELLITE_NAMES, *(f"{c}_dot" for c in SATELLITE_NAMES), "kinetic_energy"]
+        names += [f"linear_momentum_{a}" for a in "xyz"] + [f"angular_momentum_{a}" for a in "xyz"]
+        blocks = [self.t[:, None], self.p, self.pdot, self.psi, self.psidot, self.kinetic_energy[:, None],
+                  self.linear_momentum, self.angular_momentum]
+        if self.torque is not None:
+            names += [f"torque_{c}" for c in self.actuated]
+            blocks.append(self.torque)
+        return names, np.hstack(blocks)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the trajectory as CSV with a header row naming every column (atomic write)."""
+        names, table = self.columns()
+        lines = [",".join(names)] + [",".join(f"{x:.17g}" for x in row) for row in table]
+        return atomic_write(Path(path), "\n".join(lines) + "\n")
+
+    def plot(self, path: str | Path) -> Path:
+        """Generalized coordinates against time, as the thesis's Figs 4.2 and 4.3."""
+        from .figures import plot_coordinates
+
+        return plot_coordinates(self, path)
