@@ -35,11 +35,15 @@ def plot_coordinates(traj, path) -> Path:
     names = traj.coordinate_names
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True)
     for ax, name, column in zip(axes, names, traj.p.T):
-        ax.plot(traj.t, column - column[0], label=f"{traj.capture} capture")
+        shift = column - column[0]
+        ax.plot(traj.t, shift, label=f"{traj.capture} capture")
+        if abs(shift).max() < 1e-12:  # constant to round-off: show it as such, not as noise
+            ax.set_ylim(-1, 1)
+            ax.text(0.98, 0.85, "constant", transform=ax.transAxes, ha="right", fontsize=8)
         ax.set_ylabel(r"$\Delta$" + _label(name))
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="best")
-    axes[0].set_title("VMS generalized coordinates after the capture (displacement from capture)")
+    axes[0].set_title("Displacement from the capture configuration")
     axes[-1].set_xlabel("time after impact [s]")
     fig.tight_layout()
     return _save(fig, path)

@@ -11,13 +11,17 @@ has the same chain, psi = (x_O, y_O, theta_O). Space has no gravity: every model
 from __future__ import annotations
 
 import math
+import os
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import UserError
+from .errors import ScenarioError, UserError
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -44,10 +48,31 @@ def _zero_gravity(model: pin.Model) -> pin.Model:
     return model
 
 
+@contextmanager
+def _native_stderr_silenced():
+    """urdfdom prints its parse errors on the process's stderr; vmscap reports them in one line."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def load_urdf(path: Path, what: str) -> tuple[pin.Model, pin.GeometryModel]:
     """Kinematic model and visual geometry of a URDF; a URDF Pinocchio cannot read is a user error."""
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        ElementTree.parse(path)
+    except ElementTree.ParseError as exc:
+        raise UserError(f"{path}: the {what} URDF is not well-formed XML ({exc})") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the {what} URDF ({exc.strerror})") from None
+    try:
+        with _native_stderr_silenced():
+            model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise UserError(f"{path}: cannot load the {what} URDF: {first}") from None
@@ -57,16 +82,17 @@ def load_urdf(path: Path, what: str) -> tuple[pin.Model, pin.GeometryModel]:
             f"(nq = {model.nq}, nv = {model.nv}); use type=\"revolute\" with wide limits, not \"continuous\""
         )
     try:
-        visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
+        with _native_stderr_silenced():
+            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as exc:
         raise UserError(f"{path}: cannot load the {what} URDF's visual geometry: {exc}") from None
     return _zero_gravity(model), visual
 
 
-def _frame_id(model: pin.Model, name: str, path: Path, key: str) -> int:
+def _frame_id(model: pin.Model, name: str, urdf: Path, scenario: Path | None, key: str) -> int:
     if not model.existFrame(name):
         names = ", ".join(f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME))
-        raise UserError(f"{path}: {key} = {name!r}: no such frame in the URDF; frames: {names}")
+        raise ScenarioError(scenario, key, f"no such frame in {urdf.name}; its frames: {names}", name)
     return model.getFrameId(name)
 
 
@@ -90,9 +116,10 @@ class SatelliteModel:
     urdf: Path
 
 
-def build_vms(urdf: Path, ee_frame: str) -> VmsModel:
+def build_vms(urdf: Path, ee_frame: str, scenario: Path | None = None) -> VmsModel:
+    """The VMS of a URDF; `scenario` names the file that asked for it, for error messages."""
     model, visual = load_urdf(urdf, "VMS")
-    return VmsModel(model, visual, _frame_id(model, ee_frame, urdf, "vms.ee_frame"), urdf)
+    return VmsModel(model, visual, _frame_id(model, ee_frame, urdf, scenario, "vms.ee_frame"), urdf)
 
 
 def _disk_radius(visual: pin.GeometryModel, joint: int) -> float | None:
@@ -181,7 +208,7 @@ def captured_tree(vms: VmsModel, sat: SatelliteModel, p: np.ndarray, psi: np.nda
         placement = vdata.oMi[joint].actInv(oMs)
     elif capture == "hinge":
         parent = ee.parentJoint
-        joint = model.addJoint(parent, pin.JointModelRZ(), ee.placement, "hinge")
+        joint = model.addJoint(parent, pin.JointModelRZ(), ee.placement, "phi")
         placement = vdata.oMf[vms.ee_frame].actInv(oMs)
     else:
         raise ValueError(f"no Pinocchio tree for capture model {capture!r}")

@@ -46,7 +46,7 @@ class Scenario:
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
-        vms = PlanarVMS(build_vms(spec.vms.urdf, spec.vms.ee_frame))
+        vms = PlanarVMS(build_vms(spec.vms.urdf, spec.vms.ee_frame, spec.path))
         sat_spec = spec.satellite
         satellite = Satellite(build_satellite(sat_spec.urdf, sat_spec.mass, sat_spec.radius, sat_spec.contact_angle))
         ini, path = spec.initial, spec.path

@@ -1,0 +1,29 @@
+"""The README's Python example and the scripts run as shown, so that they never rot."""
+
+from __future__ import annotations
+
+import re
+import runpy
+from conftest import ROOT
+
+
+def readme_python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+
+
+def test_readme_example_runs(tmp_path, monkeypatch, capsys):
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    monkeypatch.chdir(tmp_path)
+    blocks = readme_python_blocks()
+    assert blocks, "the README shows a Python example"
+    assert len(blocks[0].strip().splitlines()) <= 12
+    exec(compile(blocks[0], "README.md", "exec"), {})
+    assert (tmp_path / "trajectory.csv").is_file() and (tmp_path / "coordinates.png").is_file()
+    out = capsys.readouterr().out
+    assert "-0.157864" in out and "0.157862" in out  # the thesis's post-impact rates, as the comment says
+
+
+def test_capture_case_script(capsys):
+    runpy.run_path(str(ROOT / "scripts" / "capture_case.py"), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "pinv" in out and "-0.157864" in out and "+0.157862" in out
