@@ -20,7 +20,8 @@ def test_readme_example_runs(tmp_path, monkeypatch, capsys):
     exec(compile(blocks[0], "README.md", "exec"), {})
     assert (tmp_path / "trajectory.csv").is_file() and (tmp_path / "coordinates.png").is_file()
     out = capsys.readouterr().out
-    assert "-0.157864" in out and "0.157862" in out  # the thesis's post-impact rates, as the comment says
+    rates = [float(x) for x in out.splitlines()[0].strip("[]").split()]
+    assert abs(rates[0] + 0.157864) < 5e-7 and abs(rates[1] - 0.157862) < 5e-7  # as the comment says
 
 
 def test_capture_case_script(capsys):
