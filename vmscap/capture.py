@@ -88,6 +88,10 @@ class PinvCapture:
     def vms_state(self, q, v):
         return np.asarray(q, float), np.asarray(v, float)
 
+    def state_from(self, p, pdot, psi, psidot):
+        """This model's (q, v) for a state of VMS and satellite (the satellite follows from p)."""
+        return np.asarray(p, float), np.asarray(pdot, float)
+
     def satellite_state(self, q, v):
         """psi(p) and the thesis's psi-dot = J_O^+ J p-dot, eq. (4.14)."""
         psi, J, _, J_O_pinv = self._terms(q, v)
@@ -106,6 +110,8 @@ class TreeCapture:
         self._n = vms.nv
         self.coordinate_names = self.tree.coordinate_names
         self.nv = self.tree.nv
+        # phi = (theta_O - theta_EE) - (its value at capture), for the hinge's coordinate
+        self._spin_offset = float(psi0[2]) - vms.ee_pose(p0)[2]
 
     def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]:
         q, v = hit.vms_position.copy(), hit.vms_velocity.copy()
@@ -125,6 +131,16 @@ class TreeCapture:
 
     def vms_state(self, q, v):
         return np.asarray(q, float)[: self._n], np.asarray(v, float)[: self._n]
+
+    def state_from(self, p, pdot, psi, psidot):
+        """This model's (q, v) for a state of VMS and satellite: p, and for the hinge phi."""
+        q, v = np.asarray(p, float), np.asarray(pdot, float)
+        if self.capture != "hinge":
+            return q, v
+        ee_angle = self.vms.ee_pose(q)[2]
+        phi = (psi[2] - ee_angle - self._spin_offset + np.pi) % (2 * np.pi) - np.pi
+        spin = psidot[2] - self.vms.frame_velocity(self.vms.ee_frame, q, v)[5]
+        return np.append(q, phi), np.append(v, spin)
 
     def satellite_state(self, q, v):
         pos, rot = self.tree.frame_placement(self._frame, q)

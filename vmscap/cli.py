@@ -41,9 +41,28 @@ def build_parser() -> argparse.ArgumentParser:
     sim = subs.add_parser("simulate", help="impact, then the post-capture motion")
     _common(sim)
     sim.add_argument("--duration", type=float, metavar="T", help="seconds after the impact (default: the scenario's)")
-    sim.add_argument("--out", type=Path, metavar="DIR", help="write trajectory.csv and coordinates.png into DIR")
+    sim.add_argument("--out", type=Path, metavar="DIR",
+                     help="write trajectory.csv and coordinates.png (and torques.png, or damping.png with several "
+                          "damping ratios) into DIR")
     sim.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    ctl = sim.add_argument_group("control (eq. 4.30; default: the scenario's [control] table, if any)")
+    ctl.add_argument("--no-control", action="store_true", help="free motion, even if the scenario has [control]")
+    ctl.add_argument("--actuated", type=names, metavar="NAMES", help="actuated coordinates, comma-separated: theta0,q1,q2")
+    ctl.add_argument("--kp", type=float, metavar="KP", help="proportional gain K_p (> 0)")
+    ctl.add_argument("--damping-ratio", type=numbers, metavar="XI[,XI...]",
+                     help="damping ratio xi >= 0, K_d = 2 xi sqrt(K_p); several values compare runs (Figs 4.5, 4.6)")
+    ctl.add_argument("--guess-mass", type=float, metavar="M", help="satellite mass inside the controller, kg (> 0)")
     return parser
+
+
+def numbers(text: str) -> list[float]:
+    """A comma-separated list of numbers."""
+    return [float(x) for x in text.split(",")]
+
+
+def names(text: str) -> list[str]:
+    """A comma-separated list of names."""
+    return [x.strip() for x in text.split(",")]
 
 
 def _load(args):
@@ -93,32 +112,77 @@ def _check_outputs(out: Path | None, names, force: bool) -> None:
         raise UserError(f"--out {out}: {clash[0]} exists; use --force to overwrite")
 
 
+def _run_summary(traj) -> dict:
+    out = {
+        "t_final": float(traj.t[-1]),
+        "final_vms_position": traj.p[-1].tolist(),
+        "final_vms_velocity": traj.pdot[-1].tolist(),
+        "final_satellite_position": traj.psi[-1].tolist(),
+        "final_satellite_velocity": traj.psidot[-1].tolist(),
+        "kinetic_energy": {"initial": float(traj.kinetic_energy[0]), "final": float(traj.kinetic_energy[-1])},
+    }
+    if traj.torque is not None:
+        peaks = traj.peaks()
+        out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
+        out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
+    return out
+
+
+def _control_options(args) -> dict:
+    return {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass}
+
+
 def cmd_simulate(args) -> int:
-    outputs = ("trajectory.csv", "coordinates.png")
-    _check_outputs(args.out, outputs, args.force)
+    ratios = args.damping_ratio or [None]
+    several = len(ratios) > 1
+    control_asked = any(v is not None for v in _control_options(args).values()) or args.damping_ratio
+    if args.no_control and control_asked:
+        raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio or --guess-mass")
     sc = _load(args)
-    traj = sc.simulate(capture=args.capture, duration=args.duration, restitution=args.restitution)
+    if not args.no_control:
+        sc = sc.with_control(**_control_options(args))
+    controlled = not args.no_control and sc.spec.control is not None
+    if several and not controlled:
+        raise UserError("--damping-ratio with several values needs a controller: add [control] or --actuated")
+    tags = [f"_xi{xi:g}" if several else "" for xi in ratios]
+    csvs = [f"trajectory{tag}.csv" for tag in tags]
+    plots = ["damping.png" if several else "coordinates.png"] + (["torques.png"] if controlled else [])
+    _check_outputs(args.out, csvs + plots, args.force)
+    runs = []
+    for xi in ratios:
+        case = sc.with_control(damping_ratio=xi) if controlled else sc
+        runs.append(case.simulate(capture=args.capture, duration=args.duration, restitution=args.restitution,
+                                  control=None if controlled else False))
+    labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
     written = []
     if args.out is not None:
-        written.append(str(traj.to_csv(args.out / outputs[0])))
-        written.append(str(traj.plot(args.out / outputs[1])))
+        from .figures import plot_coordinates, plot_torques
+
+        written += [str(traj.to_csv(args.out / name)) for traj, name in zip(runs, csvs)]
+        title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
+        written.append(str(plot_coordinates(runs, args.out / plots[0], labels, title=title)))
+        if controlled:
+            written.append(str(plot_torques(runs, args.out / "torques.png", labels)))
+    first = runs[0]
     if args.json:
-        result = {
-            "capture": traj.capture,
-            "t_final": float(traj.t[-1]),
-            "final_vms_position": traj.p[-1].tolist(),
-            "final_vms_velocity": traj.pdot[-1].tolist(),
-            "final_satellite_position": traj.psi[-1].tolist(),
-            "final_satellite_velocity": traj.psidot[-1].tolist(),
-            "kinetic_energy": {"initial": float(traj.kinetic_energy[0]), "final": float(traj.kinetic_energy[-1])},
-            "impact": traj.impact.to_dict(),
-            "files": written,
-        }
+        result = {"capture": first.capture, **_run_summary(first), "impact": first.impact.to_dict()}
+        if controlled:
+            c = sc.spec.control
+            result["control"] = {"actuated": list(c.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
+                                 "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
+                                 "model": c.model or first.capture}
+        if several:
+            result["runs"] = [{"damping_ratio": xi, **_run_summary(t)} for xi, t in zip(ratios, runs)]
+        result["files"] = written
         print(json.dumps(result))
     else:
-        _print_impact(traj.impact)
-        print(f"after {traj.t[-1]:g} s   p = {_vec(traj.p[-1])}")
-        print(f"               p-dot = {_vec(traj.pdot[-1])}")
+        _print_impact(first.impact)
+        for xi, traj in zip(ratios, runs):
+            head = f"xi = {xi:g}: " if several else ""
+            print(f"{head}after {traj.t[-1]:g} s   p = {_vec(traj.p[-1])}")
+            if traj.torque is not None:
+                for name, (dev, t) in traj.peaks().items():
+                    print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
         for path in written:
             print(f"wrote {path}")
     return 0

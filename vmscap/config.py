@@ -58,12 +58,25 @@ class SimulationSpec:
 
 
 @dataclass(frozen=True)
+class ControlSpec:
+    """Computed torque after the capture (eq. 4.30) on the `actuated` coordinates."""
+
+    actuated: tuple[str, ...]
+    kp: float | tuple[float, ...] = 1.0  # one value, or one per actuated coordinate
+    damping_ratio: float | tuple[float, ...] = 1.0  # xi: K_d = 2 xi sqrt(K_p), eq. (4.34)
+    guess_mass: float | None = None  # satellite mass inside the controller; None: the true mass
+    model: str | None = None  # capture model inside the controller; None: the plant's
+    desired_position: tuple[float, ...] | None = None  # None: hold the capture configuration
+
+
+@dataclass(frozen=True)
 class ScenarioSpec:
     path: Path | None
     vms: VmsSpec
     satellite: SatelliteSpec
     initial: InitialSpec
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    control: ControlSpec | None = None
 
     def with_simulation(self, **changes: Any) -> "ScenarioSpec":
         """The same scenario with some simulation settings changed (validated like the file)."""
@@ -71,6 +84,21 @@ class ScenarioSpec:
         simulation = replace(self.simulation, **checked)
         check_simulation(self.path, simulation)
         return replace(self, simulation=simulation)
+
+    def with_control(self, **changes: Any) -> "ScenarioSpec":
+        """The same scenario with control settings changed (validated like the file's).
+
+        With no [control] table in the file, `actuated` must be among the changes."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if not changes:
+            return self
+        base = {} if self.control is None else {
+            f: getattr(self.control, f) for f in ControlSpec.__dataclass_fields__}
+        base.update(changes)
+        return replace(self, control=parse_control(base, self.path, labels=_CLI_LABELS))
+
+    def with_satellite_mass(self, mass: float) -> "ScenarioSpec":
+        return replace(self, satellite=replace(self.satellite, mass=as_float(self.path, "satellite.mass", mass, positive=True)))
 
 
 # --- value checks, shared by the file parser and the command-line overrides --------------------
@@ -138,11 +166,50 @@ def check_simulation(path, simulation: SimulationSpec) -> None:
 
 # --- the file -------------------------------------------------------------------------------
 
+_CONTROL_KEYS = {"actuated", "kp", "damping_ratio", "guess_mass", "model", "desired_position"}
+_CLI_LABELS = {"guess_mass": "--guess-mass", "damping_ratio": "--damping-ratio", "kp": "--kp", "actuated": "--actuated"}
+
+
+def _scalar_or_vector(path, key, value, **checks) -> float | tuple[float, ...]:
+    if isinstance(value, (list, tuple)):
+        if not value:
+            _fail(path, key, value, "expected a number or a non-empty list of numbers")
+        return tuple(as_float(path, f"{key}[{i}]", x, **checks) for i, x in enumerate(value))
+    return as_float(path, key, value, **checks)
+
+
+def parse_control(table: dict, path, labels: dict | None = None) -> ControlSpec:
+    """Validate a [control] table (or command-line overrides, named by `labels`)."""
+    labels = labels or {}
+    key = lambda k: labels.get(k, f"control.{k}")  # noqa: E731
+    for k in table:
+        if k not in _CONTROL_KEYS:
+            raise ScenarioError(path, f"control.{k}", "unknown key; expected one of " + ", ".join(sorted(_CONTROL_KEYS)))
+    if "actuated" not in table:
+        raise ScenarioError(path, key("actuated"), "missing: name the actuated coordinates, e.g. [\"theta0\", \"q1\", \"q2\"]")
+    actuated = table["actuated"]
+    if (not isinstance(actuated, (list, tuple)) or not actuated
+            or not all(isinstance(a, str) and a for a in actuated)):
+        _fail(path, key("actuated"), actuated, "expected a non-empty list of coordinate names")
+    if len(set(actuated)) != len(actuated):
+        _fail(path, key("actuated"), list(actuated), "names a coordinate twice")
+    desired = table.get("desired_position")
+    return ControlSpec(
+        actuated=tuple(actuated),
+        kp=_scalar_or_vector(path, key("kp"), table.get("kp", 1.0), positive=True),
+        damping_ratio=_scalar_or_vector(path, key("damping_ratio"), table.get("damping_ratio", 1.0), nonnegative=True),
+        guess_mass=None if table.get("guess_mass") is None else as_float(path, key("guess_mass"), table["guess_mass"], positive=True),
+        model=None if table.get("model") is None else as_choice(path, key("model"), table["model"], CAPTURE_MODELS),
+        desired_position=None if desired is None else as_vector(path, key("desired_position"), list(desired)),
+    )
+
+
 _SECTIONS = {
     "vms": {"urdf", "ee_frame"},
     "satellite": {"urdf", "mass", "radius", "contact_angle"},
     "initial": {"vms_position", "vms_velocity", "satellite_velocity", "satellite_position"},
     "simulation": {"capture", "restitution", "duration", "output_step", "rtol", "atol"},
+    "control": _CONTROL_KEYS,
 }
 _REQUIRED = {
     "vms": {"urdf"},
@@ -182,12 +249,13 @@ def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
     """Validate the parsed TOML of a scenario (keys, types, ranges) into a ScenarioSpec."""
     for name, value in data.items():
         if name not in _SECTIONS:
-            # Later issues add sections (control, flexible): they are parsed by their own modules.
             raise ScenarioError(path, name, "unknown section; expected one of " + ", ".join(_SECTIONS))
         if not isinstance(value, dict):
             _fail(path, name, value, "expected a table")
     tables = {}
     for name, keys in _SECTIONS.items():
+        if name == "control":
+            continue  # parsed by parse_control, with its own messages
         table = data.get(name, {})
         for key in table:
             if key not in keys:
@@ -220,7 +288,8 @@ def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
     )
     simulation = SimulationSpec(**{k: check_simulation_value(path, k, v) for k, v in sim_t.items()})
     check_simulation(path, simulation)
-    return ScenarioSpec(path=path, vms=vms, satellite=satellite, initial=initial, simulation=simulation)
+    control = None if "control" not in data else parse_control(data["control"], path)
+    return ScenarioSpec(path=path, vms=vms, satellite=satellite, initial=initial, simulation=simulation, control=control)
 
 
 def load_spec(path: str | Path) -> ScenarioSpec:

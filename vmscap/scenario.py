@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from .capture import captured_dynamics
-from .config import ScenarioSpec, load_spec
+from .config import ControlSpec, ScenarioSpec, load_spec
+from .control import ControlLoop, Gains, hold
 from .engine import PlanarVMS, Satellite, System
 from .errors import ScenarioError
 from .impact import ImpactResult, impact
@@ -67,8 +68,7 @@ class Scenario:
 
     def with_simulation(self, **changes) -> "Scenario":
         """The same case with simulation settings changed (capture, restitution, duration, ...)."""
-        spec = self.spec.with_simulation(**changes)
-        return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0)
+        return self._replace_spec(self.spec.with_simulation(**changes))
 
     def impact(self, capture: str | None = None, restitution: float | None = None) -> ImpactResult:
         """The impact map of a capture model (default: the scenario's), eqs. (4.9)-(4.11) for pinv."""
@@ -80,16 +80,64 @@ class Scenario:
         sim = self.spec.with_simulation(capture=capture).simulation
         return captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
 
+    def with_control(self, **changes) -> "Scenario":
+        """The same case with control settings changed (actuated, kp, damping_ratio, guess_mass, ...)."""
+        return self._replace_spec(self.spec.with_control(**changes))
+
+    def _replace_spec(self, spec: ScenarioSpec) -> "Scenario":
+        return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0)
+
+    def controller(self, plant, control: ControlSpec | None = None) -> ControlLoop:
+        """The computed-torque loop of a [control] spec (default: the scenario's) around `plant`."""
+        control = control or self.spec.control
+        path = self.spec.path
+        vms_names = self.vms.coordinate_names
+        unknown = [a for a in control.actuated if a not in vms_names]
+        if unknown:
+            raise ScenarioError(path, "control.actuated", f"{unknown[0]!r} is not a VMS coordinate; expected some of "
+                                + ", ".join(vms_names), list(control.actuated))
+        if set(control.actuated) == set(vms_names):
+            raise ScenarioError(path, "control.actuated", "actuates every coordinate, but the base of a free-floating "
+                                "VMS must stay free: leave at least x_b, y_b unactuated", list(control.actuated))
+        k = len(control.actuated)
+        for key in ("kp", "damping_ratio", "desired_position"):
+            value = getattr(control, key)
+            if isinstance(value, tuple) and len(value) != k:
+                raise ScenarioError(path, f"control.{key}", f"expected one value per actuated coordinate ({k})", list(value))
+        capture = control.model or plant.capture
+        if control.guess_mass is None and capture == plant.capture:
+            model = plant  # the exact model
+        else:
+            guess = self if control.guess_mass is None else Scenario.from_spec(self.spec.with_satellite_mass(control.guess_mass))
+            model = captured_dynamics(guess.vms, guess.satellite, self.p0, self.psi0, capture)
+        index = [vms_names.index(a) for a in control.actuated]
+        target = self.p0[index] if control.desired_position is None else np.array(control.desired_position)
+        gains = Gains.from_damping(control.kp, control.damping_ratio, k)
+        return ControlLoop(plant, model, control.actuated, gains, hold(target))
+
     def simulate(self, capture: str | None = None, duration: float | None = None,
-                 restitution: float | None = None, **settings) -> Trajectory:
-        """Impact, then the free (uncontrolled) post-capture motion over `duration` seconds."""
+                 restitution: float | None = None, control: ControlSpec | bool | None = None,
+                 **settings) -> Trajectory:
+        """Impact, then the post-capture motion over `duration` seconds.
+
+        control: None runs the scenario's [control] if it has one (free motion otherwise); False
+        runs free motion; a ControlSpec runs that controller.
+        """
         sim = self.spec.with_simulation(capture=capture, duration=duration, restitution=restitution,
                                         **settings).simulation
+        if control is None:
+            control = self.spec.control
         hit = impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
         dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
+        loop = self.controller(dynamics, control) if control else None
         q0, v0 = dynamics.initial_state(hit)
-        t, Q, V = integrate(dynamics, q0, v0, sim.duration, sim.output_step, sim.rtol, sim.atol)
-        return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0)
+        t, Q, V = integrate(dynamics, q0, v0, sim.duration, sim.output_step, sim.rtol, sim.atol, torque=loop)
+        if loop is None:
+            return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0)
+        torque = np.array([loop.control(ti, q, v) for ti, q, v in zip(t, Q, V)])
+        desired = np.array([loop.law.desired(ti)[0] for ti in t])
+        return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0, actuated=loop.actuated,
+                      torque=torque, desired=desired)
 
 
 def _vector(path, key, values, length) -> np.ndarray:

@@ -45,7 +45,8 @@ def integrate(dynamics, q0, v0, duration: float, output_step: float, rtol: float
 
 
 def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, psi0=None,
-           actuated: tuple[str, ...] = (), torque: np.ndarray | None = None) -> Trajectory:
+           actuated: tuple[str, ...] = (), torque: np.ndarray | None = None,
+           desired: np.ndarray | None = None) -> Trajectory:
     """Map post-capture coordinates to VMS and satellite states, with energy and momenta."""
     rows = [dynamics.vms_state(q, v) + dynamics.satellite_state(q, v) for q, v in zip(Q, V)]
     p, pdot, psi, psidot = (np.array(col) for col in zip(*rows))
@@ -70,5 +71,6 @@ def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, p
         impact=hit,
         actuated=actuated,
         torque=torque,
+        desired=desired,
         extra={"q": np.asarray(Q), "v": np.asarray(V), "coordinates": dynamics.coordinate_names},
     )

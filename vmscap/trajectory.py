@@ -36,7 +36,20 @@ class Trajectory:
     impact: ImpactResult | None = None
     actuated: tuple[str, ...] = ()
     torque: np.ndarray | None = None
+    desired: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+
+    def actuated_index(self) -> list[int]:
+        return [self.coordinate_names.index(a) for a in self.actuated]
+
+    def peaks(self) -> dict[str, tuple[float, float]]:
+        """Per actuated coordinate: (peak deviation q - q_d, time of the peak), the peak located
+        between samples by a parabola through the largest sample and its neighbours."""
+        out = {}
+        for j, (name, i) in enumerate(zip(self.actuated, self.actuated_index())):
+            dev = self.p[:, i] - self.desired[:, j]
+            out[name] = _peak(self.t, dev)
+        return out
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Header names and the matching (N, k) table written by `to_csv`."""
@@ -61,3 +74,24 @@ class Trajectory:
         from .figures import plot_coordinates
 
         return plot_coordinates(self, path)
+
+    def plot_torques(self, path: str | Path) -> Path:
+        """The controller's torques against time (controlled runs only)."""
+        from .figures import plot_torques
+
+        if self.torque is None:
+            raise ValueError("this trajectory ran without a controller: no torques to plot")
+        return plot_torques(self, path)
+
+
+def _peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    k = int(np.argmax(np.abs(y)))
+    if 0 < k < len(y) - 1:
+        y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+        denom = y0 - 2 * y1 + y2
+        if denom != 0:
+            s = 0.5 * (y0 - y2) / denom  # vertex offset in samples, in (-1, 1)
+            if abs(s) < 1:
+                h = t[k + 1] - t[k]
+                return float(y1 - 0.25 * (y0 - y2) * s), float(t[k] + s * h)
+    return float(y[k]), float(t[k])

@@ -1,0 +1,134 @@
+"""Computed-torque control after the capture, with the unactuated coordinates eliminated.
+
+Partition the post-capture coordinates into actuated r and unactuated t (eq. 4.22):
+
+    [M_tt M_tr] [q_t-ddot]   [C_t]   [0]
+    [M_rt M_rr] [q_r-ddot] + [C_r] = [u]
+
+Eliminating q_t-ddot = -M_tt^-1 (M_tr q_r-ddot + C_t) (4.23) leaves M~ q_r-ddot + C~ = u (4.24) with
+the Schur complements M~ = M_rr - M_rt M_tt^-1 M_tr and C~ = C_r - M_rt M_tt^-1 C_t (4.25). The
+feedback-linearising law (4.30)
+
+    u = M^[q_d-ddot + K_d (q_d-dot - q-dot) + K_p (q_d - q)] + C^
+
+with M^, C^ from the controller's own model (a guessed satellite mass, chapter 5) makes the error
+obey e-ddot + K_d e-dot + K_p e = 0 (4.31) when the model is exact. K_d = 2 xi sqrt(K_p) (4.34).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+#: desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates
+Desired = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def reduced_dynamics(M: np.ndarray, C: np.ndarray, actuated: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """M~ and C~ of eq. (4.25) for the actuated indices; every other coordinate is unactuated."""
+    r = np.asarray(actuated, int)
+    t = np.setdiff1d(np.arange(M.shape[0]), r)
+    if t.size == 0:
+        return M[np.ix_(r, r)], C[r]
+    M_rt = M[np.ix_(r, t)]
+    X = np.linalg.solve(M[np.ix_(t, t)], np.column_stack([M[np.ix_(t, r)], C[t]]))  # M_tt^-1 [M_tr, C_t]
+    return M[np.ix_(r, r)] - M_rt @ X[:, :-1], C[r] - M_rt @ X[:, -1]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Diagonal gains on the actuated coordinates."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+
+    @classmethod
+    def from_damping(cls, kp, damping_ratio, n: int) -> "Gains":
+        """K_d = 2 xi sqrt(K_p), eq. (4.34); kp and xi are scalars or one value per coordinate."""
+        kp = np.broadcast_to(np.asarray(kp, float), (n,)).copy()
+        xi = np.broadcast_to(np.asarray(damping_ratio, float), (n,))
+        return cls(kp, 2.0 * xi * np.sqrt(kp))
+
+    @property
+    def natural_frequency(self) -> np.ndarray:
+        return np.sqrt(self.kp)
+
+    @property
+    def damping_ratio(self) -> np.ndarray:
+        return self.kd / (2.0 * np.sqrt(self.kp))
+
+
+def hold(q_d: np.ndarray) -> Desired:
+    """The desired motion of the thesis: stay at q_d, at rest."""
+    q_d = np.asarray(q_d, float).copy()
+    zero = np.zeros_like(q_d)
+    return lambda t: (q_d, zero, zero)
+
+
+class ComputedTorque:
+    """The law (4.30) on the actuated coordinates of a post-capture model (the controller's model).
+
+    `model` has `mass_matrix(q)` and `bias(q, v)` in its coordinates; `actuated` are indices into
+    them. Call it with the controller model's (t, q, v) to get u on the actuated coordinates.
+    """
+
+    def __init__(self, model, actuated: Sequence[int], gains: Gains, desired: Desired):
+        self.model = model
+        self.actuated = np.asarray(actuated, int)
+        self.gains = gains
+        self.desired = desired
+
+    def __call__(self, t: float, q, v) -> np.ndarray:
+        M_hat, C_hat = reduced_dynamics(self.model.mass_matrix(q), self.model.bias(q, v), self.actuated)
+        q_d, qd_d, qdd_d = self.desired(t)
+        r = self.actuated
+        command = qdd_d + self.gains.kd * (qd_d - v[r]) + self.gains.kp * (q_d - q[r])
+        return M_hat @ command + C_hat
+
+
+def error_response(e0, edot0, kp: float, kd: float, t) -> np.ndarray:
+    """Closed-form solution of e-ddot + kd e-dot + kp e = 0 (4.31), for every damping regime."""
+    t = np.asarray(t, float)
+    wn = np.sqrt(kp)
+    xi = kd / (2 * wn)
+    if np.isclose(xi, 1.0, rtol=1e-12, atol=0):
+        return (e0 + (edot0 + wn * e0) * t) * np.exp(-wn * t)
+    if xi < 1:
+        wd = wn * np.sqrt(1 - xi**2)
+        return np.exp(-xi * wn * t) * (e0 * np.cos(wd * t) + (edot0 + xi * wn * e0) / wd * np.sin(wd * t))
+    s1, s2 = -wn * (xi - np.sqrt(xi**2 - 1)), -wn * (xi + np.sqrt(xi**2 - 1))
+    a = (edot0 - s2 * e0) / (s1 - s2)
+    return a * np.exp(s1 * t) + (e0 - a) * np.exp(s2 * t)
+
+
+class ControlLoop:
+    """Torques on the plant from a computed-torque law that runs on its own model.
+
+    The plant and the controller's model may differ in the satellite's mass (a guess) and even in
+    the capture model; the controller reads the plant's state through the VMS and satellite states
+    both models share, and its torques act on the same named coordinates of the plant.
+    """
+
+    def __init__(self, plant, model, actuated: Sequence[str], gains: Gains, desired: Desired):
+        for name in actuated:
+            if name not in plant.coordinate_names or name not in model.coordinate_names:
+                raise ValueError(f"cannot actuate {name!r}: not a coordinate of the post-capture model")
+        self.plant, self.model = plant, model
+        self.actuated = tuple(actuated)
+        self._plant_idx = np.array([plant.coordinate_names.index(n) for n in actuated])
+        self.law = ComputedTorque(model, [model.coordinate_names.index(n) for n in actuated], gains, desired)
+        self._same = plant is model or (plant.capture == model.capture and plant.coordinate_names == model.coordinate_names)
+
+    def control(self, t: float, q, v) -> np.ndarray:
+        """u (k,) on the actuated coordinates, from the plant's state."""
+        if not self._same:
+            q, v = self.model.state_from(*self.plant.vms_state(q, v), *self.plant.satellite_state(q, v))
+        return self.law(t, q, v)
+
+    def __call__(self, t: float, q, v) -> np.ndarray:
+        """Generalized forces on every plant coordinate: u on the actuated ones, zero elsewhere."""
+        tau = np.zeros(self.plant.nv)
+        tau[self._plant_idx] = self.control(t, q, v)
+        return tau
