@@ -22,8 +22,8 @@ from .models import captured_tree
 
 def _pinv_rate(A: np.ndarray, A_dot: np.ndarray) -> np.ndarray:
     """d/dt of A^+ = A^T (A A^T)^-1 for A of full row rank."""
-    A_pinv = np.linalg.pinv(A)
-    AAt_inv = A_pinv.T @ A_pinv
+    AAt_inv = np.linalg.inv(A @ A.T)
+    A_pinv = A.T @ AAt_inv
     return -A_pinv @ A_dot @ A_pinv + (np.eye(A.shape[1]) - A_pinv @ A) @ A_dot.T @ AAt_inv
 
 
@@ -51,30 +51,37 @@ class PinvCapture:
         pos, rot = self.vms.frame_placement(self.vms.ee_frame, p)
         return self.satellite.pose_at(pos, rot @ self._offset)
 
-    def _terms(self, p, pdot):
+    def _projection(self, p):
+        """psi(p), J, J_O, J_O^+ and P = J_O^+ J of eq. (4.9) at a configuration."""
         psi = self.satellite_pose(p)
         J = self.vms.ee_jacobian(p)
         J_O = self.satellite.contact_jacobian(psi)
-        J_O_pinv = np.linalg.pinv(J_O)
-        return psi, J, J_O, J_O_pinv
+        J_O_pinv = J_O.T @ np.linalg.inv(J_O @ J_O.T)  # J_O has full row rank: its rows are [I | s]
+        return psi, J, J_O, J_O_pinv, J_O_pinv @ J
+
+    def dynamics(self, p, pdot) -> tuple[np.ndarray, np.ndarray]:
+        """M' and C' of eq. (4.19) together:
+        M' = M + P^T M_O P,  C' = C + P^T M_O (d/dt(J_O^+) J p-dot + J_O^+ J-dot p-dot) + J^T J_O^+T C_O."""
+        p, pdot = np.asarray(p, float), np.asarray(pdot, float)
+        psi, J, J_O, J_O_pinv, P = self._projection(p)
+        M_O = self.satellite.mass_matrix(psi)
+        psidot = self._tied_satellite_velocity(p, pdot, psi)
+        J_O_dot = self.satellite.frame_jacobian_rate(self.satellite.contact_frame, psi, psidot, rows=(0, 1))
+        drift = _pinv_rate(J_O, J_O_dot) @ J @ pdot + J_O_pinv @ self.vms.ee_drift(p, pdot)
+        M = self.vms.mass_matrix(p) + P.T @ M_O @ P
+        C = self.vms.bias(p, pdot) + P.T @ (M_O @ drift + self.satellite.bias(psi, psidot))
+        return M, C
 
     def mass_matrix(self, p) -> np.ndarray:
-        psi, J, _, J_O_pinv = self._terms(p, None)
-        P = J_O_pinv @ J
+        psi, *_, P = self._projection(p)
         return self.vms.mass_matrix(p) + P.T @ self.satellite.mass_matrix(psi) @ P
 
     def bias(self, p, pdot) -> np.ndarray:
-        """C' of eq. (4.19): C + P^T M_O (d/dt(J_O^+) J p-dot + J_O^+ J-dot p-dot) + J^T J_O^+T C_O."""
-        psi, J, J_O, J_O_pinv = self._terms(p, pdot)
-        P = J_O_pinv @ J
-        psidot = self._tied_satellite_velocity(p, pdot, psi)
-        J_O_dot = self.satellite.frame_jacobian_rate(self.satellite.contact_frame, psi, psidot, rows=(0, 1))
-        M_O = self.satellite.mass_matrix(psi)
-        drift = _pinv_rate(J_O, J_O_dot) @ J @ pdot + J_O_pinv @ self.vms.ee_drift(p, pdot)
-        return self.vms.bias(p, pdot) + P.T @ (M_O @ drift + self.satellite.bias(psi, psidot))
+        return self.dynamics(p, pdot)[1]
 
     def forward_dynamics(self, p, pdot, tau) -> np.ndarray:
-        return np.linalg.solve(self.mass_matrix(p), tau - self.bias(p, pdot))
+        M, C = self.dynamics(p, pdot)
+        return np.linalg.solve(M, tau - C)
 
     def _tied_satellite_velocity(self, p, pdot, psi) -> np.ndarray:
         """Time derivative of psi(p) under the tie (4.21): the satellite moves rigidly with the
@@ -94,8 +101,8 @@ class PinvCapture:
 
     def satellite_state(self, q, v):
         """psi(p) and the thesis's psi-dot = J_O^+ J p-dot, eq. (4.14)."""
-        psi, J, _, J_O_pinv = self._terms(q, v)
-        return psi, J_O_pinv @ J @ np.asarray(v, float)
+        psi, *_, P = self._projection(q)
+        return psi, P @ np.asarray(v, float)
 
 
 class TreeCapture:
@@ -125,6 +132,9 @@ class TreeCapture:
 
     def bias(self, q, v) -> np.ndarray:
         return self.tree.bias(q, v)
+
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        return self.tree.mass_matrix(q), self.tree.bias(q, v)
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         return self.tree.forward_dynamics(q, v, tau)

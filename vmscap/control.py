@@ -26,15 +26,27 @@ import numpy as np
 Desired = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
+class Partition:
+    """Actuated (r) and unactuated (t) index sets of n coordinates, with their block indexers."""
+
+    def __init__(self, n: int, actuated: Sequence[int]):
+        self.r = np.asarray(actuated, int)
+        self.t = np.setdiff1d(np.arange(n), self.r)
+        self.rr, self.rt = np.ix_(self.r, self.r), np.ix_(self.r, self.t)
+        self.tt, self.tr = np.ix_(self.t, self.t), np.ix_(self.t, self.r)
+
+    def reduce(self, M: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M~ and C~ of eq. (4.25)."""
+        if self.t.size == 0:
+            return M[self.rr], C[self.r]
+        M_rt = M[self.rt]
+        X = np.linalg.solve(M[self.tt], np.column_stack([M[self.tr], C[self.t]]))  # M_tt^-1 [M_tr, C_t]
+        return M[self.rr] - M_rt @ X[:, :-1], C[self.r] - M_rt @ X[:, -1]
+
+
 def reduced_dynamics(M: np.ndarray, C: np.ndarray, actuated: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
     """M~ and C~ of eq. (4.25) for the actuated indices; every other coordinate is unactuated."""
-    r = np.asarray(actuated, int)
-    t = np.setdiff1d(np.arange(M.shape[0]), r)
-    if t.size == 0:
-        return M[np.ix_(r, r)], C[r]
-    M_rt = M[np.ix_(r, t)]
-    X = np.linalg.solve(M[np.ix_(t, t)], np.column_stack([M[np.ix_(t, r)], C[t]]))  # M_tt^-1 [M_tr, C_t]
-    return M[np.ix_(r, r)] - M_rt @ X[:, :-1], C[r] - M_rt @ X[:, -1]
+    return Partition(M.shape[0], actuated).reduce(M, C)
 
 
 @dataclass(frozen=True)
@@ -79,9 +91,10 @@ class ComputedTorque:
         self.actuated = np.asarray(actuated, int)
         self.gains = gains
         self.desired = desired
+        self._partition = Partition(model.nv, self.actuated)
 
     def __call__(self, t: float, q, v) -> np.ndarray:
-        M_hat, C_hat = reduced_dynamics(self.model.mass_matrix(q), self.model.bias(q, v), self.actuated)
+        M_hat, C_hat = self._partition.reduce(*self.model.dynamics(q, v))
         q_d, qd_d, qdd_d = self.desired(t)
         r = self.actuated
         command = qdd_d + self.gains.kd * (qd_d - v[r]) + self.gains.kp * (q_d - q[r])

@@ -7,7 +7,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,7 @@ from .engine import PlanarVMS, Satellite, System
 from .errors import ScenarioError
 from .impact import ImpactResult, impact
 from .models import build_satellite, build_vms, default_scenario
-from .simulate import integrate, sample
+from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory
 
 #: How far the satellite's given contact point may be from the end-effector at capture (m).
@@ -39,6 +39,7 @@ class Scenario:
     pdot0: np.ndarray
     psi0: np.ndarray
     psidot0: np.ndarray
+    _variants: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "Scenario":
@@ -85,7 +86,8 @@ class Scenario:
         return self._replace_spec(self.spec.with_control(**changes))
 
     def _replace_spec(self, spec: ScenarioSpec) -> "Scenario":
-        return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0)
+        return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0,
+                        self._variants)
 
     def controller(self, plant, control: ControlSpec | None = None) -> ControlLoop:
         """The computed-torque loop of a [control] spec (default: the scenario's) around `plant`."""
@@ -108,12 +110,47 @@ class Scenario:
         if control.guess_mass is None and capture == plant.capture:
             model = plant  # the exact model
         else:
-            guess = self if control.guess_mass is None else Scenario.from_spec(self.spec.with_satellite_mass(control.guess_mass))
+            guess = self.with_satellite(mass=control.guess_mass)
             model = captured_dynamics(guess.vms, guess.satellite, self.p0, self.psi0, capture)
         index = [vms_names.index(a) for a in control.actuated]
         target = self.p0[index] if control.desired_position is None else np.array(control.desired_position)
         gains = Gains.from_damping(control.kp, control.damping_ratio, k)
         return ControlLoop(plant, model, control.actuated, gains, hold(target))
+
+    def with_satellite(self, mass: float | None = None, velocity=None) -> "Scenario":
+        """The same case with another satellite mass (kg) and/or pre-impact velocity (x_O-dot, y_O-dot, theta_O-dot)."""
+        sc = self
+        if mass is not None and mass != self.satellite.mass:
+            sc = self._variants.get(mass)
+            if sc is None:  # cached: identification asks for the same masses again and again
+                sc = Scenario.from_spec(self.spec.with_satellite_mass(mass))
+                if len(self._variants) > 64:
+                    self._variants.clear()
+                self._variants[mass] = sc
+        if velocity is not None:
+            velocity = np.asarray(velocity, float)
+            if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):
+                raise ValueError(f"satellite velocity must be 3 finite numbers, got {velocity!r}")
+            sc = replace(sc, psidot0=velocity.copy())
+        return sc
+
+    def run(self, times=None, capture: str | None = None, restitution: float | None = None,
+            control: ControlSpec | bool | None = None, **settings):
+        """Impact and post-capture integration without post-processing: (hit, dynamics, loop, t, Q, V).
+
+        Q, V are the post-capture model's coordinates and rates at `times` (default: every
+        output_step up to duration). `simulate` turns them into a Trajectory.
+        """
+        sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
+        if control is None:
+            control = self.spec.control
+        hit = impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
+        dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
+        loop = self.controller(dynamics, control) if control else None
+        q0, v0 = dynamics.initial_state(hit)
+        times = time_grid(sim.duration, sim.output_step) if times is None else times
+        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop)
+        return hit, dynamics, loop, t, Q, V
 
     def simulate(self, capture: str | None = None, duration: float | None = None,
                  restitution: float | None = None, control: ControlSpec | bool | None = None,
@@ -123,15 +160,8 @@ class Scenario:
         control: None runs the scenario's [control] if it has one (free motion otherwise); False
         runs free motion; a ControlSpec runs that controller.
         """
-        sim = self.spec.with_simulation(capture=capture, duration=duration, restitution=restitution,
-                                        **settings).simulation
-        if control is None:
-            control = self.spec.control
-        hit = impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
-        dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
-        loop = self.controller(dynamics, control) if control else None
-        q0, v0 = dynamics.initial_state(hit)
-        t, Q, V = integrate(dynamics, q0, v0, sim.duration, sim.output_step, sim.rtol, sim.atol, torque=loop)
+        hit, dynamics, loop, t, Q, V = self.run(capture=capture, duration=duration, restitution=restitution,
+                                                control=control, **settings)
         if loop is None:
             return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0)
         torque = np.array([loop.control(ti, q, v) for ti, q, v in zip(t, Q, V)])

@@ -22,10 +22,16 @@ from .trajectory import Trajectory
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
-def integrate(dynamics, q0, v0, duration: float, output_step: float, rtol: float, atol: float,
+def time_grid(duration: float, output_step: float) -> np.ndarray:
+    """Sample times 0, step, ..., duration (the last step adjusted to land on `duration`)."""
+    return np.linspace(0.0, duration, max(1, int(round(duration / output_step))) + 1)
+
+
+def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
               torque: TorqueLaw | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Integrate M q-ddot + C = tau from (q0, v0) over [0, duration]; samples every output_step."""
+    """Integrate M q-ddot + C = tau from (q0, v0) at t = times[0]; sample at `times` (increasing)."""
     n = len(q0)
+    times = np.asarray(times, float)
     zero = np.zeros(n)
 
     def rhs(t, x):
@@ -33,9 +39,7 @@ def integrate(dynamics, q0, v0, duration: float, output_step: float, rtol: float
         tau = zero if torque is None else torque(t, q, v)
         return np.concatenate([v, dynamics.forward_dynamics(q, v, tau)])
 
-    steps = max(1, int(round(duration / output_step)))
-    t_eval = np.linspace(0.0, duration, steps + 1)
-    sol = solve_ivp(rhs, (0.0, duration), np.concatenate([q0, v0]), method="DOP853", t_eval=t_eval,
+    sol = solve_ivp(rhs, (times[0], times[-1]), np.concatenate([q0, v0]), method="DOP853", t_eval=times,
                     rtol=rtol, atol=atol)
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         t_fail = sol.t[-1] if sol.t.size else 0.0

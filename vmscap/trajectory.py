@@ -48,7 +48,7 @@ class Trajectory:
         out = {}
         for j, (name, i) in enumerate(zip(self.actuated, self.actuated_index())):
             dev = self.p[:, i] - self.desired[:, j]
-            out[name] = _peak(self.t, dev)
+            out[name] = find_peak(self.t, dev)
         return out
 
     def columns(self) -> tuple[list[str], np.ndarray]:
@@ -84,7 +84,8 @@ class Trajectory:
         return plot_torques(self, path)
 
 
-def _peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(value, time) of the largest |y|, refined between samples by a parabola through it and its neighbours."""
     k = int(np.argmax(np.abs(y)))
     if 0 < k < len(y) - 1:
         y0, y1, y2 = y[k - 1], y[k], y[k + 1]

@@ -1,0 +1,104 @@
+"""Recover the satellite's mass and pre-impact velocity from the joint motion after the capture.
+
+    >>> meas = simulate_measurements(sc, guess_mass=2000.0, noise=0.005, seed=1)
+    >>> est = identify(sc, meas, guess_mass=2000.0, method="nonlinear")
+
+Methods: the thesis's decoupled ones (§5.1: position-roots, mass-fit, derivative-roots,
+damping-fit) and coupled ones (§5.2: coupled-continuous, coupled-discrete) on the linearised model
+(5.3)-(5.7), and ``nonlinear`` on the full model. Each retrieves the velocity too (5.24)-(5.25).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..config import ControlSpec
+from ..errors import UserError
+from . import coupled, decoupled
+from .data import Measurements, read_csv, simulate_measurements
+from .estimate import Estimate, fit_std, moving_joints, rates_at_impact, require_motion
+from .linearised import LinearModel, linearise
+from .nonlinear import fit as nonlinear_fit
+from .velocity import retrieve_velocity
+
+LINEAR_METHODS = (*decoupled.METHODS, "coupled-continuous", "coupled-discrete")
+METHODS = (*LINEAR_METHODS, "nonlinear")
+
+__all__ = ["METHODS", "Estimate", "LinearModel", "Measurements", "identify", "linearise", "read_csv",
+           "simulate_measurements"]
+
+
+def _control(scenario, guess_mass: float, control: ControlSpec | None) -> ControlSpec:
+    control = control or scenario.spec.control
+    if control is None:
+        raise UserError(f"{scenario.spec.path}: identification needs the controller that ran: add a [control] table")
+    return scenario.spec.with_control(**{**control.__dict__, "guess_mass": guess_mass}).control
+
+
+def identify(scenario, meas: Measurements, guess_mass: float, method: str = "nonlinear", *,
+             capture: str | None = None, control: ControlSpec | None = None, points: int = 5) -> Estimate:
+    """Estimate the satellite's mass (and velocity) from measurements after the capture.
+
+    scenario: the capture case (geometry, VMS, satellite shape; its mass is what is sought and is
+    not used). guess_mass: the mass inside the controller that ran. capture: the capture model the
+    fit assumes (default: the scenario's). points: N_p of coupled-discrete.
+    """
+    if method not in METHODS:
+        raise UserError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
+    start = time.perf_counter()
+    control = _control(scenario, guess_mass, control)
+    capture = capture or scenario.spec.simulation.capture
+    base = scenario.vms.coordinate_names[:3]
+    arm = [n for n in meas.names if n not in base and n in control.actuated]
+    if not arm:
+        raise UserError(f"the measurements ({', '.join(meas.names)}) hold no actuated arm joint "
+                        f"({', '.join(a for a in control.actuated if a not in base)})")
+    moved = require_motion(meas, arm, method)
+    rates = rates_at_impact(meas, meas.names)
+    details: dict = {"moving_joints": moved, "rates_at_impact": rates}
+    if method == "nonlinear":
+        start_mass = guess_mass
+        try:
+            start_mass = _linear_estimate(scenario, meas, guess_mass, control, capture, "coupled-continuous",
+                                          rates, moved, points)[0]
+        except (UserError, ValueError):
+            pass  # the guessed mass is a start too
+        start_velocity = retrieve_velocity(scenario, start_mass, capture, rates).values
+        theta0 = [start_mass, *(0.0 if v is None else v for v in start_velocity)]
+        mass, std, velocity, more = nonlinear_fit(scenario, meas, control, capture, theta0)
+        details.update(more, start=theta0)
+    else:
+        mass, std, per_joint = _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points)
+        details["per_joint"] = per_joint
+        velocity = retrieve_velocity(scenario, mass, capture, rates)
+    return Estimate(method, mass, std, velocity, time.perf_counter() - start, details)
+
+
+def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points):
+    model = linearise(scenario, guess_mass, control, capture)
+    t = meas.t
+    if method in decoupled.METHODS:
+        y = {n: meas.channel(n) for n in model.names if n in moved}
+        per_joint = decoupled.METHODS[method](model, t, y, rates)
+        found = {n: m for n, m in per_joint.items() if m is not None and m > 0}
+        if not found:
+            raise UserError(f"{method}: no mass solves the decoupled equation for the moving joints "
+                            f"({', '.join(y)}); try another method")
+        mass = float(np.mean(list(found.values())))
+        std = None
+        if method == "mass-fit":
+            stds = []
+            for i, n in enumerate(model.names):
+                if n in found:
+                    res = lambda m, i=i, n=n: model.decoupled_response(i, m, t, rates[n]) - y[n]  # noqa: E731
+                    stds.append(fit_std(res, found[n], 1e-6 * found[n]))
+            std = None if any(s is None for s in stds) else float(np.sqrt(np.sum(np.square(stds))) / len(stds))
+        return mass, std, per_joint
+    y = {n: meas.channel(n) for n in model.names}
+    if method == "coupled-continuous":
+        mass, residual = coupled.continuous(model, t, y, rates)
+    else:
+        mass, residual = coupled.discrete(model, t, y, rates, points)
+    return mass, fit_std(residual, mass, 1e-6 * mass), {}

@@ -1,0 +1,163 @@
+"""Measurements after the capture: joint angles q(t), simulated or read from a CSV file.
+
+The time origin is the impact: the first sample is at t = 0, in the capture configuration.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ControlSpec
+from ..errors import ScenarioError, UserError
+
+#: The fewest samples a file may hold: enough for a rate at t = 0 and a fit.
+MIN_SAMPLES = 20
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """Sampled channels (VMS coordinate names, e.g. ("q1", "q2")) at times t (s since the impact)."""
+
+    t: np.ndarray
+    names: tuple[str, ...]
+    values: np.ndarray  # (N, k)
+    source: str = "simulated"
+    noise: float | None = None  # the standard deviation that was added, when simulated
+    truth: dict | None = None  # true mass and velocity, when simulated
+
+    def channel(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]
+
+    def to_csv(self, path) -> Path:
+        from ..safeio import atomic_write
+
+        rows = [",".join(("t", *self.names))]
+        rows += [",".join(f"{x:.17g}" for x in (ti, *row)) for ti, row in zip(self.t, self.values)]
+        return atomic_write(Path(path), "\n".join(rows) + "\n")
+
+
+def simulate_measurements(scenario, guess_mass: float, *, channels=None, noise: float = 0.0, seed: int | None = None,
+                          capture: str | None = None, control: ControlSpec | None = None, times=None) -> Measurements:
+    """Joint angles after a capture: the plant with the scenario's (true) mass, the controller with
+    `guess_mass`, optional white noise N(0, noise^2) with a seed (the thesis: 0.005 rad, Fig. 5.3).
+
+    channels: VMS coordinates to measure (default: the actuated ones that are not the base's).
+    """
+    control = control or scenario.spec.control
+    if control is None:
+        raise UserError(f"{scenario.spec.path}: identification needs a [control] table (the controller that ran)")
+    control = scenario.spec.with_control(**{**control.__dict__, "guess_mass": guess_mass}).control
+    names = tuple(channels) if channels else default_channels(scenario, control)
+    _check_channels(scenario, names)
+    _, dynamics, _, t, Q, V = scenario.run(times=times, capture=capture, control=control)
+    index = [scenario.vms.coordinate_names.index(n) for n in names]
+    values = np.array([dynamics.vms_state(q, v)[0][index] for q, v in zip(Q, V)])
+    if noise > 0:
+        values = values + np.random.default_rng(seed).normal(0.0, noise, values.shape)
+    truth = {"mass": scenario.satellite.mass, "satellite_velocity": scenario.psidot0.tolist()}
+    return Measurements(t, names, values, "simulated", noise, truth)
+
+
+def default_channels(scenario, control: ControlSpec) -> tuple[str, ...]:
+    """The actuated arm joints: what a robot's encoders measure."""
+    base = base_coordinates(scenario)
+    return tuple(a for a in control.actuated if a not in base)
+
+
+def base_coordinates(scenario) -> tuple[str, ...]:
+    """The base's planar chain (x_b, y_b, theta0): the first three coordinates of the planar VMS."""
+    return scenario.vms.coordinate_names[:3]
+
+
+def _check_channels(scenario, names) -> None:
+    known = scenario.vms.coordinate_names
+    for n in names:
+        if n not in known:
+            raise UserError(f"measurement channel {n!r} is not a VMS coordinate; expected some of {', '.join(known)}")
+
+
+def read_csv(path: str | Path, scenario=None) -> Measurements:
+    """A user's measurements: header `t,q1,q2,...` (VMS coordinate names), t from 0, increasing."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a directory, expected a CSV file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot be read as text ({exc})") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise UserError(f"{path}: empty file; expected a header row t,q1,q2,... and samples")
+    header = [h.strip() for h in rows[0]]
+    if header[0] != "t":
+        raise UserError(f"{path}: line 1: expected a header row starting with 't' (e.g. t,q1,q2), got {','.join(header)[:60]!r}")
+    names = tuple(header[1:])
+    if not names:
+        raise UserError(f"{path}: line 1: the header names no channel after 't'")
+    if len(set(names)) != len(names):
+        raise UserError(f"{path}: line 1: a channel is named twice in {','.join(header)!r}")
+    if scenario is not None:
+        known = scenario.vms.coordinate_names
+        for n in names:
+            if n not in known:
+                raise UserError(f"{path}: line 1: column {n!r} is not a VMS coordinate; expected some of {', '.join(known)}")
+    data = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise UserError(f"{path}: line {lineno}: expected {len(header)} values, got {len(row)}")
+        values = []
+        for name, cell in zip(header, row):
+            try:
+                x = float(cell)
+            except ValueError:
+                raise UserError(f"{path}: line {lineno}: column {name} = {cell.strip()[:30]!r}: expected a number") from None
+            if not math.isfinite(x):
+                raise UserError(f"{path}: line {lineno}: column {name} = {cell.strip()!r}: expected a finite number")
+            values.append(x)
+        data.append(values)
+    if len(data) < MIN_SAMPLES:
+        raise UserError(f"{path}: {len(data)} samples; expected at least {MIN_SAMPLES}")
+    table = np.array(data)
+    t = table[:, 0]
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise UserError(f"{path}: line {k + 3}: t = {t[k + 1]:g} after t = {t[k]:g}: time must increase")
+    if abs(t[0]) > 1e-9 * max(1.0, t[-1]):
+        raise UserError(f"{path}: line 2: t = {t[0]:g}: the first sample must be at the impact, t = 0")
+    return Measurements(t - t[0], names, table[:, 1:], str(path))
+
+
+def check_guess(guess_mass, key: str = "--guess-mass") -> float:
+    """The controller's guessed mass: a finite number > 0."""
+    from ..config import as_float
+
+    try:
+        return as_float(None, key, guess_mass, positive=True)
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
+
+
+def initial_rates(t: np.ndarray, values: np.ndarray, points: int = 11, degree: int = 4) -> np.ndarray:
+    """Rates at t = 0 of each column: derivative of a least-squares polynomial through the first
+    samples (the post-impact velocities the thesis reads off the data, §5.1.2, §5.3)."""
+    n = min(points, len(t))
+    tau = t[:n] / t[n - 1]
+    coeffs = np.polynomial.polynomial.polyfit(tau, values[:n], min(degree, n - 2))
+    return coeffs[1] / t[n - 1]
+
+
+def noise_level(values: np.ndarray) -> float:
+    """Robust estimate of white measurement noise: MAD of fourth differences (smooth motion has
+    almost none), scaled for a Gaussian (var of the 4th difference = 70 sigma^2)."""
+    d4 = np.diff(values, n=4, axis=0)
+    if d4.size == 0:
+        return 0.0
+    return float(np.median(np.abs(d4 - np.median(d4, axis=0))) / 0.6745 / np.sqrt(70.0))

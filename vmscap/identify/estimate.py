@@ -1,0 +1,87 @@
+"""The result of an identification, and what every method shares: which joints moved, the rates
+at t = 0, the residual-based uncertainty of a least-squares fit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import NotIdentifiable
+from .data import Measurements, initial_rates, noise_level
+from .velocity import VelocityEstimate
+
+#: A joint whose largest excursion is below max(this, 10 x the noise level) has not moved.
+MOTION_FLOOR = 1e-9
+
+
+@dataclass(frozen=True)
+class Estimate:
+    method: str
+    mass: float
+    mass_std: float | None
+    velocity: VelocityEstimate
+    wall_s: float = 0.0
+    details: dict = field(default_factory=dict)
+
+    @property
+    def satellite_velocity(self):
+        return self.velocity.values
+
+    def to_dict(self) -> dict:
+        out = {"method": self.method, "mass": self.mass, "mass_std": self.mass_std}
+        out.update(self.velocity.to_dict())
+        out["wall_s"] = self.wall_s
+        out["details"] = _plain(self.details)
+        return out
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def moving_joints(meas: Measurements, names) -> list[str]:
+    """The channels among `names` that moved after the impact more than the noise can explain."""
+    out = []
+    for n in names:
+        y = meas.channel(n)
+        floor = max(MOTION_FLOOR, 10.0 * noise_level(y[:, None]))
+        if np.max(np.abs(y - y[0])) > floor:
+            out.append(n)
+    return out
+
+
+def require_motion(meas: Measurements, names, method: str) -> list[str]:
+    moved = moving_joints(meas, names)
+    if not moved:
+        excursion = max(float(np.max(np.abs(meas.channel(n) - meas.channel(n)[0]))) for n in names)
+        raise NotIdentifiable(
+            f"{method}: the joints {', '.join(names)} do not move after the impact (largest excursion "
+            f"{excursion:.3g} rad, within the noise): the data carry no information about the mass. The impact "
+            "is along a singular direction of the arm (e.g. q1 = q2 = 0 with a north-to-south approach, §6.1)")
+    return moved
+
+
+def rates_at_impact(meas: Measurements, names) -> dict[str, float]:
+    rates = initial_rates(meas.t, np.column_stack([meas.channel(n) for n in names]))
+    return dict(zip(names, map(float, rates)))
+
+
+def fit_std(residual, x: float, step: float) -> float | None:
+    """Standard error of a one-parameter least-squares fit: sigma^2 (J^T J)^-1, sigma^2 from the
+    residual, J by central differences."""
+    r0 = residual(x)
+    J = (residual(x + step) - residual(x - step)) / (2 * step)
+    dof = r0.size - 1
+    if dof <= 0 or not np.any(J):
+        return None
+    sigma2 = float(r0 @ r0) / dof
+    return float(np.sqrt(sigma2 / float(J @ J)))
