@@ -52,6 +52,31 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--damping-ratio", type=numbers, metavar="XI[,XI...]",
                      help="damping ratio xi >= 0, K_d = 2 xi sqrt(K_p); several values compare runs (Figs 4.5, 4.6)")
     ctl.add_argument("--guess-mass", type=float, metavar="M", help="satellite mass inside the controller, kg (> 0)")
+
+    from .identify import METHODS
+
+    idf = subs.add_parser("identify", help="recover the satellite's mass and pre-impact velocity from joint motion",
+                          description="Identify the satellite's mass and pre-impact velocity from the joint angles "
+                                      "after the capture: simulated from the scenario (plant with its true mass, "
+                                      "controller with --guess-mass), or read from --data.")
+    idf.add_argument("scenario", nargs="?", default=None,
+                     help="scenario TOML with a [control] table (default: the thesis's Simulation 1 with control)")
+    idf.add_argument("--guess-mass", type=float, metavar="M",
+                     help="satellite mass inside the controller that ran, kg (default: the scenario's control.guess_mass)")
+    idf.add_argument("--method", default="nonlinear", choices=METHODS, help="identification method (default: nonlinear)")
+    idf.add_argument("--capture", choices=CAPTURE_MODELS, help="capture model of the data and of the fit (default: the scenario's)")
+    idf.add_argument("--data", type=Path, metavar="FILE", help="measured joint angles, CSV with header t,q1,q2,... (t from 0)")
+    idf.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help="white noise added to simulated data, rad")
+    idf.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the noise")
+    idf.add_argument("--channels", type=names, metavar="NAMES",
+                     help="simulated channels, e.g. q1,q2 (default: the actuated arm joints) or x_b,y_b,theta0,q1,q2")
+    idf.add_argument("--points", type=int, default=5, metavar="NP", help="N_p of coupled-discrete (default 5)")
+    idf.add_argument("--initial-rates", choices=("data", "fit"), default="data",
+                     help="linearised methods: read the rates at t = 0 off the data (the thesis) or fit them")
+    idf.add_argument("--resolution", type=float, default=1e-5, metavar="RAD",
+                     help="sensor resolution: motion below 10 x max(noise, resolution) is no information (default 1e-5)")
+    idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
+    idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return parser
 
 
@@ -188,7 +213,66 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate}
+def cmd_identify(args) -> int:
+    from .identify import identify, read_csv, simulate_measurements
+    from .identify.data import check_guess
+    from .scenario import Scenario
+
+    if args.noise < 0 or args.noise != args.noise:
+        raise UserError(f"--noise = {args.noise}: expected a number >= 0")
+    if args.points < 1:
+        raise UserError(f"--points = {args.points}: expected an integer >= 1")
+    if args.data is not None and (args.noise or args.seed is not None or args.channels):
+        raise UserError("--noise, --seed and --channels shape simulated data; they cannot go with --data")
+    if args.save_data is not None and args.save_data.exists():
+        raise UserError(f"--save-data {args.save_data}: exists; remove it first")
+    from .models import models_dir
+
+    path = args.scenario or (models_dir() / "scenarios" / "thesis_sim1_control.toml")
+    sc = Scenario.load(path)
+    if args.capture:
+        sc = sc.with_simulation(capture=args.capture)
+    control = sc.spec.control
+    if control is None:
+        raise UserError(f"{path}: identification needs the controller that ran: add a [control] table")
+    guess = args.guess_mass if args.guess_mass is not None else control.guess_mass
+    if guess is None:
+        raise UserError(f"{path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
+    guess = check_guess(guess)
+    if args.data is not None:
+        meas = read_csv(args.data, sc)
+    else:
+        meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
+        if args.save_data is not None:
+            meas.to_csv(args.save_data)
+    if not args.resolution > 0:
+        raise UserError(f"--resolution = {args.resolution}: expected a number > 0")
+    est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
+                   resolution=args.resolution)
+    result = est.to_dict()
+    result["guess_mass"] = guess
+    result["data"] = meas.source
+    if meas.truth is not None:
+        result["truth"] = meas.truth
+        result["mass_error"] = (est.mass - meas.truth["mass"]) / meas.truth["mass"]
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    std = "" if est.mass_std is None else f" +- {est.mass_std:.4g}"
+    print(f"method      {est.method} ({est.details.get('capture', sc.spec.simulation.capture)} capture, guess {guess:g} kg)")
+    print(f"mass        {est.mass:.6g}{std} kg" + ("" if meas.truth is None else
+                                                 f"   (true {meas.truth['mass']:g} kg, error {100 * result['mass_error']:+.4f} %)"))
+    for name, value, s_, ok in zip(("x_O-dot", "y_O-dot", "theta_O-dot"), est.velocity.values, est.velocity.std,
+                                   est.velocity.observable.values()):
+        text = "not observable" if not ok else f"{value: .6g}" + ("" if s_ is None else f" +- {s_:.3g}")
+        print(f"{name:11s} {text}")
+    if est.velocity.note:
+        print(f"note        {est.velocity.note}")
+    print(f"wall time   {est.wall_s * 1000:.1f} ms")
+    return 0
+
+
+COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify}
 
 
 def main(argv=None) -> int:

@@ -21,6 +21,15 @@ from .trajectory import Trajectory
 #: tau(t, q, v) -> generalized forces on the post-capture coordinates
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
+#: Right-hand sides one integration may evaluate: a smooth 10 s capture needs a few hundred; far
+#: more means the motion runs away (an unstable closed loop, a satellite whirling ever faster).
+MAX_EVALUATIONS = 200_000
+
+
+class _RunAway(Exception):
+    def __init__(self, t, x):
+        self.t, self.x = t, x
+
 
 def time_grid(duration: float, output_step: float) -> np.ndarray:
     """Sample times 0, step, ..., duration (the last step adjusted to land on `duration`)."""
@@ -34,13 +43,23 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
     times = np.asarray(times, float)
     zero = np.zeros(n)
 
+    calls = [0]
+
     def rhs(t, x):
+        calls[0] += 1
+        if calls[0] > MAX_EVALUATIONS or not np.all(np.isfinite(x)):
+            raise _RunAway(t, x)
         q, v = x[:n], x[n:]
         tau = zero if torque is None else torque(t, q, v)
         return np.concatenate([v, dynamics.forward_dynamics(q, v, tau)])
 
-    sol = solve_ivp(rhs, (times[0], times[-1]), np.concatenate([q0, v0]), method="DOP853", t_eval=times,
-                    rtol=rtol, atol=atol)
+    try:
+        sol = solve_ivp(rhs, (times[0], times[-1]), np.concatenate([q0, v0]), method="DOP853", t_eval=times,
+                        rtol=rtol, atol=atol)
+    except _RunAway as stop:
+        why = "non-finite state" if not np.all(np.isfinite(stop.x)) else f"{MAX_EVALUATIONS} evaluations"
+        raise VmscapError(f"integration stopped at t = {stop.t:.6g} s ({why}: the motion runs away, e.g. an "
+                          f"unstable closed loop); state = {np.array2string(stop.x, precision=4)}") from None
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         t_fail = sol.t[-1] if sol.t.size else 0.0
         state = sol.y[:, -1] if sol.y.size else np.concatenate([q0, v0])

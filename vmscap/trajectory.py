@@ -85,14 +85,17 @@ class Trajectory:
 
 
 def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """(value, time) of the largest |y|, refined between samples by a parabola through it and its neighbours."""
+    """(value, time) of the largest |y|, located between samples where the derivative of a local
+    cubic spline (seven samples around the largest) vanishes."""
+    from scipy.interpolate import CubicSpline
+
     k = int(np.argmax(np.abs(y)))
-    if 0 < k < len(y) - 1:
-        y0, y1, y2 = y[k - 1], y[k], y[k + 1]
-        denom = y0 - 2 * y1 + y2
-        if denom != 0:
-            s = 0.5 * (y0 - y2) / denom  # vertex offset in samples, in (-1, 1)
-            if abs(s) < 1:
-                h = t[k + 1] - t[k]
-                return float(y1 - 0.25 * (y0 - y2) * s), float(t[k] + s * h)
-    return float(y[k]), float(t[k])
+    lo, hi = max(k - 3, 0), min(k + 4, len(y))
+    if hi - lo < 4:
+        return float(y[k]), float(t[k])
+    spline = CubicSpline(t[lo:hi], y[lo:hi])
+    roots = [r for r in spline.derivative().roots(extrapolate=False) if t[max(k - 1, 0)] <= r <= t[min(k + 1, len(t) - 1)]]
+    if not roots:
+        return float(y[k]), float(t[k])
+    best = max(roots, key=lambda r: abs(spline(r)))
+    return float(spline(best)), float(best)

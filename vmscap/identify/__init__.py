@@ -18,7 +18,7 @@ from ..config import ControlSpec
 from ..errors import UserError
 from . import coupled, decoupled
 from .data import Measurements, read_csv, simulate_measurements
-from .estimate import Estimate, fit_std, moving_joints, rates_at_impact, require_motion
+from .estimate import RESOLUTION, Estimate, fit_std, rates_at_impact, require_motion
 from .linearised import LinearModel, linearise
 from .nonlinear import fit as nonlinear_fit
 from .velocity import retrieve_velocity
@@ -38,15 +38,20 @@ def _control(scenario, guess_mass: float, control: ControlSpec | None) -> Contro
 
 
 def identify(scenario, meas: Measurements, guess_mass: float, method: str = "nonlinear", *,
-             capture: str | None = None, control: ControlSpec | None = None, points: int = 5) -> Estimate:
+             capture: str | None = None, control: ControlSpec | None = None, points: int = 5,
+             initial_rates: str = "data", resolution: float = RESOLUTION) -> Estimate:
     """Estimate the satellite's mass (and velocity) from measurements after the capture.
 
     scenario: the capture case (geometry, VMS, satellite shape; its mass is what is sought and is
     not used). guess_mass: the mass inside the controller that ran. capture: the capture model the
-    fit assumes (default: the scenario's). points: N_p of coupled-discrete.
+    fit assumes (default: the scenario's). points: N_p of coupled-discrete. initial_rates: "data" reads the
+    coupled methods' initial rates off the data at t = 0 (the thesis), "fit" fits them.
+    resolution: the sensor's resolution (rad), below which motion is not information.
     """
     if method not in METHODS:
         raise UserError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
+    if initial_rates not in ("data", "fit"):
+        raise UserError(f"--initial-rates {initial_rates!r}: expected 'data' or 'fit'")
     start = time.perf_counter()
     control = _control(scenario, guess_mass, control)
     capture = capture or scenario.spec.simulation.capture
@@ -55,14 +60,14 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     if not arm:
         raise UserError(f"the measurements ({', '.join(meas.names)}) hold no actuated arm joint "
                         f"({', '.join(a for a in control.actuated if a not in base)})")
-    moved = require_motion(meas, arm, method)
+    moved = require_motion(meas, arm, method, resolution)
     rates = rates_at_impact(meas, meas.names)
     details: dict = {"moving_joints": moved, "rates_at_impact": rates}
     if method == "nonlinear":
         start_mass = guess_mass
         try:
             start_mass = _linear_estimate(scenario, meas, guess_mass, control, capture, "coupled-continuous",
-                                          rates, moved, points)[0]
+                                          rates, moved, points, fit_rates=True)[0]
         except (UserError, ValueError):
             pass  # the guessed mass is a start too
         start_velocity = retrieve_velocity(scenario, start_mass, capture, rates).values
@@ -70,13 +75,14 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
         mass, std, velocity, more = nonlinear_fit(scenario, meas, control, capture, theta0)
         details.update(more, start=theta0)
     else:
-        mass, std, per_joint = _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points)
+        mass, std, per_joint = _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved,
+                                                points, fit_rates=initial_rates == "fit")
         details["per_joint"] = per_joint
         velocity = retrieve_velocity(scenario, mass, capture, rates)
     return Estimate(method, mass, std, velocity, time.perf_counter() - start, details)
 
 
-def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points):
+def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points, fit_rates=False):
     model = linearise(scenario, guess_mass, control, capture)
     t = meas.t
     if method in decoupled.METHODS:
@@ -97,8 +103,9 @@ def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates
             std = None if any(s is None for s in stds) else float(np.sqrt(np.sum(np.square(stds))) / len(stds))
         return mass, std, per_joint
     y = {n: meas.channel(n) for n in model.names}
+    given = None if fit_rates else rates
     if method == "coupled-continuous":
-        mass, residual = coupled.continuous(model, t, y, rates)
+        mass, residual = coupled.continuous(model, t, y, given)
     else:
-        mass, residual = coupled.discrete(model, t, y, rates, points)
+        mass, residual = coupled.discrete(model, t, y, given, points)
     return mass, fit_std(residual, mass, 1e-6 * mass), {}

@@ -11,8 +11,11 @@ from ..errors import NotIdentifiable
 from .data import Measurements, initial_rates, noise_level
 from .velocity import VelocityEstimate
 
-#: A joint whose largest excursion is below max(this, 10 x the noise level) has not moved.
-MOTION_FLOOR = 1e-9
+#: Default sensor resolution (rad): about a 19-bit absolute encoder. Noise-free data are read as
+#: if measured with it, so that micro-radian motion is not taken for information.
+RESOLUTION = 1e-5
+#: A joint moved if its largest excursion exceeds this many times max(noise level, resolution).
+MOTION_FACTOR = 10.0
 
 
 @dataclass(frozen=True)
@@ -48,25 +51,31 @@ def _plain(x):
     return x
 
 
-def moving_joints(meas: Measurements, names) -> list[str]:
-    """The channels among `names` that moved after the impact more than the noise can explain."""
+def motion_floor(y: np.ndarray, resolution: float = RESOLUTION) -> float:
+    return MOTION_FACTOR * max(noise_level(y[:, None]), resolution)
+
+
+def moving_joints(meas: Measurements, names, resolution: float = RESOLUTION) -> list[str]:
+    """The channels among `names` that moved after the impact more than noise and sensor
+    resolution can explain."""
     out = []
     for n in names:
         y = meas.channel(n)
-        floor = max(MOTION_FLOOR, 10.0 * noise_level(y[:, None]))
-        if np.max(np.abs(y - y[0])) > floor:
+        if np.max(np.abs(y - y[0])) > motion_floor(y, resolution):
             out.append(n)
     return out
 
 
-def require_motion(meas: Measurements, names, method: str) -> list[str]:
-    moved = moving_joints(meas, names)
+def require_motion(meas: Measurements, names, method: str, resolution: float = RESOLUTION) -> list[str]:
+    moved = moving_joints(meas, names, resolution)
     if not moved:
         excursion = max(float(np.max(np.abs(meas.channel(n) - meas.channel(n)[0]))) for n in names)
+        floor = max(motion_floor(meas.channel(n), resolution) for n in names)
         raise NotIdentifiable(
             f"{method}: the joints {', '.join(names)} do not move after the impact (largest excursion "
-            f"{excursion:.3g} rad, within the noise): the data carry no information about the mass. The impact "
-            "is along a singular direction of the arm (e.g. q1 = q2 = 0 with a north-to-south approach, §6.1)")
+            f"{excursion:.3g} rad, below {floor:.3g} rad = {MOTION_FACTOR:g} x noise or resolution): the data carry "
+            "no information about the mass; the impact is along a singular direction of the arm "
+            "(e.g. q1 = q2 = 0 with a north-to-south approach, §6.1)")
     return moved
 
 

@@ -51,20 +51,15 @@ class LinearModel:
         the capture configuration) and q-dot(0) = rate0."""
         t = np.asarray(t, float)
         F = self.state_matrix(m)
-        x = np.concatenate([np.zeros(len(self.names)) if q0 is None else q0 - self.q_d, rate0])
-        steps = np.diff(t)
-        out = np.empty((len(t), len(x)))
-        if t[0] != 0.0:
-            x = expm(F * t[0]) @ x
-        out[0] = x
-        if len(steps) and np.allclose(steps, steps[0], rtol=1e-9, atol=0):
-            E = expm(F * steps[0])  # a uniform grid: one exponential, then powers
-            for i in range(len(steps)):
-                out[i + 1] = E @ out[i]
-        else:
-            for i, h in enumerate(steps):
-                out[i + 1] = expm(F * h) @ out[i]
-        return self.q_d + out[:, : len(self.names)]
+        x0 = np.concatenate([np.zeros(len(self.names)) if q0 is None else q0 - self.q_d, rate0])
+        return self.q_d + _propagate(F, x0, t)[:, : len(self.names)]
+
+    def response_basis(self, m: float, t: np.ndarray) -> np.ndarray:
+        """Phi (N, k, k): q(t) - q_d = Phi(t) q-dot(0) from the capture configuration; (5.7) is linear
+        in the initial rates, so they can be fitted by linear least squares for each m."""
+        k = len(self.names)
+        cols = [self.response(m, t, e) - self.q_d for e in np.eye(k)]
+        return np.stack(cols, axis=2)
 
     def decoupled_masses(self, m: float) -> np.ndarray:
         """m~_i of (5.11): the diagonal of M(m), other joints' accelerations set to zero."""
@@ -109,3 +104,21 @@ def linearise(scenario, guess_mass: float, control: ControlSpec, capture: str | 
     if control.desired_position is not None:
         q_d = np.array(control.desired_position)[index]
     return LinearModel(names, A, B, float(guess_mass), gains.kp[index], gains.kd[index], q_d)
+
+
+def _propagate(F: np.ndarray, x0: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """x(t) = exp(F t) x0 at every t: by the eigendecomposition when F is well diagonalisable,
+    otherwise (repeated eigenvalues: critical damping with the exact mass) by exponentials of the
+    time steps."""
+    lam, V = np.linalg.eig(F)
+    if np.linalg.cond(V) < 1e6:
+        c = np.linalg.solve(V, x0)
+        return np.real((np.exp(np.outer(t, lam)) * c) @ V.T)
+    out = np.empty((len(t), len(x0)))
+    out[0] = expm(F * t[0]) @ x0 if t[0] != 0.0 else x0
+    steps = np.diff(t)
+    uniform = len(steps) and np.allclose(steps, steps[0], rtol=1e-9, atol=0)
+    E = expm(F * steps[0]) if uniform else None
+    for i, h in enumerate(steps):
+        out[i + 1] = (E if uniform else expm(F * h)) @ out[i]
+    return out
