@@ -77,6 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="sensor resolution: motion below 10 x max(noise, resolution) is no information (default 1e-5)")
     idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
     idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+    rep = subs.add_parser("reproduce", help="the thesis's Tables 6.1 and 6.2, computed again, beside its values")
+    rep.add_argument("--out", type=Path, required=True, metavar="DIR", help="write tables.md, table_6_1.csv, table_6_2.csv")
+    rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return parser
 
 
@@ -272,7 +278,36 @@ def cmd_identify(args) -> int:
     return 0
 
 
-COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify}
+def progress_bar(total: int, quiet: bool, desc: str):
+    """A tqdm bar on a terminal's stderr; nothing when --quiet or not on a terminal."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(), file=sys.stderr, leave=False)
+
+
+def cmd_reproduce(args) -> int:
+    from . import reproduce
+
+    _check_outputs(args.out, ("tables.md", "table_6_1.csv", "table_6_2.csv"), args.force)
+    with progress_bar(2 * len(reproduce.GUESSES), args.quiet, "Tables 6.1, 6.2") as bar:
+        rows = reproduce.mass_tables(progress=lambda: bar.update(1))
+    written = [str(p) for p in reproduce.write(args.out, rows)]
+    worst = max(abs(r.deviation) for r in rows)
+    worst_nl = max(abs(r.nonlinear_error) for r in rows)
+    if args.json:
+        print(json.dumps({"rows": [dict(zip(reproduce.HEADER, reproduce._values(r)), simulation=r.simulation)
+                                   for r in rows], "max_deviation": worst, "max_nonlinear_error": worst_nl,
+                          "files": written}))
+    else:
+        print(reproduce.to_markdown(rows))
+        print(f"largest deviation from the thesis's discrete column: {100 * worst:.3f} %; "
+              f"largest nonlinear error: {100 * worst_nl:.1e} %")
+        for path in written:
+            print(f"wrote {path}")
+    return 0
+
+
+COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "reproduce": cmd_reproduce}
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,124 @@
+"""`vmscap identify` as a user runs it: JSON keys, CSV data, exit 3 for not identifiable, exit 2 for bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import SCENARIOS
+
+from vmscap.cli import main
+
+SIM1 = str(SCENARIOS / "thesis_sim1_control.toml")
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_identify_json_keys(capsys):
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--method", "coupled-continuous",
+                         "--capture", "pinv", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("method", "mass", "mass_std", "satellite_velocity", "observable", "wall_s"):
+        assert key in data
+    assert data["method"] == "coupled-continuous"
+    assert data["mass"] == pytest.approx(2970.11, rel=1e-3)  # Table 6.1, guess 2000 kg
+    assert data["observable"] == {"x_O_dot": True, "y_O_dot": True, "theta_O_dot": False}
+    assert data["satellite_velocity"][2] is None
+    assert data["truth"]["mass"] == 3000.0
+
+
+def test_identify_from_a_csv_file_equals_the_simulation(capsys, tmp_path):
+    csv = tmp_path / "q.csv"
+    code, out, _ = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--save-data", str(csv), "--json",
+                       "--method", "coupled-discrete")
+    simulated = json.loads(out)
+    assert code == 0 and csv.read_text().splitlines()[0] == "t,q1,q2"
+    code, out, _ = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", str(csv), "--json",
+                       "--method", "coupled-discrete")
+    assert code == 0
+    from_file = json.loads(out)
+    assert from_file["mass"] == pytest.approx(simulated["mass"], rel=1e-12)
+    assert "truth" not in from_file
+
+
+def test_noise_and_seed_are_reproducible(capsys):
+    args = ("identify", SIM1, "--guess-mass", "2000", "--noise", "0.005", "--seed", "7", "--json",
+            "--method", "coupled-continuous", "--initial-rates", "fit")
+    first = json.loads(run(capsys, *args)[1])
+    second = json.loads(run(capsys, *args)[1])
+    assert first["mass"] == second["mass"] and abs(first["mass"] - 3000) < 150
+
+
+def test_not_identifiable_exits_3(capsys, write_scenario):
+    path = write_scenario(p0=(4.0, 2.0, np.pi / 2, 0.0, 0.0), v_sat=(0.0, -1.0, 0.01), capture="pinv",
+                          extra='[control]\nactuated = ["theta0", "q1", "q2"]\n')
+    for method in ("nonlinear", "mass-fit", "coupled-discrete"):
+        code, out, err = run(capsys, "identify", str(path), "--guess-mass", "2000", "--method", method, "--json")
+        assert code == 3 and out == ""
+        assert len(err.strip().splitlines()) == 1 and "do not move" in err
+
+
+def _csv(tmp_path, text):
+    path = tmp_path / "data.csv"
+    path.write_text(text)
+    return str(path)
+
+
+GOOD_ROWS = "".join(f"{0.01 * k},{0.001 * k},{-0.001 * k}\n" for k in range(50))
+BAD_DATA = {
+    "no header": (GOOD_ROWS, ["header"]),
+    "header without t": ("time,q1,q2\n" + GOOD_ROWS, ["header", "'t'"]),
+    "unknown column": ("t,q1,elbow\n" + GOOD_ROWS, ["elbow", "not a VMS coordinate"]),
+    "non-monotonic time": ("t,q1,q2\n" + GOOD_ROWS.replace("0.02,", "0.005,", 1), ["time must increase"]),
+    "repeated time": ("t,q1,q2\n" + GOOD_ROWS.replace("0.02,", "0.01,", 1), ["time must increase"]),
+    "nan": ("t,q1,q2\n" + GOOD_ROWS.replace("0.003,", "nan,", 1), ["finite"]),
+    "text cell": ("t,q1,q2\n" + GOOD_ROWS.replace("0.003,", "abc,", 1), ["abc", "number"]),
+    "too few samples": ("t,q1,q2\n" + "".join(GOOD_ROWS.splitlines(True)[:5]), ["samples", "at least"]),
+    "ragged row": ("t,q1,q2\n" + GOOD_ROWS.replace("0.003,", "0.003,1,", 1), ["expected 3 values"]),
+    "late start": ("t,q1,q2\n" + "".join(f"{1 + 0.01 * k},0,0\n" for k in range(50)), ["t = 0"]),
+    "empty": ("", ["empty"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_DATA))
+def test_bad_data_file(name, capsys, tmp_path):
+    text, words = BAD_DATA[name]
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", _csv(tmp_path, text))
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "data.csv" in lines[0]
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--guess-mass", "0"], ["--guess-mass", "> 0"]),
+    (["--guess-mass", "-3"], ["--guess-mass", "> 0"]),
+    (["--guess-mass", "nan"], ["--guess-mass", "finite"]),
+    ([], ["--guess-mass"]),
+    (["--guess-mass", "2000", "--method", "magic"], ["--method", "magic"]),
+    (["--guess-mass", "2000", "--noise", "-1"], ["--noise", ">= 0"]),
+    (["--guess-mass", "2000", "--data", "nowhere.csv"], ["nowhere.csv", "no such file"]),
+    (["--guess-mass", "2000", "--channels", "q1,wrist"], ["wrist"]),
+    (["--guess-mass", "2000", "--data", "x.csv", "--noise", "0.1"], ["--noise", "--data"]),
+])
+def test_bad_identify_options(argv, words, capsys):
+    code, out, err = run(capsys, "identify", SIM1, *argv)
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def test_scenario_without_control_table(capsys):
+    code, _, err = run(capsys, "identify", str(SCENARIOS / "thesis_sim1.toml"), "--guess-mass", "2000")
+    assert code == 2 and "[control]" in err and len(err.strip().splitlines()) == 1
