@@ -82,3 +82,13 @@ def write_scenario(tmp_path):
         return path
 
     return write
+
+
+def assert_one_line_error(code, out, err, words, expected_code=2):
+    """A user error: nothing on stdout, one line on stderr holding every word, the exit code."""
+    assert code == expected_code, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    for word in words:
+        assert word in lines[0], (word, lines[0])

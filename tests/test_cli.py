@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, assert_one_line_error
 
 from vmscap.cli import main
 
@@ -119,13 +119,7 @@ def test_bad_scenario_gives_one_line_and_exit_2(name, tmp_path, capsys):
     path.write_text(change(_variant(BASE)))
     for command in ("impact", "simulate"):
         code, out, err = run(capsys, command, str(path), "--json")
-        assert code == 2, (name, err)
-        assert out == ""
-        lines = err.strip().splitlines()
-        assert len(lines) == 1, err
-        assert str(path) in lines[0]
-        for word in words:
-            assert word in lines[0], (word, lines[0])
+        assert_one_line_error(code, out, err, [str(path), *words])
 
 
 BAD_OPTIONS = {
@@ -143,12 +137,7 @@ BAD_OPTIONS = {
 @pytest.mark.parametrize("name", sorted(BAD_OPTIONS))
 def test_bad_options_give_one_line_and_exit_2(name, capsys):
     argv, words = BAD_OPTIONS[name]
-    code, out, err = run(capsys, *argv)
-    assert code == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    for word in words:
-        assert word in lines[0], (word, lines[0])
+    assert_one_line_error(*run(capsys, *argv), words)
 
 
 def test_bad_input_from_the_real_command_has_no_traceback(tmp_path):
@@ -179,12 +168,7 @@ def test_bad_urdf_gives_one_line_and_exit_2(name, tmp_path, capfd):
     path.write_text(_variant(BASE).replace(str(URDF_DIR / "vms_planar.urdf"), str(urdf)))
     code = main(["impact", str(path)])
     out, err = capfd.readouterr()  # capfd: the native parser's own stderr must stay silent too
-    assert code == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert str(urdf) in lines[0]
-    for word in words:
-        assert word in lines[0]
+    assert_one_line_error(code, out, err, [str(urdf), *words])
 
 
 def test_satellite_urdf_of_the_wrong_shape(tmp_path, capsys):

@@ -11,7 +11,7 @@ from scipy.integrate import simpson, cumulative_simpson
 from scipy.linalg import expm
 
 import oracles
-from conftest import SCENARIOS
+from conftest import SCENARIOS, assert_one_line_error
 
 import vmscap
 from vmscap.cli import main
@@ -181,12 +181,7 @@ BAD_CONTROL = {
 def test_bad_control_input(name, capsys):
     argv, words = BAD_CONTROL[name]
     code = main(["simulate", str(SCENARIOS / "thesis_sim1_control.toml"), *argv])
-    out, err = capsys.readouterr()
-    assert code == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    for word in words:
-        assert word in lines[0], (word, lines[0])
+    assert_one_line_error(code, *capsys.readouterr(), words)
 
 
 @pytest.mark.parametrize("table, words", [

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS
+from conftest import SCENARIOS, assert_one_line_error
 
 from vmscap.cli import main
 
@@ -91,12 +91,7 @@ BAD_DATA = {
 def test_bad_data_file(name, capsys, tmp_path):
     text, words = BAD_DATA[name]
     code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", _csv(tmp_path, text))
-    assert code == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "data.csv" in lines[0]
-    for word in words:
-        assert word in lines[0], (word, lines[0])
+    assert_one_line_error(code, out, err, ["data.csv", *words])
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -111,12 +106,7 @@ def test_bad_data_file(name, capsys, tmp_path):
     (["--guess-mass", "2000", "--data", "x.csv", "--noise", "0.1"], ["--noise", "--data"]),
 ])
 def test_bad_identify_options(argv, words, capsys):
-    code, out, err = run(capsys, "identify", SIM1, *argv)
-    assert code == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    for word in words:
-        assert word in lines[0], (word, lines[0])
+    assert_one_line_error(*run(capsys, "identify", SIM1, *argv), words)
 
 
 def test_scenario_without_control_table(capsys):

@@ -41,26 +41,35 @@ def _grid_then_bounded(cost, guess: float) -> float:
     return float(np.exp(res.x))
 
 
+def _per_joint(model: LinearModel, y: dict, solve) -> dict:
+    """{joint: solve(i, joint)} over the model's joints present in the data."""
+    return {name: solve(i, name) for i, name in enumerate(model.names) if name in y}
+
+
+def _closed_loop_ratio(model: LinearModel, i: int, m: float) -> float:
+    """m^_i / m~_i(m): the factor (5.12) puts on the gains of joint i."""
+    return model.M_hat[i, i] / model.decoupled_masses(m)[i]
+
+
 def position_roots(model: LinearModel, t, y: dict, rates: dict) -> dict:
     """(5.14): the peak (t*, q*) of the data, then q_i(t*, m) = q* solved for m."""
-    out = {}
-    for i, name in enumerate(model.names):
-        if name not in y:
-            continue
+
+    def solve(i, name):
         value, t_peak = find_peak(t, y[name] - model.q_d[i])
-        f = lambda m: model.decoupled_response(i, m, [t_peak], rates[name])[0] - model.q_d[i] - value  # noqa: E731
-        out[name] = _roots(f, model.guess_mass)
-    return out
+        return _roots(lambda m: model.decoupled_response(i, m, [t_peak], rates[name])[0] - model.q_d[i] - value,
+                      model.guess_mass)
+
+    return _per_joint(model, y, solve)
 
 
 def mass_fit(model: LinearModel, t, y: dict, rates: dict) -> dict:
     """§5.1.1.2: least squares of the decoupled closed-form response over m, joint by joint."""
-    out = {}
-    for i, name in enumerate(model.names):
-        if name in y:
-            cost = lambda m: float(np.sum((model.decoupled_response(i, m, t, rates[name]) - y[name]) ** 2))  # noqa: E731
-            out[name] = _grid_then_bounded(cost, model.guess_mass)
-    return out
+
+    def solve(i, name):
+        return _grid_then_bounded(
+            lambda m: float(np.sum((model.decoupled_response(i, m, t, rates[name]) - y[name]) ** 2)), model.guess_mass)
+
+    return _per_joint(model, y, solve)
 
 
 def peak_time(xi: float, wn: float) -> float:
@@ -78,29 +87,25 @@ def peak_time(xi: float, wn: float) -> float:
 
 def derivative_roots(model: LinearModel, t, y: dict, rates: dict) -> dict:
     """(5.19)-(5.20): the peak time t* of the data gives the closed-loop damping, then m by (5.13)."""
-    out = {}
-    for i, name in enumerate(model.names):
-        if name not in y:
-            continue
+
+    def solve(i, name):
         _, t_peak = find_peak(t, y[name] - model.q_d[i])
         xi = model.kd[i] / (2 * np.sqrt(model.kp[i]))
 
         def f(m):
-            ratio = model.M_hat[i, i] / model.decoupled_masses(m)[i]
+            ratio = _closed_loop_ratio(model, i, m)
             return peak_time(xi * np.sqrt(ratio), np.sqrt(model.kp[i] * ratio)) - t_peak
 
-        out[name] = _roots(f, model.guess_mass)
-    return out
+        return _roots(f, model.guess_mass)
+
+    return _per_joint(model, y, solve)
 
 
 def damping_fit(model: LinearModel, t, y: dict, rates: dict) -> dict:
     """§5.1.2.2: fit xi' and omega_n' of (5.18) freely, then m from both by (5.13)."""
     from ..control import error_response
 
-    out = {}
-    for i, name in enumerate(model.names):
-        if name not in y:
-            continue
+    def solve(i, name):
         xi0, kp = model.kd[i] / (2 * np.sqrt(model.kp[i])), model.kp[i]
         e = y[name] - model.q_d[i]
 
@@ -111,8 +116,9 @@ def damping_fit(model: LinearModel, t, y: dict, rates: dict) -> dict:
         fit = least_squares(residual, np.log([xi0, np.sqrt(kp)]), xtol=1e-14, ftol=1e-14, gtol=1e-14)
         xi_fit, wn_fit = np.exp(fit.x)
         ratio = 0.5 * ((xi_fit / xi0) ** 2 + wn_fit**2 / kp)  # m^/m~ from the damping and from the frequency
-        out[name] = model.mass_from_decoupled(i, model.M_hat[i, i] / ratio)
-    return out
+        return model.mass_from_decoupled(i, model.M_hat[i, i] / ratio)
+
+    return _per_joint(model, y, solve)
 
 
 METHODS = {

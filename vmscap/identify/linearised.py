@@ -71,7 +71,7 @@ class LinearModel:
 
     def decoupled_response(self, i: int, m: float, t, rate0: float) -> np.ndarray:
         """Joint i alone, eq. (5.12)/(5.18) from q_i(0) = q_d,i: m~ e'' + m^ k_d e' + m^ k_p e = 0."""
-        ratio = self.M_hat[i, i] / self.decoupled_masses(m)[i]
+        ratio = self.M_hat[i, i] / self.decoupled_masses(m)[i]  # m^_i / m~_i, eq. (5.12)
         return self.q_d[i] + error_response(0.0, rate0, ratio * self.kp[i], ratio * self.kd[i], t)
 
 
