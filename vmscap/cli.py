@@ -44,7 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", type=Path, metavar="DIR",
                      help="write trajectory.csv and coordinates.png (and torques.png, or damping.png with several "
                           "damping ratios) into DIR")
-    sim.add_argument("--force", action="store_true", help="overwrite existing files in --out")
+    sim.add_argument("--force", action="store_true", help="overwrite existing files in --out and --replay")
+    sim.add_argument("--replay", type=Path, metavar="HTML",
+                     help="write a self-contained HTML animation (meshcat) of the motion; opens with no server")
     ctl = sim.add_argument_group("control (eq. 4.30; default: the scenario's [control] table, if any)")
     ctl.add_argument("--no-control", action="store_true", help="free motion, even if the scenario has [control]")
     ctl.add_argument("--actuated", type=names, metavar="NAMES", help="actuated coordinates, comma-separated: theta0,q1,q2")
@@ -77,6 +79,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="sensor resolution: motion below 10 x max(noise, resolution) is no information (default 1e-5)")
     idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
     idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+    rpl = subs.add_parser("replay", help="animate a trajectory CSV in the browser (meshcat)")
+    rpl.add_argument("trajectory", type=Path, help="trajectory.csv written by `vmscap simulate --out`")
+    rpl.add_argument("scenario", nargs="?", default=None, help="the scenario that made it (default: Simulation 1)")
+    rpl.add_argument("--out", type=Path, metavar="HTML", help="write a self-contained HTML file")
+    rpl.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    rpl.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
     rep = subs.add_parser("reproduce", help="the thesis's Tables 6.1 and 6.2, computed again, beside its values")
     rep.add_argument("--out", type=Path, required=True, metavar="DIR", help="write tables.md, table_6_1.csv, table_6_2.csv")
@@ -163,6 +172,36 @@ def _control_options(args) -> dict:
     return {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass}
 
 
+def _check_file(path: Path | None, suffix: str, force: bool) -> None:
+    if path is None:
+        return
+    if path.suffix.lower() != suffix:
+        raise UserError(f"{path}: expected a {suffix} file name")
+    if path.exists() and not force:
+        raise UserError(f"{path}: exists; use --force to overwrite")
+
+
+def _title(sc, traj) -> str:
+    name = sc.spec.path.name if sc.spec.path is not None else "scenario"
+    return f"{name}: {traj.capture} capture, {traj.t[-1]:g} s" + (", controlled" if traj.torque is not None else "")
+
+
+def cmd_replay(args) -> int:
+    from .trajectory import read_csv
+
+    if args.out is None:
+        raise UserError("replay: give --out FILE.html")
+    _check_file(args.out, ".html", args.force)
+    sc = _load(args)
+    traj = read_csv(args.trajectory, sc.vms.coordinate_names)
+    path = traj.replay(args.out, sc.system, title=f"{args.trajectory.name} ({_title(sc, traj)})")
+    if args.json:
+        print(json.dumps({"files": [str(path)], "frames": min(len(traj.t), 400), "t_final": float(traj.t[-1])}))
+    else:
+        print(f"wrote {path}")
+    return 0
+
+
 def cmd_simulate(args) -> int:
     ratios = args.damping_ratio or [None]
     several = len(ratios) > 1
@@ -179,6 +218,7 @@ def cmd_simulate(args) -> int:
     csvs = [f"trajectory{tag}.csv" for tag in tags]
     plots = ["damping.png" if several else "coordinates.png"] + (["torques.png"] if controlled else [])
     _check_outputs(args.out, csvs + plots, args.force)
+    _check_file(args.replay, ".html", args.force)
     runs = []
     for xi in ratios:
         case = sc.with_control(damping_ratio=xi) if controlled else sc
@@ -195,6 +235,8 @@ def cmd_simulate(args) -> int:
         if controlled:
             written.append(str(plot_torques(runs, args.out / "torques.png", labels)))
     first = runs[0]
+    if args.replay is not None:
+        written.append(str(first.replay(args.replay, sc.system, title=_title(sc, first))))
     if args.json:
         result = {"capture": first.capture, **_run_summary(first), "impact": first.impact.to_dict()}
         if controlled:
@@ -307,7 +349,8 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "reproduce": cmd_reproduce}
+COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
+            "reproduce": cmd_reproduce}
 
 
 def main(argv=None) -> int:

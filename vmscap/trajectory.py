@@ -75,6 +75,13 @@ class Trajectory:
 
         return plot_coordinates(self, path)
 
+    def replay(self, path: str | Path, system, title: str = "vmscap replay") -> Path:
+        """A self-contained HTML animation of this trajectory (meshcat), `system` the scenario's
+        combined model (`Scenario.system`)."""
+        from .replay import write_html
+
+        return write_html(self, system, path, title)
+
     def plot_torques(self, path: str | Path) -> Path:
         """The controller's torques against time (controlled runs only)."""
         from .figures import plot_torques
@@ -82,6 +89,54 @@ class Trajectory:
         if self.torque is None:
             raise ValueError("this trajectory ran without a controller: no torques to plot")
         return plot_torques(self, path)
+
+
+def read_csv(path: str | Path, coordinate_names: tuple[str, ...], capture: str = "unknown") -> "Trajectory":
+    """A trajectory written by `to_csv`, checked against the scenario's coordinates: the columns t,
+    the coordinates, their rates, the satellite's pose and rates must all be there, t increasing."""
+    from .errors import UserError
+
+    path = Path(path)
+    try:
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot be read as text ({exc})") from None
+    if len(lines) < 3:
+        raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
+    header = [h.strip() for h in lines[0].split(",")]
+    needed = ["t", *coordinate_names, *(f"{c}_dot" for c in coordinate_names), *SATELLITE_NAMES,
+              *(f"{c}_dot" for c in SATELLITE_NAMES)]
+    missing = [n for n in needed if n not in header]
+    if missing:
+        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory does not fit the scenario "
+                        f"(its VMS has coordinates {', '.join(coordinate_names)})")
+    rows = []
+    for k, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise UserError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise UserError(f"{path}: line {k}: a value is not a number") from None
+    table = np.array(rows)
+    if not np.all(np.isfinite(table)):
+        raise UserError(f"{path}: non-finite values")
+    col = lambda names: table[:, [header.index(n) for n in names]]  # noqa: E731
+    t = table[:, 0]
+    if np.any(np.diff(t) <= 0):
+        raise UserError(f"{path}: time must increase")
+    optional = lambda name: table[:, header.index(name)] if name in header else np.full(len(t), np.nan)  # noqa: E731
+    return Trajectory(
+        capture=capture, t=t, p=col(coordinate_names), pdot=col([f"{c}_dot" for c in coordinate_names]),
+        psi=col(SATELLITE_NAMES), psidot=col([f"{c}_dot" for c in SATELLITE_NAMES]),
+        kinetic_energy=optional("kinetic_energy"),
+        linear_momentum=np.column_stack([optional(f"linear_momentum_{a}") for a in "xyz"]),
+        angular_momentum=np.column_stack([optional(f"angular_momentum_{a}") for a in "xyz"]),
+        coordinate_names=tuple(coordinate_names),
+    )
 
 
 def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:

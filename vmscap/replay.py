@@ -1,0 +1,112 @@
+"""Browser replay of a trajectory with meshcat: one self-contained HTML file, or a live server.
+
+Pinocchio's `MeshcatVisualizer` places the URDFs' visual geometry of the combined model
+q = (p, psi) (VMS and satellite side by side), frame by frame, into a meshcat `Animation`; the
+end-effector's path is a line, the impact point a red sphere, and the simulated time is shown in
+a corner. `static_html()` then packs scene and animation into one file that opens with no server
+and no network. meshcat runs its own server on the loopback interface (127.0.0.1) meanwhile.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
+
+import numpy as np
+
+from .safeio import atomic_write
+
+#: At most this many animation frames (a longer trajectory is subsampled).
+MAX_FRAMES = 400
+
+_CLOCK = """
+<div id="vmscap-clock" style="position:fixed;left:12px;top:10px;font:16px monospace;color:#222;
+  background:rgba(255,255,255,0.75);padding:4px 8px;border-radius:4px;z-index:10">t = 0.00 s</div>
+<div style="position:fixed;left:12px;bottom:10px;font:12px sans-serif;color:#333;
+  background:rgba(255,255,255,0.75);padding:3px 6px;border-radius:4px;z-index:10">%(title)s</div>
+<script>
+setInterval(function () {
+  var el = document.getElementById("vmscap-clock");
+  try { el.textContent = "t = " + (viewer.animator.time * %(scale)r).toFixed(2) + " s"; } catch (e) {}
+}, 50);
+</script>
+"""
+
+
+def _frames(traj, max_frames: int) -> np.ndarray:
+    n = len(traj.t)
+    return np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
+
+
+@contextlib.contextmanager
+def _viewer():
+    """A meshcat viewer with its own loopback server, closed afterwards; meshcat's banner muted."""
+    import meshcat
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        vis = meshcat.Visualizer()
+    try:
+        yield vis
+    finally:
+        proc = getattr(vis.window, "server_proc", None)
+        with contextlib.suppress(Exception):
+            vis.close()
+        if proc is not None:
+            with contextlib.suppress(Exception):
+                proc.kill()
+                proc.wait(timeout=5)
+
+
+def _scene(vis, system, traj, viz_factory=None):
+    """Load the geometry, the end-effector path, the impact marker and a top-down camera."""
+    import meshcat.geometry as g
+    import meshcat.transformations as tf
+    from pinocchio.visualize import MeshcatVisualizer
+
+    viz = MeshcatVisualizer(system._model, system.visual, system.visual)
+    with contextlib.redirect_stdout(io.StringIO()):
+        viz.initViewer(viewer=vis)
+        viz.loadViewerModel("vmscap")
+    q = np.hstack([traj.p, traj.psi])
+    ee = np.array([system.frame_placement(system.ee_frame, x)[0] for x in q])
+    vis["path/ee"].set_object(g.Line(g.PointsGeometry(ee.T.astype(np.float32)),
+                                     g.LineBasicMaterial(color=0xD02020, linewidth=2)))
+    contact = ee[0]
+    vis["impact"].set_object(g.Sphere(0.25), g.MeshLambertMaterial(color=0xFF2020, opacity=0.8, transparent=True))
+    vis["impact"].set_transform(tf.translation_matrix(contact))
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    # Look down on the plane of motion from above its centre.
+    lo, hi = ee.min(axis=0), ee.max(axis=0)
+    base = traj.p[0, :2]
+    centre = 0.5 * (np.minimum(lo[:2], base) + np.maximum(hi[:2], base))
+    span = float(max(np.ptp(np.vstack([ee[:, :2], base]), axis=0).max(), 5.0))
+    # meshcat's camera orbits the world origin: move the scene so that its centre sits there.
+    vis.set_transform(tf.translation_matrix([-centre[0], -centre[1], 0.0]))
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 1.3 * span, 0.001 * span])
+    return viz, q
+
+
+def to_html(traj, system, title: str = "vmscap replay", max_frames: int = MAX_FRAMES) -> str:
+    """The trajectory as a self-contained HTML animation (playing in real time, looping)."""
+    import meshcat.animation as ma
+
+    frames = _frames(traj, max_frames)
+    dt = float(np.median(np.diff(traj.t[frames]))) if len(frames) > 1 else 1.0
+    with _viewer() as vis:
+        viz, q = _scene(vis, system, traj)
+        anim = ma.Animation(default_framerate=1.0 / dt)
+        for k, i in enumerate(frames):
+            with anim.at_frame(vis, k) as frame:
+                viz.viewer = frame  # record the placements into the animation, not the live scene
+                viz.display(q[i])
+        viz.viewer = vis
+        vis.set_animation(anim, play=True, repetitions=1000)
+        html = vis.static_html()
+    clock = _CLOCK % {"title": title.replace("<", "&lt;"), "scale": 1.0}
+    return html.replace("</body>", clock + "</body>", 1)
+
+
+def write_html(traj, system, path, title: str = "vmscap replay") -> Path:
+    return atomic_write(Path(path), to_html(traj, system, title))
