@@ -83,3 +83,38 @@ def test_replay_command_and_bad_trajectory(tmp_path, capsys):
         out_, err = capsys.readouterr()
         assert_one_line_error(code, out_, err, [str(path)])
         assert not target.exists()  # no HTML written
+
+
+def test_live_server_binds_loopback_and_stops_on_ctrl_c(tmp_path, capsys):
+    import signal
+    import sys
+    import time
+    import urllib.request
+    from urllib.parse import urlparse
+
+    out = tmp_path / "run"
+    assert main(["simulate", "--duration", "1", "--out", str(out)]) == 0
+    capsys.readouterr()
+    proc = subprocess.Popen([sys.executable, "-m", "vmscap", "replay", str(out / "trajectory.csv"), "--serve"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("serving http://127.0.0.1:"), (line, proc.stderr.read() if proc.poll() else "")
+        url = line.split()[1]
+        host, port = urlparse(url).hostname, urlparse(url).port
+        assert host == "127.0.0.1"
+        page = urllib.request.urlopen(url, timeout=10).read()
+        assert b"meshcat" in page.lower()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+        assert "stopped" in proc.stdout.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    # the meshcat server went with it: nothing listens on its port any more
+    time.sleep(0.5)
+    import socket
+
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", port)) != 0

@@ -84,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     rpl.add_argument("trajectory", type=Path, help="trajectory.csv written by `vmscap simulate --out`")
     rpl.add_argument("scenario", nargs="?", default=None, help="the scenario that made it (default: Simulation 1)")
     rpl.add_argument("--out", type=Path, metavar="HTML", help="write a self-contained HTML file")
+    rpl.add_argument("--serve", action="store_true",
+                     help="play it on a live meshcat server bound to 127.0.0.1; prints the URL; Ctrl-C stops it")
     rpl.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     rpl.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
@@ -189,11 +191,20 @@ def _title(sc, traj) -> str:
 def cmd_replay(args) -> int:
     from .trajectory import read_csv
 
-    if args.out is None:
-        raise UserError("replay: give --out FILE.html")
+    if args.out is None and not args.serve:
+        raise UserError("replay: give --out FILE.html or --serve")
     _check_file(args.out, ".html", args.force)
     sc = _load(args)
     traj = read_csv(args.trajectory, sc.vms.coordinate_names)
+    if args.serve:
+        from .replay import serve
+
+        def ready(url):
+            print(f"serving {url} (127.0.0.1 only); Ctrl-C stops", flush=True)
+
+        serve(traj, sc.system, on_ready=ready)
+        print("stopped", flush=True)
+        return 0
     path = traj.replay(args.out, sc.system, title=f"{args.trajectory.name} ({_title(sc, traj)})")
     if args.json:
         print(json.dumps({"files": [str(path)], "frames": min(len(traj.t), 400), "t_final": float(traj.t[-1])}))

@@ -88,24 +88,45 @@ def _scene(vis, system, traj, viz_factory=None):
     return viz, q
 
 
-def to_html(traj, system, title: str = "vmscap replay", max_frames: int = MAX_FRAMES) -> str:
-    """The trajectory as a self-contained HTML animation (playing in real time, looping)."""
+def _animate(vis, system, traj, max_frames: int) -> None:
+    """Scene and animation (real time, looping) into a meshcat viewer."""
     import meshcat.animation as ma
 
     frames = _frames(traj, max_frames)
     dt = float(np.median(np.diff(traj.t[frames]))) if len(frames) > 1 else 1.0
+    viz, q = _scene(vis, system, traj)
+    anim = ma.Animation(default_framerate=1.0 / dt)
+    for k, i in enumerate(frames):
+        with anim.at_frame(vis, k) as frame:
+            viz.viewer = frame  # record the placements into the animation, not the live scene
+            viz.display(q[i])
+    viz.viewer = vis
+    viz.display(q[0])
+    vis.set_animation(anim, play=True, repetitions=1000)
+
+
+def to_html(traj, system, title: str = "vmscap replay", max_frames: int = MAX_FRAMES) -> str:
+    """The trajectory as a self-contained HTML animation (playing in real time, looping)."""
     with _viewer() as vis:
-        viz, q = _scene(vis, system, traj)
-        anim = ma.Animation(default_framerate=1.0 / dt)
-        for k, i in enumerate(frames):
-            with anim.at_frame(vis, k) as frame:
-                viz.viewer = frame  # record the placements into the animation, not the live scene
-                viz.display(q[i])
-        viz.viewer = vis
-        vis.set_animation(anim, play=True, repetitions=1000)
+        _animate(vis, system, traj, max_frames)
         html = vis.static_html()
     clock = _CLOCK % {"title": title.replace("<", "&lt;"), "scale": 1.0}
     return html.replace("</body>", clock + "</body>", 1)
+
+
+def serve(traj, system, on_ready=print, max_frames: int = MAX_FRAMES, stop=None) -> None:
+    """Play the trajectory on a live meshcat server bound to 127.0.0.1 until Ctrl-C (or until
+    `stop()` returns true); the server is stopped on the way out."""
+    import time
+
+    with _viewer() as vis:
+        _animate(vis, system, traj, max_frames)
+        on_ready(vis.url())
+        try:
+            while not (stop and stop()):
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
 
 
 def write_html(traj, system, path, title: str = "vmscap replay") -> Path:
