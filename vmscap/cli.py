@@ -90,7 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
     rpl.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
     rep = subs.add_parser("reproduce", help="the thesis's Tables 6.1 and 6.2, computed again, beside its values")
-    rep.add_argument("--out", type=Path, required=True, metavar="DIR", help="write tables.md, table_6_1.csv, table_6_2.csv")
+    rep.add_argument("--out", type=Path, required=True, metavar="DIR",
+                     help="write index.md, the tables (tables.md, table_6_1.csv, table_6_2.csv) and the figures (PNG)")
+    rep.add_argument("--no-figures", action="store_true", help="the tables only")
     rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -341,10 +343,16 @@ def progress_bar(total: int, quiet: bool, desc: str):
 def cmd_reproduce(args) -> int:
     from . import reproduce
 
-    _check_outputs(args.out, ("tables.md", "table_6_1.csv", "table_6_2.csv"), args.force)
-    with progress_bar(2 * len(reproduce.GUESSES), args.quiet, "Tables 6.1, 6.2") as bar:
+    _check_outputs(args.out, (*reproduce.TABLE_FILES, "index.md"), args.force)
+    ticks = 2 * len(reproduce.GUESSES) + (0 if args.no_figures else reproduce.FIGURE_TICKS)
+    with progress_bar(ticks, args.quiet, "reproduce") as bar:
         rows = reproduce.mass_tables(progress=lambda: bar.update(1))
-    written = [str(p) for p in reproduce.write(args.out, rows)]
+        written = [str(p) for p in reproduce.write(args.out, rows)]
+        index = [] if args.no_figures else reproduce.figures(args.out, progress=lambda: bar.update(1))
+    written += [str(args.out / name) for _, name, _ in index]
+    from .safeio import atomic_write
+
+    written.append(str(atomic_write(args.out / "index.md", reproduce.index_markdown(index))))
     worst = max(abs(r.deviation) for r in rows)
     worst_nl = max(abs(r.nonlinear_error) for r in rows)
     if args.json:

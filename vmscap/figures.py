@@ -77,3 +77,72 @@ def plot_torques(trajs, path, labels=None) -> Path:
     axes[-1, 0].set_xlabel("time after impact [s]")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_configuration(system, trajs, path, labels=None) -> Path:
+    """Fig. 4.1: the VMS and the satellite at capture (solid) and at the end (dashed), one panel per run."""
+    import numpy as np
+
+    trajs, labels = _runs(trajs, labels)
+    fig, axes = plt.subplots(1, len(trajs), figsize=(5.5 * len(trajs), 5), squeeze=False)
+    for ax, traj, label in zip(axes[0], trajs, labels):
+        for k, style in ((0, "-"), (-1, "--")):
+            q = np.concatenate([traj.p[k], traj.psi[k]])
+            base = traj.p[k, :2]
+            elbow = system.frame_placement(system.frame_id("link2"), q)[0][:2]
+            ee = system.frame_placement(system.ee_frame, q)[0][:2]
+            when = "capture" if k == 0 else f"t = {traj.t[-1]:g} s"
+            ax.plot(*np.array([base, elbow, ee]).T, style, color="tab:blue", marker="o", ms=3, label=f"arm, {when}")
+            ax.add_patch(plt.Circle(traj.psi[k, :2], 0.35, fill=False, ls=style, color="tab:orange"))
+            ax.plot(*traj.psi[k, :2], "x", color="tab:orange", label=f"satellite centre, {when}")
+        ee_path = np.array([system.frame_placement(system.ee_frame, np.concatenate([p, s]))[0][:2]
+                            for p, s in zip(traj.p, traj.psi)])
+        ax.plot(*ee_path.T, ":", color="tab:red", lw=1, label="end-effector path")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_curves(t, panels: dict, path, ylabel: str, title: str, styles=None) -> Path:
+    """One panel per key of `panels`, each a {label: y(t)} of lines against time: parametric
+    responses (Fig. 5.2), noisy data (5.3), linearisation and approximation errors (6.2, 6.3, C.1, C.2)."""
+    n = len(panels)
+    cols = min(n, 2)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 3.2 * rows), squeeze=False, sharex=True)
+    for ax, (name, lines) in zip(axes.flat, panels.items()):
+        for label, y in lines.items():
+            style = (styles or {}).get(label, {})
+            ax.plot(t, y, label=label, **style)
+        ax.set_title(name, fontsize=10)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time after impact [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, reference: float | None = None) -> Path:
+    """Lines against the guessed mass: retrieved masses (Figs 6.4-6.10), velocity errors (6.11, 6.12)."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, values in series.items():
+        ax.plot(guesses, values, marker="o", ms=3, label=label)
+    if reference is not None:
+        ax.axhline(reference, color="k", lw=0.8, ls="--", label=f"true value {reference:g}")
+    ax.set_xlabel("guessed mass in the controller [kg]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)

@@ -117,6 +117,11 @@ class Scenario:
         gains = Gains.from_damping(control.kp, control.damping_ratio, k)
         return ControlLoop(plant, model, control.actuated, gains, hold(target))
 
+    def at_configuration(self, vms_position) -> "Scenario":
+        """The same case captured in another VMS configuration (the satellite placed by eq. 4.20)."""
+        initial = replace(self.spec.initial, vms_position=tuple(map(float, vms_position)), satellite_position=None)
+        return Scenario.from_spec(replace(self.spec, initial=initial))
+
     def with_satellite(self, mass: float | None = None, velocity=None) -> "Scenario":
         """The same case with another satellite mass (kg) and/or pre-impact velocity (x_O-dot, y_O-dot, theta_O-dot)."""
         sc = self
