@@ -25,7 +25,7 @@ OFFLINE_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 def html(tmp_path_factory):
     sc = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
     traj = sc.simulate(duration=10.0, output_step=0.05)
-    return traj.replay(tmp_path_factory.mktemp("replay") / "sim1.html", sc.system, title="Simulation 1")
+    return traj.replay(tmp_path_factory.mktemp("replay") / "sim1.html", title="Simulation 1")  # as the issue's traj.replay(path)
 
 
 def test_html_is_self_contained(html):
@@ -36,8 +36,17 @@ def test_html_is_self_contained(html):
     assert "set_animation" in text and "vmscap-clock" in text
 
 
+def _no_network_prefix() -> list[str]:
+    """`unshare -n`: run the browser in a network namespace with no interface at all, where the
+    system allows it (root in CI); otherwise the flags alone keep it off the network."""
+    unshare = shutil.which("unshare")
+    if unshare and subprocess.run([unshare, "-n", "true"], capture_output=True).returncode == 0:
+        return [unshare, "-n"]
+    return []
+
+
 def _screenshot(html, budget_ms, out, profile):
-    subprocess.run([CHROMIUM, *OFFLINE_FLAGS, f"--user-data-dir={profile}", f"--screenshot={out}",
+    subprocess.run([*_no_network_prefix(), CHROMIUM, *OFFLINE_FLAGS, f"--user-data-dir={profile}", f"--screenshot={out}",
                     f"--virtual-time-budget={budget_ms}", html.as_uri()],
                    capture_output=True, timeout=180, check=False)
     from PIL import Image

@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write trajectory.csv and coordinates.png (and torques.png, or damping.png with several "
                           "damping ratios) into DIR")
     sim.add_argument("--force", action="store_true", help="overwrite existing files in --out and --replay")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.add_argument("--replay", type=Path, metavar="HTML",
                      help="write a self-contained HTML animation (meshcat) of the motion; opens with no server")
     ctl = sim.add_argument_group("control (eq. 4.30; default: the scenario's [control] table, if any)")
@@ -233,10 +234,13 @@ def cmd_simulate(args) -> int:
     _check_outputs(args.out, csvs + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
-    for xi in ratios:
-        case = sc.with_control(damping_ratio=xi) if controlled else sc
-        runs.append(case.simulate(capture=args.capture, duration=args.duration, restitution=args.restitution,
-                                  control=None if controlled else False))
+    duration = args.duration or sc.spec.simulation.duration
+    with progress_bar(round(duration * len(ratios), 6), args.quiet, "simulate") as bar:
+        for k, xi in enumerate(ratios):
+            case = sc.with_control(damping_ratio=xi) if controlled else sc
+            advance = lambda t, k=k: bar.update(max(0.0, k * duration + t - bar.n))  # noqa: E731
+            runs.append(case.simulate(capture=args.capture, duration=args.duration, restitution=args.restitution,
+                                      control=None if controlled else False, progress=advance))
     labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
     written = []
     if args.out is not None:
@@ -337,7 +341,8 @@ def progress_bar(total: int, quiet: bool, desc: str):
     """A tqdm bar on a terminal's stderr; nothing when --quiet or not on a terminal."""
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(), file=sys.stderr, leave=False)
+    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(), file=sys.stderr, leave=False,
+                bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]")
 
 
 def cmd_reproduce(args) -> int:

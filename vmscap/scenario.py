@@ -140,7 +140,7 @@ class Scenario:
         return sc
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
-            control: ControlSpec | bool | None = None, **settings):
+            control: ControlSpec | bool | None = None, progress=None, **settings):
         """Impact and post-capture integration without post-processing: (hit, dynamics, loop, t, Q, V).
 
         Q, V are the post-capture model's coordinates and rates at `times` (default: every
@@ -154,25 +154,25 @@ class Scenario:
         loop = self.controller(dynamics, control) if control else None
         q0, v0 = dynamics.initial_state(hit)
         times = time_grid(sim.duration, sim.output_step) if times is None else times
-        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop)
+        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress)
         return hit, dynamics, loop, t, Q, V
 
     def simulate(self, capture: str | None = None, duration: float | None = None,
                  restitution: float | None = None, control: ControlSpec | bool | None = None,
-                 **settings) -> Trajectory:
+                 progress=None, **settings) -> Trajectory:
         """Impact, then the post-capture motion over `duration` seconds.
 
         control: None runs the scenario's [control] if it has one (free motion otherwise); False
-        runs free motion; a ControlSpec runs that controller.
+        runs free motion; a ControlSpec runs that controller. progress(t) hears the time reached.
         """
         hit, dynamics, loop, t, Q, V = self.run(capture=capture, duration=duration, restitution=restitution,
-                                                control=control, **settings)
+                                                control=control, progress=progress, **settings)
         if loop is None:
-            return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0)
+            return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
         torque = np.array([loop.control(ti, q, v) for ti, q, v in zip(t, Q, V)])
         desired = np.array([loop.law.desired(ti)[0] for ti in t])
         return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0, actuated=loop.actuated,
-                      torque=torque, desired=desired)
+                      torque=torque, desired=desired, scenario=self.spec.path)
 
 
 def _vector(path, key, values, length) -> np.ndarray:

@@ -37,8 +37,9 @@ def time_grid(duration: float, output_step: float) -> np.ndarray:
 
 
 def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
-              torque: TorqueLaw | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Integrate M q-ddot + C = tau from (q0, v0) at t = times[0]; sample at `times` (increasing)."""
+              torque: TorqueLaw | None = None, progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate M q-ddot + C = tau from (q0, v0) at t = times[0]; sample at `times` (increasing).
+    progress(t), if given, hears how far the integration has come."""
     n = len(q0)
     times = np.asarray(times, float)
     zero = np.zeros(n)
@@ -49,6 +50,8 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
         calls[0] += 1
         if calls[0] > MAX_EVALUATIONS or not np.all(np.isfinite(x)):
             raise _RunAway(t, x)
+        if progress is not None and calls[0] % 64 == 0:
+            progress(t)
         q, v = x[:n], x[n:]
         tau = zero if torque is None else torque(t, q, v)
         return np.concatenate([v, dynamics.forward_dynamics(q, v, tau)])
@@ -69,7 +72,7 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
 
 def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, psi0=None,
            actuated: tuple[str, ...] = (), torque: np.ndarray | None = None,
-           desired: np.ndarray | None = None) -> Trajectory:
+           desired: np.ndarray | None = None, scenario=None) -> Trajectory:
     """Map post-capture coordinates to VMS and satellite states, with energy and momenta."""
     rows = [dynamics.vms_state(q, v) + dynamics.satellite_state(q, v) for q, v in zip(Q, V)]
     p, pdot, psi, psidot = (np.array(col) for col in zip(*rows))
@@ -95,5 +98,6 @@ def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, p
         actuated=actuated,
         torque=torque,
         desired=desired,
+        scenario=scenario,
         extra={"q": np.asarray(Q), "v": np.asarray(V), "coordinates": dynamics.coordinate_names},
     )

@@ -38,6 +38,7 @@ class Trajectory:
     torque: np.ndarray | None = None
     desired: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+    scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
 
     def actuated_index(self) -> list[int]:
         return [self.coordinate_names.index(a) for a in self.actuated]
@@ -75,11 +76,17 @@ class Trajectory:
 
         return plot_coordinates(self, path)
 
-    def replay(self, path: str | Path, system, title: str = "vmscap replay") -> Path:
-        """A self-contained HTML animation of this trajectory (meshcat), `system` the scenario's
-        combined model (`Scenario.system`)."""
+    def replay(self, path: str | Path, system=None, title: str = "vmscap replay") -> Path:
+        """A self-contained HTML animation of this trajectory (meshcat). `system` is the scenario's
+        combined model (`Scenario.system`); by default it is rebuilt from the scenario file."""
         from .replay import write_html
 
+        if system is None:
+            if self.scenario is None:
+                raise ValueError("this trajectory does not know its scenario: pass system=Scenario.system")
+            from .scenario import Scenario
+
+            system = Scenario.load(self.scenario).system
         return write_html(self, system, path, title)
 
     def plot_torques(self, path: str | Path) -> Path:
