@@ -144,6 +144,7 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
     from .config import ControlSpec
     from .identify import identify, linearise, simulate_measurements
     from .identify.data import Measurements
+    from .errors import VmscapError
     from .identify.velocity import COMPONENTS
 
     out_dir = Path(out_dir)
@@ -222,7 +223,7 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
                 for m in masses:
                     try:
                         masses[m][CONFIG_LABELS[q2]].append(identify(sc, meas, g, m).mass)
-                    except Exception:  # a joint that does not move, a method without a root: a gap
+                    except VmscapError:  # a joint that does not move, a method without a root: a gap
                         masses[m][CONFIG_LABELS[q2]].append(np.nan)
                 est = identify(sc, meas, g, "coupled-continuous").velocity.values
                 truth = sc.psidot0

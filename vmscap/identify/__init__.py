@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..config import ControlSpec
-from ..errors import UserError
+from ..errors import UserError, VmscapError
 from . import coupled, decoupled
 from .data import Measurements, read_csv, simulate_measurements
 from .estimate import RESOLUTION, Estimate, fit_std, rates_at_impact, require_motion
@@ -68,8 +68,8 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
         try:
             start_mass = _linear_estimate(scenario, meas, guess_mass, control, capture, "coupled-continuous",
                                           rates, moved, points, fit_rates=True)[0]
-        except (UserError, ValueError):
-            pass  # the guessed mass is a start too
+        except VmscapError:
+            pass  # no linear estimate: the guessed mass is a start too
         start_velocity = retrieve_velocity(scenario, start_mass, capture, rates).values
         theta0 = [start_mass, *(0.0 if v is None else v for v in start_velocity)]
         mass, std, velocity, more = nonlinear_fit(scenario, meas, control, capture, theta0)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import NotIdentifiable, VmscapError
-from .velocity import COMPONENTS, VelocityEstimate
+from .velocity import COMPONENTS, VelocityEstimate, carriers
 
 PARAMS = ("mass", *COMPONENTS)
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
@@ -149,12 +149,7 @@ def fit(scenario, meas, control, capture: str, theta0) -> tuple[float, float, Ve
 
 
 def _hidden(Js: np.ndarray, free) -> list[int]:
-    """Parameters that carry the null directions of the scaled Jacobian (largest weight each)."""
-    U, s, Vt = np.linalg.svd(Js, full_matrices=True)
+    """Parameters that carry the null directions of the scaled Jacobian."""
+    _, s, Vt = np.linalg.svd(Js, full_matrices=True)
     rank = int(np.sum(s > RANK_TOLERANCE * s[0]))
-    hidden = []
-    for v in Vt[rank:]:
-        v = v.copy()
-        v[[free.index(h) for h in hidden]] = 0.0
-        hidden.append(free[int(np.argmax(np.abs(v)))])
-    return hidden
+    return [free[i] for i in carriers(Vt[rank:].T)]

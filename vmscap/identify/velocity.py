@@ -54,13 +54,20 @@ def hidden_directions(T: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return null * scale[:, None]
 
 
+def carriers(null: np.ndarray) -> list[int]:
+    """For each null direction (a column), the component that carries it most (its largest weight,
+    the components already taken left out): the ones to report as not observable."""
+    hidden: list[int] = []
+    for k in range(null.shape[1]):
+        v = np.abs(null[:, k])
+        v[hidden] = 0.0
+        hidden.append(int(np.argmax(v)))
+    return hidden
+
+
 def resolve(design: np.ndarray, rhs: np.ndarray, cov_rhs: np.ndarray | None, null: np.ndarray, why: str):
     """Least-squares solution of design x = rhs with one component fixed at 0 per hidden direction."""
-    hidden = []
-    for k in range(null.shape[1]):
-        v = null[:, k].copy()
-        v[hidden] = 0.0
-        hidden.append(int(np.argmax(np.abs(v))))
+    hidden = carriers(null)
     free = [i for i in range(design.shape[1]) if i not in hidden]
     values: list[float | None] = [None] * design.shape[1]
     std: list[float | None] = [None] * design.shape[1]
