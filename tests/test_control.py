@@ -202,3 +202,22 @@ def test_bad_control_table(table, words, write_scenario, capsys):
     assert code == 2 and len(err.strip().splitlines()) == 1 and str(path) in err
     for word in words:
         assert word in err, (word, err)
+
+
+def test_tracking_a_time_function_obeys_the_same_error_ode(sim1):
+    """A desired motion q_d(t) (here a slow sine on q2 from the capture configuration): with the
+    exact model the error e = q_d - q still follows e'' + K_d e' + K_p e = 0 from e(0) = 0,
+    e'(0) = q_d'(0) - q'(0+)."""
+    q20, amp, w = sim1.p0[4], 0.05, 0.7
+    base = sim1.p0[2:4]
+
+    def desired(t):
+        return (np.array([base[0], base[1], q20 + amp * np.sin(w * t)]),
+                np.array([0.0, 0.0, amp * w * np.cos(w * t)]),
+                np.array([0.0, 0.0, -amp * w * w * np.sin(w * t)]))
+
+    traj = sim1.simulate(duration=10.0, output_step=0.05, control=ControlSpec(actuated=ARM), desired=desired)
+    e = traj.desired[:, 2] - traj.p[:, 4]
+    expected = error_by_expm(0.0, amp * w - traj.pdot[0, 4], 1.0, 2.0, traj.t)
+    assert np.abs(e - expected).max() <= 1e-6
+    assert np.ptp(traj.p[-40:, 4]) > 0.05  # it does follow the sine

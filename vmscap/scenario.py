@@ -89,8 +89,11 @@ class Scenario:
         return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0,
                         self._variants)
 
-    def controller(self, plant, control: ControlSpec | None = None) -> ControlLoop:
-        """The computed-torque loop of a [control] spec (default: the scenario's) around `plant`."""
+    def controller(self, plant, control: ControlSpec | None = None, desired=None) -> ControlLoop:
+        """The computed-torque loop of a [control] spec (default: the scenario's) around `plant`.
+
+        desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates; default: hold the
+        capture configuration (or control.desired_position) at rest, as the thesis does."""
         control = control or self.spec.control
         path = self.spec.path
         vms_names = self.vms.coordinate_names
@@ -115,7 +118,7 @@ class Scenario:
         index = [vms_names.index(a) for a in control.actuated]
         target = self.p0[index] if control.desired_position is None else np.array(control.desired_position)
         gains = Gains.from_damping(control.kp, control.damping_ratio, k)
-        return ControlLoop(plant, model, control.actuated, gains, hold(target))
+        return ControlLoop(plant, model, control.actuated, gains, desired or hold(target))
 
     def at_configuration(self, vms_position) -> "Scenario":
         """The same case captured in another VMS configuration (the satellite placed by eq. 4.20)."""
@@ -140,7 +143,7 @@ class Scenario:
         return sc
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
-            control: ControlSpec | bool | None = None, progress=None, **settings):
+            control: ControlSpec | bool | None = None, progress=None, desired=None, **settings):
         """Impact and post-capture integration without post-processing: (hit, dynamics, loop, t, Q, V).
 
         Q, V are the post-capture model's coordinates and rates at `times` (default: every
@@ -151,7 +154,7 @@ class Scenario:
             control = self.spec.control
         hit = impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
         dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
-        loop = self.controller(dynamics, control) if control else None
+        loop = self.controller(dynamics, control, desired) if control else None
         q0, v0 = dynamics.initial_state(hit)
         times = time_grid(sim.duration, sim.output_step) if times is None else times
         t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress)
@@ -159,14 +162,17 @@ class Scenario:
 
     def simulate(self, capture: str | None = None, duration: float | None = None,
                  restitution: float | None = None, control: ControlSpec | bool | None = None,
-                 progress=None, **settings) -> Trajectory:
+                 progress=None, desired=None, **settings) -> Trajectory:
         """Impact, then the post-capture motion over `duration` seconds.
 
         control: None runs the scenario's [control] if it has one (free motion otherwise); False
-        runs free motion; a ControlSpec runs that controller. progress(t) hears the time reached.
+        runs free motion; a ControlSpec runs that controller. desired(t) -> (q_d, q_d-dot,
+        q_d-ddot) makes it track a motion instead of holding the capture configuration.
+        progress(t) hears the time reached.
         """
         hit, dynamics, loop, t, Q, V = self.run(capture=capture, duration=duration, restitution=restitution,
-                                                control=control, progress=progress, **settings)
+                                                control=control, progress=progress, desired=desired,
+                                                **settings)
         if loop is None:
             return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
         torque = np.array([loop.control(ti, q, v) for ti, q, v in zip(t, Q, V)])
