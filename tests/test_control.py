@@ -221,3 +221,13 @@ def test_tracking_a_time_function_obeys_the_same_error_ode(sim1):
     expected = error_by_expm(0.0, amp * w - traj.pdot[0, 4], 1.0, 2.0, traj.t)
     assert np.abs(e - expected).max() <= 1e-6
     assert np.ptp(traj.p[-40:, 4]) > 0.05  # it does follow the sine
+
+
+def test_a_runaway_closed_loop_is_reported_with_time_and_state(write_scenario, capsys):
+    """A hinged 800 kg satellite under a controller that believes 2000 kg spins up without bound:
+    the integration stops and says when and where, in one line, instead of running for ever."""
+    path = write_scenario(mass=800.0, gamma=0.2, p0=(4.0, 2.0, np.pi / 2, 0.3, 1.2), capture="hinge",
+                          v_sat=(0.6, -0.4, 0.02),
+                          extra='[control]\nactuated = ["theta0", "q1", "q2"]\nguess_mass = 2000.0\n')
+    code = main(["simulate", str(path)])
+    assert_one_line_error(code, *capsys.readouterr(), ["integration stopped at t =", "runs away", "state ="])

@@ -44,6 +44,10 @@ def _short(value, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+class SimulationError(UserError):
+    """The motion the scenario asks for cannot be integrated (it runs away): said with time and state."""
+
+
 class NotIdentifiable(VmscapError):
     """The data carry no information about the requested quantity."""
 

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .engine import System
-from .errors import VmscapError
+from .errors import SimulationError
 from .impact import ImpactResult
 from .trajectory import Trajectory
 
@@ -61,12 +61,14 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
                         rtol=rtol, atol=atol)
     except _RunAway as stop:
         why = "non-finite state" if not np.all(np.isfinite(stop.x)) else f"{MAX_EVALUATIONS} evaluations"
-        raise VmscapError(f"integration stopped at t = {stop.t:.6g} s ({why}: the motion runs away, e.g. an "
-                          f"unstable closed loop); state = {np.array2string(stop.x, precision=4)}") from None
+        state = np.array2string(stop.x, precision=4, max_line_width=10_000)
+        raise SimulationError(f"integration stopped at t = {stop.t:.6g} s ({why}: the motion runs away, e.g. an "
+                              f"unstable closed loop); state = {state}") from None
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         t_fail = sol.t[-1] if sol.t.size else 0.0
         state = sol.y[:, -1] if sol.y.size else np.concatenate([q0, v0])
-        raise VmscapError(f"integration failed at t = {t_fail:.6g} s ({sol.message}); state = {np.array2string(state, precision=6)}")
+        state = np.array2string(state, precision=6, max_line_width=10_000)
+        raise SimulationError(f"integration failed at t = {t_fail:.6g} s ({sol.message}); state = {state}")
     return sol.t, sol.y[:n].T, sol.y[n:].T
 
 
