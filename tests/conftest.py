@@ -85,10 +85,11 @@ def write_scenario(tmp_path):
 
 
 def assert_one_line_error(code, out, err, words, expected_code=2):
-    """A user error: nothing on stdout, one line on stderr holding every word, the exit code."""
+    """A user error: nothing on stdout, one error line on stderr holding every word, the exit code.
+    (Warnings, such as a near-singular configuration's, may come before it on lines of their own.)"""
     assert code == expected_code, err
     assert out == ""
-    lines = err.strip().splitlines()
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("vmscap: warning:")]
     assert len(lines) == 1, err
     for word in words:
         assert word in lines[0], (word, lines[0])

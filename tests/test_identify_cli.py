@@ -61,8 +61,7 @@ def test_not_identifiable_exits_3(capsys, write_scenario):
                           extra='[control]\nactuated = ["theta0", "q1", "q2"]\n')
     for method in ("nonlinear", "mass-fit", "coupled-discrete"):
         code, out, err = run(capsys, "identify", str(path), "--guess-mass", "2000", "--method", method, "--json")
-        assert code == 3 and out == ""
-        assert len(err.strip().splitlines()) == 1 and "do not move" in err
+        assert_one_line_error(code, out, err, ["do not move", "no information about the mass"], expected_code=3)
 
 
 def _csv(tmp_path, text):

@@ -21,6 +21,12 @@ import vmscap
 settings.register_profile("ci", max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("nightly", max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(__import__("os").environ.get("HYPOTHESIS_PROFILE", "ci"))
+NIGHTLY = settings().max_examples >= 1000
+
+
+def fewer(n: int):
+    """Costly properties run n examples in CI and the full nightly count otherwise."""
+    return settings(max_examples=settings().max_examples if NIGHTLY else n)
 
 log_uniform = lambda lo, hi: st.floats(np.log10(lo), np.log10(hi)).map(lambda x: 10.0**x)  # noqa: E731
 angles = st.floats(-np.pi, np.pi)
@@ -72,7 +78,7 @@ def test_impacts_conserve_momentum_and_never_create_energy(k, q, v_sat, capture,
     assert abs(elastic.after - elastic.before) <= 1e-9 * elastic.before + 1e-12
 
 
-@settings(max_examples=min(settings().max_examples, 6))
+@fewer(6)
 @given(systems, st.tuples(angles, angles, angles), st.tuples(*[st.floats(-1, 1)] * 3), st.sampled_from(["weld", "hinge"]))
 def test_free_post_capture_motion_conserves_momentum_and_energy(k, q, v_sat, capture):
     traj = build(k, q, v_sat, capture).simulate(duration=3.0, output_step=0.5)
@@ -83,7 +89,7 @@ def test_free_post_capture_motion_conserves_momentum_and_energy(k, q, v_sat, cap
     assert np.linalg.norm(L - L[0], axis=1).max() <= 1e-8 * l_scale + 1e-12
 
 
-@settings(max_examples=min(settings().max_examples, 4))
+@fewer(4)
 @given(log_uniform(300.0, 8000.0), log_uniform(500.0, 5000.0), st.floats(0.4, 2.6))
 def test_nonlinear_identification_recovers_random_true_masses(mass, guess, q2):
     """Noise-free data from the thesis's VMS with a random satellite mass, guess and elbow angle."""

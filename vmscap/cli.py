@@ -377,7 +377,14 @@ COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_iden
             "reproduce": cmd_reproduce}
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"vmscap: warning: {message}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
+    import warnings
+
+    warnings.showwarning = _one_line_warning
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)

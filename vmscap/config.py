@@ -237,9 +237,14 @@ def read_toml(path: Path) -> dict:
 
 
 def resolve_file(path: Path, key: str, value) -> Path:
-    """A file named in the scenario, relative to the scenario's folder."""
+    """A file named in the scenario, relative to the scenario's folder, and confined to the
+    folders a scenario may use (`vmscap.paths`)."""
+    from .paths import allowed_roots, inside
+
     text = as_str(path, key, value)
     target = (path.parent / text).resolve()
+    if not inside(target, allowed_roots(path)):
+        _fail(path, key, value, "outside the scenario's folder, vmscap's models and the robot-data packages: refused")
     if not target.is_file():
         _fail(path, key, value, f"no such file ({target})")
     return target

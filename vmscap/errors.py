@@ -52,3 +52,7 @@ class NotIdentifiable(VmscapError):
     """The data carry no information about the requested quantity."""
 
     exit_code = 3
+
+
+class NearSingularWarning(UserWarning):
+    """A configuration close to a singularity: results hold, but small errors move them a lot."""

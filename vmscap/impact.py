@@ -24,7 +24,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+import warnings
+
 from .engine import PLANAR_ROWS, System
+from .errors import NearSingularWarning
+
+#: Condition numbers above this draw a NearSingularWarning.
+SINGULAR_CONDITION = 1e8
 
 #: Rows of the relative twist (v_x, v_y, omega_z) that each physical capture model constrains.
 CONSTRAINED_ROWS = {"weld": PLANAR_ROWS, "hinge": (0, 1)}
@@ -122,6 +128,7 @@ def impact(system: System, p, pdot, psi, psidot, capture: str = "weld", restitut
         raise ValueError("the thesis's pinv map is plastic: restitution must be 0")
     q = np.concatenate([p, psi]).astype(float)
     v = np.concatenate([pdot, psidot]).astype(float)
+    _warn_if_singular(system, q, capture)
     if capture == "pinv":
         v_after, impulse = pinv_map(system, q, v)
     else:
@@ -143,3 +150,19 @@ def impact(system: System, p, pdot, psi, psidot, capture: str = "weld", restitut
         linear_momentum=BeforeAfter(lin_b, lin_a),
         angular_momentum=BeforeAfter(ang_b, ang_a),
     )
+
+
+def _warn_if_singular(system: System, q, capture: str) -> None:
+    """Warn, with the condition number, when the arm's Jacobian (the joints after the base's planar
+    chain) or the impact's constraint Jacobian is close to rank-deficient."""
+    n = system.n_vms
+    J_arm = system.frame_jacobian(system.ee_frame, q, rows=(0, 1))[:, 3:n]
+    checks = [("the arm's end-effector Jacobian", J_arm)]
+    if capture in CONSTRAINED_ROWS:
+        checks.append(("the capture's constraint Jacobian", system.constraint_jacobian(q, CONSTRAINED_ROWS[capture])))
+    for what, J in checks:
+        if J.size and min(J.shape) > 0:
+            cond = np.linalg.cond(J)
+            if not cond < SINGULAR_CONDITION:
+                warnings.warn(f"near-singular configuration: {what} has condition number {cond:.3g}; "
+                              "small errors in the data move the results a lot", NearSingularWarning, stacklevel=3)

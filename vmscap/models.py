@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ScenarioError, UserError
+from .paths import allowed_roots, inside
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -62,14 +63,16 @@ def _native_stderr_silenced():
         os.close(saved)
 
 
-def load_urdf(path: Path, what: str) -> tuple[pin.Model, pin.GeometryModel]:
-    """Kinematic model and visual geometry of a URDF; a URDF Pinocchio cannot read is a user error."""
+def load_urdf(path: Path, what: str, scenario: Path | None = None) -> tuple[pin.Model, pin.GeometryModel]:
+    """Kinematic model and visual geometry of a URDF; a URDF Pinocchio cannot read is a user error,
+    and so is one whose meshes lie outside the folders a scenario may use (`vmscap.paths`)."""
     try:
-        ElementTree.parse(path)
+        tree = ElementTree.parse(path)
     except ElementTree.ParseError as exc:
         raise UserError(f"{path}: the {what} URDF is not well-formed XML ({exc})") from None
     except OSError as exc:
         raise UserError(f"{path}: cannot read the {what} URDF ({exc.strerror})") from None
+    _check_meshes(tree, path, scenario)
     try:
         with _native_stderr_silenced():
             model = pin.buildModelFromUrdf(str(path))
@@ -85,8 +88,26 @@ def load_urdf(path: Path, what: str) -> tuple[pin.Model, pin.GeometryModel]:
         with _native_stderr_silenced():
             visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as exc:
-        raise UserError(f"{path}: cannot load the {what} URDF's visual geometry: {exc}") from None
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip().startswith(("message:", "Could not"))]
+        first = next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
+        detail = lines[0].removeprefix("message:").strip() if lines else first[:200]
+        raise UserError(f"{path}: cannot load the {what} URDF's visual geometry: {detail}") from None
     return _zero_gravity(model), visual
+
+
+def _check_meshes(tree: ElementTree.ElementTree, path: Path, scenario: Path | None) -> None:
+    """Every <mesh filename=...> must lie in the folders a scenario may use, before anything reads it."""
+    roots = (*allowed_roots(scenario), path.resolve().parent)
+    for mesh in tree.iter("mesh"):
+        name = (mesh.get("filename") or "").strip()
+        if name.startswith("package://"):
+            ok = ".." not in Path(name[len("package://"):]).parts  # resolved inside a package folder
+        else:
+            name_path = name[len("file://"):] if name.startswith("file://") else name
+            ok = inside(path.parent / name_path, roots)
+        if not ok:
+            raise UserError(f"{path}: mesh filename = {name!r}: outside the URDF's and the scenario's folders, "
+                            "vmscap's models and the robot-data packages: refused")
 
 
 def _frame_id(model: pin.Model, name: str, urdf: Path, scenario: Path | None, key: str) -> int:
@@ -118,7 +139,7 @@ class SatelliteModel:
 
 def build_vms(urdf: Path, ee_frame: str, scenario: Path | None = None) -> VmsModel:
     """The VMS of a URDF; `scenario` names the file that asked for it, for error messages."""
-    model, visual = load_urdf(urdf, "VMS")
+    model, visual = load_urdf(urdf, "VMS", scenario)
     return VmsModel(model, visual, _frame_id(model, ee_frame, urdf, scenario, "vms.ee_frame"), urdf)
 
 
@@ -129,7 +150,8 @@ def _disk_radius(visual: pin.GeometryModel, joint: int) -> float | None:
     return None
 
 
-def build_satellite(urdf: Path, mass: float | None, radius: float | None, contact_angle: float) -> SatelliteModel:
+def build_satellite(urdf: Path, mass: float | None, radius: float | None, contact_angle: float,
+                    scenario: Path | None = None) -> SatelliteModel:
     """The satellite with the scenario's mass, radius and contact point applied.
 
     The satellite is the last joint's body. Its mass overrides the URDF's and its inertia tensor
@@ -139,7 +161,7 @@ def build_satellite(urdf: Path, mass: float | None, radius: float | None, contac
     with its x axis pointing into the disk, so that at capture it coincides with the end-effector
     frame (x along link 2): that is eq. (4.20), theta_O = theta_EE + pi - gamma.
     """
-    model, visual = load_urdf(urdf, "satellite")
+    model, visual = load_urdf(urdf, "satellite", scenario)
     joint = model.njoints - 1
     inertia = model.inertias[joint]
     if inertia.mass <= 0:

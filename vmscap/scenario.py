@@ -50,7 +50,8 @@ class Scenario:
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
         vms = PlanarVMS(build_vms(spec.vms.urdf, spec.vms.ee_frame, spec.path))
         sat_spec = spec.satellite
-        satellite = Satellite(build_satellite(sat_spec.urdf, sat_spec.mass, sat_spec.radius, sat_spec.contact_angle))
+        satellite = Satellite(build_satellite(sat_spec.urdf, sat_spec.mass, sat_spec.radius, sat_spec.contact_angle,
+                                              spec.path))
         ini, path = spec.initial, spec.path
         p0 = _vector(path, "initial.vms_position", ini.vms_position, vms.nv)
         pdot0 = np.zeros(vms.nv) if ini.vms_velocity is None else _vector(path, "initial.vms_velocity", ini.vms_velocity, vms.nv)

@@ -1,0 +1,103 @@
+"""The catalogue of bad inputs: each input, the one-line message vmscap prints, the exit code.
+
+    python scripts/error_catalog.py            # print the table
+    python scripts/error_catalog.py --write    # refresh it in README.md (between the markers)
+
+Exit codes: 2 for user errors, 3 for "not identifiable", 1 for internal errors only.
+`tests/test_catalog.py` checks that the README's table is what the tool says today.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ROOT / "models"
+SIM1 = (MODELS / "scenarios" / "thesis_sim1_control.toml").read_text().replace('"../', f'"{MODELS}/')
+CSV_OK = "t,q1,q2\n" + "".join(f"{0.01 * k:.2f},{0.001 * k:.4f},{-0.001 * k:.4f}\n" for k in range(40))
+START, END = "<!-- error-catalog:start -->", "<!-- error-catalog:end -->"
+
+# (what is wrong, scenario text or None for the shipped one, data CSV text or None, command-line arguments)
+CASES = [
+    ("satellite mass negative", SIM1.replace("mass = 3000.0", "mass = -5.0"), None, ["impact"]),
+    ("satellite mass not a number", SIM1.replace("mass = 3000.0", 'mass = "heavy"'), None, ["impact"]),
+    ("satellite mass NaN", SIM1.replace("mass = 3000.0", "mass = nan"), None, ["impact"]),
+    ("radius zero", SIM1.replace("radius = 0.12", "radius = 0.0"), None, ["impact"]),
+    ("restitution above 1", SIM1.replace("restitution = 0.0", "restitution = 1.5"), None, ["impact"]),
+    ("pinv with restitution", SIM1.replace('capture = "weld"', 'capture = "pinv"').replace("restitution = 0.0", "restitution = 0.5"), None, ["impact"]),
+    ("unknown capture model", SIM1.replace('capture = "weld"', 'capture = "glue"'), None, ["impact"]),
+    ("unknown key", SIM1.replace("mass = 3000.0", "mass = 3000.0\ncolour = 1"), None, ["impact"]),
+    ("unknown section", SIM1 + "\n[gravity]\ng = 9.81\n", None, ["impact"]),
+    ("vector of the wrong length", SIM1.replace("vms_position = [4.0, 2.0, ", "vms_position = ["), None, ["impact"]),
+    ("missing key", SIM1.replace("satellite_velocity", "#satellite_velocity"), None, ["impact"]),
+    ("invalid TOML", SIM1.replace("[vms]", "[vms"), None, ["impact"]),
+    ("URDF missing", SIM1.replace("vms_planar.urdf", "nowhere.urdf"), None, ["impact"]),
+    ("URDF outside the allowed folders", SIM1.replace(f'"{MODELS}/vms_planar.urdf"', '"/etc/passwd"'), None, ["impact"]),
+    ("end-effector frame missing", SIM1.replace('ee_frame = "ee"', 'ee_frame = "gripper"'), None, ["impact"]),
+    ("satellite not touching the end-effector", SIM1.replace("satellite_velocity = [1.0, 0.0, 0.01]", "satellite_velocity = [1.0, 0.0, 0.01]\nsatellite_position = [0.0, 0.0, 0.0]"), None, ["impact"]),
+    ("unknown actuated coordinate", SIM1.replace('actuated = ["theta0", "q1", "q2"]', 'actuated = ["theta0", "elbow"]'), None, ["simulate"]),
+    ("every coordinate actuated", SIM1.replace('actuated = ["theta0", "q1", "q2"]', 'actuated = ["x_b", "y_b", "theta0", "q1", "q2"]'), None, ["simulate"]),
+    ("K_p not positive", None, None, ["simulate", "--kp", "0"]),
+    ("damping ratio negative", None, None, ["simulate", "--damping-ratio", "-0.5"]),
+    ("guessed mass not positive", None, None, ["identify", "--guess-mass", "-3"]),
+    ("restitution option out of range", None, None, ["impact", "--restitution", "2"]),
+    ("duration not positive", None, None, ["simulate", "--duration", "0"]),
+    ("data CSV without header", None, CSV_OK.split("\n", 1)[1], ["identify", "--guess-mass", "2000"]),
+    ("data CSV time not increasing", None, CSV_OK.replace("0.02,", "0.005,", 1), ["identify", "--guess-mass", "2000"]),
+    ("data CSV with NaN", None, CSV_OK.replace("0.0030,", "nan,", 1), ["identify", "--guess-mass", "2000"]),
+    ("data CSV too short", None, "".join(CSV_OK.splitlines(True)[:6]), ["identify", "--guess-mass", "2000"]),
+    ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
+]
+
+
+def run_case(scenario, data, argv) -> tuple[int, str, list[str]]:
+    from vmscap.cli import main
+
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        args = list(argv)
+        if scenario is not None:
+            (folder / "scenario.toml").write_text(scenario)
+            args.insert(1, str(folder / "scenario.toml"))
+        else:
+            args.insert(1, str(MODELS / "scenarios" / "thesis_sim1_control.toml"))
+        if data is not None:
+            (folder / "data.csv").write_text(data)
+            args += ["--data", str(folder / "data.csv")]
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(args)
+        shown = [a.replace(str(folder) + "/", "").replace(str(MODELS) + "/", "models/") for a in args]
+        lines = [ln for ln in err.getvalue().strip().splitlines() if not ln.startswith("vmscap: warning:")]
+        message = "\n".join(lines).replace(str(folder) + "/", "").replace(str(MODELS) + "/", "models/")
+        return code, message, shown
+
+
+def table() -> str:
+    rows = ["| input | command | message (stderr, one line) | exit |", "| --- | --- | --- | --- |"]
+    for what, scenario, data, argv in CASES:
+        code, message, shown = run_case(scenario, data, argv)
+        message = re.sub(r"\|", r"\\|", message)
+        rows.append(f"| {what} | `vmscap {' '.join(shown)}` | `{message}` | {code} |")
+    return "\n".join(rows)
+
+
+def main(argv) -> int:
+    text = table()
+    if "--write" in argv:
+        readme = ROOT / "README.md"
+        content = readme.read_text()
+        start, end = content.index(START) + len(START), content.index(END)
+        readme.write_text(content[:start] + "\n" + text + "\n" + content[end:])
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

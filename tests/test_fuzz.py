@@ -1,0 +1,122 @@
+"""Fuzzed inputs: mutated scenario files, measurement and trajectory CSVs and URDFs give a result or
+vmscap's own one-line error (exit 2 or 3) -- never a traceback, a hang or a crash. The example
+counts are bounded for CI; HYPOTHESIS_PROFILE=nightly runs more."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import ROOT, SCENARIOS
+
+from vmscap.cli import main
+from vmscap.errors import VmscapError
+
+NIGHTLY = os.environ.get("HYPOTHESIS_PROFILE") == "nightly"
+FUZZ = settings(max_examples=2000 if NIGHTLY else 60, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+SCENARIO = (SCENARIOS / "thesis_sim1_control.toml").read_text().replace(
+    '"../', f'"{ROOT / "models"}/')
+URDF = (ROOT / "models" / "vms_planar.urdf").read_text()
+CSV = "t,q1,q2\n" + "".join(f"{0.01 * k:.2f},{0.001 * k:.4f},{-0.002 * k:.4f}\n" for k in range(40))
+
+SNIPPETS = ["", "nan", "inf", "-1", "0", "1e309", '"x"', "[1, 2]", "[]", "{}", "true", "[[", "=", "#", "\\",
+            "\x00", "é", "9" * 400, "[vms]", "[control]", "mass", "urdf", ",", "\n", "..", "/etc/passwd"]
+
+
+def mutate(text: str, data) -> str:
+    """Replace, delete, duplicate or insert bits of the text."""
+    for _ in range(data.draw(st.integers(1, 4))):
+        if not text:
+            break
+        i = data.draw(st.integers(0, len(text) - 1))
+        j = min(len(text), i + data.draw(st.integers(0, 12)))
+        op = data.draw(st.sampled_from(["replace", "delete", "duplicate", "insert"]))
+        piece = data.draw(st.one_of(st.sampled_from(SNIPPETS), st.text(max_size=6)))
+        if op == "replace":
+            text = text[:i] + piece + text[j:]
+        elif op == "delete":
+            text = text[:i] + text[j:]
+        elif op == "duplicate":
+            text = text[:j] + text[i:j] + text[j:]
+        else:
+            text = text[:i] + piece + text[i:]
+    return text
+
+
+def run_cli(argv, capsys) -> int:
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    assert code in (0, 2, 3), (code, err)
+    if code:
+        assert len(err.strip().splitlines()) == 1, err
+    return code
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_scenarios(data, capsys):
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "s.toml"
+        path.write_text(mutate(SCENARIO, data), errors="surrogateescape")
+        run_cli(["impact", str(path), "--json"], capsys)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_measurement_csv(data, capsys):
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "d.csv"
+        path.write_text(mutate(CSV, data), errors="surrogateescape")
+        from vmscap.identify.data import read_csv
+
+        try:
+            read_csv(path)
+        except VmscapError as exc:
+            assert len(str(exc).splitlines()) == 1
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_urdf(data, capsys):
+    with tempfile.TemporaryDirectory() as folder:
+        urdf = Path(folder) / "arm.urdf"
+        urdf.write_text(mutate(URDF, data), errors="surrogateescape")
+        path = Path(folder) / "s.toml"
+        path.write_text(SCENARIO.replace(str(ROOT / "models" / "vms_planar.urdf"), str(urdf)))
+        run_cli(["impact", str(path)], capsys)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_trajectory_csv(data, capsys, tmp_path_factory):
+    from vmscap.scenario import Scenario
+    from vmscap.trajectory import read_csv
+
+    text = _trajectory_text(tmp_path_factory)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "t.csv"
+        path.write_text(mutate(text, data), errors="surrogateescape")
+        try:
+            read_csv(path, Scenario.load().vms.coordinate_names)
+        except VmscapError as exc:
+            assert len(str(exc).splitlines()) == 1
+
+
+_CACHE = {}
+
+
+def _trajectory_text(factory) -> str:
+    if "t" not in _CACHE:
+        from vmscap.scenario import Scenario
+
+        path = factory.mktemp("traj") / "t.csv"
+        Scenario.load().simulate(duration=0.5, output_step=0.05).to_csv(path)
+        _CACHE["t"] = path.read_text()
+    return _CACHE["t"]
