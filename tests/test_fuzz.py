@@ -4,6 +4,7 @@ counts are bounded for CI; HYPOTHESIS_PROFILE=nightly runs more."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -59,54 +60,56 @@ def run_cli(argv, capsys) -> int:
     return code
 
 
+@contextlib.contextmanager
+def mutated_file(data, text: str, name: str):
+    """A temporary folder holding `name` with a mutation of `text`; yields (folder, file)."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / name
+        path.write_text(mutate(text, data), errors="surrogateescape")
+        yield Path(folder), path
+
+
+def parse_or_one_line_error(parse):
+    try:
+        parse()
+    except VmscapError as exc:
+        assert len(str(exc).splitlines()) == 1
+
+
 @FUZZ
 @given(data=st.data())
 def test_fuzzed_scenarios(data, capsys):
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "s.toml"
-        path.write_text(mutate(SCENARIO, data), errors="surrogateescape")
+    with mutated_file(data, SCENARIO, "s.toml") as (_, path):
         run_cli(["impact", str(path), "--json"], capsys)
 
 
 @FUZZ
 @given(data=st.data())
-def test_fuzzed_measurement_csv(data, capsys):
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "d.csv"
-        path.write_text(mutate(CSV, data), errors="surrogateescape")
-        from vmscap.identify.data import read_csv
+def test_fuzzed_measurement_csv(data):
+    from vmscap.identify.data import read_csv
 
-        try:
-            read_csv(path)
-        except VmscapError as exc:
-            assert len(str(exc).splitlines()) == 1
+    with mutated_file(data, CSV, "d.csv") as (_, path):
+        parse_or_one_line_error(lambda: read_csv(path))
 
 
 @FUZZ
 @given(data=st.data())
 def test_fuzzed_urdf(data, capsys):
-    with tempfile.TemporaryDirectory() as folder:
-        urdf = Path(folder) / "arm.urdf"
-        urdf.write_text(mutate(URDF, data), errors="surrogateescape")
-        path = Path(folder) / "s.toml"
+    with mutated_file(data, URDF, "arm.urdf") as (folder, urdf):
+        path = folder / "s.toml"
         path.write_text(SCENARIO.replace(str(ROOT / "models" / "vms_planar.urdf"), str(urdf)))
         run_cli(["impact", str(path)], capsys)
 
 
 @FUZZ
 @given(data=st.data())
-def test_fuzzed_trajectory_csv(data, capsys, tmp_path_factory):
+def test_fuzzed_trajectory_csv(data, tmp_path_factory):
     from vmscap.scenario import Scenario
     from vmscap.trajectory import read_csv
 
-    text = _trajectory_text(tmp_path_factory)
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "t.csv"
-        path.write_text(mutate(text, data), errors="surrogateescape")
-        try:
-            read_csv(path, Scenario.load().vms.coordinate_names)
-        except VmscapError as exc:
-            assert len(str(exc).splitlines()) == 1
+    names = Scenario.load().vms.coordinate_names
+    with mutated_file(data, _trajectory_text(tmp_path_factory), "t.csv") as (_, path):
+        parse_or_one_line_error(lambda: read_csv(path, names))
 
 
 _CACHE = {}
