@@ -39,6 +39,15 @@ systems = st.builds(
 )
 
 
+def momentum_scales(k: Params, P, L, E) -> tuple[float, float]:
+    """Scales to judge momentum errors against: the momenta themselves, or, when they vanish (a
+    satellite that only spins), the momentum sqrt(2 E m) that the motion's energy implies."""
+    mass = k.mb + k.m1 + k.m2 + k.mO
+    reach = 1.0 + k.l1 + k.l2 + k.r + k.rO
+    p = max(float(np.linalg.norm(P)), np.sqrt(2.0 * E * mass))
+    return p, max(float(np.linalg.norm(L)), p * reach)
+
+
 def build(k: Params, q: tuple, v_sat: tuple, capture="weld") -> vmscap.Scenario:
     folder = Path(tempfile.mkdtemp())
     urdf = folder / "vms.urdf"
@@ -69,8 +78,7 @@ def test_impacts_conserve_momentum_and_never_create_energy(k, q, v_sat, capture,
     sc = build(k, q, v_sat, capture)
     hit = sc.impact(restitution=e)
     P, L, E = hit.linear_momentum, hit.angular_momentum, hit.kinetic_energy
-    p_scale = np.linalg.norm(P.before) + 1e-300
-    l_scale = np.linalg.norm(L.before) + np.linalg.norm(P.before) * (abs(sc.p0[:2]).max() + k.l1 + k.l2)
+    p_scale, l_scale = momentum_scales(k, P.before, L.before, E.before)
     assert np.linalg.norm(P.after - P.before) <= 1e-9 * p_scale + 1e-12
     assert np.linalg.norm(L.after - L.before) <= 1e-9 * l_scale + 1e-12
     assert E.after <= E.before * (1 + 1e-9) + 1e-12
@@ -83,9 +91,9 @@ def test_impacts_conserve_momentum_and_never_create_energy(k, q, v_sat, capture,
 def test_free_post_capture_motion_conserves_momentum_and_energy(k, q, v_sat, capture):
     traj = build(k, q, v_sat, capture).simulate(duration=3.0, output_step=0.5)
     E, P, L = traj.kinetic_energy, traj.linear_momentum, traj.angular_momentum
+    p_scale, l_scale = momentum_scales(k, P[0], L[0], E[0])
     assert np.abs(E - E[0]).max() <= 1e-8 * E[0] + 1e-12
-    assert np.linalg.norm(P - P[0], axis=1).max() <= 1e-8 * np.linalg.norm(P[0]) + 1e-12
-    l_scale = np.linalg.norm(L[0]) + np.linalg.norm(P[0]) * (1 + k.l1 + k.l2)
+    assert np.linalg.norm(P - P[0], axis=1).max() <= 1e-8 * p_scale + 1e-12
     assert np.linalg.norm(L - L[0], axis=1).max() <= 1e-8 * l_scale + 1e-12
 
 
