@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from scipy.integrate import simpson, cumulative_simpson
+from scipy.integrate import cumulative_simpson
 from scipy.linalg import expm
 
 import oracles
@@ -88,7 +88,7 @@ def test_guessed_mass_damping_ratio_follows_eq_5_13(write_scenario):
     inertias of the true and the guessed system (from the oracle's weld mass matrix). The motion is
     kept small (|e| ~ 1e-4 rad): the deviation from (5.13) is the variation of m~(q2) along the
     motion, and it shrinks in proportion to the amplitude (2e-3 at 1e-3 rad)."""
-    true_mass, guess = 3000.0, 1200.0
+    guess = 1200.0  # the true mass is the scenario's 3000 kg
     path = write_scenario(v_sat=(0.001, 0.0, 0.0), extra="duration = 30.0\n[control]\nactuated = [\"q2\"]\n"
                           f"kp = 1.0\ndamping_ratio = 1.0\nguess_mass = {guess}\n")
     sc = vmscap.Scenario.load(path)

@@ -63,14 +63,14 @@ def test_satellite_mass_matrix_is_the_disk(sim1):
 def test_table_4_2_satellite_pose_from_eq_4_20(sim1):
     assert sim1.psi0 == pytest.approx([-1.71, 7.59, 5.78], abs=0.005)  # the table's two decimals
     assert sim1.psi0 == pytest.approx(oracles.capture_pose(sim1.p0), abs=1e-12)
+    # the contact point is on the end-effector
+    assert sim1.satellite.contact_point(sim1.psi0) == pytest.approx(oracles.ee_position(sim1.p0), abs=1e-12)
 
 
 def same_pose(psi, expected):
     """Poses equal, the angle modulo 2 pi (vmscap reports theta_O in [0, 2 pi), as Table 4.2)."""
     d_angle = (psi[2] - expected[2] + np.pi) % (2 * np.pi) - np.pi
     return np.allclose(psi[:2], expected[:2], atol=1e-12) and abs(d_angle) <= 1e-12 and 0 <= psi[2] < 2 * np.pi
-    # the contact point is on the end-effector
-    assert sim1.satellite.contact_point(sim1.psi0) == pytest.approx(oracles.ee_position(sim1.p0), abs=1e-12)
 
 
 def test_other_urdf_matches_closed_form_for_its_values(tmp_path, write_scenario):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENARIOS
+from conftest import SCENARIOS
 
 import vmscap
 from vmscap.identify import METHODS, identify, linearise, simulate_measurements

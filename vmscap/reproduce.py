@@ -141,9 +141,7 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
     import numpy as np
 
     from . import figures as fig
-    from .config import ControlSpec
     from .identify import identify, linearise, simulate_measurements
-    from .identify.data import Measurements
     from .errors import VmscapError
     from .identify.velocity import COMPONENTS
 
