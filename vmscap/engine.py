@@ -148,9 +148,6 @@ class Satellite(Multibody):
         """Contact point in the plane, eq. (2.32)."""
         return self.frame_placement(self.contact_frame, psi)[0][:2]
 
-    def contact_drift(self, psi, psidot) -> np.ndarray:
-        return self.frame_drift(self.contact_frame, psi, psidot)[:2]
-
     def pose_at(self, contact_position: np.ndarray, contact_rotation: np.ndarray) -> np.ndarray:
         """psi that puts the contact frame at a world placement (the end-effector's, at capture).
 

@@ -101,5 +101,4 @@ def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, p
         torque=torque,
         desired=desired,
         scenario=scenario,
-        extra={"q": np.asarray(Q), "v": np.asarray(V), "coordinates": dynamics.coordinate_names},
     )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +37,6 @@ class Trajectory:
     actuated: tuple[str, ...] = ()
     torque: np.ndarray | None = None
     desired: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
     scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
 
     def actuated_index(self) -> list[int]:
