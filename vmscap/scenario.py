@@ -130,12 +130,16 @@ class Scenario:
         """The same case with another satellite mass (kg) and/or pre-impact velocity (x_O-dot, y_O-dot, theta_O-dot)."""
         sc = self
         if mass is not None and mass != self.satellite.mass:
-            sc = self._variants.get(mass)
-            if sc is None:  # cached: identification asks for the same masses again and again
-                sc = Scenario.from_spec(self.spec.with_satellite_mass(mass))
+            built = self._variants.get(mass)
+            if built is None:  # cached: identification asks for the same masses again and again
+                built = Scenario.from_spec(self.spec.with_satellite_mass(mass))
                 if len(self._variants) > 64:
                     self._variants.clear()
-                self._variants[mass] = sc
+                self._variants[mass] = built
+            # the cache holds the models of a mass; the settings are this scenario's, whatever
+            # with_simulation / with_control copy asks
+            sc = Scenario(self.spec.with_satellite_mass(mass), built.vms, built.satellite, built.system,
+                          self.p0, self.pdot0, self.psi0, self.psidot0, self._variants)
         if velocity is not None:
             velocity = np.asarray(velocity, float)
             if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):

@@ -17,7 +17,7 @@ import numpy as np
 from ..config import ControlSpec
 from ..errors import UserError, VmscapError
 from . import coupled, decoupled
-from .data import Measurements, read_csv, simulate_measurements
+from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
 from .estimate import RESOLUTION, Estimate, fit_std, rates_at_impact, require_motion
 from .linearised import LinearModel, linearise
 from .nonlinear import fit as nonlinear_fit
@@ -28,13 +28,6 @@ METHODS = (*LINEAR_METHODS, "nonlinear")
 
 __all__ = ["METHODS", "Estimate", "LinearModel", "Measurements", "identify", "linearise", "read_csv",
            "simulate_measurements"]
-
-
-def _control(scenario, guess_mass: float, control: ControlSpec | None) -> ControlSpec:
-    control = control or scenario.spec.control
-    if control is None:
-        raise UserError(f"{scenario.spec.path}: identification needs the controller that ran: add a [control] table")
-    return scenario.spec.with_control(**{**control.__dict__, "guess_mass": guess_mass}).control
 
 
 def identify(scenario, meas: Measurements, guess_mass: float, method: str = "nonlinear", *,
@@ -53,7 +46,7 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     if initial_rates not in ("data", "fit"):
         raise UserError(f"--initial-rates {initial_rates!r}: expected 'data' or 'fit'")
     start = time.perf_counter()
-    control = _control(scenario, guess_mass, control)
+    control = controller_with_guess(scenario, guess_mass, control)
     capture = capture or scenario.spec.simulation.capture
     base = scenario.vms.coordinate_names[:3]
     arm = [n for n in meas.names if n not in base and n in control.actuated]

@@ -48,10 +48,7 @@ def simulate_measurements(scenario, guess_mass: float, *, channels=None, noise: 
 
     channels: VMS coordinates to measure (default: the actuated ones that are not the base's).
     """
-    control = control or scenario.spec.control
-    if control is None:
-        raise UserError(f"{scenario.spec.path}: identification needs a [control] table (the controller that ran)")
-    control = scenario.spec.with_control(**{**control.__dict__, "guess_mass": guess_mass}).control
+    control = controller_with_guess(scenario, guess_mass, control)
     names = tuple(channels) if channels else default_channels(scenario, control)
     _check_channels(scenario, names)
     _, dynamics, _, t, Q, V = scenario.run(times=times, capture=capture, control=control)
@@ -61,6 +58,14 @@ def simulate_measurements(scenario, guess_mass: float, *, channels=None, noise: 
         values = values + np.random.default_rng(seed).normal(0.0, noise, values.shape)
     truth = {"mass": scenario.satellite.mass, "satellite_velocity": scenario.psidot0.tolist()}
     return Measurements(t, names, values, "simulated", noise, truth)
+
+
+def controller_with_guess(scenario, guess_mass: float, control: ControlSpec | None = None) -> ControlSpec:
+    """The controller that ran (default: the scenario's [control]) holding the guessed mass."""
+    control = control or scenario.spec.control
+    if control is None:
+        raise UserError(f"{scenario.spec.path}: identification needs the controller that ran: add a [control] table")
+    return scenario.spec.with_control(**{**control.__dict__, "guess_mass": guess_mass}).control
 
 
 def default_channels(scenario, control: ControlSpec) -> tuple[str, ...]:
