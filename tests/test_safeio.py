@@ -30,13 +30,10 @@ def test_ctrl_c_during_a_simulation_writes_no_output(tmp_path, monkeypatch, caps
     import vmscap.simulate as sim
     from vmscap.cli import main
 
-    real = sim.solve_ivp
-
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sim, "solve_ivp", interrupted)
+    monkeypatch.setattr(sim, "dop853", interrupted)
     assert main(["simulate", "--out", str(tmp_path / "out")]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert not (tmp_path / "out" / "trajectory.csv").exists()
-    monkeypatch.setattr(sim, "solve_ivp", real)

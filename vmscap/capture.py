@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .control import reduced_dynamics
 from .engine import Multibody, PlanarVMS, Satellite, yaw
 from .impact import ImpactResult
 from .models import captured_tree
@@ -83,6 +84,11 @@ class PinvCapture:
         M, C = self.dynamics(p, pdot)
         return np.linalg.solve(M, tau - C)
 
+    def actuated_inverse_dynamics(self, p, pdot, actuated, qdd_r) -> np.ndarray:
+        """u = M~ qdd_r + C~ on the actuated coordinates, the others force-free (4.24)-(4.25)."""
+        M_r, C_r = reduced_dynamics(*self.dynamics(p, pdot), actuated)
+        return M_r @ qdd_r + C_r
+
     def _tied_satellite_velocity(self, p, pdot, psi) -> np.ndarray:
         """Time derivative of psi(p) under the tie (4.21): the satellite moves rigidly with the
         end-effector frame. This is what J_O's time derivative needs; it differs from (4.14)."""
@@ -138,6 +144,9 @@ class TreeCapture:
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         return self.tree.forward_dynamics(q, v, tau)
+
+    def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray:
+        return self.tree.actuated_inverse_dynamics(q, v, actuated, qdd_r)
 
     def vms_state(self, q, v):
         return np.asarray(q, float)[: self._n], np.asarray(v, float)[: self._n]

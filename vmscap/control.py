@@ -22,6 +22,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .engine import compact_index
+
 #: desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates
 Desired = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -82,23 +84,28 @@ def hold(q_d: np.ndarray) -> Desired:
 class ComputedTorque:
     """The law (4.30) on the actuated coordinates of a post-capture model (the controller's model).
 
-    `model` has `mass_matrix(q)` and `bias(q, v)` in its coordinates; `actuated` are indices into
-    them. Call it with the controller model's (t, q, v) to get u on the actuated coordinates.
+    `model` answers `actuated_inverse_dynamics(q, v, actuated, qdd_r)` = M~ qdd_r + C~ (4.24) in its
+    coordinates; `actuated` are indices into them. Call it with the controller model's (t, q, v)
+    to get u on the actuated coordinates.
     """
 
     def __init__(self, model, actuated: Sequence[int], gains: Gains, desired: Desired):
         self.model = model
         self.actuated = np.asarray(actuated, int)
+        self._key = tuple(int(i) for i in self.actuated)
+        self._r = compact_index(self.actuated)
         self.gains = gains
         self.desired = desired
-        self._partition = Partition(model.nv, self.actuated)
+
+    def command(self, t: float, q, v) -> np.ndarray:
+        """The commanded accelerations q_d-ddot + K_d (q_d-dot - q-dot) + K_p (q_d - q) of (4.30);
+        q, v one state (n,) or a batch (N, n)."""
+        q_d, qd_d, qdd_d = self.desired(t)
+        r = self._r
+        return qdd_d + self.gains.kd * (qd_d - v[..., r]) + self.gains.kp * (q_d - q[..., r])
 
     def __call__(self, t: float, q, v) -> np.ndarray:
-        M_hat, C_hat = self._partition.reduce(*self.model.dynamics(q, v))
-        q_d, qd_d, qdd_d = self.desired(t)
-        r = self.actuated
-        command = qdd_d + self.gains.kd * (qd_d - v[r]) + self.gains.kp * (q_d - q[r])
-        return M_hat @ command + C_hat
+        return self.model.actuated_inverse_dynamics(q, v, self._key, self.command(t, q, v))
 
 
 def error_response(e0, edot0, kp: float, kd: float, t) -> np.ndarray:

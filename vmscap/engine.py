@@ -10,14 +10,18 @@ test oracles only.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
 from .errors import UserError
 from .models import SatelliteModel, VmsModel, combined_model
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Threads of Pinocchio's parallel algorithms (the batches of `*_many`).
+THREADS = max(1, min(os.cpu_count() or 1, 2))
 #: The in-plane rows (v_x, v_y, omega_z) of a 6D twist or Jacobian.
 PLANAR_ROWS = (0, 1, 5)
 
@@ -27,12 +31,46 @@ def yaw(rotation: np.ndarray) -> float:
     return math.atan2(rotation[1, 0], rotation[0, 0])
 
 
+def compact_index(indices) -> slice | np.ndarray:
+    """A slice for contiguous ascending indices (numpy slices without copying), else the array."""
+    idx = np.asarray(indices, int)
+    if idx.size and np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _columns(rows: np.ndarray) -> np.ndarray:
+    """(N, n) rows as the (n, N) column-major matrix Pinocchio's batches take (a view if C-ordered)."""
+    return np.ascontiguousarray(rows).T
+
+
+class _Block:
+    """Index a square block of a matrix by sorted coordinates, so that the upper triangle of M^-1
+    (all that Pinocchio fills) stays the block's upper triangle; slices when contiguous (cheaper)."""
+
+    def __init__(self, actuated: tuple[int, ...]):
+        order = np.argsort(actuated)
+        self.rows = compact_index(np.asarray(actuated, int)[order])
+        self.square = (self.rows, self.rows) if isinstance(self.rows, slice) else np.ix_(self.rows, self.rows)
+        self._order = None if np.all(order == np.arange(len(order))) else order
+        self._back = None if self._order is None else np.argsort(order)
+
+    def sort(self, x: np.ndarray) -> np.ndarray:
+        return x if self._order is None else x[self._order]
+
+    def unsort(self, x: np.ndarray) -> np.ndarray:
+        return x if self._back is None else x[self._back]
+
+
 class Multibody:
     """One Pinocchio model and its workspace, answering with numpy arrays."""
 
     def __init__(self, model: pin.Model):
         self._model = model
         self._data = model.createData()
+        self._zero = np.zeros(model.nv)
+        self._blocks: dict = {}
+        self._parallel = None  # a ModelPool, made on the first batch
 
     @property
     def nq(self) -> int:
@@ -60,6 +98,58 @@ class Multibody:
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """q-ddot = M^-1 (tau - C) by the articulated body algorithm."""
         return pin.aba(self._model, self._data, np.asarray(q, float), np.asarray(v, float), np.asarray(tau, float)).copy()
+
+    def actuated_inverse_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
+        """Forces u on the actuated coordinates that give them the accelerations qdd_r while the
+        others stay force-free: u = M~ qdd_r + C~ of eqs. (4.24)-(4.25).
+
+        The actuated block of M^-1 is M~^-1, and ABA at u = 0 gives q-ddot_r = -M~^-1 C~; so
+        (M^-1)_rr u = qdd_r - q-ddot_r(u = 0), solved by Cholesky. Pinocchio's M^-1 and ABA
+        replace the Schur complement's block solves (the same numbers, fewer Python calls).
+        """
+        block = self._blocks.get(actuated)
+        if block is None:
+            block = self._blocks[actuated] = _Block(actuated)
+        q = np.asarray(q, float)
+        Minv = pin.computeMinverse(self._model, self._data, q)
+        free = pin.aba(self._model, self._data, q, np.asarray(v, float), self._zero)[block.rows]
+        _, u, info = dposv(Minv[block.square], block.sort(qdd_r) - free)
+        if info != 0:
+            raise np.linalg.LinAlgError("the actuated block of M^-1 is not positive definite")
+        return block.unsort(u)
+
+    # Many states at once: one call of Pinocchio's parallel ABA for a batch (N, nv), rows = states.
+
+    def _pool(self):
+        if self._parallel is None:
+            self._parallel = pin.ModelPool(self._model, THREADS)
+        return self._parallel
+
+    def forward_dynamics_many(self, Q, V, TAU, out=None) -> np.ndarray:
+        """q-ddot for each row of (Q, V, TAU), by ABA in parallel: (N, nv)."""
+        out = np.empty((len(Q), self.nv)) if out is None else out
+        # C-ordered (N, nv) rows are Fortran-ordered (nv, N) columns for Eigen: no copies
+        pin.abaInParallel(THREADS, self._pool(), _columns(Q), _columns(V), _columns(TAU), out.T)
+        return out
+
+    def actuated_inverse_dynamics_many(self, Q, V, actuated: tuple[int, ...], QDD_r) -> np.ndarray:
+        """`actuated_inverse_dynamics` for each row, (N, k): the actuated block of M^-1 from ABA at
+        unit forces and rest (M^-1 e_j, no bias), the free accelerations from ABA at zero force."""
+        N, k = len(Q), len(actuated)
+        key = (N, actuated)
+        work = self._blocks.get(key)
+        if work is None:  # per state: (q, v, 0), then (q, 0, e_j) for each actuated j
+            Ts = np.zeros((N, k + 1, self.nv))
+            Ts[:, np.arange(1, k + 1), list(actuated)] = 1.0
+            work = self._blocks[key] = (np.empty_like(Ts), np.zeros_like(Ts), Ts.reshape(-1, self.nv),
+                                        np.empty((N * (k + 1), self.nv)), list(actuated))
+        Qs, Vs, Ts, out, rows = work
+        Qs[:] = Q[:, None, :]
+        Vs[:, 0] = V
+        A = self.forward_dynamics_many(Qs.reshape(-1, self.nv), Vs.reshape(-1, self.nv), Ts, out)
+        A = A.reshape(N, k + 1, self.nv)[:, :, rows]
+        free, G = A[:, 0], A[:, 1:]  # G[i] = the actuated block of M^-1 at state i (symmetric)
+        return np.linalg.solve(G, (QDD_r - free)[..., None])[..., 0]
 
     def frame_placement(self, frame: int, q) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), rotation (3, 3)) of a frame in the world."""

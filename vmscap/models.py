@@ -14,7 +14,7 @@ import math
 import os
 import sys
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -185,6 +185,15 @@ def build_satellite(urdf: Path, mass: float | None, radius: float | None, contac
     )
     frame = model.addFrame(pin.Frame("contact", joint, placement, pin.FrameType.OP_FRAME), False)
     return SatelliteModel(model, visual, joint, frame, mass, radius, contact_angle, urdf)
+
+
+def with_mass(sat: SatelliteModel, mass: float) -> SatelliteModel:
+    """The same satellite with another mass: its inertia tensor scales with it (shape unchanged)."""
+    model = sat.model.copy()
+    inertia = model.inertias[sat.body_joint]
+    scale = mass / inertia.mass
+    model.inertias[sat.body_joint] = pin.Inertia(mass, inertia.lever, inertia.inertia * scale)
+    return replace(sat, model=model, mass=float(mass))
 
 
 def combined_model(vms: VmsModel, sat: SatelliteModel) -> tuple[pin.Model, pin.GeometryModel, int, int]:

@@ -18,7 +18,7 @@ from .control import ControlLoop, Gains, hold
 from .engine import PlanarVMS, Satellite, System
 from .errors import ScenarioError
 from .impact import ImpactResult, impact
-from .models import build_satellite, build_vms, default_scenario
+from .models import build_satellite, build_vms, default_scenario, with_mass
 from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory
 
@@ -130,16 +130,17 @@ class Scenario:
         """The same case with another satellite mass (kg) and/or pre-impact velocity (x_O-dot, y_O-dot, theta_O-dot)."""
         sc = self
         if mass is not None and mass != self.satellite.mass:
+            spec = self.spec.with_satellite_mass(mass)  # validates the mass
             built = self._variants.get(mass)
-            if built is None:  # cached: identification asks for the same masses again and again
-                built = Scenario.from_spec(self.spec.with_satellite_mass(mass))
+            if built is None:  # cached: a fit asks for the same masses again and again
+                satellite = Satellite(with_mass(self.satellite.built, spec.satellite.mass))
+                built = (satellite, System(self.vms, satellite))
                 if len(self._variants) > 64:
                     self._variants.clear()
                 self._variants[mass] = built
             # the cache holds the models of a mass; the settings are this scenario's, whatever
             # with_simulation / with_control copy asks
-            sc = Scenario(self.spec.with_satellite_mass(mass), built.vms, built.satellite, built.system,
-                          self.p0, self.pdot0, self.psi0, self.psidot0, self._variants)
+            sc = Scenario(spec, self.vms, *built, self.p0, self.pdot0, self.psi0, self.psidot0, self._variants)
         if velocity is not None:
             velocity = np.asarray(velocity, float)
             if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):

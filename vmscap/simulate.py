@@ -1,8 +1,8 @@
 """Integration of the post-capture motion, and its sampling into a `Trajectory`.
 
 The right-hand side is the post-capture model's forward dynamics q-ddot = M^-1 (tau - C); the
-integrator is scipy's error-controlled DOP853 (8th order, smooth motion, tight tolerances make the
-conservation checks meaningful).
+integrator is the error-controlled DOP853 of `rk` (8th order: smooth motion, and tight tolerances make
+the conservation checks meaningful).
 """
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ import math
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .engine import System
 from .errors import SimulationError
 from .impact import ImpactResult
+from .rk import StepFailure, dop853
 from .trajectory import Trajectory
 
 #: tau(t, q, v) -> generalized forces on the post-capture coordinates
@@ -43,33 +43,34 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
     n = len(q0)
     times = np.asarray(times, float)
     zero = np.zeros(n)
-
     calls = [0]
 
     def rhs(t, x):
         calls[0] += 1
-        if calls[0] > MAX_EVALUATIONS or not np.all(np.isfinite(x)):
+        if calls[0] > MAX_EVALUATIONS:
             raise _RunAway(t, x)
-        if progress is not None and calls[0] % 64 == 0:
-            progress(t)
         q, v = x[:n], x[n:]
         tau = zero if torque is None else torque(t, q, v)
         return np.concatenate([v, dynamics.forward_dynamics(q, v, tau)])
 
+    def on_step(t, x):
+        if not np.all(np.isfinite(x)):
+            raise _RunAway(t, x)
+        if progress is not None:
+            progress(t)
+
     try:
-        sol = solve_ivp(rhs, (times[0], times[-1]), np.concatenate([q0, v0]), method="DOP853", t_eval=times,
-                        rtol=rtol, atol=atol)
+        X = dop853(rhs, np.concatenate([q0, v0]), times, rtol, atol, on_step)
     except _RunAway as stop:
         why = "non-finite state" if not np.all(np.isfinite(stop.x)) else f"{MAX_EVALUATIONS} evaluations"
         state = np.array2string(stop.x, precision=4, max_line_width=10_000)
         raise SimulationError(f"integration stopped at t = {stop.t:.6g} s ({why}: the motion runs away, e.g. an "
                               f"unstable closed loop); state = {state}") from None
-    if sol.status != 0 or not np.all(np.isfinite(sol.y)):
-        t_fail = sol.t[-1] if sol.t.size else 0.0
-        state = sol.y[:, -1] if sol.y.size else np.concatenate([q0, v0])
-        state = np.array2string(state, precision=6, max_line_width=10_000)
-        raise SimulationError(f"integration failed at t = {t_fail:.6g} s ({sol.message}); state = {state}")
-    return sol.t, sol.y[:n].T, sol.y[n:].T
+    except StepFailure as stop:
+        state = np.array2string(stop.x, precision=6, max_line_width=10_000)
+        raise SimulationError(f"integration failed at t = {stop.t:.6g} s (the step size fell to round-off); "
+                              f"state = {state}") from None
+    return times, X[:, :n], X[:, n:]
 
 
 def sample(dynamics, system: System, t, Q, V, hit: ImpactResult | None = None, psi0=None,

@@ -11,6 +11,7 @@ damping-fit) and coupled ones (§5.2: coupled-continuous, coupled-discrete) on t
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -59,8 +60,8 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     if method == "nonlinear":
         start_mass = guess_mass
         try:
-            start_mass = _linear_estimate(scenario, meas, guess_mass, control, capture, "coupled-continuous",
-                                          rates, moved, points, fit_rates=True)[0]
+            start_mass = _linear_estimate(scenario, _coarse(meas), guess_mass, control, capture, "coupled-continuous",
+                                          rates, moved, points, fit_rates=True, rough=True)[0]
         except VmscapError:
             pass  # no linear estimate: the guessed mass is a start too
         start_velocity = retrieve_velocity(scenario, start_mass, capture, rates).values
@@ -75,7 +76,14 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     return Estimate(method, mass, std, velocity, time.perf_counter() - start, details)
 
 
-def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points, fit_rates=False):
+def _coarse(meas: Measurements, samples: int = 101) -> Measurements:
+    """Every k-th sample, at most `samples`: enough for a starting mass, ten times cheaper."""
+    k = max(1, len(meas.t) // samples)
+    return replace(meas, t=meas.t[::k], values=meas.values[::k])
+
+
+def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points, fit_rates=False,
+                     rough=False):
     model = linearise(scenario, guess_mass, control, capture)
     t = meas.t
     if method in decoupled.METHODS:
@@ -98,7 +106,7 @@ def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates
     y = {n: meas.channel(n) for n in model.names}
     given = None if fit_rates else rates
     if method == "coupled-continuous":
-        mass, residual = coupled.continuous(model, t, y, given)
+        mass, residual = coupled.continuous(model, t, y, given, rough)
     else:
         mass, residual = coupled.discrete(model, t, y, given, points)
     return mass, fit_std(residual, mass, 1e-6 * mass), {}

@@ -41,8 +41,9 @@ def _predictor(model: LinearModel, times, data, rates: dict | None):
     return predict
 
 
-def continuous(model: LinearModel, t, y: dict, rates: dict | None) -> tuple[float, callable]:
-    """(5.21)-(5.22). rates=None fits the initial rates (variable projection)."""
+def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool = False) -> tuple[float, callable]:
+    """(5.21)-(5.22). rates=None fits the initial rates (variable projection). rough: a coarser
+    search, to 1e-3 (a starting point for the nonlinear fit)."""
     data = _data(model, y)
     predict = _predictor(model, t, data, rates)
 
@@ -52,7 +53,8 @@ def continuous(model: LinearModel, t, y: dict, rates: dict | None) -> tuple[floa
     def residual(m):
         return (predict(m) - data).ravel()
 
-    return _grid_then_bounded(cost, model.guess_mass), residual
+    search = {"points": 21, "xatol": 1e-3} if rough else {}
+    return _grid_then_bounded(cost, model.guess_mass, **search), residual
 
 
 def discrete(model: LinearModel, t, y: dict, rates: dict | None, points: int = 5) -> tuple[float, callable]:

@@ -31,13 +31,14 @@ def _roots(f, guess: float) -> float | None:
     return min(roots, key=lambda m: abs(np.log(m / guess)))
 
 
-def _grid_then_bounded(cost, guess: float) -> float:
-    """Minimise a cost over m > 0: a coarse log grid, then a bounded search around its best point."""
-    grid = guess * np.logspace(-np.log10(SPAN), np.log10(SPAN), 81)
+def _grid_then_bounded(cost, guess: float, points: int = 81, xatol: float = 1e-10) -> float:
+    """Minimise a cost over m > 0: a log grid of `points`, then a bounded search around its best
+    point to `xatol` in log m."""
+    grid = guess * np.logspace(-np.log10(SPAN), np.log10(SPAN), points)
     k = int(np.argmin([cost(m) for m in grid]))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
     res = minimize_scalar(lambda u: cost(np.exp(u)), bounds=(np.log(lo), np.log(hi)), method="bounded",
-                          options={"xatol": 1e-10})
+                          options={"xatol": xatol})
     return float(np.exp(res.x))
 
 

@@ -19,11 +19,17 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import NotIdentifiable, VmscapError
+from ..batch import Cases, run_cases
 from .velocity import COMPONENTS, VelocityEstimate, carriers
 
 PARAMS = ("mass", *COMPONENTS)
+#: The fit's own simulations: their error (~1e-8 rad on the joints) is far below what a 1e-4
+#: change of the mass moves them (~1e-5 rad), and they cost half the scenario's default 1e-10.
+FIT_TOLERANCES = {"rtol": 1e-7, "atol": 1e-9}
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
 RANK_TOLERANCE = 1e-7
+#: A Jacobian is refreshed when a step is more than this fraction of the one before it.
+REFRESH_RATE = 0.1
 
 
 class OutputError:
@@ -41,7 +47,7 @@ class OutputError:
         self.calls += 1
         sc = self.scenario.with_satellite(mass=float(theta[0]), velocity=theta[1:4])
         try:
-            *_, Q, _ = sc.run(times=self.meas.t, capture=self.capture, control=self.control)
+            *_, Q, _ = sc.run(times=self.meas.t, capture=self.capture, control=self.control, **FIT_TOLERANCES)
         except VmscapError:
             return np.full(self.data.shape, np.inf)
         return Q[:, self.index]
@@ -49,49 +55,87 @@ class OutputError:
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         return self.predict(theta).ravel() - self.data
 
+    def residuals_many(self, thetas: np.ndarray) -> np.ndarray:
+        """Residuals (K, len(data)) of K parameter sets: one batched integration (`batch`) for a
+        single-tree capture model, which also gives all of them the same step sequence (smooth
+        finite differences); case by case for pinv."""
+        thetas = np.asarray(thetas, float)
+        if self.capture == "pinv" or np.any(thetas[:, 0] <= 0):
+            return np.array([self(th) for th in thetas])
+        self.calls += len(thetas)
+        cases = Cases.of(self.scenario, velocity=thetas[:, 1:4], mass=thetas[:, 0], guess_mass=self.control.guess_mass,
+                         n=len(thetas))
+        try:
+            _, Q, _, _ = run_cases(self.scenario, cases, times=self.meas.t, capture=self.capture, control=self.control,
+                                   **FIT_TOLERANCES)
+        except VmscapError:
+            return np.full((len(thetas), self.data.size), np.inf)
+        return Q[:, :, self.index].transpose(1, 0, 2).reshape(len(thetas), -1) - self.data
 
-def _jacobian(f, theta, r0, steps) -> np.ndarray:
-    cols = []
-    for i, h in enumerate(steps):
-        x = theta.copy()
-        x[i] += h
-        cols.append((f(x) - r0) / h)
-    return np.column_stack(cols)
 
-
-def levenberg_marquardt(f, theta0, scale, free, J0=None, max_iter: int = 30, tol: float = 1e-9):
+def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8):
     """Minimise |f(theta)|^2 over the `free` components of theta (the rest held), in units of
-    `scale`. Stops when a step moves no parameter by more than `tol` of its scale. Returns theta,
-    the residual, the Jacobian of the free components at the last linearisation, iterations.
-    J0, if given, is the Jacobian at theta0."""
+    `scale`; converged when the next step would move no parameter by more than `tol` of its scale.
+
+    Each Jacobian costs a batch of simulations, each step one: a Jacobian is kept while the steps
+    it gives shrink fast (a chord iteration, converging as fast as the Jacobian changes, which
+    near the minimum is little) and refreshed when a step fails or shrinks by less than
+    REFRESH_RATE. first = (r, J) at theta0, if known. Returns theta, the residual, the last
+    Jacobian of the free components (at most one step old), iterations.
+    """
     theta = np.array(theta0, float)
     free = np.asarray(free, int)
     steps = 1e-6 * scale[free]
-    r = f(theta)
-    cost = float(r @ r)
-    J = J0 if J0 is not None else _jacobian(lambda x: f(_put(theta, free, x)), theta[free], r, steps)
-    lam = 1e-6
-    it = 0
+    r, J = first if first is not None else _free_jacobian(f, theta, free, steps)
+    cost, fresh, last, lam, it = float(r @ r), True, np.inf, 1e-6, 0
     for it in range(1, max_iter + 1):
         U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
         keep = s > RANK_TOLERANCE * s[0]
         g = U[:, keep].T @ r
+        delta = _step(U, s, Vt, keep, g, lam)
+        if np.max(np.abs(delta)) < tol:
+            break
         for _ in range(12):
-            delta = -(Vt[keep].T @ (s[keep] / (s[keep] ** 2 + lam * s[0] ** 2) * g))
             trial = _put(theta, free, theta[free] + scale[free] * delta)
             r_new = f(trial)
             cost_new = float(r_new @ r_new)
             if np.isfinite(cost_new) and cost_new <= cost:
                 break
-            lam *= 10.0
+            if not fresh:  # a stale Jacobian first, damping after
+                r, J = _free_jacobian(f, theta, free, steps)
+                U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
+                keep = s > RANK_TOLERANCE * s[0]
+                g, fresh = U[:, keep].T @ r, True
+            else:
+                lam *= 10.0
+            delta = _step(U, s, Vt, keep, g, lam)
         else:
             break  # no step lowers the cost: at the minimum to round-off
+        size = float(np.max(np.abs(delta)))
         theta, r, cost = trial, r_new, cost_new
         lam = max(lam / 10.0, 1e-12)
-        if np.max(np.abs(delta)) < tol:
-            break
-        J = _jacobian(lambda x: f(_put(theta, free, x)), theta[free], r, steps)
+        if size > REFRESH_RATE * last:
+            r, J = _free_jacobian(f, theta, free, steps)
+            fresh = True
+        else:
+            fresh = False
+        last = size
     return theta, r, J, it
+
+
+def _step(U, s, Vt, keep, g, lam) -> np.ndarray:
+    """The Levenberg-Marquardt step in scaled units, through the SVD of the scaled Jacobian."""
+    return -(Vt[keep].T @ (s[keep] / (s[keep] ** 2 + lam * s[0] ** 2) * g))
+
+
+def _free_jacobian(f: OutputError, theta, free, steps) -> tuple[np.ndarray, np.ndarray]:
+    """The residual at theta and its forward-difference Jacobian in the `free` components, all
+    from one batch (one step sequence: smooth differences)."""
+    full = np.zeros(len(theta))
+    full[free] = steps
+    thetas = np.array([theta] + [theta + h * e for h, e in zip(full, np.eye(len(theta))) if h])
+    R = f.residuals_many(thetas)
+    return R[0], ((R[1:] - R[0]) / np.asarray(steps)[:, None]).T
 
 
 def _put(theta, free, values):
@@ -111,18 +155,17 @@ def fit(scenario, meas, control, capture: str, theta0) -> tuple[float, float, Ve
     theta0 = np.array(theta0, float)
     vscale = max(float(np.linalg.norm(theta0[1:3])), 1e-3)
     scale = np.array([theta0[0], vscale, vscale, vscale / scenario.satellite.radius])
-    r0 = f(theta0)
-    J_all = _jacobian(f, theta0, r0, 1e-6 * scale)
+    r0, J_all = _free_jacobian(f, theta0, np.arange(4), 1e-6 * scale)
     hidden = _hidden(J_all * scale, [0, 1, 2, 3])
     if 0 in hidden:
         raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass "
                               "(a null direction of the sensitivities)")
     free = [i for i in range(4) if i not in hidden]
-    J0 = J_all[:, free]
+    first = (r0, J_all[:, free])
     if hidden and np.any(theta0[hidden] != 0):
         theta0[hidden] = 0.0
-        J0 = None
-    theta, r, J, iters = levenberg_marquardt(f, theta0, scale, free, J0=J0)
+        first = None
+    theta, r, J, iters = levenberg_marquardt(f, theta0, scale, free, first=first)
     coupling = {}
     if hidden:  # how the reported components would move per unit of a hidden one
         shift = -np.linalg.lstsq(J, J_all[:, hidden], rcond=None)[0]
@@ -150,6 +193,6 @@ def fit(scenario, meas, control, capture: str, theta0) -> tuple[float, float, Ve
 
 def _hidden(Js: np.ndarray, free) -> list[int]:
     """Parameters that carry the null directions of the scaled Jacobian."""
-    _, s, Vt = np.linalg.svd(Js, full_matrices=True)
+    _, s, Vt = np.linalg.svd(Js, full_matrices=False)  # Vt holds every right singular vector
     rank = int(np.sum(s > RANK_TOLERANCE * s[0]))
     return [free[i] for i in carriers(Vt[rank:].T)]

@@ -1,0 +1,92 @@
+"""The fast paths: the DOP853 loop, the M^-1 form of the computed torque, batched cases.
+
+Each is checked against an independent computation: scipy's DOP853 and a closed-form solution,
+the Schur complement (4.25) from CRBA and RNEA, and the same cases simulated one by one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from vmscap.batch import Cases, run_cases
+from vmscap.control import reduced_dynamics
+from vmscap.errors import UserError
+from vmscap.rk import dop853
+
+
+def test_dop853_matches_the_closed_form_of_a_damped_oscillator_and_scipy():
+    """x'' + 0.4 x' + 4 x = 0 and a nonlinear pendulum: every sample, a batch of two initial states."""
+    w, c = 2.0, 0.4
+    wd = np.sqrt(w**2 - (c / 2) ** 2)
+    t = np.linspace(0.0, 10.0, 501)
+
+    def f(_, X):
+        return np.stack([X[..., 1], -c * X[..., 1] - w**2 * X[..., 0]], axis=-1)
+
+    x0 = np.array([[1.0, 0.0], [0.0, 1.0]])
+    X = dop853(f, x0, t, 1e-12, 1e-14)
+    exact0 = np.exp(-c / 2 * t) * (np.cos(wd * t) + c / 2 / wd * np.sin(wd * t))
+    exact1 = np.exp(-c / 2 * t) * np.sin(wd * t) / wd
+    assert np.max(np.abs(X[:, 0, 0] - exact0)) < 1e-11
+    assert np.max(np.abs(X[:, 1, 0] - exact1)) < 1e-11
+
+    def pendulum(_, x):
+        return np.array([x[1], -np.sin(x[0])])
+
+    ours = dop853(pendulum, np.array([2.5, 0.0]), t, 1e-12, 1e-14)
+    ref = solve_ivp(pendulum, (0, 10), [2.5, 0.0], method="DOP853", t_eval=t, rtol=1e-13, atol=1e-15).y.T
+    assert np.max(np.abs(ours - ref)) < 1e-10
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge", "pinv"])
+def test_actuated_inverse_dynamics_is_the_schur_complement(sim1, capture):
+    """u = M~ q_r-ddot + C~ (4.24)-(4.25) from CRBA/RNEA = the M^-1 form, any order of the actuated set."""
+    dyn = sim1.captured(capture)
+    rng = np.random.default_rng(3)
+    for actuated in [(2, 3, 4), (4, 3), (3, 4, 2), (0, 4)]:
+        q = np.concatenate([sim1.p0, [0.2]])[: dyn.nv] + 0.05 * rng.normal(size=dyn.nv)
+        v = 0.1 * rng.normal(size=dyn.nv)
+        qdd = rng.normal(size=len(actuated))
+        M, C = dyn.mass_matrix(q), dyn.bias(q, v)
+        Mr, Cr = reduced_dynamics(M, C, list(actuated))
+        expected = Mr @ qdd + Cr
+        got = dyn.actuated_inverse_dynamics(q, v, actuated, qdd)
+        assert np.allclose(got, expected, rtol=1e-10, atol=1e-9 * np.abs(expected).max())
+        if capture != "pinv":  # the batched form, three states at once
+            Q, V, QDD = np.tile(q, (3, 1)), np.tile(v, (3, 1)), np.tile(qdd, (3, 1))
+            many = dyn.tree.actuated_inverse_dynamics_many(Q, V, actuated, QDD)
+            assert np.allclose(many, expected, rtol=1e-10, atol=1e-9 * np.abs(expected).max())
+            T = rng.normal(size=(3, dyn.nv))
+            acc = dyn.tree.forward_dynamics_many(Q, V, T)
+            assert np.allclose(acc, [np.linalg.solve(M, tau - C) for tau in T], rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge"])
+def test_batched_cases_equal_the_cases_run_one_by_one(sim1, capture):
+    """Other velocities, masses and guessed masses in one batch: each case = its own run (<= 1e-10)."""
+    sc = sim1.with_simulation(rtol=1e-12, atol=1e-14, duration=10.0)
+    from vmscap.config import parse_control  # the thesis's controller, theta0, q1, q2 actuated
+
+    control = parse_control({"actuated": ["theta0", "q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, sc.spec.path)
+    rng = np.random.default_rng(0)
+    velocity = sc.psidot0 + 0.3 * rng.normal(size=(5, 3))
+    mass = np.array([3000.0, 3000.0, 2500.0, 3000.0, 4500.0])  # none lighter than its guess: a hinged one spins up
+    guess = np.array([3000.0, 2000.0, 2000.0, 2000.0, 5000.0])
+    t, Q, V, loop = run_cases(sc, Cases.of(sc, velocity=velocity, mass=mass, guess_mass=guess), capture=capture,
+                              control=control)
+    worst = 0.0
+    for i in range(5):
+        one = sc.with_satellite(mass=mass[i], velocity=velocity[i])
+        ctrl = one.spec.with_control(**{**control.__dict__, "guess_mass": guess[i]}).control
+        *_, Qi, Vi = one.run(capture=capture, control=ctrl)
+        worst = max(worst, np.abs(Qi - Q[:, i]).max(), np.abs(Vi - V[:, i]).max())
+    assert worst <= 1e-10
+
+
+def test_batched_cases_broadcast_and_refuse_pinv(sim1):
+    cases = Cases.of(sim1, velocity=[[1, 0, 0], [0, 1, 0]], mass=2000.0)
+    assert cases.velocity.shape == (2, 3) and np.all(cases.mass == 2000.0) and np.all(cases.guess_mass == 3000.0)
+    with pytest.raises(UserError, match="pinv"):
+        run_cases(sim1, cases, capture="pinv", control=False)

@@ -1,0 +1,129 @@
+"""Dormand-Prince 8(5,3) with its 7th-order dense output, for a batch of states sharing one step.
+
+The post-capture motion is smooth, the tolerances tight and the state small: an 8th-order
+explicit method takes a few large steps, and what costs is the Python around each step. scipy's
+`solve_ivp` spends more there than the dynamics do, so this is the same method (the coefficients
+are scipy's table of Hairer's DOP853) in a short loop: a batch of N states (N, d) advances with
+one step size, chosen for the least accurate of them. Stepping N cases together makes each
+right-hand side one vectorised call, and the finite-difference sensitivities of a fit smooth:
+all perturbed trajectories see the same step sequence.
+
+Hairer, Norsett, Wanner, Solving Ordinary Differential Equations I, §II.5 and §II.6 (dense output).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as _tab
+
+_STAGES = _tab.N_STAGES  # 12, plus the first-same-as-last evaluation at t + h
+_A, _B, _C = _tab.A, _tab.B, _tab.C
+_E3, _E5, _D = _tab.E3, _tab.E5, _tab.D
+SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+EXPONENT = -1.0 / 8.0  # the error estimator is of order 7
+
+
+class StepFailure(Exception):
+    """The step size fell to round-off at time t (a non-finite or ever stiffer right-hand side)."""
+
+    def __init__(self, t: float, x: np.ndarray):
+        super().__init__(f"step size too small at t = {t:.6g}")
+        self.t, self.x = t, x
+
+
+def _norms(err5, err3, scale) -> np.ndarray:
+    """DOP853's error measure per state of the batch (rows), before the factor h."""
+    e5 = np.sum((err5 / scale) ** 2, axis=1)
+    e3 = np.sum((err3 / scale) ** 2, axis=1)
+    denom = e5 + 0.01 * e3
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(denom > 0, e5 / np.sqrt(denom * err5.shape[1]), 0.0)
+    return out
+
+
+def _first_step(f, t0, x0, f0, t_end, rtol, atol) -> float:
+    """Hairer's starting step: small where the motion changes fast relative to the tolerance."""
+    scale = atol + np.abs(x0) * rtol
+    d0 = np.sqrt(np.max(np.mean((x0 / scale) ** 2, axis=-1)))
+    d1 = np.sqrt(np.max(np.mean((f0 / scale) ** 2, axis=-1)))
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, t_end - t0)
+    f1 = f(t0 + h0, x0 + h0 * f0)
+    d2 = np.sqrt(np.max(np.mean(((f1 - f0) / scale) ** 2, axis=-1))) / h0
+    h1 = max(1e-6, h0 * 1e-3) if max(d1, d2) <= 1e-15 else (0.01 / max(d1, d2)) ** (1 / 8)
+    return min(100 * h0, h1, t_end - t0)
+
+
+def dop853(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, on_step=None) -> np.ndarray:
+    """Integrate x' = f(t, x) from x0 at times[0]; the states at `times`, shape (T, *x0.shape).
+
+    x0 is one state (d,) or a batch (N, d); f(t, x) takes and returns that shape. on_step(t, x),
+    if given, hears every accepted step. Raises StepFailure when no step size keeps the error
+    finite and within tolerance.
+    """
+    times = np.asarray(times, float)
+    x = np.array(x0, float)
+    if x.ndim not in (1, 2):
+        raise ValueError("x0 must be one state (d,) or a batch of states (N, d)")
+    out = np.empty((len(times), *x.shape))
+    out[0] = x
+    t, t_end = float(times[0]), float(times[-1])
+    if len(times) == 1 or t_end == t:
+        out[:] = x
+        return out
+    n_flat = x.size
+    K = np.empty((16, n_flat))
+    fx = f(t, x)
+    h = _first_step(f, t, x, fx, t_end, rtol, atol)
+    next_out = 1
+    while t < t_end:
+        if t + h > t_end or t_end - (t + h) < 1e-12 * t_end:
+            h = t_end - t
+        if h < 1e-14 * max(1.0, abs(t)):
+            raise StepFailure(t, x)
+        K[0] = fx.ravel()
+        xf = x.ravel()
+        hA = h * _A
+        for s in range(1, _STAGES):
+            K[s] = f(t + _C[s] * h, (xf + np.dot(hA[s, :s], K[:s])).reshape(x.shape)).ravel()
+        x_new = (xf + np.dot(h * _B, K[:_STAGES])).reshape(x.shape)
+        f_new = f(t + h, x_new)
+        K[_STAGES] = f_new.ravel()
+        rows = (-1, x.shape[-1])  # one row per state of the batch
+        scale = (atol + np.maximum(np.abs(x), np.abs(x_new)) * rtol).reshape(rows)
+        err = abs(h) * _norms((_E5 @ K[:13]).reshape(rows), (_E3 @ K[:13]).reshape(rows), scale)
+        err_max = float(np.max(err)) if np.all(np.isfinite(err)) else np.inf
+        if err_max > 1.0:
+            h *= MIN_FACTOR if not np.isfinite(err_max) else max(MIN_FACTOR, SAFETY * err_max ** EXPONENT)
+            continue
+        t_new = t + h
+        # every requested time inside (t, t_new]: the dense output of Hairer's DOP853
+        last = np.searchsorted(times, t_new, side="right") if t_new < t_end else len(times)
+        if last > next_out:
+            out[next_out:last] = _dense(f, t, h, xf, x_new, K, times[next_out:last])
+            next_out = last
+        t, x, fx = t_new, x_new, f_new
+        factor = MAX_FACTOR if err_max == 0 else min(MAX_FACTOR, SAFETY * err_max ** EXPONENT)
+        h *= factor
+        if on_step is not None:
+            on_step(t, x)
+    return out
+
+
+def _dense(f, t, h, xf, x_new, K, when) -> np.ndarray:
+    """The 7th-order interpolant over the step (t, t + h], at the times `when` (k,): (k, N, d)."""
+    shape = x_new.shape
+    for s in range(13, 16):
+        K[s] = f(t + _C[s] * h, (xf + h * (_A[s, :s] @ K[:s])).reshape(shape)).ravel()
+    dx = x_new.ravel() - xf
+    F = np.empty((7, xf.size))
+    F[0] = dx
+    F[1] = h * K[0] - dx
+    F[2] = 2 * dx - h * (K[12] + K[0])
+    F[3:] = h * (_D @ K)
+    s = ((when - t) / h)[:, None]
+    y = np.zeros((len(when), xf.size))
+    for i, Fi in enumerate(F[::-1]):  # nested product, alternating s and (1 - s)
+        y += Fi
+        y *= s if i % 2 == 0 else 1 - s
+    return (y + xf).reshape(len(when), *shape)
