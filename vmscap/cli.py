@@ -81,6 +81,18 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
     idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
+    swp = subs.add_parser("sweep", help="many capture cases (a grid or a random sample): impact, response, identification",
+                          description="Run a sweep file's cases, each an impact, the controlled response and an "
+                                      "identification, into DIR/sweep.csv. Run again on the same DIR, a sweep that "
+                                      "was stopped or killed resumes where it was.")
+    swp.add_argument("spec", type=Path, help="sweep TOML file (see models/sweeps/)")
+    swp.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder of the results (resumed if it holds this sweep)")
+    swp.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: the CPU count)")
+    swp.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
+    swp.add_argument("--force", action="store_true", help="start again, discarding the cases DIR holds")
+    swp.add_argument("--quiet", action="store_true", help="no progress bar")
+    swp.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+
     rpl = subs.add_parser("replay", help="animate a trajectory CSV in the browser (meshcat)")
     rpl.add_argument("trajectory", type=Path, help="trajectory.csv written by `vmscap simulate --out`")
     rpl.add_argument("scenario", nargs="?", default=None, help="the scenario that made it (default: Simulation 1)")
@@ -373,8 +385,33 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from . import sweep
+    from .scenario import Scenario
+
+    spec = sweep.load_sweep(args.spec)
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers = {args.workers}: expected an integer >= 1")
+    if args.scheduler is not None and args.workers is not None:
+        raise UserError("--workers and --scheduler exclude each other: the cluster has its own workers")
+    base = Scenario.load(spec.scenario)
+    if base.spec.control is None:
+        raise UserError(f"{spec.scenario}: a sweep identifies the satellite after a controlled capture: add a [control] table")
+    for i, case in enumerate(spec.cases[:1]):  # fail on a bad parameter before any worker starts
+        sweep.case_scenario(base, case)
+    workers = args.workers or os.cpu_count() or 1
+    with progress_bar(len(spec.cases), args.quiet, "sweep") as bar:
+        summary = sweep.run(spec, args.out, workers, args.scheduler, args.force, progress=bar.update)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{summary['cases']} cases ({summary['resumed']} already done, {summary['ran']} run in "
+              f"{summary['wall_s']:.1f} s, {summary['failed']} failed): wrote {summary['table']}")
+    return 0
+
+
 COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
-            "reproduce": cmd_reproduce}
+            "reproduce": cmd_reproduce, "sweep": cmd_sweep}
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

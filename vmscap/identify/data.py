@@ -52,12 +52,18 @@ def simulate_measurements(scenario, guess_mass: float, *, channels=None, noise: 
     names = tuple(channels) if channels else default_channels(scenario, control)
     _check_channels(scenario, names)
     _, dynamics, _, t, Q, V = scenario.run(times=times, capture=capture, control=control)
+    return measure(scenario, dynamics, t, Q, V, names, noise, seed)
+
+
+def measure(scenario, dynamics, t, Q, V, names, noise: float = 0.0, seed: int | None = None) -> Measurements:
+    """The channels `names` of a simulated post-capture motion (Q, V in the model's coordinates),
+    with white noise N(0, noise^2) of the given seed."""
     index = [scenario.vms.coordinate_names.index(n) for n in names]
     values = np.array([dynamics.vms_state(q, v)[0][index] for q, v in zip(Q, V)])
     if noise > 0:
         values = values + np.random.default_rng(seed).normal(0.0, noise, values.shape)
     truth = {"mass": scenario.satellite.mass, "satellite_velocity": scenario.psidot0.tolist()}
-    return Measurements(t, names, values, "simulated", noise, truth)
+    return Measurements(t, tuple(names), values, "simulated", noise, truth)
 
 
 def controller_with_guess(scenario, guess_mass: float, control: ControlSpec | None = None) -> ControlSpec:

@@ -14,8 +14,9 @@ from .velocity import VelocityEstimate
 #: Default sensor resolution (rad): about a 19-bit absolute encoder. Noise-free data are read as
 #: if measured with it, so that micro-radian motion is not taken for information.
 RESOLUTION = 1e-5
-#: A joint moved if its largest excursion exceeds this many times max(noise level, resolution).
-MOTION_FACTOR = 10.0
+#: A joint moved if its largest excursion exceeds this many times max(noise level, resolution):
+#: noise alone, over a thousand samples, reaches about 4.6 sigma from the first one.
+MOTION_FACTOR = 6.0
 
 
 @dataclass(frozen=True)
@@ -74,8 +75,8 @@ def require_motion(meas: Measurements, names, method: str, resolution: float = R
         raise NotIdentifiable(
             f"{method}: the joints {', '.join(names)} do not move after the impact (largest excursion "
             f"{excursion:.3g} rad, below {floor:.3g} rad = {MOTION_FACTOR:g} x noise or resolution): the data carry "
-            "no information about the mass; the impact is along a singular direction of the arm "
-            "(e.g. q1 = q2 = 0 with a north-to-south approach, §6.1)")
+            "no information about the mass (an impact along a singular direction of the arm, e.g. q1 = q2 = 0 "
+            "with a north-to-south approach, §6.1, or too little motion for the noise)")
     return moved
 
 
