@@ -58,13 +58,17 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     rates = rates_at_impact(meas, meas.names)
     details: dict = {"moving_joints": moved, "rates_at_impact": rates}
     if method == "nonlinear":
-        start_mass = guess_mass
+        start_mass, start_rates = guess_mass, rates
         try:
-            start_mass = _linear_estimate(scenario, _coarse(meas), guess_mass, control, capture, "coupled-continuous",
+            coarse = _coarse(meas)
+            start_mass = _linear_estimate(scenario, coarse, guess_mass, control, capture, "coupled-continuous",
                                           rates, moved, points, fit_rates=True, rough=True)[0]
+            model = linearise(scenario, guess_mass, control, capture)
+            start_rates = {**rates, **coupled.fitted_rates(model, coarse.t, {n: coarse.channel(n) for n in model.names},
+                                                           start_mass)}
         except VmscapError:
-            pass  # no linear estimate: the guessed mass is a start too
-        start_velocity = retrieve_velocity(scenario, start_mass, capture, rates).values
+            pass  # no linear estimate: the guessed mass and the rates read off the data are a start too
+        start_velocity = retrieve_velocity(scenario, start_mass, capture, start_rates).values
         theta0 = [start_mass, *(0.0 if v is None else v for v in start_velocity)]
         mass, std, velocity, more = nonlinear_fit(scenario, meas, control, capture, theta0)
         details.update(more, start=theta0)

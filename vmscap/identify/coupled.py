@@ -36,9 +36,18 @@ def _predictor(model: LinearModel, times, data, rates: dict | None):
     def predict(m):
         Phi = model.response_basis(m, times)
         v0, *_ = np.linalg.lstsq(Phi.reshape(-1, Phi.shape[2]), (data - model.q_d).ravel(), rcond=None)
-        return model.q_d + Phi @ v0
+        return model.q_d + Phi @ v0  # (fitted_rates, with the basis kept for the product)
 
     return predict
+
+
+def fitted_rates(model: LinearModel, t, y: dict, m: float) -> dict[str, float]:
+    """The initial rates that fit the data best for the mass m (the variable projection's inner
+    problem): far better than a derivative read off noisy samples at t = 0."""
+    data = _data(model, y)
+    Phi = model.response_basis(m, t)
+    v0, *_ = np.linalg.lstsq(Phi.reshape(-1, Phi.shape[2]), (data - model.q_d).ravel(), rcond=None)
+    return dict(zip(model.names, map(float, v0)))
 
 
 def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool = False) -> tuple[float, callable]:

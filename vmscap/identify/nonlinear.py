@@ -28,6 +28,8 @@ PARAMS = ("mass", *COMPONENTS)
 FIT_TOLERANCES = {"rtol": 1e-7, "atol": 1e-9}
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
 RANK_TOLERANCE = 1e-7
+#: A step smaller than this fraction of the parameter's standard deviation changes no conclusion.
+STATISTICAL_TOL = 1e-2
 #: A Jacobian is refreshed when a step is more than this fraction of the one before it.
 REFRESH_RATE = 0.1
 
@@ -93,7 +95,9 @@ def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_ite
         keep = s > RANK_TOLERANCE * s[0]
         g = U[:, keep].T @ r
         delta = _step(U, s, Vt, keep, g, lam)
-        if np.max(np.abs(delta)) < tol:
+        # converged: the step is below tol, or below STATISTICAL_TOL of a standard deviation
+        std = np.sqrt(cost / max(r.size - len(free), 1) * np.sum((Vt[keep].T / s[keep]) ** 2, axis=1))
+        if np.max(np.abs(delta) / np.maximum(tol, STATISTICAL_TOL * std)) < 1.0:
             break
         for _ in range(12):
             trial = _put(theta, free, theta[free] + scale[free] * delta)

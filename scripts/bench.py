@@ -1,0 +1,192 @@
+"""vmscap against baselines measured in the same run: impact maps, 10 s of controlled motion at
+equal accuracy, one mass estimate per method, a batch of capture cases.
+
+    python scripts/bench.py [--repeat 7] [--cases 40] [--out DIR]     (MuJoCo: pip install -e '.[bench]')
+
+Every figure is the median of `repeat` runs (min and max beside it); "ratio" is the baseline's
+median over vmscap's. Baselines (scripts/bench_baselines.py): "numpy", the thesis's approach by
+hand (Appendix A's closed forms, solve_ivp, least_squares), and "mujoco", the same tree in MuJoCo.
+The simulation row compares at equal accuracy: each integrator's tolerance is the loosest that
+keeps the final state within ACCURACY of a reference at rtol 1e-13. --out writes bench.json and
+bench.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import bench_baselines as base
+import vmscap
+from vmscap.identify import METHODS, identify, simulate_measurements
+from vmscap.identify.data import controller_with_guess
+
+ACCURACY = 1e-8  # max |final state - reference| (rad, m, rad/s, m/s) of the 10 s simulation
+TOLERANCES = [10.0 ** -k for k in range(5, 14)]
+GUESS = 2000.0
+
+
+def timed(fn, repeat: int) -> dict:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return {"median": statistics.median(times), "min": min(times), "max": max(times)}
+
+
+def loosest(run, reference) -> tuple[float, float]:
+    """The loosest tolerance whose final state is within ACCURACY of the reference, and its error."""
+    for rtol in TOLERANCES:
+        err = float(np.max(np.abs(run(rtol) - reference)))
+        if err <= ACCURACY:
+            return rtol, err
+    raise RuntimeError("no tolerance reaches the accuracy")
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import pinocchio
+
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, Pinocchio {pinocchio.__version__}, "
+            f"numpy {np.__version__}" + (f", MuJoCo {_mujoco_version()}" if _mujoco_version() else ""))
+
+
+def _mujoco_version():
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    return mujoco.__version__
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--cases", type=int, default=40, help="capture cases in the batch row")
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    rows = []
+
+    def row(task, engine, stats, **extra):
+        rows.append({"task": task, "engine": engine, **stats, **extra})
+        ratio = ""
+        mine = [r for r in rows if r["task"] == task and r["engine"] == "vmscap"]
+        if engine != "vmscap" and mine:
+            ratio = f"{stats['median'] / mine[0]['median']:8.1f}x"
+        note = extra.get("note", "")
+        print(f"{task:34s} {engine:14s} {1e3 * stats['median']:10.3f} {1e3 * stats['min']:10.3f} "
+              f"{1e3 * stats['max']:10.3f} ms {ratio:>9s}  {note}", flush=True)
+
+    print(machine())
+    print(f"{'task':34s} {'engine':14s} {'median':>10s} {'min':>10s} {'max':>10s}    {'ratio':>9s}")
+    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "thesis_sim1_control.toml")
+    for capture in ("pinv", "weld", "hinge"):
+        row(f"impact map ({capture})", "vmscap", timed(lambda: sc.impact(capture), args.repeat * 10))
+        row(f"impact map ({capture})", "numpy", timed(lambda: base.numpy_impact(sc, capture), args.repeat * 10))
+
+    # 10 s of controlled motion: weld capture, theta0, q1, q2 actuated, the controller's mass a guess
+    control = controller_with_guess(sc, GUESS)
+    t = np.linspace(0.0, 10.0, 1001)
+    ref = sc.with_simulation(rtol=1e-13, atol=1e-15).run(control=control)
+    x_ref = np.concatenate([ref[4][-1], ref[5][-1]])
+
+    def ours(rtol):
+        *_, Q, V = sc.with_simulation(rtol=rtol, atol=rtol * 1e-2).run(control=control)
+        return np.concatenate([Q[-1], V[-1]])
+
+    task = f"10 s controlled motion (err<={ACCURACY:g})"
+    rtol, err = loosest(ours, x_ref)
+    fast = sc.with_simulation(rtol=rtol, atol=rtol * 1e-2)
+    row(task, "vmscap", timed(lambda: fast.run(control=control), args.repeat), note=f"rtol {rtol:g}, error {err:.1e}")
+    x0 = np.concatenate([ref[4][0], ref[5][0]])
+    numpy_rhs = base.numpy_loop(sc, GUESS)
+    from scipy.integrate import solve_ivp
+
+    def numpy_run(rtol):
+        pdot = base.numpy_impact(sc, "weld")
+        y = solve_ivp(numpy_rhs, (0, 10), np.concatenate([sc.p0, pdot]), method="DOP853", t_eval=t, rtol=rtol,
+                      atol=rtol * 1e-2).y
+        return y[:, -1]
+
+    rtol, err = loosest(numpy_run, x_ref)
+    row(task, "numpy", timed(lambda: numpy_run(rtol), args.repeat), note=f"solve_ivp rtol {rtol:g}, error {err:.1e}")
+    if _mujoco_version():
+        loop = base.MujocoLoop(sc, GUESS)
+        rtol, err = loosest(lambda r: loop.simulate(x0, t, r)[-1], x_ref)
+        row(task, "mujoco", timed(lambda: loop.simulate(x0, t, rtol), args.repeat),
+            note=f"MuJoCo dynamics, solve_ivp rtol {rtol:g}, error {err:.1e}")
+        err = float(np.max(np.abs(loop.rk4(x0, 10.0, 1e-3) - x_ref)))
+        row(task, "mujoco RK4 1ms", timed(lambda: loop.rk4(x0, 10.0, 1e-3), max(1, args.repeat // 3)),
+            note=f"torque held over each step: error {err:.1e}, not the accuracy asked")
+
+    # one mass estimate per method (Simulation 1, weld, q1 and q2 measured, noise-free)
+    meas = simulate_measurements(sc, GUESS)
+    for method in METHODS:
+        est = identify(sc, meas, GUESS, method)
+        row(f"mass estimate: {method}", "vmscap", timed(lambda: identify(sc, meas, GUESS, method), args.repeat),
+            note=f"{est.mass:.2f} kg")
+    start = identify(sc, meas, GUESS, "nonlinear").details["start"]
+    data = np.column_stack([meas.channel("q1"), meas.channel("q2")])
+    mass = base.numpy_identify(sc, meas.t, data, GUESS, start)
+    row("mass estimate: nonlinear", "numpy", timed(lambda: base.numpy_identify(sc, meas.t, data, GUESS, start),
+                                                    max(1, args.repeat // 3)),
+        note=f"{mass:.2f} kg (least_squares from vmscap's start, not timed)")
+
+    # a batch of capture cases: impact + 10 s response + nonlinear identification, sigma = 0.005 rad
+    from vmscap import sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        spec_path = Path(tmp) / "bench.toml"
+        spec_path.write_text(f'scenario = "{vmscap.models_dir() / "scenarios" / "thesis_sim1_control.toml"}"\n'
+                             f"[random]\nsamples = {args.cases}\nseed = 1\nmass = [1500.0, 4500.0]\n"
+                             "guess_mass = [1500.0, 4500.0]\nx_O_dot = [0.8, 1.2]\n[identify]\nnoise = 0.005\n")
+        spec = sweep.load_sweep(spec_path)
+        workers = os.cpu_count() or 1
+        start_time = time.perf_counter()
+        summary = sweep.run(spec, Path(tmp) / "out", workers)
+        wall = time.perf_counter() - start_time
+    per_case = wall / args.cases
+    row(f"capture case (batch of {args.cases})", "vmscap", {"median": per_case, "min": per_case, "max": per_case},
+        note=f"{workers} workers, {summary['failed']} failed; 10 000 cases: {per_case * 1e4:.0f} s")
+
+    def numpy_case():
+        Q = base.numpy_simulate(sc, GUESS, t, 1e-8)
+        rng = np.random.default_rng(0)
+        base.numpy_identify(sc, t, Q[:, 3:5] + rng.normal(0, 0.005, (len(t), 2)), GUESS, start)
+
+    row(f"capture case (batch of {args.cases})", "numpy", timed(numpy_case, 1), note="one case, one process")
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "bench.json").write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+        (args.out / "bench.md").write_text(markdown(rows))
+
+
+def markdown(rows) -> str:
+    lines = [f"Machine: {machine()}", "", "| task | engine | median (ms) | min | max | ratio to vmscap | note |",
+             "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
+    for r in rows:
+        mine = next(x for x in rows if x["task"] == r["task"] and x["engine"] == "vmscap")
+        ratio = "" if r["engine"] == "vmscap" else f"{r['median'] / mine['median']:.1f}"
+        lines.append(f"| {r['task']} | {r['engine']} | {1e3 * r['median']:.3f} | {1e3 * r['min']:.3f} | "
+                     f"{1e3 * r['max']:.3f} | {ratio} | {r.get('note', '')} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    main()
