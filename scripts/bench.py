@@ -161,16 +161,17 @@ def main() -> None:
         start_time = time.perf_counter()
         summary = sweep.run(spec, Path(tmp) / "out", workers)
         wall = time.perf_counter() - start_time
-    per_case = wall / args.cases
-    row(f"capture case (batch of {args.cases})", "vmscap", {"median": per_case, "min": per_case, "max": per_case},
-        note=f"{workers} workers, {summary['failed']} failed; 10 000 cases: {per_case * 1e4:.0f} s")
+    per_core = wall * workers / args.cases  # CPU time per case: comparable with one baseline process
+    row("capture case (per core)", "vmscap", {"median": per_core, "min": per_core, "max": per_core},
+        note=f"sweep of {args.cases} on {workers} workers: {1e3 * wall / args.cases:.1f} ms wall per case, "
+             f"{summary['failed']} failed; 10 000 cases: {wall / args.cases * 1e4:.0f} s")
 
     def numpy_case():
         Q = base.numpy_simulate(sc, GUESS, t, 1e-8)
         rng = np.random.default_rng(0)
         base.numpy_identify(sc, t, Q[:, 3:5] + rng.normal(0, 0.005, (len(t), 2)), GUESS, start)
 
-    row(f"capture case (batch of {args.cases})", "numpy", timed(numpy_case, 1), note="one case, one process")
+    row("capture case (per core)", "numpy", timed(numpy_case, 1), note="one case in one process")
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "bench.json").write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
