@@ -81,6 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
     idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
+    mds = subs.add_parser("modes", help="natural frequencies and mode shapes of the flexible links (§4.2)")
+    mds.add_argument("scenario", help="scenario TOML with a [flexible] table")
+    mds.add_argument("--modes", type=int, metavar="N", help="modes per link (default: the scenario's flexible.modes)")
+    mds.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
     swp = subs.add_parser("sweep", help="many capture cases (a grid or a random sample): impact, response, identification",
                           description="Run a sweep file's cases, each an impact, the controlled response and an "
                                       "identification, into DIR/sweep.csv. Run again on the same DIR, a sweep that "
@@ -385,6 +390,37 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_modes(args) -> int:
+    from .config import parse_flexible
+    from .modes import link_beams, modes
+    from .scenario import Scenario
+
+    sc = Scenario.load(args.scenario)
+    if sc.spec.flexible is None:
+        raise UserError(f"{args.scenario}: no [flexible] table: give the links' flexural_rigidity and linear_density")
+    flexible = sc.spec.flexible
+    if args.modes is not None:
+        overrides = {**flexible.__dict__, "modes": args.modes}
+        flexible = parse_flexible(overrides, sc.spec.path, {"modes": "--modes"})
+    links = []
+    for i, beam in enumerate(link_beams(sc, flexible), start=1):
+        m = modes(beam, flexible.modes)
+        links.append({"link": i, "length": beam.length, "tip_mass": beam.tip_mass, "tip_inertia": beam.tip_inertia,
+                      "M": beam.M, "J": beam.J, "beta_l": m.beta_l.tolist(), "omega": m.omega.tolist(),
+                      "frequency_hz": m.frequency_hz.tolist(), "modal_stiffness": m.stiffness().tolist(),
+                      "tip_amplitude": m.tip_amplitude.tolist()})
+    if args.json:
+        print(json.dumps({"links": links, "modes": flexible.modes}))
+        return 0
+    for link in links:
+        print(f"link {link['link']}: l = {link['length']:g} m, tip mass {link['tip_mass']:g} kg, tip inertia "
+              f"{link['tip_inertia']:.6g} kg m^2 (M = {link['M']:.4g}, J = {link['J']:.4g})")
+        for j, (x, w, f, a) in enumerate(zip(link["beta_l"], link["omega"], link["frequency_hz"], link["tip_amplitude"]), 1):
+            print(f"  mode {j}: beta l = {x:.6f}, omega = {w:.6g} rad/s ({f:.6g} Hz), K = "
+                  f"{link['modal_stiffness'][j - 1][j - 1]:.6g}, W(l) = {a:.6g}")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from . import sweep
     from .scenario import Scenario
@@ -411,7 +447,7 @@ def cmd_sweep(args) -> int:
 
 
 COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
-            "reproduce": cmd_reproduce, "sweep": cmd_sweep}
+            "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes}
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
@@ -431,6 +467,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("vmscap: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (e.g. `| head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as exc:  # an internal error: one line, or the traceback with VMSCAP_DEBUG=1
         if os.environ.get("VMSCAP_DEBUG"):
             raise

@@ -70,6 +70,22 @@ class ControlSpec:
 
 
 @dataclass(frozen=True)
+class FlexibleSpec:
+    """Euler-Bernoulli links (thesis §4.2): EI and rho per link (one value serves both)."""
+
+    model: str = "assumed-modes"  # or "segments"
+    modes: int = 1
+    segments: int = 20
+    flexural_rigidity: tuple[float, ...] = (1.14e7,)  # EI, N m^2 (Table 4.4)
+    linear_density: tuple[float, ...] = (53.67,)  # rho, kg/m (Table 4.4)
+    damping_ratio: float = 0.0
+
+    def per_link(self, key: str, link: int) -> float:
+        values = getattr(self, key)
+        return values[0] if len(values) == 1 else values[link]
+
+
+@dataclass(frozen=True)
 class ScenarioSpec:
     path: Path | None
     vms: VmsSpec
@@ -77,6 +93,7 @@ class ScenarioSpec:
     initial: InitialSpec
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     control: ControlSpec | None = None
+    flexible: FlexibleSpec | None = None
 
     def with_simulation(self, **changes: Any) -> "ScenarioSpec":
         """The same scenario with some simulation settings changed (validated like the file)."""
@@ -210,7 +227,9 @@ _SECTIONS = {
     "initial": {"vms_position", "vms_velocity", "satellite_velocity", "satellite_position"},
     "simulation": {"capture", "restitution", "duration", "output_step", "rtol", "atol"},
     "control": _CONTROL_KEYS,
+    "flexible": {"model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio"},
 }
+FLEXIBLE_MODELS = ("assumed-modes", "segments")
 _REQUIRED = {
     "vms": {"urdf"},
     "satellite": {"urdf"},
@@ -259,8 +278,8 @@ def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
             _fail(path, name, value, "expected a table")
     tables = {}
     for name, keys in _SECTIONS.items():
-        if name == "control":
-            continue  # parsed by parse_control, with its own messages
+        if name in ("control", "flexible"):
+            continue  # parsed by parse_control / parse_flexible, with their own messages
         table = data.get(name, {})
         for key in table:
             if key not in keys:
@@ -294,7 +313,39 @@ def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
     simulation = SimulationSpec(**{k: check_simulation_value(path, k, v) for k, v in sim_t.items()})
     check_simulation(path, simulation)
     control = None if "control" not in data else parse_control(data["control"], path)
-    return ScenarioSpec(path=path, vms=vms, satellite=satellite, initial=initial, simulation=simulation, control=control)
+    flexible = None if "flexible" not in data else parse_flexible(data["flexible"], path)
+    return ScenarioSpec(path=path, vms=vms, satellite=satellite, initial=initial, simulation=simulation, control=control,
+                        flexible=flexible)
+
+
+def as_count(path, key, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        _fail(path, key, value, f"expected an integer >= {minimum}")
+    return value
+
+
+def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpec:
+    """Validate a [flexible] table (or command-line overrides, named by `labels`)."""
+    labels = labels or {}
+    key = lambda k: labels.get(k, f"flexible.{k}")  # noqa: E731
+    for k in table:
+        if k not in _SECTIONS["flexible"]:
+            raise ScenarioError(path, f"flexible.{k}", "unknown key; expected one of " + ", ".join(sorted(_SECTIONS["flexible"])))
+    default = FlexibleSpec()
+    per_link = {}
+    for k in ("flexural_rigidity", "linear_density"):
+        value = _scalar_or_vector(path, key(k), table.get(k, getattr(default, k)[0]), positive=True)
+        per_link[k] = value if isinstance(value, tuple) else (value,)
+        if len(per_link[k]) not in (1, 2):
+            _fail(path, key(k), list(per_link[k]), "expected one value, or one per link (2)")
+    return FlexibleSpec(
+        model=as_choice(path, key("model"), table.get("model", default.model), FLEXIBLE_MODELS),
+        modes=as_count(path, key("modes"), table.get("modes", default.modes), 1),
+        segments=as_count(path, key("segments"), table.get("segments", default.segments), 2),
+        damping_ratio=as_float(path, key("damping_ratio"), table.get("damping_ratio", default.damping_ratio),
+                               nonnegative=True),
+        **per_link,
+    )
 
 
 def load_spec(path: str | Path) -> ScenarioSpec:

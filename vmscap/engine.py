@@ -214,6 +214,17 @@ class PlanarVMS(Multibody):
         pos, rot = self.frame_placement(self.ee_frame, p)
         return np.array([pos[0], pos[1], yaw(rot)])
 
+    def arm_links(self) -> list[tuple[float, float, float]]:
+        """(length, mass, moment of inertia about z at the centre of mass) of each arm link: the
+        bodies after the base's planar chain, a link's length the distance to the next joint (the
+        last one's to the end-effector frame)."""
+        model = self._model
+        joints = list(range(4, model.njoints))  # after x_b, y_b, theta0
+        ends = [model.jointPlacements[j].translation for j in joints[1:]]
+        ends.append(model.frames[self.ee_frame].placement.translation)
+        return [(float(np.linalg.norm(end)), float(model.inertias[j].mass), float(model.inertias[j].inertia[2, 2]))
+                for j, end in zip(joints, ends)]
+
     def ee_drift(self, p, pdot) -> np.ndarray:
         """J-dot p-dot (2,): the end-effector's acceleration at zero p-ddot."""
         return self.frame_drift(self.ee_frame, p, pdot)[:2]
@@ -229,6 +240,11 @@ class Satellite(Multibody):
         self.mass, self.radius, self.contact_angle = built.mass, built.radius, built.contact_angle
         self._contact_inv = built.model.frames[built.contact_frame].placement.inverse()
         self.check_planar_chain()
+
+    @property
+    def inertia_z(self) -> float:
+        """The satellite's moment of inertia about z at its centre of mass."""
+        return float(self._model.inertias[self.built.body_joint].inertia[2, 2])
 
     def contact_jacobian(self, psi) -> np.ndarray:
         """J_O (2, 3): contact point velocity in the plane, eq. (2.33)."""
