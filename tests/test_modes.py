@@ -98,3 +98,35 @@ def test_bad_flexible_input(tmp_path, capsys, line, words):
     path.write_text(text.replace(line, bad))
     code = main(["modes", str(path)])
     assert_one_line_error(code, *capsys.readouterr(), words)
+
+
+@pytest.mark.parametrize("tip_mass, tip_inertia", [(0.0, 0.0), (3300.0, 94547.1), (3000.0, 21.6)])
+def test_segments_converge_to_the_frequency_equation(tip_mass, tip_inertia):
+    """N rigid pieces with springs EI/dl at their centres, M from Pinocchio's CRBA of the generated
+    URDF: the first frequency within 1 % at N = 20, converging at second order."""
+    from vmscap.segments import clamped_link_urdf, natural_frequencies, observed_order
+
+    beam = Beam(5.59, 1.14e7, 53.67, tip_mass, tip_inertia)
+    exact = modes(beam, 1).omega[0]
+    counts = [5, 10, 20, 40]
+    errors = [abs(natural_frequencies(clamped_link_urdf(5.59, 1.14e7, 53.67, n, tip_mass, tip_inertia), 1)[0] - exact)
+              / exact for n in counts]
+    assert errors[2] <= 0.01
+    assert 1.8 <= observed_order(errors, counts) <= 2.2
+    print(f"tip {tip_mass:g} kg, {tip_inertia:g} kg m^2: errors {errors}, order {observed_order(errors, counts):.2f}")
+
+
+def test_segments_urdf_is_plain_urdf_with_the_link_s_mass():
+    import xml.etree.ElementTree as ET
+
+    import pinocchio as pin
+
+    from vmscap.segments import clamped_link_urdf, spring_stiffness
+
+    text = clamped_link_urdf(5.59, 1.14e7, 53.67, 8, 100.0, 5.0)
+    root = ET.fromstring(text)
+    assert root.tag == "robot" and len(root.findall("joint")) == 10
+    model = pin.buildModelFromXML(text)
+    assert model.nv == 8
+    assert sum(model.inertias[j].mass for j in range(model.njoints)) == pytest.approx(53.67 * 5.59 + 100.0)  # the clamped half piece: the universe
+    assert set(spring_stiffness(text).values()) == {pytest.approx(1.14e7 / (5.59 / 8))}

@@ -50,8 +50,8 @@ def _viewer():
         yield vis
     finally:
         proc = getattr(vis.window, "server_proc", None)
-        with contextlib.suppress(Exception):
-            vis.close()
+        with contextlib.suppress(Exception):  # linger 0: exit never waits on a message to a dead server
+            vis.window.zmq_socket.close(linger=0)
         if proc is not None:
             with contextlib.suppress(Exception):
                 proc.kill()
