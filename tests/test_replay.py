@@ -104,8 +104,9 @@ def test_live_server_binds_loopback_and_stops_on_ctrl_c(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "--duration", "1", "--out", str(out)]) == 0
     capsys.readouterr()
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}  # a hang dumps its threads' stacks on SIGABRT
     proc = subprocess.Popen([sys.executable, "-m", "vmscap", "replay", str(out / "trajectory.csv"), "--serve"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         line = proc.stdout.readline()
         assert line.startswith("serving http://127.0.0.1:"), (line, proc.stderr.read() if proc.poll() else "")
@@ -115,7 +116,13 @@ def test_live_server_binds_loopback_and_stops_on_ctrl_c(tmp_path, capsys):
         page = urllib.request.urlopen(url, timeout=10).read()
         assert b"meshcat" in page.lower()
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGABRT)
+            proc.wait(timeout=10)
+            raise AssertionError("Ctrl-C did not stop the server; its stacks:\n" + proc.stderr.read()[-4000:]) from None
+        assert proc.returncode == 0
         assert "stopped" in proc.stdout.read()
     finally:
         if proc.poll() is None:

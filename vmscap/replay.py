@@ -48,14 +48,17 @@ def _viewer():
         vis = meshcat.Visualizer()
     try:
         yield vis
-    finally:
+    finally:  # the server first, then the socket with linger 0: nothing waits on a dead peer
         proc = getattr(vis.window, "server_proc", None)
-        with contextlib.suppress(Exception):  # linger 0: exit never waits on a message to a dead server
-            vis.window.zmq_socket.close(linger=0)
         if proc is not None:
             with contextlib.suppress(Exception):
                 proc.kill()
                 proc.wait(timeout=5)
+            for pipe in (proc.stdout, proc.stderr):
+                with contextlib.suppress(Exception):
+                    pipe.close()
+        with contextlib.suppress(Exception):
+            vis.window.zmq_socket.close(linger=0)
 
 
 def _scene(vis, system, traj, viz_factory=None):
