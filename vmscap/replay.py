@@ -120,16 +120,30 @@ def to_html(traj, system, title: str = "vmscap replay", max_frames: int = MAX_FR
 def serve(traj, system, on_ready=print, max_frames: int = MAX_FRAMES, stop=None) -> None:
     """Play the trajectory on a live meshcat server bound to 127.0.0.1 until Ctrl-C (or until
     `stop()` returns true); the server is stopped on the way out."""
+    import signal
+    import threading
     import time
 
-    with _viewer() as vis:
-        _animate(vis, system, traj, max_frames)
-        on_ready(vis.url())
-        try:
-            while not (stop and stop()):
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    restore = {}
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C and a plain kill both stop the server cleanly, even if this process was started
+        # with SIGINT ignored (a background job of a non-interactive shell)
+        restore = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with _viewer() as vis:
+            _animate(vis, system, traj, max_frames)
+            on_ready(vis.url())
+            try:
+                while not (stop and stop()):
+                    time.sleep(0.2)
+            except KeyboardInterrupt:
+                pass
+    finally:
+        for sig, handler in restore.items():
+            signal.signal(sig, handler)
 
 
 def write_html(traj, system, path, title: str = "vmscap replay") -> Path:
