@@ -121,7 +121,7 @@ def test_segments_urdf_is_plain_urdf_with_the_link_s_mass():
 
     import pinocchio as pin
 
-    from vmscap.segments import clamped_link_urdf, spring_stiffness
+    from vmscap.segments import clamped_link_urdf, springs
 
     text = clamped_link_urdf(5.59, 1.14e7, 53.67, 8, 100.0, 5.0)
     root = ET.fromstring(text)
@@ -129,4 +129,4 @@ def test_segments_urdf_is_plain_urdf_with_the_link_s_mass():
     model = pin.buildModelFromXML(text)
     assert model.nv == 8
     assert sum(model.inertias[j].mass for j in range(model.njoints)) == pytest.approx(53.67 * 5.59 + 100.0)  # the clamped half piece: the universe
-    assert np.allclose(list(spring_stiffness(text).values()), 1.14e7 / (5.59 / 8), rtol=1e-14)
+    assert np.allclose([k for k, _ in springs(text).values()], 1.14e7 / (5.59 / 8), rtol=1e-14)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import SimulationError, UserError
 from .rk import StepFailure, dop853
-from .simulate import MAX_EVALUATIONS, time_grid
+from .simulate import evaluation_budget, time_grid
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class BatchLoop:
             self.control_groups = _groups(cases.guess_mass)
             self._key = tuple(int(i) for i in self.law.actuated)
         self.n = next(iter(self._plant.values())).nv
-        self.calls = 0
+        self.calls, self.budget = 0, evaluation_budget(10.0)
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -109,7 +109,7 @@ class BatchLoop:
 
     def __call__(self, t: float, X: np.ndarray) -> np.ndarray:
         self.calls += 1
-        if self.calls > MAX_EVALUATIONS:
+        if self.calls > self.budget:
             raise _NonFinite(t)  # runs away: far more right-hand sides than a smooth capture needs
         n = self.n
         Q, V = X[:, :n], X[:, n:]
@@ -131,6 +131,7 @@ def run_cases(scenario, cases: Cases, times=None, capture: str | None = None, co
     loop = BatchLoop(scenario, cases, sim.capture, control or None)
     times = time_grid(sim.duration, sim.output_step) if times is None else np.asarray(times, float)
     x0 = loop.initial_states(sim.restitution)
+    loop.budget = evaluation_budget(times[-1] - times[0])
     try:
         X = dop853(loop, x0, times, sim.rtol, sim.atol, _finite)
     except (StepFailure, _NonFinite) as stop:

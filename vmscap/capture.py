@@ -118,7 +118,7 @@ class TreeCapture:
         model, frame = captured_tree(vms.built, satellite.built, np.asarray(p0, float), np.asarray(psi0, float), capture)
         self.capture = capture
         self.vms = vms
-        self.tree = Multibody(model)
+        self.tree = Multibody(model, vms.built.springs)
         self._frame = frame
         self._n = vms.nv
         self.coordinate_names = self.tree.coordinate_names

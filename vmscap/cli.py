@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     mds.add_argument("scenario", help="scenario TOML with a [flexible] table")
     mds.add_argument("--modes", type=int, metavar="N", help="modes per link (default: the scenario's flexible.modes)")
     mds.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    mds.add_argument("--urdf", type=Path, metavar="FILE",
+                     help="write the flexible VMS (the [flexible] table's model) as a plain URDF, springs included")
+    mds.add_argument("--force", action="store_true", help="overwrite --urdf")
 
     swp = subs.add_parser("sweep", help="many capture cases (a grid or a random sample): impact, response, identification",
                           description="Run a sweep file's cases, each an impact, the controlled response and an "
@@ -143,9 +146,9 @@ def _vec(x) -> str:
     return "[" + ", ".join(f"{v: .6g}" for v in x) + "]"
 
 
-def _print_impact(hit) -> None:
+def _print_impact(hit, names) -> None:
     print(f"capture model        {hit.capture} (restitution {hit.restitution:g})")
-    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   (x_b, y_b, theta0, q1, q2)")
+    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   ({', '.join(names)})")
     print(f"satellite vel. after {_vec(hit.satellite_velocity)}   (x_O, y_O, theta_O)")
     print(f"impulse on the VMS   {_vec(hit.impulse)}")
     ke = hit.kinetic_energy
@@ -160,7 +163,7 @@ def cmd_impact(args) -> int:
     if args.json:
         print(json.dumps(hit.to_dict()))
     else:
-        _print_impact(hit)
+        _print_impact(hit, sc.vms.coordinate_names)
     return 0
 
 
@@ -283,7 +286,7 @@ def cmd_simulate(args) -> int:
         result["files"] = written
         print(json.dumps(result))
     else:
-        _print_impact(first.impact)
+        _print_impact(first.impact, sc.vms.coordinate_names)
         for xi, traj in zip(ratios, runs):
             head = f"xi = {xi:g}: " if several else ""
             print(f"{head}after {traj.t[-1]:g} s   p = {_vec(traj.p[-1])}")
@@ -402,16 +405,29 @@ def cmd_modes(args) -> int:
     if args.modes is not None:
         overrides = {**flexible.__dict__, "modes": args.modes}
         flexible = parse_flexible(overrides, sc.spec.path, {"modes": "--modes"})
+    from .engine import PlanarVMS
+    from .models import build_vms
+
+    rigid = PlanarVMS(build_vms(sc.spec.vms.urdf, sc.spec.vms.ee_frame, sc.spec.path))
     links = []
-    for i, beam in enumerate(link_beams(sc, flexible), start=1):
+    for i, beam in enumerate(link_beams(rigid, sc.satellite, flexible), start=1):
         m = modes(beam, flexible.modes)
         links.append({"link": i, "length": beam.length, "tip_mass": beam.tip_mass, "tip_inertia": beam.tip_inertia,
                       "M": beam.M, "J": beam.J, "beta_l": m.beta_l.tolist(), "omega": m.omega.tolist(),
                       "frequency_hz": m.frequency_hz.tolist(), "modal_stiffness": m.stiffness().tolist(),
                       "tip_amplitude": m.tip_amplitude.tolist()})
+    written = []
+    if args.urdf is not None:
+        _check_file(args.urdf, ".urdf", args.force)
+        from .safeio import atomic_write
+
+        written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text)))
     if args.json:
-        print(json.dumps({"links": links, "modes": flexible.modes}))
+        print(json.dumps({"links": links, "modes": flexible.modes, "model": flexible.model,
+                          "elastic_coordinates": list(sc.vms.built.elastic), "files": written}))
         return 0
+    for path in written:
+        print(f"wrote {path}")
     for link in links:
         print(f"link {link['link']}: l = {link['length']:g} m, tip mass {link['tip_mass']:g} kg, tip inertia "
               f"{link['tip_inertia']:.6g} kg m^2 (M = {link['M']:.4g}, J = {link['J']:.4g})")

@@ -65,10 +65,17 @@ class _Block:
 class Multibody:
     """One Pinocchio model and its workspace, answering with numpy arrays."""
 
-    def __init__(self, model: pin.Model):
+    def __init__(self, model: pin.Model, springs: dict | None = None):
         self._model = model
         self._data = model.createData()
         self._zero = np.zeros(model.nv)
+        # joint springs (flexible links): generalized force -K q - D v, at rest at q = 0
+        self._K, self._D = np.zeros(model.nv), np.zeros(model.nv)
+        for name, (k, d) in (springs or {}).items():
+            if model.existJointName(name):
+                i = model.joints[model.getJointId(name)].idx_v
+                self._K[i], self._D[i] = k, d
+        self.has_springs = bool(np.any(self._K) or np.any(self._D))
         self._blocks: dict = {}
         self._parallel = None  # a ModelPool, made on the first batch
 
@@ -92,12 +99,27 @@ class Multibody:
         return pin.crba(self._model, self._data, np.asarray(q, float)).copy()
 
     def bias(self, q, v) -> np.ndarray:
-        """C(q, q-dot): Coriolis and centrifugal forces by RNEA (no gravity in space)."""
-        return pin.nonLinearEffects(self._model, self._data, np.asarray(q, float), np.asarray(v, float)).copy()
+        """C(q, q-dot): Coriolis and centrifugal forces by RNEA (no gravity in space), plus the
+        springs' K q + D q-dot of flexible links (eq. 4.65)."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        C = pin.nonLinearEffects(self._model, self._data, q, v).copy()
+        return C + self._K * q + self._D * v if self.has_springs else C
+
+    def spring_force(self, q, v) -> np.ndarray:
+        """-K q - D q-dot: the springs' generalized force (zero for rigid links)."""
+        return -(self._K * np.asarray(q, float) + self._D * np.asarray(v, float))
+
+    def elastic_energy(self, q) -> float:
+        """1/2 q^T K q of the springs (eq. 4.61 for the assumed modes)."""
+        q = np.asarray(q, float)
+        return float(0.5 * np.sum(self._K * q * q))
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """q-ddot = M^-1 (tau - C) by the articulated body algorithm."""
-        return pin.aba(self._model, self._data, np.asarray(q, float), np.asarray(v, float), np.asarray(tau, float)).copy()
+        q, v, tau = np.asarray(q, float), np.asarray(v, float), np.asarray(tau, float)
+        if self.has_springs:
+            tau = tau + self.spring_force(q, v)
+        return pin.aba(self._model, self._data, q, v, tau).copy()
 
     def actuated_inverse_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
         """Forces u on the actuated coordinates that give them the accelerations qdd_r while the
@@ -110,9 +132,10 @@ class Multibody:
         block = self._blocks.get(actuated)
         if block is None:
             block = self._blocks[actuated] = _Block(actuated)
-        q = np.asarray(q, float)
+        q, v = np.asarray(q, float), np.asarray(v, float)
         Minv = pin.computeMinverse(self._model, self._data, q)
-        free = pin.aba(self._model, self._data, q, np.asarray(v, float), self._zero)[block.rows]
+        at_rest_force = self.spring_force(q, v) if self.has_springs else self._zero
+        free = pin.aba(self._model, self._data, q, v, at_rest_force)[block.rows]
         _, u, info = dposv(Minv[block.square], block.sort(qdd_r) - free)
         if info != 0:
             raise np.linalg.LinAlgError("the actuated block of M^-1 is not positive definite")
@@ -125,9 +148,12 @@ class Multibody:
             self._parallel = pin.ModelPool(self._model, THREADS)
         return self._parallel
 
-    def forward_dynamics_many(self, Q, V, TAU, out=None) -> np.ndarray:
-        """q-ddot for each row of (Q, V, TAU), by ABA in parallel: (N, nv)."""
+    def forward_dynamics_many(self, Q, V, TAU, out=None, springs: bool = True) -> np.ndarray:
+        """q-ddot for each row of (Q, V, TAU), by ABA in parallel: (N, nv). springs=False leaves
+        the flexible links' springs out (TAU is then the whole generalized force)."""
         out = np.empty((len(Q), self.nv)) if out is None else out
+        if springs and self.has_springs:
+            TAU = TAU - (self._K * Q + self._D * V)
         # C-ordered (N, nv) rows are Fortran-ordered (nv, N) columns for Eigen: no copies
         pin.abaInParallel(THREADS, self._pool(), _columns(Q), _columns(V), _columns(TAU), out.T)
         return out
@@ -146,7 +172,10 @@ class Multibody:
         Qs, Vs, Ts, out, rows = work
         Qs[:] = Q[:, None, :]
         Vs[:, 0] = V
-        A = self.forward_dynamics_many(Qs.reshape(-1, self.nv), Vs.reshape(-1, self.nv), Ts, out)
+        if self.has_springs:  # the free accelerations feel the springs; the unit columns M^-1 e_j do not
+            Ts = Ts.copy()
+            Ts.reshape(N, k + 1, self.nv)[:, 0] = self.spring_force(Q, V)
+        A = self.forward_dynamics_many(Qs.reshape(-1, self.nv), Vs.reshape(-1, self.nv), Ts, out, springs=False)
         A = A.reshape(N, k + 1, self.nv)[:, :, rows]
         free, G = A[:, 0], A[:, 1:]  # G[i] = the actuated block of M^-1 at state i (symmetric)
         return np.linalg.solve(G, (QDD_r - free)[..., None])[..., 0]
@@ -201,7 +230,7 @@ class PlanarVMS(Multibody):
     """The vehicle-manipulator system: p = (x_b, y_b, theta0, q1, q2) for the thesis's URDF."""
 
     def __init__(self, built: VmsModel):
-        super().__init__(built.model)
+        super().__init__(built.model, built.springs)
         self.built = built
         self.ee_frame = built.ee_frame
 
@@ -278,7 +307,7 @@ class System(Multibody):
 
     def __init__(self, vms: PlanarVMS, satellite: Satellite):
         model, visual, ee, contact = combined_model(vms.built, satellite.built)
-        super().__init__(model)
+        super().__init__(model, vms.built.springs)
         self.visual = visual
         self.ee_frame, self.contact_frame = ee, contact
         self.n_vms = vms.nv

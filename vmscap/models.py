@@ -14,7 +14,7 @@ import math
 import os
 import sys
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -123,6 +123,9 @@ class VmsModel:
     visual: pin.GeometryModel
     ee_frame: int
     urdf: Path
+    springs: dict = field(default_factory=dict)  # joint name -> (stiffness, damping): flexible links
+    elastic: tuple[str, ...] = ()  # the elastic coordinates' names
+    urdf_text: str | None = None  # the generated URDF of a flexible VMS
 
 
 @dataclass(frozen=True)
@@ -141,6 +144,20 @@ def build_vms(urdf: Path, ee_frame: str, scenario: Path | None = None) -> VmsMod
     """The VMS of a URDF; `scenario` names the file that asked for it, for error messages."""
     model, visual = load_urdf(urdf, "VMS", scenario)
     return VmsModel(model, visual, _frame_id(model, ee_frame, urdf, scenario, "vms.ee_frame"), urdf)
+
+
+def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None = None) -> VmsModel:
+    """The VMS with flexible arm links (`vmscap.flexible`): its URDF rewritten, loaded from memory."""
+    from .flexible import flexible_urdf
+    from .segments import springs
+
+    ee_name = rigid.model.frames[rigid.ee_frame].name
+    text, elastic = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
+    with _native_stderr_silenced():
+        model = pin.buildModelFromXML(text)
+        visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
+    return VmsModel(_zero_gravity(model), visual, model.getFrameId(ee_name), rigid.urdf, springs(text), tuple(elastic),
+                    text)
 
 
 def _disk_radius(visual: pin.GeometryModel, joint: int) -> float | None:

@@ -144,17 +144,17 @@ def modes(beam: Beam, n: int = 1) -> Modes:
     return Modes(beam, x, nu, 1.0 / norm)
 
 
-def link_beams(scenario, flexible) -> list[Beam]:
-    """Each arm link of a scenario as a clamped beam with the boundary data of the captured arm,
+def link_beams(vms, satellite, flexible) -> list[Beam]:
+    """Each arm link of a rigid VMS as a clamped beam with the boundary data of the captured arm,
     eqs. (4.51)-(4.52) with M_D = 0: link 1 carries link 2 and the satellite at its tip
     (M_L1 = m2 + m_O, J_L1 = I_2 + I_O + m_O l2^2), link 2 the satellite (M_L2 = m_O, J_L2 = I_O)."""
-    links = scenario.vms.arm_links()
+    links = vms.arm_links()
     if len(links) != 2:
         from .errors import UserError
 
-        raise UserError(f"{scenario.spec.vms.urdf}: flexible links need the thesis's two-link arm, this one has {len(links)}")
+        raise UserError(f"{vms.built.urdf}: flexible links need the thesis's two-link arm, this one has {len(links)}")
     (l1, _, _), (l2, m2, I2) = links
-    mO, IO = scenario.satellite.mass, scenario.satellite.inertia_z
+    mO, IO = satellite.mass, satellite.inertia_z
     tips = [(m2 + mO, I2 + IO + mO * l2**2), (mO, IO)]
     return [Beam(length, flexible.per_link("flexural_rigidity", i), flexible.per_link("linear_density", i), *tip)
             for i, (length, tip) in enumerate(zip((l1, l2), tips))]

@@ -52,9 +52,13 @@ class Scenario:
         sat_spec = spec.satellite
         satellite = Satellite(build_satellite(sat_spec.urdf, sat_spec.mass, sat_spec.radius, sat_spec.contact_angle,
                                               spec.path))
+        rigid_names = vms.coordinate_names
+        if spec.flexible is not None:
+            vms = flexible_vms(vms, satellite, spec.flexible, spec.path)
         ini, path = spec.initial, spec.path
-        p0 = _vector(path, "initial.vms_position", ini.vms_position, vms.nv)
-        pdot0 = np.zeros(vms.nv) if ini.vms_velocity is None else _vector(path, "initial.vms_velocity", ini.vms_velocity, vms.nv)
+        p0 = _vector(path, "initial.vms_position", ini.vms_position, vms, rigid_names)
+        pdot0 = (np.zeros(vms.nv) if ini.vms_velocity is None
+                 else _vector(path, "initial.vms_velocity", ini.vms_velocity, vms, rigid_names))
         psidot0 = np.array(ini.satellite_velocity, float)
         ee_pos, ee_rot = vms.frame_placement(vms.ee_frame, p0)
         if ini.satellite_position is None:
@@ -187,7 +191,26 @@ class Scenario:
                       torque=torque, desired=desired, scenario=self.spec.path)
 
 
-def _vector(path, key, values, length) -> np.ndarray:
-    if len(values) != length:
-        raise ScenarioError(path, key, f"expected {length} numbers (one per VMS coordinate), got {len(values)}", list(values))
-    return np.array(values, float)
+def _vector(path, key, values, vms: PlanarVMS, rigid_names) -> np.ndarray:
+    """One number per VMS coordinate; with flexible links the rigid ones alone will do (the
+    elastic coordinates then start at 0)."""
+    names = vms.coordinate_names
+    if len(values) == len(names):
+        return np.array(values, float)
+    if len(values) == len(rigid_names) and len(rigid_names) < len(names):
+        out = np.zeros(len(names))
+        out[[names.index(n) for n in rigid_names]] = values
+        return out
+    expected = f"{len(names)}" if len(rigid_names) == len(names) else f"{len(rigid_names)} or {len(names)}"
+    raise ScenarioError(path, key, f"expected {expected} numbers (one per VMS coordinate), got {len(values)}", list(values))
+
+
+def flexible_vms(rigid: PlanarVMS, satellite: Satellite, flexible, path) -> PlanarVMS:
+    """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data."""
+    from .models import build_flexible_vms
+    from .modes import link_beams, modes
+
+    mode_sets = None
+    if flexible.model == "assumed-modes":
+        mode_sets = [modes(beam, flexible.modes) for beam in link_beams(rigid, satellite, flexible)]
+    return PlanarVMS(build_flexible_vms(rigid.built, flexible, mode_sets, path))

@@ -9,7 +9,7 @@ first rides on the link's own joint (or the clamp), the last ends at the tip. Sp
 centres make the frequencies converge to the continuum's (4.56) at second order in 1 / N (springs
 at the pieces' ends would give first order: the clamp's half piece would be missing); the tests
 measure it. URDF has no springs: each spring joint holds its stiffness in a `<spring stiffness=...>`
-element, which URDF parsers ignore and `spring_stiffness` reads back.
+element, which URDF parsers ignore and `springs` reads back.
 """
 
 from __future__ import annotations
@@ -34,6 +34,13 @@ def _joint(name: str, parent: str, child: str, x: float, stiffness: float | None
             f'<origin xyz="{x!r} 0 0"/>{axis}{spring}</joint>')
 
 
+def segment_pieces(length: float, n: int) -> list[tuple[float, float]]:
+    """After the first half piece (on the link's joint): (length, spring position in the body
+    before) of each of the n bodies the springs carry, the last a half piece ending at the tip."""
+    dl = length / n
+    return [(dl if j < n else dl / 2, dl / 2 if j == 1 else dl) for j in range(1, n + 1)]
+
+
 def segment_chain(prefix: str, parent: str, joint: str, joint_x: float, length: float, EI: float, rho: float,
                   n: int, joint_kind: str = "revolute") -> tuple[list[str], str, float]:
     """URDF elements of one link in n pieces: the link's own joint `joint` (at joint_x along the
@@ -41,10 +48,10 @@ def segment_chain(prefix: str, parent: str, joint: str, joint_x: float, length: 
     the rest. Returns the elements, the last body's name and where the link's end lies in it."""
     dl = length / n
     parts = [_rod(f"{prefix}_seg0", rho * dl / 2, dl / 2), _joint(joint, parent, f"{prefix}_seg0", joint_x, kind=joint_kind)]
-    for i in range(1, n + 1):
-        seg, piece = f"{prefix}_seg{i}", dl if i < n else dl / 2
+    for i, (piece, offset) in enumerate(segment_pieces(length, n), start=1):
+        seg = f"{prefix}_seg{i}"
         parts.append(_rod(seg, rho * piece, piece))
-        parts.append(_joint(f"{prefix}_flex{i}", f"{prefix}_seg{i - 1}", seg, dl / 2 if i == 1 else dl, EI / dl))
+        parts.append(_joint(f"{prefix}_flex{i}", f"{prefix}_seg{i - 1}", seg, offset, EI / dl))
     return parts, f"{prefix}_seg{n}", dl / 2
 
 
@@ -60,14 +67,13 @@ def clamped_link_urdf(length: float, EI: float, rho: float, n: int, tip_mass: fl
     return '<?xml version="1.0"?>\n<robot name="clamped_link">' + "".join(parts) + "</robot>\n"
 
 
-def spring_stiffness(urdf_text: str) -> dict[str, float]:
-    """joint name -> torsional stiffness (N m/rad) of every spring joint in a segments URDF."""
-    root = ET.fromstring(urdf_text)
+def springs(urdf_text: str) -> dict[str, tuple[float, float]]:
+    """joint name -> (stiffness, damping) of every spring joint of a URDF."""
     out = {}
-    for joint in root.iter("joint"):
+    for joint in ET.fromstring(urdf_text).iter("joint"):
         spring = joint.find("spring")
         if spring is not None:
-            out[joint.get("name")] = float(spring.get("stiffness"))
+            out[joint.get("name")] = (float(spring.get("stiffness")), float(spring.get("damping", 0.0)))
     return out
 
 
@@ -79,8 +85,8 @@ def natural_frequencies(urdf_text: str, count: int) -> np.ndarray:
 
     model = pin.buildModelFromXML(urdf_text)
     M = pin.crba(model, model.createData(), pin.neutral(model))
-    stiffness = spring_stiffness(urdf_text)
-    K = np.diag([stiffness.get(model.names[j], 0.0) for j in range(1, model.njoints)])
+    stiffness = springs(urdf_text)
+    K = np.diag([stiffness.get(model.names[j], (0.0, 0.0))[0] for j in range(1, model.njoints)])
     w2 = eigh(K, M, eigvals_only=True)
     return np.sqrt(np.clip(np.sort(w2), 0.0, None))[:count]
 

@@ -21,9 +21,16 @@ from .trajectory import Trajectory
 #: tau(t, q, v) -> generalized forces on the post-capture coordinates
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
-#: Right-hand sides one integration may evaluate: a smooth 10 s capture needs a few hundred; far
-#: more means the motion runs away (an unstable closed loop, a satellite whirling ever faster).
+#: Right-hand sides one integration may evaluate, at least, and per simulated second: a smooth 10 s
+#: rigid capture needs a few hundred, flexible links vibrating at ~80 rad/s a few thousand a
+#: second; far more means the motion runs away (an unstable closed loop, a satellite whirling
+#: ever faster).
 MAX_EVALUATIONS = 200_000
+MAX_EVALUATIONS_PER_SECOND = 20_000
+
+
+def evaluation_budget(duration: float) -> int:
+    return int(max(MAX_EVALUATIONS, MAX_EVALUATIONS_PER_SECOND * duration))
 
 
 class _RunAway(Exception):
@@ -44,10 +51,11 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
     times = np.asarray(times, float)
     zero = np.zeros(n)
     calls = [0]
+    budget = evaluation_budget(times[-1] - times[0])
 
     def rhs(t, x):
         calls[0] += 1
-        if calls[0] > MAX_EVALUATIONS:
+        if calls[0] > budget:
             raise _RunAway(t, x)
         q, v = x[:n], x[n:]
         tau = zero if torque is None else torque(t, q, v)
@@ -62,7 +70,7 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
     try:
         X = dop853(rhs, np.concatenate([q0, v0]), times, rtol, atol, on_step)
     except _RunAway as stop:
-        why = "non-finite state" if not np.all(np.isfinite(stop.x)) else f"{MAX_EVALUATIONS} evaluations"
+        why = "non-finite state" if not np.all(np.isfinite(stop.x)) else f"{budget} evaluations"
         state = np.array2string(stop.x, precision=4, max_line_width=10_000)
         raise SimulationError(f"integration stopped at t = {stop.t:.6g} s ({why}: the motion runs away, e.g. an "
                               f"unstable closed loop); state = {state}") from None

@@ -1,0 +1,136 @@
+"""Flexible links in motion (§4.2.1, §4.3): the assumed-modes VMS built on Pinocchio, conservation
+over 100 s, the rigid limit EI -> infinity, control with the elastic coordinates free."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import SCENARIOS, assert_one_line_error
+import vmscap
+from vmscap.cli import main
+from vmscap.config import parse_control
+from vmscap.simulate import integrate, time_grid
+
+FLEX = SCENARIOS / "thesis_sim1_flexible.toml"
+
+
+@pytest.fixture(scope="module")
+def flex():
+    return vmscap.Scenario.load(FLEX)
+
+
+def with_rigidity(sc, EI):
+    return vmscap.Scenario.from_spec(replace(sc.spec, flexible=replace(sc.spec.flexible, flexural_rigidity=(EI,))))
+
+
+def test_elastic_coordinates_and_springs_are_the_modes(flex):
+    """w_i = W_i(l) Q_i at each link's tip; the spring K_ii / W_i(l)^2 makes 1/2 k w^2 = (4.61)."""
+    from vmscap.modes import link_beams, modes
+    from vmscap.engine import PlanarVMS
+    from vmscap.models import build_vms
+
+    assert flex.vms.coordinate_names == ("x_b", "y_b", "theta0", "q1", "w1_1", "q2", "w2_1")
+    rigid = PlanarVMS(build_vms(flex.spec.vms.urdf, "ee", FLEX))
+    for i, beam in enumerate(link_beams(rigid, flex.satellite, flex.spec.flexible), start=1):
+        m = modes(beam, 1)
+        k, _ = flex.vms.built.springs[f"w{i}_1"]
+        assert k == pytest.approx(m.stiffness()[0, 0] / m.tip_amplitude[0] ** 2, rel=1e-12)
+    # the rigid inertia is the URDF's: at w = 0, the rigid block of M is the rigid model's
+    names = flex.vms.coordinate_names
+    rigid_rows = [names.index(n) for n in rigid.coordinate_names]
+    M = flex.vms.mass_matrix(flex.p0)
+    assert np.allclose(M[np.ix_(rigid_rows, rigid_rows)], rigid.mass_matrix(flex.p0[rigid_rows]), rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge"])
+def test_free_flexible_motion_conserves_energy_and_momentum_over_100_s(flex, capture):
+    sc = flex.with_simulation(duration=100.0, rtol=1e-10, atol=1e-12)
+    hit, dyn, _, t, Q, V = sc.run(capture=capture, control=False)
+    energy = np.array([dyn.tree.kinetic_energy(q, v) + dyn.tree.elastic_energy(q) for q, v in zip(Q, V)])
+    elastic = np.array([dyn.tree.elastic_energy(q) for q in Q])
+    assert elastic.max() > 1e-3 * energy[0]  # the links do vibrate
+    assert np.ptp(energy) <= 1e-8 * energy[0]
+    momenta = [dyn.tree.momentum(q, v) for q, v in zip(Q, V)]
+    for part in (0, 1):
+        m = np.array([mm[part] for mm in momenta])
+        assert np.ptp(m, axis=0).max() <= 1e-8 * np.abs(m[0]).max()
+    assert np.allclose(momenta[0][0], hit.linear_momentum.after, rtol=1e-10, atol=1e-9)
+
+
+def test_stiff_links_follow_the_rigid_model(flex):
+    """From the rigid model's post-impact state (elastic coordinates at rest), 3 s of free motion:
+    the rigid coordinates' distance to the rigid trajectory falls like 1/EI."""
+    rigid = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml").with_simulation(duration=3.0)
+    hit, dyn_r, _, t, Q_r, _ = rigid.run(capture="weld", control=False)
+    errors = []
+    for EI in (1.14e8, 1.14e9):
+        sc = with_rigidity(flex, EI)
+        dyn = sc.captured("weld")
+        names = dyn.coordinate_names
+        rows = [names.index(n) for n in rigid.vms.coordinate_names]
+        q0, v0 = np.zeros(dyn.nv), np.zeros(dyn.nv)
+        q0[rows], v0[rows] = Q_r[0], hit.vms_velocity
+        _, Q, _ = integrate(dyn, q0, v0, t, 1e-10, 1e-12)
+        errors.append(np.abs(Q[:, rows] - Q_r).max())
+    assert errors[1] < 1e-6  # (1.4e-6 and 1.4e-7 rad or m at EI = 1.14e8, 1.14e9 N m^2)
+    assert 9.0 < errors[0] / errors[1] < 11.0  # ~ 1/EI
+
+
+def test_controlled_flexible_arm_holds_the_joints_while_the_links_ring_at_the_linearised_frequency(flex):
+    """q1, q2 actuated (the exact model), base and elastic coordinates free (4.69)-(4.75): the joints
+    return to the capture configuration, and w(t)'s dominant frequency is an eigenvalue of the
+    closed loop linearised about it."""
+    sc = flex.with_simulation(duration=20.0, rtol=1e-9, atol=1e-11)
+    control = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, sc.spec.path)
+    hit, dyn, loop, t, Q, V = sc.run(capture="weld", control=control)
+    names = dyn.coordinate_names
+    r = [names.index("q1"), names.index("q2")]
+    error = Q[:, r] - sc.p0[[sc.vms.coordinate_names.index("q1"), sc.vms.coordinate_names.index("q2")]]
+    assert np.abs(error[-1]).max() < 1e-8 and np.abs(error).max() < 1e-3
+    w = Q[:, names.index("w1_1")]
+    assert np.ptp(w) > 1e-3
+    # dominant frequency, by the peak of a windowed spectrum refined by a parabola through it
+    y = (w - w.mean()) * np.hanning(len(w))
+    spectrum = np.abs(np.fft.rfft(y))
+    k = int(np.argmax(spectrum[1:])) + 1
+    a, b, c = np.log(spectrum[k - 1:k + 2])
+    df = 1.0 / (t[-1] - t[0] + (t[1] - t[0]))
+    omega = 2 * np.pi * df * (k + 0.5 * (a - c) / (a - 2 * b + c))
+    n = dyn.nv
+    q0, _ = dyn.initial_state(hit)
+
+    def f(x):
+        q, v = x[:n], x[n:]
+        return np.concatenate([v, dyn.forward_dynamics(q, v, loop(0.0, q, v))])
+
+    x0 = np.concatenate([q0, np.zeros(n)])
+    J = np.column_stack([(f(x0 + 1e-7 * e) - f(x0 - 1e-7 * e)) / 2e-7 for e in np.eye(2 * n)])
+    frequencies = np.abs(np.linalg.eigvals(J).imag)
+    assert np.min(np.abs(frequencies[frequencies > 1e-3] - omega)) < 5e-3 * omega
+
+
+def test_simulate_and_modes_commands_on_a_flexible_scenario(tmp_path, capsys):
+    assert main(["simulate", str(FLEX), "--json", "--duration", "2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["final_vms_position"]) == 7
+    assert main(["modes", str(FLEX), "--urdf", str(tmp_path / "flex.urdf"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["elastic_coordinates"] == ["w1_1", "w2_1"]
+    text = (tmp_path / "flex.urdf").read_text()
+    root = ET.fromstring(text)  # a plain URDF: any parser reads it, Pinocchio builds it
+    assert root.tag == "robot" and len(root.findall(".//spring")) == 2
+    assert pin.buildModelFromXML(text).nv == 7
+
+
+def test_bad_flexible_scenario_in_simulate(tmp_path, capsys):
+    text = FLEX.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace("model = \"assumed-modes\"", "model = \"rubber\"")
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code = main(["simulate", str(path)])
+    assert_one_line_error(code, *capsys.readouterr(), ["flexible.model = 'rubber'", "assumed-modes"])
