@@ -26,6 +26,10 @@ def _save(fig, path) -> Path:
 
 
 def _label(name: str) -> str:
+    if name.startswith("w") and name[1:2].isdigit():  # an assumed mode's tip deflection, w{link}_{mode}
+        return f"$w_{{{name[1:].replace('_', ',')}}}$ [m]"
+    if name.startswith("flex"):  # a segments model's spring joint
+        return f"{name} [rad]"
     return f"{LABELS.get(name, name)} [{UNITS.get(name, '-')}]"
 
 

@@ -167,6 +167,8 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
             fig.plot_coordinates(runs, out_dir / f"damping_sim{n}.png", [f"xi = {xi:g}" for xi in (0.5, 1.0, 1.5)],
                                  title=f"Damping-ratio comparison, Simulation {n}"))
 
+    _flexible_figures(out_dir, add, fig)
+
     guesses = GUESSES
     t = None
     responses = {}
@@ -249,8 +251,34 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
     return index
 
 
-#: Progress ticks of `figures`: one per figure (25) and one per configuration swept for Figs 6.4-6.12.
-FIGURE_TICKS = 25 + sum(len(_configs(n)) for n in (1, 2))
+def _flexible_figures(out_dir: Path, add, fig) -> None:
+    """Figs 4.8-4.13: the assumed-modes VMS (Table 4.4, one mode per link) after a weld capture,
+    free and with q1, q2 controlled; the elastic coordinates over a 60 s window (Figs 4.10, 4.13)."""
+    from .config import parse_control
+    from .models import models_dir
+    from .scenario import Scenario
+
+    flex = {n: Scenario.load(models_dir() / "scenarios" / f"thesis_sim{n}_flexible.toml") for n in (1, 2)}
+    arm = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, flex[1].spec.path)
+    for control, numbers, how in ((False, ("4.8", "4.9", "4.10"), "no control"),
+                                  (arm, ("4.11", "4.12", "4.13"), "q1, q2 controlled")):
+        for n in (1, 2):
+            traj = flex[n].simulate(control=control)
+            add(numbers[n - 1], f"flexible_{'free' if control is False else 'control'}_sim{n}.png",
+                f"flexible links, coordinates after the capture, {how}, Simulation {n}",
+                fig.plot_coordinates(traj, out_dir / f"flexible_{'free' if control is False else 'control'}_sim{n}.png",
+                                     [f"Simulation {n}, {how}"], title=f"Flexible links, {how}, Simulation {n}"))
+        long = flex[1].simulate(control=control, duration=60.0)
+        names = [k for k in long.coordinate_names if k in flex[1].vms.built.elastic]
+        panels = {name: {name: long.p[:, long.coordinate_names.index(name)]} for name in names}
+        name = f"flexible_window_{'free' if control is False else 'control'}_sim1.png"
+        add(numbers[2], name, f"elastic coordinates over 60 s, {how}, Simulation 1",
+            fig.plot_curves(long.t, panels, out_dir / name, "tip deflection [m]",
+                            f"Elastic coordinates, {how}, Simulation 1 (60 s)"))
+
+
+#: Progress ticks of `figures`: one per figure (31) and one per configuration swept for Figs 6.4-6.12.
+FIGURE_TICKS = 31 + sum(len(_configs(n)) for n in (1, 2))
 
 
 def index_markdown(index) -> str:
@@ -260,6 +288,6 @@ def index_markdown(index) -> str:
               for f, name, what in index]
     lines += ["| Table 6.1 | [table_6_1.csv](table_6_1.csv), [tables.md](tables.md) | retrieved mass vs guess, Simulation 1 |",
               "| Table 6.2 | [table_6_2.csv](table_6_2.csv), [tables.md](tables.md) | retrieved mass vs guess, Simulation 2 |",
-              "", "Figs 4.4 (block diagram), 4.7 and 4.8-4.13 (flexible links) are not reproduced here: the first is a "
-              "diagram, the others belong to the flexible-links model.", ""]
+              "", "Figs 4.4 (a block diagram) and 4.7 (forces on a beam element) are diagrams. Figs 4.8-4.13 use "
+              "the assumed-modes links of Table 4.4 with weld capture (the other figures: the thesis's pinv).", ""]
     return "\n".join(lines)
