@@ -134,3 +134,16 @@ def test_bad_flexible_scenario_in_simulate(tmp_path, capsys):
     path.write_text(text)
     code = main(["simulate", str(path)])
     assert_one_line_error(code, *capsys.readouterr(), ["flexible.model = 'rubber'", "assumed-modes"])
+
+
+def test_structural_damping_dissipates_and_only_that(flex):
+    """damping_ratio > 0: kinetic + elastic energy never rises, the vibration decays; momentum stays."""
+    sc = vmscap.Scenario.from_spec(replace(flex.spec, flexible=replace(flex.spec.flexible, damping_ratio=0.05)))
+    sc = sc.with_simulation(duration=10.0)
+    _, dyn, _, t, Q, V = sc.run(capture="weld", control=False)
+    energy = np.array([dyn.tree.kinetic_energy(q, v) + dyn.tree.elastic_energy(q) for q, v in zip(Q, V)])
+    assert np.all(np.diff(energy) <= 1e-9 * energy[0]) and energy[-1] < 0.999 * energy[0]
+    w = Q[:, dyn.coordinate_names.index("w1_1")]
+    assert np.abs(w[-100:]).max() < 0.1 * np.abs(w[:100]).max()
+    lin = np.array([dyn.tree.momentum(q, v)[0] for q, v in zip(Q, V)])
+    assert np.ptp(lin, axis=0).max() <= 1e-8 * np.abs(lin[0]).max()
