@@ -147,3 +147,20 @@ def test_structural_damping_dissipates_and_only_that(flex):
     assert np.abs(w[-100:]).max() < 0.1 * np.abs(w[:100]).max()
     lin = np.array([dyn.tree.momentum(q, v)[0] for q, v in zip(Q, V)])
     assert np.ptp(lin, axis=0).max() <= 1e-8 * np.abs(lin[0]).max()
+
+
+def test_segments_vms_keeps_the_rigid_mass_and_momentum(flex):
+    """model = "segments": N pieces per link, springs EI/dl; the URDF's mass, momentum across the
+    impact and over a short window (its highest frequencies grow as N^2: a short window)."""
+    n = 6
+    sc = vmscap.Scenario.from_spec(replace(flex.spec, flexible=replace(flex.spec.flexible, model="segments", segments=n)))
+    assert sc.vms.nv == 5 + 2 * n and len(sc.vms.built.springs) == 2 * n
+    rigid = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
+    mass = lambda vms: sum(vms._model.inertias[j].mass for j in range(vms._model.njoints))  # noqa: E731
+    assert mass(sc.vms) == pytest.approx(mass(rigid.vms), rel=1e-12)
+    hit = sc.impact("weld")
+    assert np.allclose(hit.linear_momentum.after, hit.linear_momentum.before, atol=1e-9 * 3000)
+    assert np.allclose(hit.angular_momentum.after, hit.angular_momentum.before, atol=1e-9 * 3000 * 10)
+    _, dyn, _, t, Q, V = sc.with_simulation(duration=0.5, output_step=0.005).run(capture="weld", control=False)
+    energy = np.array([dyn.tree.kinetic_energy(q, v) + dyn.tree.elastic_energy(q) for q, v in zip(Q, V)])
+    assert np.ptp(energy) <= 1e-8 * energy[0]
