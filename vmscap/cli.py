@@ -139,17 +139,30 @@ def _load(args):
         value = getattr(args, key, None)
         if value is not None:
             check_simulation_value(None, key, value, label="--" + key)
-    return Scenario.load(args.scenario)
+    sc = Scenario.load(args.scenario)
+    if args.command != "impact":
+        planar_only(sc, args.command)
+    return sc
+
+
+def planar_only(sc, command: str):
+    """3D scenarios run `vmscap impact` so far; the other commands say so in one line."""
+    from .scenario import Scenario
+
+    if not isinstance(sc, Scenario):
+        raise UserError(f"{sc.spec.path}: a 3D scenario: `vmscap {command}` handles planar scenarios only so far; "
+                        "`vmscap impact` and the Python API (vmscap.space) handle 3D")
+    return sc
 
 
 def _vec(x) -> str:
     return "[" + ", ".join(f"{v: .6g}" for v in x) + "]"
 
 
-def _print_impact(hit, names) -> None:
+def _print_impact(hit, sc) -> None:
     print(f"capture model        {hit.capture} (restitution {hit.restitution:g})")
-    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   ({', '.join(names)})")
-    print(f"satellite vel. after {_vec(hit.satellite_velocity)}   (x_O, y_O, theta_O)")
+    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   ({', '.join(sc.velocity_names)})")
+    print(f"satellite vel. after {_vec(hit.satellite_velocity)}   ({', '.join(sc.SATELLITE_VELOCITY)})")
     print(f"impulse on the VMS   {_vec(hit.impulse)}")
     ke = hit.kinetic_energy
     print(f"kinetic energy       {ke.before:.6g} J -> {ke.after:.6g} J (loss {hit.energy_loss:.6g} J)")
@@ -163,7 +176,7 @@ def cmd_impact(args) -> int:
     if args.json:
         print(json.dumps(hit.to_dict()))
     else:
-        _print_impact(hit, sc.vms.coordinate_names)
+        _print_impact(hit, sc)
     return 0
 
 
@@ -286,7 +299,7 @@ def cmd_simulate(args) -> int:
         result["files"] = written
         print(json.dumps(result))
     else:
-        _print_impact(first.impact, sc.vms.coordinate_names)
+        _print_impact(first.impact, sc)
         for xi, traj in zip(ratios, runs):
             head = f"xi = {xi:g}: " if several else ""
             print(f"{head}after {traj.t[-1]:g} s   p = {_vec(traj.p[-1])}")
@@ -314,7 +327,7 @@ def cmd_identify(args) -> int:
     from .models import models_dir
 
     path = args.scenario or (models_dir() / "scenarios" / "thesis_sim1_control.toml")
-    sc = Scenario.load(path)
+    sc = planar_only(Scenario.load(path), "identify")
     if args.capture:
         sc = sc.with_simulation(capture=args.capture)
     control = sc.spec.control
@@ -398,7 +411,7 @@ def cmd_modes(args) -> int:
     from .modes import link_beams, modes
     from .scenario import Scenario
 
-    sc = Scenario.load(args.scenario)
+    sc = planar_only(Scenario.load(args.scenario), "modes")
     if sc.spec.flexible is None:
         raise UserError(f"{args.scenario}: no [flexible] table: give the links' flexural_rigidity and linear_density")
     flexible = sc.spec.flexible
@@ -446,7 +459,7 @@ def cmd_sweep(args) -> int:
         raise UserError(f"--workers = {args.workers}: expected an integer >= 1")
     if args.scheduler is not None and args.workers is not None:
         raise UserError("--workers and --scheduler exclude each other: the cluster has its own workers")
-    base = Scenario.load(spec.scenario)
+    base = planar_only(Scenario.load(spec.scenario), "sweep")
     if base.spec.control is None:
         raise UserError(f"{spec.scenario}: a sweep identifies the satellite after a controlled capture: add a [control] table")
     for i, case in enumerate(spec.cases[:1]):  # fail on a bad parameter before any worker starts

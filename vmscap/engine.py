@@ -180,6 +180,20 @@ class Multibody:
         free, G = A[:, 0], A[:, 1:]  # G[i] = the actuated block of M^-1 at state i (symmetric)
         return np.linalg.solve(G, (QDD_r - free)[..., None])[..., 0]
 
+    def generalized_jacobian(self, q, frame: int, base: slice, rows=(0, 1, 2, 3, 4, 5)) -> np.ndarray:
+        """Umetani and Yoshida's generalized Jacobian J* of a free-floating system: the frame's twist
+        (world axes, at its origin) per unit joint rate when the momentum is zero, the base's motion
+        following from momentum conservation: A_b v_b + A_m q-dot_m = 0 with A the centroidal
+        momentum matrix, so J* = J_m - J_b A_b^+ A_m. `base` indexes the base's velocity
+        coordinates (the free-flyer's 6, or the planar chain's 3: rows of A that vanish there are
+        consistent, hence the pseudo-inverse)."""
+        q = np.asarray(q, float)
+        A = pin.computeCentroidalMap(self._model, self._data, q)
+        J = pin.computeFrameJacobian(self._model, self._data, q, frame, LWA)[list(rows)]
+        arm = np.setdiff1d(np.arange(self.nv), np.arange(self.nv)[base])
+        A_b, A_m = A[:, base], A[:, arm]
+        return J[:, arm] - J[:, base] @ np.linalg.lstsq(A_b, A_m, rcond=None)[0]
+
     def frame_placement(self, frame: int, q) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), rotation (3, 3)) of a frame in the world."""
         pin.framesForwardKinematics(self._model, self._data, np.asarray(q, float))

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .capture import captured_dynamics
-from .config import ControlSpec, ScenarioSpec, load_spec
+from .config import ControlSpec, ScenarioSpec, load_spec, parse_scenario as parse_spec
 from .control import ControlLoop, Gains, hold
 from .engine import PlanarVMS, Satellite, System
 from .errors import ScenarioError
@@ -42,9 +42,19 @@ class Scenario:
     _variants: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> "Scenario":
-        """Load a scenario file (default: the thesis's Simulation 1 shipped with vmscap)."""
-        return cls.from_spec(load_spec(default_scenario() if path is None else path))
+    def load(cls, path: str | Path | None = None):
+        """Load a scenario file (default: the thesis's Simulation 1 shipped with vmscap). A 3D
+        scenario (a [base] table, an `arm`) gives a `vmscap.space.Scenario3D`."""
+        from .config import read_toml
+        from .space.config import is_3d, parse_3d
+
+        path = Path(default_scenario() if path is None else path)
+        data = read_toml(path)
+        if is_3d(data):
+            from .space.scenario import Scenario3D
+
+            return Scenario3D.from_spec(parse_3d(data, path))
+        return cls.from_spec(parse_spec(data, path))
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
@@ -71,6 +81,12 @@ class Scenario:
                                     f"the contact point is {gap:.3g} m from the end-effector; it must touch it",
                                     list(ini.satellite_position))
         return cls(spec, vms, satellite, System(vms, satellite), p0, pdot0, psi0, psidot0)
+
+    SATELLITE_VELOCITY = ("x_O", "y_O", "theta_O")
+
+    @property
+    def velocity_names(self) -> tuple[str, ...]:
+        return self.vms.coordinate_names
 
     def with_simulation(self, **changes) -> "Scenario":
         """The same case with simulation settings changed (capture, restitution, duration, ...)."""

@@ -1,0 +1,169 @@
+"""3D capture: real arms (example-robot-data) on a free-flying spacecraft, a tumbling satellite.
+
+Momentum (6D, about the world origin) across weld and hinge impacts, the constraint itself, the
+energy balance, and Umetani-Yoshida's generalized Jacobian against free-floating motion."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import SCENARIOS, assert_one_line_error
+import vmscap
+from vmscap.cli import main
+from vmscap.engine import Multibody
+from vmscap.space import Scenario3D
+from vmscap.space.scenario import ROWS
+
+ARMS = {"panda": SCENARIOS / "panda_capture.toml", "ur5": SCENARIOS / "ur5_capture.toml"}
+
+
+@pytest.fixture(scope="module", params=sorted(ARMS))
+def scene(request):
+    return vmscap.Scenario.load(ARMS[request.param])
+
+
+def test_arms_load_with_fingers_locked(scene):
+    assert isinstance(scene, Scenario3D)
+    names = scene.vms.coordinate_names
+    assert names[0] == "spacecraft" and not any("finger" in n for n in names)
+    assert scene.vms.nv == 6 + len(names) - 1 and scene.vms.nq == scene.vms.nv + 1
+    # the satellite is placed with its grapple frame on the end-effector frame
+    pos_ee, rot_ee = scene.system.frame_placement(scene.system.ee_frame, scene.q0)
+    pos_g, rot_g = scene.system.frame_placement(scene.system.grapple_frame, scene.q0)
+    assert np.allclose(pos_ee, pos_g, atol=1e-12) and np.allclose(rot_ee, rot_g, atol=1e-12)
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge"])
+@pytest.mark.parametrize("e", [0.0, 0.4, 1.0])
+def test_impact_keeps_6d_momentum_and_obeys_the_constraint(scene, capture, e):
+    hit = scene.impact(capture, e)
+    for m in (hit.linear_momentum, hit.angular_momentum):
+        assert np.abs(m.after - m.before).max() <= 1e-9 * np.abs(m.before).max()
+    loss = hit.energy_loss
+    assert loss >= -1e-12 * hit.kinetic_energy.before
+    if e == 1.0:
+        assert abs(loss) <= 1e-10 * hit.kinetic_energy.before
+    # Newton's law on the constrained rows: relative twist after = -e x before
+    J = scene.system.constraint_jacobian(scene.q0, ROWS[capture])
+    before = J @ scene.v0
+    after = J @ np.concatenate([hit.vms_velocity, hit.satellite_velocity])
+    assert np.allclose(after, -e * before, atol=1e-10 * np.abs(before).max())
+    assert np.abs(before).max() > 1e-3  # the satellite does hit
+
+
+def test_plastic_energy_loss_is_the_constraint_s_closed_form(scene):
+    """1/2 g^T (J M^-1 J^T)^-1 g with g = J v-: the energy a plastic impulse removes (M from CRBA)."""
+    for capture in ("weld", "hinge"):
+        hit = scene.impact(capture, 0.0)
+        J = scene.system.constraint_jacobian(scene.q0, ROWS[capture])
+        M = scene.system.mass_matrix(scene.q0)
+        g = J @ scene.v0
+        expected = 0.5 * g @ np.linalg.solve(J @ np.linalg.solve(M, J.T), g)
+        assert hit.energy_loss == pytest.approx(expected, rel=1e-9)
+
+
+def _free_floating_states(body: Multibody, q, v, torques, dt=1e-4, steps=2000):
+    """RK4 on the configuration manifold (pin.integrate) of a free-floating system under joint
+    torques only: its momentum stays zero if it starts at zero."""
+    model = body._model
+    states = []
+    f = lambda q, v, tau: body.forward_dynamics(q, v, tau)  # noqa: E731
+    for k in range(steps):
+        tau = torques(k * dt)
+        a1 = f(q, v, tau)
+        q2, v2 = pin.integrate(model, q, v * dt / 2), v + a1 * dt / 2
+        a2 = f(q2, v2, tau)
+        q3, v3 = pin.integrate(model, q, v2 * dt / 2), v + a2 * dt / 2
+        a3 = f(q3, v3, tau)
+        q4, v4 = pin.integrate(model, q, v3 * dt), v + a3 * dt
+        a4 = f(q4, v4, tau)
+        q = pin.integrate(model, q, (v + 2 * v2 + 2 * v3 + v4) * dt / 6)
+        v = v + (a1 + 2 * a2 + 2 * a3 + a4) * dt / 6
+        states.append((q.copy(), v.copy()))
+    return states
+
+
+def _at_rest_momentum(body: Multibody, q, arm_rates, base: slice):
+    """The base velocity that makes the total momentum (about the world origin) zero, from the
+    momentum function itself: it is linear in v, so column by column."""
+    n = body.nv
+    cols = []
+    for e in np.eye(n):
+        lin, ang = body.momentum(q, e)
+        cols.append(np.concatenate([lin, ang]))
+    H = np.column_stack(cols)
+    idx = np.arange(n)
+    b, m = idx[base], np.setdiff1d(idx, idx[base])
+    v = np.zeros(n)
+    v[m] = arm_rates
+    v[b] = -np.linalg.lstsq(H[:, b], H[:, m] @ arm_rates, rcond=None)[0]
+    return v
+
+
+def test_generalized_jacobian_maps_joint_rates_to_the_end_effector_twist(scene):
+    body = scene.vms
+    rng = np.random.default_rng(4)
+    q = scene.q0[: body.nq]
+    n_arm = body.nv - 6
+    v = _at_rest_momentum(body, q, 0.2 * rng.normal(size=n_arm), slice(0, 6))
+    gains = rng.normal(size=n_arm)
+    tau = lambda t: np.concatenate([np.zeros(6), 5.0 * gains * np.cos(3 * t)])  # noqa: E731
+    frame = scene.vms_model.ee_frame
+    arm_only = v.copy()
+    arm_only[:6] = 0.0
+    scale = np.abs(np.concatenate(body.momentum(q, arm_only))).max()  # the momentum the arm alone would have
+    worst = 0.0
+    for qk, vk in _free_floating_states(body, q, v, tau)[::200]:
+        lin, ang = body.momentum(qk, vk)
+        assert np.abs(np.concatenate([lin, ang])).max() < 1e-10 * scale  # at rest momentum, by physics
+        twist = body.frame_velocity(frame, qk, vk)
+        Jg = body.generalized_jacobian(qk, frame, slice(0, 6))
+        worst = max(worst, np.abs(Jg @ vk[6:] - twist).max() / np.abs(twist).max())
+    print(f"largest relative twist error {worst:.2e}")
+    assert worst <= 1e-10
+
+
+def test_generalized_jacobian_of_the_planar_vms(sim1):
+    """The same map for the thesis's planar VMS: base (x_b, y_b, theta0) from momentum conservation."""
+    vms = sim1.vms
+    v = _at_rest_momentum(vms, sim1.p0, np.array([0.1, -0.2]), slice(0, 3))
+    from vmscap.simulate import integrate
+
+    t = np.linspace(0.0, 2.0, 11)
+    _, Q, V = integrate(vms, sim1.p0, v, t, 1e-12, 1e-14,
+                        torque=lambda t, q, v: np.array([0, 0, 0, 300 * np.sin(t), -200 * np.cos(2 * t)]))
+    for q, qd in zip(Q, V):
+        twist = vms.frame_velocity(vms.ee_frame, q, qd)[[0, 1, 5]]
+        Jg = vms.generalized_jacobian(q, vms.ee_frame, slice(0, 3), rows=(0, 1, 5))
+        assert np.allclose(Jg @ qd[3:], twist, rtol=0, atol=1e-10 * np.abs(twist).max())
+
+
+@pytest.mark.parametrize("change, words", [
+    (('arm = "example-robot-data:panda"', 'arm = "example-robot-data:nosuchbot"'), ["vms.arm", "no such robot"]),
+    (('mount_frame = "spacecraft"', 'mount_frame = "deck"'), ["vms.mount_frame = 'deck'", "no such frame"]),
+    (('base_pose = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]', 'base_pose = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0]'),
+     ["initial.base_pose", "unit quaternion"]),
+    (('grapple_frame = "grapple"', 'grapple_frame = "grapple"\ninertia = [[1.0, 0.0, 0.0], [0.0, -2.0, 0.0], [0.0, 0.0, 1.0]]'),
+     ["satellite.inertia", "not positive definite"]),
+    (('grapple_frame = "grapple"', 'grapple_frame = "grapple"\ninertia = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 5.0]]'),
+     ["satellite.inertia", "triangle inequality"]),
+])
+def test_bad_3d_input(tmp_path, capsys, change, words):
+    text = ARMS["panda"].read_text().replace('"../', f'"{SCENARIOS.parent}/')
+    assert change[0] in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(change[0], change[1]))
+    code = main(["impact", str(path)])
+    assert_one_line_error(code, *capsys.readouterr(), words)
+
+
+def test_impact_command_on_3d_scenarios_and_other_commands_say_not_yet(capsys):
+    import json
+
+    assert main(["impact", str(ARMS["ur5"]), "--capture", "hinge", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["capture"] == "hinge" and len(out["vms_velocity"]) == 12 and len(out["satellite_velocity"]) == 6
+    code = main(["simulate", str(ARMS["panda"])])
+    assert_one_line_error(code, *capsys.readouterr(), ["3D scenario", "vmscap simulate"])
