@@ -167,3 +167,40 @@ def test_impact_command_on_3d_scenarios_and_other_commands_say_not_yet(capsys):
     assert out["capture"] == "hinge" and len(out["vms_velocity"]) == 12 and len(out["satellite_velocity"]) == 6
     code = main(["simulate", str(ARMS["panda"])])
     assert_one_line_error(code, *capsys.readouterr(), ["3D scenario", "vmscap simulate"])
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge"])
+def test_free_post_capture_motion_keeps_6d_momentum_and_energy(scene, capture):
+    """10 s after the capture, on the quaternion manifold: momentum and energy to 1e-9, and they
+    start where the impact left them."""
+    from vmscap.space.motion import simulate3d
+
+    t, Q, V, tree, hit = simulate3d(scene, capture, duration=10.0, rtol=1e-12, atol=1e-14)
+    lin0, ang0 = tree.momentum(Q[0], V[0])
+    assert np.allclose(lin0, hit.linear_momentum.after, atol=1e-12 * np.abs(lin0).max())
+    assert np.allclose(ang0, hit.angular_momentum.after, atol=1e-12 * np.abs(ang0).max())
+    assert tree.kinetic_energy(Q[0], V[0]) == pytest.approx(hit.kinetic_energy.after, rel=1e-12)
+    momenta = [tree.momentum(q, v) for q, v in zip(Q, V)]
+    for part in (0, 1):
+        m = np.array([mm[part] for mm in momenta])
+        assert np.ptp(m, axis=0).max() <= 1e-9 * np.abs(m[0]).max()
+    energy = np.array([tree.kinetic_energy(q, v) for q, v in zip(Q, V)])
+    assert np.ptp(energy) <= 1e-9 * energy[0]
+    assert np.ptp(Q[:, 7:], axis=0).max() > 1e-2  # the arm does move
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge"])
+def test_computed_torque_on_a_real_arm_with_the_base_free(scene, capture):
+    """The arm's joints held at the capture configuration by (4.30) on the exact model, the
+    free-flying base unactuated: each joint's error obeys e'' + 2 e' + e = 0 (K_p = 1, xi = 1), and the
+    joint torques, internal, keep the linear momentum."""
+    from vmscap.control import error_response
+    from vmscap.space.motion import simulate3d
+
+    t, Q, V, tree, hit = simulate3d(scene, capture, duration=10.0, control={"kp": 1.0, "damping_ratio": 1.0})
+    n = scene.vms.nv - 6
+    error = Q[:, 7:7 + n] - scene.q0[7:7 + n]
+    expected = np.column_stack([error_response(0.0, V[0, 6 + i], 1.0, 2.0, t) for i in range(n)])
+    assert np.abs(error).max() > 1e-2 and np.abs(error - expected).max() <= 1e-6
+    lin = np.array([tree.momentum(q, v)[0] for q, v in zip(Q, V)])
+    assert np.ptp(lin, axis=0).max() <= 1e-8 * np.abs(lin[0]).max()

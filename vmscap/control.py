@@ -85,15 +85,19 @@ class ComputedTorque:
     """The law (4.30) on the actuated coordinates of a post-capture model (the controller's model).
 
     `model` answers `actuated_inverse_dynamics(q, v, actuated, qdd_r)` = M~ qdd_r + C~ (4.24) in its
-    coordinates; `actuated` are indices into them. Call it with the controller model's (t, q, v)
+    coordinates; `actuated` are indices into v (and into q, unless `configuration` says otherwise). Call it with the controller model's (t, q, v)
     to get u on the actuated coordinates.
     """
 
-    def __init__(self, model, actuated: Sequence[int], gains: Gains, desired: Desired):
+    def __init__(self, model, actuated: Sequence[int], gains: Gains, desired: Desired,
+                 configuration: Sequence[int] | None = None):
         self.model = model
         self.actuated = np.asarray(actuated, int)
         self._key = tuple(int(i) for i in self.actuated)
         self._r = compact_index(self.actuated)
+        # where the actuated coordinates sit in q: the same indices unless quaternions (a
+        # free-flying base) make q longer than v
+        self._rq = self._r if configuration is None else compact_index(configuration)
         self.gains = gains
         self.desired = desired
 
@@ -102,7 +106,7 @@ class ComputedTorque:
         q, v one state (n,) or a batch (N, n)."""
         q_d, qd_d, qdd_d = self.desired(t)
         r = self._r
-        return qdd_d + self.gains.kd * (qd_d - v[..., r]) + self.gains.kp * (q_d - q[..., r])
+        return qdd_d + self.gains.kd * (qd_d - v[..., r]) + self.gains.kp * (q_d - q[..., self._rq])
 
     def __call__(self, t: float, q, v) -> np.ndarray:
         return self.model.actuated_inverse_dynamics(q, v, self._key, self.command(t, q, v))

@@ -1,0 +1,150 @@
+"""3D motion after the capture: the VMS and the satellite as one Pinocchio tree, integrated on the
+configuration manifold.
+
+- weld: the satellite's inertia merged into the end-effector's link (`appendBodyToJoint`);
+- hinge: a spherical joint at the grapple point carries the satellite (a ball contact: no moment).
+
+Configurations hold unit quaternions (free-flyer, spherical joints), so q-dot is not v: the
+integrator's state is (q, v) with q-dot = T(q) v, T mapping each joint's tangent velocity to its
+coordinates' rates (the free-flyer's LOCAL linear velocity rotated into the world, a quaternion's
+1/2 q (x) omega); the quaternions are normalised when sampled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..engine import Multibody
+from ..errors import SimulationError
+from ..rk import StepFailure, dop853
+from ..simulate import evaluation_budget, time_grid
+
+
+def captured_tree3d(vms_model, sat, q_vms, capture: str) -> pin.Model:
+    model = vms_model.model.copy()
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q_vms)
+    ee = model.frames[vms_model.ee_frame]
+    oMee = data.oMf[vms_model.ee_frame]
+    oMsat = oMee * sat.model.frames[sat.grapple_frame].placement.inverse()
+    inertia = sat.model.inertias[1]
+    if capture == "weld":
+        joint = ee.parentJoint
+        model.appendBodyToJoint(joint, inertia, data.oMi[joint].actInv(oMsat))
+    elif capture == "hinge":
+        joint = model.addJoint(ee.parentJoint, pin.JointModelSpherical(), ee.placement, "ball")
+        model.appendBodyToJoint(joint, inertia, oMee.actInv(oMsat))
+    else:
+        raise ValueError(f"a 3D capture is weld or hinge, not {capture!r}")
+    model.addFrame(pin.Frame("satellite", joint, 0, data.oMi[ee.parentJoint].actInv(oMsat) if capture == "weld"
+                             else oMee.actInv(oMsat), pin.FrameType.OP_FRAME))
+    model.gravity = pin.Motion.Zero()
+    return model
+
+
+def configuration_rate(model: pin.Model, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """q-dot = T(q) v for free-flyer, spherical and one-degree-of-freedom joints."""
+    out = np.empty(model.nq)
+    for joint in model.joints[1:]:
+        iq, iv, kind = joint.idx_q, joint.idx_v, joint.shortname()
+        if kind == "JointModelFreeFlyer":
+            quat = q[iq + 3: iq + 7]
+            out[iq: iq + 3] = pin.Quaternion(quat[3], *quat[:3]).matrix() @ v[iv: iv + 3]
+            out[iq + 3: iq + 7] = _quaternion_rate(quat, v[iv + 3: iv + 6])
+        elif kind == "JointModelSpherical":
+            out[iq: iq + 4] = _quaternion_rate(q[iq: iq + 4], v[iv: iv + 3])
+        elif joint.nq == 1 and joint.nv == 1:
+            out[iq] = v[iv]
+        else:
+            raise ValueError(f"no configuration rate for a {kind}")
+    return out
+
+
+def _quaternion_rate(quat, omega) -> np.ndarray:
+    """d/dt of (x, y, z, w) under a body-frame angular velocity: 1/2 q (x) (omega, 0)."""
+    xyz, w = quat[:3], quat[3]
+    return 0.5 * np.concatenate([w * omega + np.cross(xyz, omega), [-xyz @ omega]])
+
+
+def normalised(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    return pin.normalize(model, q)
+
+
+def integrate3d(body: Multibody, q0, v0, times, rtol: float, atol: float, torque=None):
+    """Integrate M v-dot + C = tau from (q0, v0); (Q, V) at `times`, quaternions normalised."""
+    model = body._model
+    nq = model.nq
+    budget, calls = evaluation_budget(times[-1] - times[0]), [0]
+
+    def rhs(t, x):
+        calls[0] += 1
+        if calls[0] > budget:
+            raise StepFailure(t, x)
+        q, v = x[:nq], x[nq:]
+        tau = np.zeros(model.nv) if torque is None else torque(t, q, v)
+        return np.concatenate([configuration_rate(model, q, v), body.forward_dynamics(q, v, tau)])
+
+    try:
+        X = dop853(rhs, np.concatenate([q0, v0]), np.asarray(times, float), rtol, atol)
+    except StepFailure as stop:
+        raise SimulationError(f"integration stopped at t = {stop.t:.6g} s (the motion runs away)") from None
+    Q = np.array([normalised(model, q) for q in X[:, :nq]])
+    return Q, X[:, nq:]
+
+
+def post_capture_state(tree: pin.Model, hit, capture: str, ee_frame_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v) of the captured tree just after the impact: the VMS's, and for the hinge the ball's
+    identity quaternion and the satellite's angular velocity relative to the end-effector, in the
+    end-effector's axes."""
+    q, v = hit.vms_position.copy(), hit.vms_velocity.copy()
+    if capture == "weld":
+        return q, v
+    data = tree.createData()
+    q_full = np.concatenate([q, [0.0, 0.0, 0.0, 1.0]])
+    v_full = np.concatenate([v, np.zeros(3)])
+    pin.forwardKinematics(tree, data, q_full, v_full)
+    frame = tree.getFrameId(ee_frame_name)
+    pin.updateFramePlacements(tree, data)
+    oMee = data.oMf[frame]
+    omega_ee = pin.getFrameVelocity(tree, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
+    sat_pose = hit.satellite_position
+    R_sat = pin.XYZQUATToSE3(sat_pose).rotation
+    omega_sat = R_sat @ hit.satellite_velocity[3:]  # LOCAL -> world axes
+    return q_full, np.concatenate([v, oMee.rotation.T @ (omega_sat - omega_ee)])
+
+
+def arm_controller(tree: Multibody, n_arm: int, kp: float, damping_ratio: float, q_d: np.ndarray):
+    """Computed torque (4.30) on the arm's joints, the free-flying base unactuated and eliminated
+    (M~, C~ of 4.25 through M^-1 and ABA): forces on every coordinate of the tree."""
+    from ..control import ComputedTorque, Gains, hold
+
+    arm_v = tuple(range(6, 6 + n_arm))
+    law = ComputedTorque(tree, arm_v, Gains.from_damping(kp, damping_ratio, n_arm), hold(q_d),
+                         configuration=tuple(range(7, 7 + n_arm)))
+
+    def torque(t, q, v):
+        tau = np.zeros(tree.nv)
+        tau[6:6 + n_arm] = law(t, q, v)
+        return tau
+
+    return torque
+
+
+def simulate3d(sc, capture: str | None = None, duration: float = 10.0, output_step: float = 0.01,
+               rtol: float = 1e-10, atol: float = 1e-12, control: dict | None = None):
+    """Impact and the motion of the captured system: (t, Q, V, tree, hit). control = {"kp": ...,
+    "damping_ratio": ...} holds the arm at its capture configuration, the base free."""
+    capture = capture or sc.spec.capture
+    hit = sc.impact(capture)
+    nq = sc.system.nq_vms
+    tree = Multibody(captured_tree3d(sc.vms_model, sc.satellite, sc.q0[:nq], capture))
+    q0, v0 = post_capture_state(tree._model, hit, capture, sc.vms_model.model.frames[sc.vms_model.ee_frame].name)
+    torque = None
+    if control is not None:
+        n_arm = sc.vms.nv - 6
+        torque = arm_controller(tree, n_arm, control.get("kp", 1.0), control.get("damping_ratio", 1.0),
+                                sc.q0[7:7 + n_arm])
+    t = time_grid(duration, output_step)
+    Q, V = integrate3d(tree, q0, v0, t, rtol, atol, torque)
+    return t, Q, V, tree, hit
