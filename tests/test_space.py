@@ -204,3 +204,38 @@ def test_computed_torque_on_a_real_arm_with_the_base_free(scene, capture):
     assert np.abs(error).max() > 1e-2 and np.abs(error - expected).max() <= 1e-6
     lin = np.array([tree.momentum(q, v)[0] for q, v in zip(Q, V)])
     assert np.ptp(lin, axis=0).max() <= 1e-8 * np.abs(lin[0]).max()
+
+
+def _planar_state(Q, V):
+    """(x_b, y_b, theta0, q1, q2) and their rates from the 3D states of the thesis's VMS."""
+    p, pdot = [], []
+    for q, v in zip(Q, V):
+        M = pin.XYZQUATToSE3(q[:7])
+        yaw = np.arctan2(M.rotation[1, 0], M.rotation[0, 0])
+        world = M.rotation @ v[:3]
+        p.append([q[0], q[1], yaw, *q[7:9]])
+        pdot.append([world[0], world[1], (M.rotation @ v[3:6])[2], *v[6:8]])
+        assert abs(q[2]) < 1e-12 and abs(world[2]) < 1e-12  # it stays in the plane
+    p = np.array(p)
+    p[:, 2] = np.unwrap(p[:, 2])
+    return p, np.array(pdot)
+
+
+@pytest.mark.parametrize("capture", ["weld", "hinge"])
+def test_the_planar_thesis_vms_built_in_3d_is_the_planar_model(capture):
+    """Free-flyer base, the thesis's arm and disk: impact velocities and 10 s of free and of
+    controlled motion (q1, q2 held, the base free) equal the planar model's to 1e-8."""
+    from vmscap.config import parse_control
+    from vmscap.space.motion import simulate3d
+
+    sc3 = vmscap.Scenario.load(SCENARIOS / "thesis_sim1_3d.toml")
+    sc2 = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml").with_simulation(rtol=1e-12, atol=1e-14)
+    arm = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, sc2.spec.path)
+    for control, control3d in ((False, None), (arm, {"kp": 1.0, "damping_ratio": 1.0})):
+        hit, dyn, _, t, Q2, V2 = sc2.run(capture=capture, control=control)
+        t3, Q3, V3, _, hit3 = simulate3d(sc3, capture, duration=10.0, rtol=1e-12, atol=1e-14, control=control3d)
+        p, pdot = _planar_state(Q3, V3)
+        assert np.allclose(pdot[0], hit.vms_velocity, rtol=0, atol=1e-12)
+        p2 = np.array([dyn.vms_state(q, v)[0] for q, v in zip(Q2, V2)])
+        pdot2 = np.array([dyn.vms_state(q, v)[1] for q, v in zip(Q2, V2)])
+        assert np.abs(p - p2).max() <= 1e-8 and np.abs(pdot - pdot2).max() <= 1e-8

@@ -9,6 +9,7 @@ a free-flyer joint. Like `vmscap.models`, this module holds Pinocchio objects; n
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -55,7 +56,7 @@ def _arm(spec: Spec3D) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
         model, visual = robot.model, robot.visual_model
         q_ref = np.array(getattr(robot, "q0", pin.neutral(model)), float)
     else:
-        model, visual = load_urdf(spec.arm, "arm", spec.path)
+        model, visual = load_urdf(Path(spec.arm), "arm", spec.path)
         q_ref = pin.neutral(model)
     if model.nq != model.nv:
         raise ScenarioError(spec.path, "vms.arm", "the arm has a joint whose configuration is not its velocity "
