@@ -239,3 +239,40 @@ def test_the_planar_thesis_vms_built_in_3d_is_the_planar_model(capture):
         p2 = np.array([dyn.vms_state(q, v)[0] for q, v in zip(Q2, V2)])
         pdot2 = np.array([dyn.vms_state(q, v)[1] for q, v in zip(Q2, V2)])
         assert np.abs(p - p2).max() <= 1e-8 and np.abs(pdot - pdot2).max() <= 1e-8
+
+
+GUESS = pin.Inertia(300.0, np.zeros(3), np.diag([150.0, 80.0, 200.0]))  # the controller's: wrong in all ten
+
+
+def _truth(sc):
+    return np.concatenate([sc.satellite.model.inertias[1].toDynamicParameters(), sc.satellite_twist])
+
+
+def test_identification_recovers_the_10_inertial_parameters_and_the_twist(scene):
+    """Noise-free arm joint angles over 10 s, the controller holding a guess wrong in every
+    parameter, the fit starting from that guess and a satellite at rest: mass to 0.1 %, inertia
+    tensor to 1 % (Frobenius), twist to 0.1 %, every parameter identifiable (a tumbling
+    satellite excites all ten)."""
+    from vmscap.space.identify import identify3d, measure3d
+
+    t, Y = measure3d(scene, GUESS)
+    est = identify3d(scene, t, Y, GUESS)
+    true = scene.satellite.model.inertias[1]
+    assert all(est.identifiable.values())
+    assert abs(est.inertia.mass - true.mass) <= 1e-3 * true.mass
+    assert np.linalg.norm(est.inertia.inertia - true.inertia) <= 1e-2 * np.linalg.norm(true.inertia)
+    assert np.linalg.norm(est.inertia.lever - true.lever) <= 1e-3 * np.linalg.norm(true.lever)
+    assert np.linalg.norm(est.theta[10:] - scene.satellite_twist) <= 1e-3 * np.linalg.norm(scene.satellite_twist)
+
+
+def test_identification_with_noise_gives_intervals_that_hold_the_truth():
+    """sigma = 1e-3 rad on the panda's joints: every parameter within 3 of its standard deviations
+    (offline, seeds 0-2: all 16 within 1.96)."""
+    from vmscap.space.identify import identify3d, measure3d
+
+    sc = vmscap.Scenario.load(ARMS["panda"])
+    t, Y = measure3d(sc, GUESS, noise=1e-3, seed=1)
+    est = identify3d(sc, t, Y, GUESS)
+    z = (est.theta - _truth(sc)) / est.std
+    assert np.all(np.isfinite(z)) and np.abs(z).max() < 3.0
+    assert 0 < est.std[0] < 0.1 * est.theta[0]  # a real interval: a few per cent of the mass

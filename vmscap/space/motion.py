@@ -132,9 +132,10 @@ def arm_controller(tree: Multibody, n_arm: int, kp: float, damping_ratio: float,
 
 
 def simulate3d(sc, capture: str | None = None, duration: float = 10.0, output_step: float = 0.01,
-               rtol: float = 1e-10, atol: float = 1e-12, control: dict | None = None):
+               rtol: float = 1e-10, atol: float = 1e-12, control: dict | None = None, times=None):
     """Impact and the motion of the captured system: (t, Q, V, tree, hit). control = {"kp": ...,
-    "damping_ratio": ...} holds the arm at its capture configuration, the base free."""
+    "damping_ratio": ..., "guess": pin.Inertia or None} holds the arm at its capture configuration,
+    the base free, the controller's model holding the guessed satellite inertia (default: the true)."""
     capture = capture or sc.spec.capture
     hit = sc.impact(capture)
     nq = sc.system.nq_vms
@@ -143,8 +144,12 @@ def simulate3d(sc, capture: str | None = None, duration: float = 10.0, output_st
     torque = None
     if control is not None:
         n_arm = sc.vms.nv - 6
-        torque = arm_controller(tree, n_arm, control.get("kp", 1.0), control.get("damping_ratio", 1.0),
+        model = tree
+        if control.get("guess") is not None:
+            model = Multibody(captured_tree3d(sc.vms_model, sc.with_satellite(control["guess"]).satellite,
+                                              sc.q0[:nq], capture))
+        torque = arm_controller(model, n_arm, control.get("kp", 1.0), control.get("damping_ratio", 1.0),
                                 sc.q0[7:7 + n_arm])
-    t = time_grid(duration, output_step)
+    t = time_grid(duration, output_step) if times is None else np.asarray(times, float)
     Q, V = integrate3d(tree, q0, v0, t, rtol, atol, torque)
     return t, Q, V, tree, hit

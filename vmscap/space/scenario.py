@@ -89,6 +89,30 @@ class Scenario3D:
         system = System3D(vms_model, sat)
         return cls(spec, vms, vms_model, sat, system, np.concatenate([q_vms, q_sat]), np.concatenate([v_vms, v_sat]))
 
+    def with_satellite(self, inertia: pin.Inertia | None = None, twist=None) -> "Scenario3D":
+        """The same case with another satellite inertia (mass, centre of mass, tensor: a
+        pin.Inertia in its body frame) and/or pre-impact twist (world axes), models reused."""
+        from dataclasses import replace
+
+        sc = self
+        if inertia is not None:
+            model = self.satellite.model.copy()
+            model.inertias[1] = inertia
+            sat = replace(self.satellite, model=model, mass=float(inertia.mass))
+            sc = replace(sc, satellite=sat, system=System3D(self.vms_model, sat))
+        if twist is not None:
+            nq, nv = self.system.nq_vms, self.system.nv_vms
+            v_sat = local_velocity(self.q0[nq:], np.asarray(twist, float))
+            sc = replace(sc, v0=np.concatenate([self.v0[:nv], v_sat]))
+        return sc
+
+    @property
+    def satellite_twist(self) -> np.ndarray:
+        """The satellite's pre-impact twist (v, omega) in world axes."""
+        R = pin.XYZQUATToSE3(self.q0[self.system.nq_vms:]).rotation
+        v = self.v0[self.system.nv_vms:]
+        return np.concatenate([R @ v[:3], R @ v[3:]])
+
     def impact(self, capture: str | None = None, restitution: float | None = None) -> ImpactResult:
         """The capture as an impulsive constraint, by Pinocchio's impulse dynamics: momentum kept,
         energy lost unless the restitution is 1."""
