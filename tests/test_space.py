@@ -276,3 +276,23 @@ def test_identification_with_noise_gives_intervals_that_hold_the_truth():
     z = (est.theta - _truth(sc)) / est.std
     assert np.all(np.isfinite(z)) and np.abs(z).max() < 3.0
     assert 0 < est.std[0] < 0.1 * est.theta[0]  # a real interval: a few per cent of the mass
+
+
+def test_simulate_command_on_a_3d_scenario_with_replay(tmp_path, capsys):
+    """`vmscap simulate` on the panda scenario: the planar command's JSON keys, the trajectory CSV,
+    and a replay that carries the arm's meshes."""
+    import json
+
+    html = tmp_path / "panda.html"
+    assert main(["simulate", str(ARMS["panda"]), "--duration", "2", "--out", str(tmp_path / "out"),
+                 "--replay", str(html), "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("t_final", "final_vms_position", "final_vms_velocity", "final_satellite_position",
+                "final_satellite_velocity", "kinetic_energy", "impact", "control", "files"):
+        assert key in out
+    assert out["t_final"] == 2.0 and len(out["final_vms_position"]) == 14 and out["control"]["guess_mass"] == 300.0
+    header = (tmp_path / "out" / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:8] == ["t", "spacecraft_x", "spacecraft_y", "spacecraft_z", "spacecraft_qx", "spacecraft_qy",
+                          "spacecraft_qz", "spacecraft_qw"] and "panda_joint7_dot" in header
+    text = html.read_text()
+    assert "panda" in text and len(text) > 1_000_000  # the arm's meshes are in the file

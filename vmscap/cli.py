@@ -11,6 +11,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .config import CAPTURE_MODELS
 from .errors import UserError, VmscapError
 
@@ -140,9 +142,63 @@ def _load(args):
         if value is not None:
             check_simulation_value(None, key, value, label="--" + key)
     sc = Scenario.load(args.scenario)
-    if args.command != "impact":
+    if args.command not in ("impact", "simulate"):
         planar_only(sc, args.command)
     return sc
+
+
+def _planar_class():
+    from .scenario import Scenario
+
+    return Scenario
+
+
+def simulate3d_command(args, sc) -> int:
+    """`vmscap simulate` on a 3D scenario: the impact, then the captured system free or with the
+    arm held by computed torque ([control], or --kp/--damping-ratio/--guess-mass), the base free."""
+    from .space.motion import guessed_inertia, simulate3d, summary3d, trajectory_csv
+
+    if args.actuated or (args.damping_ratio and len(args.damping_ratio) > 1):
+        raise UserError(f"{sc.spec.path}: a 3D scenario: --actuated (the arm's joints are actuated) and several "
+                        "--damping-ratio values handle planar scenarios only so far")
+    control = None
+    if not args.no_control and (sc.spec.control is not None or args.kp or args.damping_ratio or args.guess_mass):
+        base = sc.spec.control or {"kp": 1.0, "damping_ratio": 1.0, "guess_mass": None}
+        guess = args.guess_mass if args.guess_mass is not None else base["guess_mass"]
+        if guess is not None and not guess > 0:
+            raise UserError(f"--guess-mass = {guess}: expected a number > 0")
+        control = {"kp": args.kp or base["kp"],
+                   "damping_ratio": args.damping_ratio[0] if args.damping_ratio else base["damping_ratio"],
+                   "guess": guessed_inertia(sc, guess)}
+    _check_outputs(args.out, ["trajectory.csv"], args.force)
+    _check_file(args.replay, ".html", args.force)
+    settings = {k: v for k, v in sc.spec.simulation.items() if k in ("output_step", "rtol", "atol")}
+    duration = args.duration or sc.spec.simulation.get("duration", 10.0)
+    t, Q, V, tree, hit = simulate3d(sc, args.capture, duration=duration, control=control, **settings)
+    result = summary3d(sc, tree, t, Q, V, hit)
+    written = []
+    if args.out is not None:
+        from .safeio import atomic_write
+
+        written.append(str(atomic_write(args.out / "trajectory.csv", trajectory_csv(tree, t, Q, V))))
+    if args.replay is not None:
+        from .replay import write_html
+        from .space.motion import replay_motion
+
+        title = f"{sc.spec.path.name}: {hit.capture} capture" + (", arm controlled" if control else ", free")
+        written.append(str(write_html(replay_motion(sc, tree, t, Q), sc.system, args.replay, title=title)))
+    if args.json:
+        if control is not None:
+            result["control"] = {"actuated": list(sc.vms_model.arm_joints), "kp": control["kp"],
+                                 "damping_ratio": control["damping_ratio"],
+                                 "guess_mass": sc.satellite.mass if control["guess"] is None else control["guess"].mass}
+        print(json.dumps({"capture": hit.capture, **result, "files": written}))
+        return 0
+    _print_impact(hit, sc)
+    print(f"after {t[-1]:g} s   q = {_vec(Q[-1, :sc.system.nq_vms])}")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
 
 
 def planar_only(sc, command: str):
@@ -256,6 +312,8 @@ def cmd_simulate(args) -> int:
     if args.no_control and control_asked:
         raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio or --guess-mass")
     sc = _load(args)
+    if not isinstance(sc, _planar_class()):
+        return simulate3d_command(args, sc)
     if not args.no_control:
         sc = sc.with_control(**_control_options(args))
     controlled = not args.no_control and sc.spec.control is not None
@@ -327,7 +385,9 @@ def cmd_identify(args) -> int:
     from .models import models_dir
 
     path = args.scenario or (models_dir() / "scenarios" / "thesis_sim1_control.toml")
-    sc = planar_only(Scenario.load(path), "identify")
+    sc = Scenario.load(path)
+    if not isinstance(sc, Scenario):
+        return identify3d_command(args, sc)
     if args.capture:
         sc = sc.with_simulation(capture=args.capture)
     control = sc.spec.control
@@ -367,6 +427,53 @@ def cmd_identify(args) -> int:
     if est.velocity.note:
         print(f"note        {est.velocity.note}")
     print(f"wall time   {est.wall_s * 1000:.1f} ms")
+    return 0
+
+
+def identify3d_command(args, sc) -> int:
+    """`vmscap identify` on a 3D scenario: the satellite's 10 inertial parameters and its twist."""
+    import time
+
+    from .space.identify import PARAMS, identify3d, measure3d
+    from .space.motion import guessed_inertia
+
+    if args.data is not None or args.channels or args.method != "nonlinear":
+        raise UserError(f"{sc.spec.path}: a 3D scenario: identification is `nonlinear` on simulated data so far "
+                        "(no --data, --channels or other --method)")
+    guess_mass = args.guess_mass if args.guess_mass is not None else (sc.spec.control or {}).get("guess_mass")
+    if guess_mass is None:
+        raise UserError(f"{sc.spec.path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
+    if not guess_mass > 0:
+        raise UserError(f"--guess-mass = {guess_mass}: expected a number > 0")
+    if args.noise < 0:
+        raise UserError(f"--noise = {args.noise}: expected a number >= 0")
+    guess = guessed_inertia(sc, guess_mass)
+    t, Y = measure3d(sc, guess, noise=args.noise, seed=args.seed, capture=args.capture)
+    start = time.perf_counter()
+    est = identify3d(sc, t, Y, guess, capture=args.capture)
+    wall = time.perf_counter() - start
+    true = sc.satellite.model.inertias[1]
+    std = [None if not np.isfinite(x) else float(x) for x in est.std]
+    result = {"method": "nonlinear", "mass": float(est.theta[0]), "mass_std": std[0],
+              "satellite_velocity": est.theta[10:].tolist(), "satellite_velocity_std": std[10:],
+              "observable": {k: est.identifiable[k] for k in PARAMS[10:]},
+              "center_of_mass": est.inertia.lever.tolist(), "inertia": est.inertia.inertia.tolist(),
+              "inertial_parameters": est.theta[:10].tolist(), "inertial_parameters_std": std[:10],
+              "identifiable": {k: est.identifiable[k] for k in PARAMS[:10]}, "guess_mass": guess_mass,
+              "truth": {"mass": true.mass, "satellite_velocity": sc.satellite_twist.tolist(),
+                        "inertia": true.inertia.tolist(), "center_of_mass": true.lever.tolist()},
+              "mass_error": float((est.theta[0] - true.mass) / true.mass), "wall_s": wall}
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"mass        {result['mass']:.6g} kg   (true {true.mass:g} kg, error {100 * result['mass_error']:+.4f} %)")
+    print(f"centre      {_vec(est.inertia.lever)} m")
+    print(f"inertia     {_vec(est.inertia.inertia.ravel())} kg m^2 (row by row)")
+    print(f"twist       {_vec(est.theta[10:])}   (v, omega, world axes)")
+    hidden = [k for k, ok in est.identifiable.items() if not ok]
+    if hidden:
+        print(f"not identifiable: {', '.join(hidden)}")
+    print(f"wall time   {wall:.1f} s")
     return 0
 
 

@@ -10,6 +10,7 @@ and no network. meshcat runs its own server on the loopback interface (127.0.0.1
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 import io
 from pathlib import Path
 
@@ -34,8 +35,24 @@ setInterval(function () {
 """
 
 
-def _frames(traj, max_frames: int) -> np.ndarray:
-    n = len(traj.t)
+@dataclass(frozen=True)
+class Motion:
+    """What a replay shows: times and configurations of the system's combined model (VMS, then
+    satellite); `planar` asks for the top-down view of the plane of motion."""
+
+    t: np.ndarray
+    q: np.ndarray
+    planar: bool = True
+
+
+def _motion(traj) -> Motion:
+    if isinstance(traj, Motion):
+        return traj
+    return Motion(np.asarray(traj.t), np.hstack([traj.p, traj.psi]), True)
+
+
+def _frames(motion: Motion, max_frames: int) -> np.ndarray:
+    n = len(motion.t)
     return np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
 
 
@@ -61,8 +78,9 @@ def _viewer():
             vis.window.zmq_socket.close(linger=0)
 
 
-def _scene(vis, system, traj, viz_factory=None):
-    """Load the geometry, the end-effector path, the impact marker and a top-down camera."""
+def _scene(vis, system, motion: Motion):
+    """Load the geometry, the end-effector path, the impact marker and the camera: top-down on
+    the plane of motion, or from the side of a 3D scene."""
     import meshcat.geometry as g
     import meshcat.transformations as tf
     from pinocchio.visualize import MeshcatVisualizer
@@ -71,18 +89,23 @@ def _scene(vis, system, traj, viz_factory=None):
     with contextlib.redirect_stdout(io.StringIO()):
         viz.initViewer(viewer=vis)
         viz.loadViewerModel("vmscap")
-    q = np.hstack([traj.p, traj.psi])
+    q = motion.q
     ee = np.array([system.frame_placement(system.ee_frame, x)[0] for x in q])
     vis["path/ee"].set_object(g.Line(g.PointsGeometry(ee.T.astype(np.float32)),
                                      g.LineBasicMaterial(color=0xD02020, linewidth=2)))
     contact = ee[0]
-    vis["impact"].set_object(g.Sphere(0.25), g.MeshLambertMaterial(color=0xFF2020, opacity=0.8, transparent=True))
+    vis["impact"].set_object(g.Sphere(0.25 if motion.planar else 0.05),
+                             g.MeshLambertMaterial(color=0xFF2020, opacity=0.8, transparent=True))
     vis["impact"].set_transform(tf.translation_matrix(contact))
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
+    if not motion.planar:  # a 3D scene: centred on the grasp, seen from the side and above
+        vis.set_transform(tf.translation_matrix(-contact))
+        vis["/Cameras/default/rotated/<object>"].set_property("position", [2.5, 1.5, 2.5])
+        return viz, q
     # Look down on the plane of motion from above its centre.
     lo, hi = ee.min(axis=0), ee.max(axis=0)
-    base = traj.p[0, :2]
+    base = q[0, :2]
     centre = 0.5 * (np.minimum(lo[:2], base) + np.maximum(hi[:2], base))
     span = float(max(np.ptp(np.vstack([ee[:, :2], base]), axis=0).max(), 5.0))
     # meshcat's camera orbits the world origin: move the scene so that its centre sits there.
@@ -95,9 +118,10 @@ def _animate(vis, system, traj, max_frames: int) -> None:
     """Scene and animation (real time, looping) into a meshcat viewer."""
     import meshcat.animation as ma
 
-    frames = _frames(traj, max_frames)
-    dt = float(np.median(np.diff(traj.t[frames]))) if len(frames) > 1 else 1.0
-    viz, q = _scene(vis, system, traj)
+    motion = _motion(traj)
+    frames = _frames(motion, max_frames)
+    dt = float(np.median(np.diff(motion.t[frames]))) if len(frames) > 1 else 1.0
+    viz, q = _scene(vis, system, motion)
     anim = ma.Animation(default_framerate=1.0 / dt)
     for k, i in enumerate(frames):
         with anim.at_frame(vis, k) as frame:

@@ -19,6 +19,11 @@
     [simulation]
     capture = "weld"                           # or "hinge"
     restitution = 0.0
+    duration = 10.0
+    [control]                                  # optional: computed torque on the arm, the base free
+    kp = 1.0
+    damping_ratio = 1.0
+    guess_mass = 300.0                         # the controller's satellite mass (inertia scaled with it)
 
 Conventions (users get them wrong): a free-flyer's configuration is (position, quaternion x, y, z,
 w) and its velocity is LOCAL: the body frame's linear and angular velocity in body axes. The
@@ -32,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import as_choice, as_float, as_str, as_vector, read_toml, resolve_file, _fail
+from ..config import as_choice, as_float, as_str, as_vector, check_simulation_value, read_toml, resolve_file, _fail
 from ..errors import ScenarioError
 
 ROBOT_PREFIX = "example-robot-data:"
@@ -43,6 +48,7 @@ _KEYS = {
     "satellite": {"urdf", "grapple_frame", "mass", "inertia"},
     "initial": {"base_pose", "base_twist", "arm_position", "arm_velocity", "satellite_twist"},
     "simulation": {"capture", "restitution", "duration", "output_step", "rtol", "atol"},
+    "control": {"kp", "damping_ratio", "guess_mass"},
 }
 
 
@@ -68,7 +74,8 @@ class Spec3D:
     satellite_twist: tuple[float, ...] = (0,) * 6
     capture: str = "weld"
     restitution: float = 0.0
-    simulation: dict = field(default_factory=dict)
+    simulation: dict = field(default_factory=dict)  # duration, output_step, rtol, atol (checked)
+    control: dict | None = None  # kp, damping_ratio, guess_mass: the arm held, the base free
 
 
 def is_3d(data: dict) -> bool:
@@ -146,7 +153,13 @@ def parse_3d(data: dict, path: Path) -> Spec3D:
         satellite_twist=tuple(as_vector(path, "initial.satellite_twist", ini.get("satellite_twist", [0.0] * 6), 6)),
         capture=as_choice(path, "simulation.capture", sim.get("capture", "weld"), CAPTURES),
         restitution=as_float(path, "simulation.restitution", sim.get("restitution", 0.0), low=0.0, high=1.0),
-        simulation={k: v for k, v in sim.items() if k not in ("capture", "restitution")},
+        simulation={k: check_simulation_value(path, k, v) for k, v in sim.items() if k not in ("capture", "restitution")},
+        control=None if "control" not in data else {
+            "kp": as_float(path, "control.kp", data["control"].get("kp", 1.0), positive=True),
+            "damping_ratio": as_float(path, "control.damping_ratio", data["control"].get("damping_ratio", 1.0),
+                                      nonnegative=True),
+            "guess_mass": None if "guess_mass" not in data["control"]
+            else as_float(path, "control.guess_mass", data["control"]["guess_mass"], positive=True)},
     )
 
 

@@ -153,3 +153,63 @@ def simulate3d(sc, capture: str | None = None, duration: float = 10.0, output_st
     t = time_grid(duration, output_step) if times is None else np.asarray(times, float)
     Q, V = integrate3d(tree, q0, v0, t, rtol, atol, torque)
     return t, Q, V, tree, hit
+
+
+def guessed_inertia(sc, guess_mass: float | None) -> pin.Inertia | None:
+    """The controller's satellite: the true shape (centre of mass, inertia per kg) at a guessed mass."""
+    if guess_mass is None:
+        return None
+    true = sc.satellite.model.inertias[1]
+    return pin.Inertia(guess_mass, true.lever, true.inertia * (guess_mass / true.mass))
+
+
+def summary3d(sc, tree: Multibody, t, Q, V, hit) -> dict:
+    """The `vmscap simulate --json` keys for a 3D run (configurations as x, y, z, qx, qy, qz, qw)."""
+    nq, nv = sc.system.nq_vms, sc.system.nv_vms
+    frame = tree.frame_id("satellite")
+
+    def satellite(q, v):
+        pos, rot = tree.frame_placement(frame, q)
+        twist = tree.frame_velocity(frame, q, v)
+        return pin.SE3ToXYZQUAT(pin.SE3(rot, pos)), twist
+
+    pose, twist = satellite(Q[-1], V[-1])
+    return {"t_final": float(t[-1]), "final_vms_position": Q[-1, :nq].tolist(), "final_vms_velocity": V[-1, :nv].tolist(),
+            "final_satellite_position": pose.tolist(), "final_satellite_velocity": twist.tolist(),
+            "kinetic_energy": {"initial": tree.kinetic_energy(Q[0], V[0]), "final": tree.kinetic_energy(Q[-1], V[-1])},
+            "impact": hit.to_dict()}
+
+
+def trajectory_csv(tree: Multibody, t, Q, V) -> str:
+    """Header t, the tree's configuration coordinates, its velocity coordinates, energy, momenta."""
+    model = tree._model
+    qnames, vnames = [], []
+    for i in range(1, model.njoints):
+        joint, name = model.joints[i], model.names[i]
+        if joint.shortname() == "JointModelFreeFlyer":
+            qnames += [f"{name}_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+            vnames += [f"{name}_{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+        elif joint.shortname() == "JointModelSpherical":
+            qnames += [f"{name}_{c}" for c in ("qx", "qy", "qz", "qw")]
+            vnames += [f"{name}_{c}" for c in ("wx", "wy", "wz")]
+        else:
+            qnames.append(name)
+            vnames.append(f"{name}_dot")
+    header = ["t", *qnames, *vnames, "kinetic_energy", *(f"linear_momentum_{c}" for c in "xyz"),
+              *(f"angular_momentum_{c}" for c in "xyz")]
+    rows = [",".join(header)]
+    for ti, q, v in zip(t, Q, V):
+        lin, ang = tree.momentum(q, v)
+        values = [ti, *q, *v, tree.kinetic_energy(q, v), *lin, *ang]
+        rows.append(",".join(f"{x:.17g}" for x in values))
+    return "\n".join(rows) + "\n"
+
+
+def replay_motion(sc, tree: Multibody, t, Q):
+    """The run as a `replay.Motion` of the VMS and satellite side by side (the satellite's pose
+    from the captured tree's satellite frame)."""
+    from ..replay import Motion
+
+    nq, frame = sc.system.nq_vms, tree.frame_id("satellite")
+    poses = [pin.SE3ToXYZQUAT(pin.SE3(*reversed(tree.frame_placement(frame, q)))) for q in Q]
+    return Motion(np.asarray(t), np.hstack([Q[:, :nq], np.array(poses)]), planar=False)
