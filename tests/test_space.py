@@ -165,8 +165,8 @@ def test_impact_command_on_3d_scenarios_and_other_commands_say_not_yet(capsys):
     assert main(["impact", str(ARMS["ur5"]), "--capture", "hinge", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["capture"] == "hinge" and len(out["vms_velocity"]) == 12 and len(out["satellite_velocity"]) == 6
-    code = main(["simulate", str(ARMS["panda"])])
-    assert_one_line_error(code, *capsys.readouterr(), ["3D scenario", "vmscap simulate"])
+    code = main(["modes", str(ARMS["panda"])])
+    assert_one_line_error(code, *capsys.readouterr(), ["3D scenario", "vmscap modes"])
 
 
 @pytest.mark.parametrize("capture", ["weld", "hinge"])
