@@ -296,3 +296,29 @@ def test_simulate_command_on_a_3d_scenario_with_replay(tmp_path, capsys):
                           "spacecraft_qz", "spacecraft_qw"] and "panda_joint7_dot" in header
     text = html.read_text()
     assert "panda" in text and len(text) > 1_000_000  # the arm's meshes are in the file
+
+
+def test_replay_command_reads_a_3d_trajectory(tmp_path, capsys):
+    import json
+
+    assert main(["simulate", str(ARMS["ur5"]), "--capture", "hinge", "--duration", "1", "--out", str(tmp_path),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(tmp_path / "trajectory.csv"), str(ARMS["ur5"]), "--out", str(tmp_path / "r.html"),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["t_final"] == 1.0 and (tmp_path / "r.html").stat().st_size > 100_000
+    code = main(["replay", str(tmp_path / "trajectory.csv"), str(SCENARIOS / "thesis_sim1_3d.toml"), "--out",
+                 str(tmp_path / "x.html")])
+    assert_one_line_error(code, *capsys.readouterr(), ["not this scenario's"])
+
+
+def test_a_satellite_at_rest_tells_nothing_of_its_inertia():
+    """No relative motion, no information: every inertial parameter comes out not identifiable
+    (a null direction of the sensitivities), not as a number that looks like one."""
+    from vmscap.space.identify import identify3d, measure3d
+
+    sc = vmscap.Scenario.load(ARMS["ur5"]).with_satellite(twist=np.zeros(6))
+    t, Y = measure3d(sc, GUESS, duration=2.0)
+    est = identify3d(sc, t, Y, GUESS)
+    assert not any(est.identifiable[p] for p in ("m", "I_xx", "I_yy", "I_zz"))
+    assert np.all(np.isnan(est.std[:10]))

@@ -142,7 +142,7 @@ def _load(args):
         if value is not None:
             check_simulation_value(None, key, value, label="--" + key)
     sc = Scenario.load(args.scenario)
-    if args.command not in ("impact", "simulate"):
+    if args.command not in ("impact", "simulate", "replay"):
         planar_only(sc, args.command)
     return sc
 
@@ -287,7 +287,12 @@ def cmd_replay(args) -> int:
         raise UserError("replay: give --out FILE.html or --serve")
     _check_file(args.out, ".html", args.force)
     sc = _load(args)
-    traj = read_csv(args.trajectory, sc.vms.coordinate_names)
+    if not isinstance(sc, _planar_class()):
+        from .space.motion import read_trajectory_csv
+
+        traj = read_trajectory_csv(args.trajectory, sc)
+    else:
+        traj = read_csv(args.trajectory, sc.vms.coordinate_names)
     if args.serve:
         from .replay import serve
 
@@ -297,7 +302,12 @@ def cmd_replay(args) -> int:
         serve(traj, sc.system, on_ready=ready)
         print("stopped", flush=True)
         return 0
-    path = traj.replay(args.out, sc.system, title=f"{args.trajectory.name} ({_title(sc, traj)})")
+    if isinstance(sc, _planar_class()):
+        path = traj.replay(args.out, sc.system, title=f"{args.trajectory.name} ({_title(sc, traj)})")
+    else:
+        from .replay import write_html
+
+        path = write_html(traj, sc.system, args.out, title=f"{args.trajectory.name} ({sc.spec.path.name})")
     if args.json:
         print(json.dumps({"files": [str(path)], "frames": min(len(traj.t), 400), "t_final": float(traj.t[-1])}))
     else:

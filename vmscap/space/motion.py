@@ -12,6 +12,8 @@ coordinates' rates (the free-flyer's LOCAL linear velocity rotated into the worl
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 
@@ -180,9 +182,8 @@ def summary3d(sc, tree: Multibody, t, Q, V, hit) -> dict:
             "impact": hit.to_dict()}
 
 
-def trajectory_csv(tree: Multibody, t, Q, V) -> str:
-    """Header t, the tree's configuration coordinates, its velocity coordinates, energy, momenta."""
-    model = tree._model
+def coordinate_columns(model: pin.Model) -> tuple[list[str], list[str]]:
+    """CSV column names of a tree's configuration and velocity coordinates."""
     qnames, vnames = [], []
     for i in range(1, model.njoints):
         joint, name = model.joints[i], model.names[i]
@@ -195,6 +196,12 @@ def trajectory_csv(tree: Multibody, t, Q, V) -> str:
         else:
             qnames.append(name)
             vnames.append(f"{name}_dot")
+    return qnames, vnames
+
+
+def trajectory_csv(tree: Multibody, t, Q, V) -> str:
+    """Header t, the tree's configuration coordinates, its velocity coordinates, energy, momenta."""
+    qnames, vnames = coordinate_columns(tree._model)
     header = ["t", *qnames, *vnames, "kinetic_energy", *(f"linear_momentum_{c}" for c in "xyz"),
               *(f"angular_momentum_{c}" for c in "xyz")]
     rows = [",".join(header)]
@@ -213,3 +220,30 @@ def replay_motion(sc, tree: Multibody, t, Q):
     nq, frame = sc.system.nq_vms, tree.frame_id("satellite")
     poses = [pin.SE3ToXYZQUAT(pin.SE3(*reversed(tree.frame_placement(frame, q)))) for q in Q]
     return Motion(np.asarray(t), np.hstack([Q[:, :nq], np.array(poses)]), planar=False)
+
+
+def read_trajectory_csv(path, sc):
+    """A `vmscap simulate --out` CSV of a 3D scenario as a replay `Motion` (the capture model read
+    off its columns: a hinge's ball joint has its own)."""
+    from ..errors import UserError
+
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot be read ({exc.strerror})") from None
+    if not lines or not lines[0].startswith("t,"):
+        raise UserError(f"{path}: expected the header of a `vmscap simulate --out` trajectory (t, ...)")
+    header = lines[0].split(",")
+    capture = "hinge" if "ball_qw" in header else "weld"
+    nq = sc.system.nq_vms
+    tree = Multibody(captured_tree3d(sc.vms_model, sc.satellite, sc.q0[:nq], capture))
+    if header[1:1 + tree.nq] != coordinate_columns(tree._model)[0]:
+        raise UserError(f"{path}: its columns are not this scenario's ({sc.spec.path.name}) configuration")
+    try:
+        data = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:] if ln.strip()])
+    except ValueError:
+        raise UserError(f"{path}: a value is not a number") from None
+    if data.ndim != 2 or len(data) < 2 or not np.all(np.isfinite(data)):
+        raise UserError(f"{path}: expected at least two rows of finite numbers")
+    return replay_motion(sc, tree, data[:, 0], data[:, 1:1 + tree.nq])
