@@ -269,21 +269,29 @@ def resolve_file(path: Path, key: str, value) -> Path:
     return target
 
 
-def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
-    """Validate the parsed TOML of a scenario (keys, types, ranges) into a ScenarioSpec."""
+def check_tables(path, data: dict, sections: dict, own=()) -> None:
+    """Every top-level name a known section holding a table, every key a known one (but in the
+    sections of `own`, whose parsers check their keys with their own messages)."""
     for name, value in data.items():
-        if name not in _SECTIONS:
-            raise ScenarioError(path, name, "unknown section; expected one of " + ", ".join(_SECTIONS))
+        if name not in sections:
+            raise ScenarioError(path, name, "unknown section; expected one of " + ", ".join(sections))
         if not isinstance(value, dict):
             _fail(path, name, value, "expected a table")
+        if name in own:
+            continue
+        for key in value:
+            if key not in sections[name]:
+                raise ScenarioError(path, f"{name}.{key}", "unknown key; expected one of " + ", ".join(sorted(sections[name])))
+
+
+def parse_scenario(data: dict, path: Path) -> ScenarioSpec:
+    """Validate the parsed TOML of a scenario (keys, types, ranges) into a ScenarioSpec."""
+    check_tables(path, data, _SECTIONS, own=("control", "flexible"))  # those two: their parsers' messages
     tables = {}
-    for name, keys in _SECTIONS.items():
+    for name in _SECTIONS:
         if name in ("control", "flexible"):
-            continue  # parsed by parse_control / parse_flexible, with their own messages
+            continue
         table = data.get(name, {})
-        for key in table:
-            if key not in keys:
-                raise ScenarioError(path, f"{name}.{key}", "unknown key; expected one of " + ", ".join(sorted(keys)))
         for key in _REQUIRED[name]:
             if key not in table:
                 raise ScenarioError(path, f"{name}.{key}", "missing")

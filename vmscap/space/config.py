@@ -37,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import as_choice, as_float, as_str, as_vector, check_simulation_value, read_toml, resolve_file, _fail
+from ..config import (_fail, as_choice, as_float, as_str, as_vector, check_simulation_value, check_tables,
+                      read_toml, resolve_file)
 from ..errors import ScenarioError
 
 ROBOT_PREFIX = "example-robot-data:"
@@ -109,14 +110,7 @@ def inertia_matrix(path, key, value) -> np.ndarray:
 
 
 def parse_3d(data: dict, path: Path) -> Spec3D:
-    for name, value in data.items():
-        if name not in _KEYS:
-            raise ScenarioError(path, name, "unknown section; expected one of " + ", ".join(_KEYS))
-        if not isinstance(value, dict):
-            _fail(path, name, value, "expected a table")
-        for key in value:
-            if key not in _KEYS[name]:
-                raise ScenarioError(path, f"{name}.{key}", "unknown key; expected one of " + ", ".join(sorted(_KEYS[name])))
+    check_tables(path, data, _KEYS)
     base, vms, sat = data.get("base", {}), data.get("vms", {}), data.get("satellite", {})
     ini, sim = data.get("initial", {}), data.get("simulation", {})
     for section, key in (("base", "mass"), ("vms", "arm"), ("vms", "ee_frame"), ("satellite", "urdf")):
