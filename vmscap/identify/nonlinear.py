@@ -75,15 +75,18 @@ class OutputError:
         return Q[:, :, self.index].transpose(1, 0, 2).reshape(len(thetas), -1) - self.data
 
 
-def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8):
+def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8,
+                        geodesic: bool = False):
     """Minimise |f(theta)|^2 over the `free` components of theta (the rest held), in units of
     `scale`; converged when the next step would move no parameter by more than `tol` of its scale.
 
     Each Jacobian costs a batch of simulations, each step one: a Jacobian is kept while the steps
     it gives shrink fast (a chord iteration, converging as fast as the Jacobian changes, which
     near the minimum is little) and refreshed when a step fails or shrinks by less than
-    REFRESH_RATE. first = (r, J) at theta0, if known. Returns theta, the residual, the last
-    Jacobian of the free components (at most one step old), iterations.
+    REFRESH_RATE. first = (r, J) at theta0, if known. geodesic: add the geodesic acceleration
+    (Transtrum and Sethna, 2012), one more run per step, which follows curved valleys where plain
+    steps crawl. Returns theta, the residual, the last Jacobian of the free components (at most
+    one step old), iterations.
     """
     theta = np.array(theta0, float)
     free = np.asarray(free, int)
@@ -100,6 +103,8 @@ def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_ite
         if np.max(np.abs(delta) / np.maximum(tol, STATISTICAL_TOL * std)) < 1.0:
             break
         for _ in range(12):
+            if geodesic:
+                delta = _accelerated(f, theta, free, scale, r, J, (U, s, Vt, keep), lam, delta)
             trial = _put(theta, free, theta[free] + scale[free] * delta)
             r_new = f(trial)
             cost_new = float(r_new @ r_new)
@@ -125,6 +130,18 @@ def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_ite
             fresh = False
         last = size
     return theta, r, J, it
+
+
+def _accelerated(f, theta, free, scale, r, J, svd, lam, delta, h: float = 0.1, ratio: float = 0.75) -> np.ndarray:
+    """delta + a/2, a the geodesic acceleration from the second directional derivative of the
+    residual along delta (a finite difference of step h); delta alone if |a| > ratio |delta|."""
+    U, s, Vt, keep = svd
+    r_h = f(_put(theta, free, theta[free] + h * scale[free] * delta))
+    if not np.all(np.isfinite(r_h)):
+        return delta
+    r_vv = (2.0 / h) * ((r_h - r) / h - (J * scale[free]) @ delta)
+    a = _step(U, s, Vt, keep, U[:, keep].T @ r_vv, lam)
+    return delta + 0.5 * a if np.linalg.norm(a) <= ratio * np.linalg.norm(delta) else delta
 
 
 def _step(U, s, Vt, keep, g, lam) -> np.ndarray:

@@ -83,7 +83,7 @@ def identify3d(sc, t, Y, guess: pin.Inertia, theta0=None, capture=None) -> Estim
     r0, J_all = _free_jacobian(f, theta0, np.arange(16), 1e-6 * scale)
     hidden = _hidden(J_all * scale, list(range(16)))
     free = [i for i in range(16) if i not in hidden]
-    theta, r, J, _ = levenberg_marquardt(f, theta0, scale, free, first=(r0, J_all[:, free]))
+    theta, r, J, _ = levenberg_marquardt(f, theta0, scale, free, first=(r0, J_all[:, free]), geodesic=True)
     sigma2 = float(r @ r) / max(r.size - len(free), 1)
     std = np.full(16, np.nan)
     std[free] = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.pinv(J.T @ J)), 0, None))
