@@ -15,7 +15,7 @@ from conftest import SCENARIOS, assert_one_line_error
 import vmscap
 from vmscap.cli import main
 from vmscap.config import parse_control
-from vmscap.simulate import integrate, time_grid
+from vmscap.simulate import integrate
 
 FLEX = SCENARIOS / "thesis_sim1_flexible.toml"
 

@@ -65,7 +65,7 @@ def test_a_case_row_is_the_case_run_alone(tmp_path, capsys):
     from vmscap.identify import identify, simulate_measurements
 
     spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\nguess_mass = [2000.0]\n")
-    code = main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
     (row,) = read_table(tmp_path / "out" / TABLE)
     sc = vmscap.Scenario.load(SCENARIO).with_satellite(mass=2500.0)
     assert float(row["energy_loss"]) == pytest.approx(sc.impact().energy_loss, rel=1e-12)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .capture import captured_dynamics
-from .config import ControlSpec, ScenarioSpec, load_spec, parse_scenario as parse_spec
+from .config import ControlSpec, ScenarioSpec, parse_scenario as parse_spec
 from .control import ControlLoop, Gains, hold
 from .engine import PlanarVMS, Satellite, System
 from .errors import ScenarioError

@@ -19,7 +19,7 @@ import pinocchio as pin
 from ..engine import Multibody
 from ..impact import ImpactResult, BeforeAfter
 from .config import Spec3D, load_3d
-from .models import Satellite3D, Vms3D, build_satellite3d, build_vms3d, combined3d, se3
+from .models import Satellite3D, Vms3D, build_satellite3d, build_vms3d, combined3d
 
 #: Rows of the relative twist (v, omega), world-aligned at the grapple point, each capture constrains.
 ROWS = {"weld": (0, 1, 2, 3, 4, 5), "hinge": (0, 1, 2)}
