@@ -43,13 +43,14 @@ def time_grid(duration: float, output_step: float) -> np.ndarray:
     return np.linspace(0.0, duration, max(1, int(round(duration / output_step))) + 1)
 
 
-def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
-              torque: TorqueLaw | None = None, progress=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Integrate M q-ddot + C = tau from (q0, v0) at t = times[0]; sample at `times` (increasing).
-    progress(t), if given, hears how far the integration has come."""
+def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueLaw | None = None,
+              progress=None, rate=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate M v-dot + C = tau from (q0, v0) at t = times[0]; sample at `times` (increasing).
+    progress(t), if given, hears how far the integration has come. rate(q, v) is q-dot where it
+    is not v (quaternions: `space.motion.configuration_rate`)."""
     n = len(q0)
     times = np.asarray(times, float)
-    zero = np.zeros(n)
+    zero = np.zeros(len(v0))
     calls = [0]
     budget = evaluation_budget(times[-1] - times[0])
 
@@ -59,7 +60,7 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float,
             raise _RunAway(t, x)
         q, v = x[:n], x[n:]
         tau = zero if torque is None else torque(t, q, v)
-        return np.concatenate([v, dynamics.forward_dynamics(q, v, tau)])
+        return np.concatenate([v if rate is None else rate(q, v), dynamics.forward_dynamics(q, v, tau)])
 
     def on_step(t, x):
         if not np.all(np.isfinite(x)):

@@ -18,9 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..engine import Multibody
-from ..errors import SimulationError
-from ..rk import StepFailure, dop853
-from ..simulate import evaluation_budget, time_grid
+from ..simulate import integrate, time_grid
 
 
 def captured_tree3d(vms_model, sat, q_vms, capture: str) -> pin.Model:
@@ -30,17 +28,16 @@ def captured_tree3d(vms_model, sat, q_vms, capture: str) -> pin.Model:
     ee = model.frames[vms_model.ee_frame]
     oMee = data.oMf[vms_model.ee_frame]
     oMsat = oMee * sat.model.frames[sat.grapple_frame].placement.inverse()
-    inertia = sat.model.inertias[1]
     if capture == "weld":
         joint = ee.parentJoint
-        model.appendBodyToJoint(joint, inertia, data.oMi[joint].actInv(oMsat))
+        placement = data.oMi[joint].actInv(oMsat)
     elif capture == "hinge":
         joint = model.addJoint(ee.parentJoint, pin.JointModelSpherical(), ee.placement, "ball")
-        model.appendBodyToJoint(joint, inertia, oMee.actInv(oMsat))
+        placement = oMee.actInv(oMsat)
     else:
         raise ValueError(f"a 3D capture is weld or hinge, not {capture!r}")
-    model.addFrame(pin.Frame("satellite", joint, 0, data.oMi[ee.parentJoint].actInv(oMsat) if capture == "weld"
-                             else oMee.actInv(oMsat), pin.FrameType.OP_FRAME))
+    model.appendBodyToJoint(joint, sat.model.inertias[1], placement)
+    model.addFrame(pin.Frame("satellite", joint, 0, placement, pin.FrameType.OP_FRAME))
     model.gravity = pin.Motion.Zero()
     return model
 
@@ -69,30 +66,12 @@ def _quaternion_rate(quat, omega) -> np.ndarray:
     return 0.5 * np.concatenate([w * omega + np.cross(xyz, omega), [-xyz @ omega]])
 
 
-def normalised(model: pin.Model, q: np.ndarray) -> np.ndarray:
-    return pin.normalize(model, q)
-
-
 def integrate3d(body: Multibody, q0, v0, times, rtol: float, atol: float, torque=None):
-    """Integrate M v-dot + C = tau from (q0, v0); (Q, V) at `times`, quaternions normalised."""
+    """`simulate.integrate` with q-dot = T(q) v; (Q, V) at `times`, quaternions normalised."""
     model = body._model
-    nq = model.nq
-    budget, calls = evaluation_budget(times[-1] - times[0]), [0]
-
-    def rhs(t, x):
-        calls[0] += 1
-        if calls[0] > budget:
-            raise StepFailure(t, x)
-        q, v = x[:nq], x[nq:]
-        tau = np.zeros(model.nv) if torque is None else torque(t, q, v)
-        return np.concatenate([configuration_rate(model, q, v), body.forward_dynamics(q, v, tau)])
-
-    try:
-        X = dop853(rhs, np.concatenate([q0, v0]), np.asarray(times, float), rtol, atol)
-    except StepFailure as stop:
-        raise SimulationError(f"integration stopped at t = {stop.t:.6g} s (the motion runs away)") from None
-    Q = np.array([normalised(model, q) for q in X[:, :nq]])
-    return Q, X[:, nq:]
+    _, Q, V = integrate(body, q0, v0, times, rtol, atol, torque=torque,
+                        rate=lambda q, v: configuration_rate(model, q, v))
+    return np.array([pin.normalize(model, q) for q in Q]), V
 
 
 def post_capture_state(tree: pin.Model, hit, capture: str, ee_frame_name: str) -> tuple[np.ndarray, np.ndarray]:
