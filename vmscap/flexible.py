@@ -113,9 +113,6 @@ class _Urdf:
     def children(self, link: str) -> list[ET.Element]:
         return [j for j in self.joints if j.find("parent").get("link") == link]
 
-    def parent_joint(self, link: str) -> ET.Element:
-        return next(j for j in self.joints if j.find("child").get("link") == link)
-
     def arm_links(self, ee_link: str) -> list[str]:
         """The links of the revolute joints between the base (the third movable joint's child) and
         the end-effector, from the base outwards."""
