@@ -76,7 +76,8 @@ class Multibody:
                 i = model.joints[model.getJointId(name)].idx_v
                 self._K[i], self._D[i] = k, d
         self.has_springs = bool(np.any(self._K) or np.any(self._D))
-        self._blocks: dict = {}
+        self._blocks: dict = {}  # actuated set -> _Block
+        self._workspaces: dict = {}  # (batch size, actuated set) -> arrays of actuated_inverse_dynamics_many
         self._parallel = None  # a ModelPool, made on the first batch
 
     @property
@@ -103,10 +104,11 @@ class Multibody:
         springs' K q + D q-dot of flexible links (eq. 4.65)."""
         q, v = np.asarray(q, float), np.asarray(v, float)
         C = pin.nonLinearEffects(self._model, self._data, q, v).copy()
-        return C + self._K * q + self._D * v if self.has_springs else C
+        return C - self.spring_force(q, v) if self.has_springs else C
 
     def spring_force(self, q, v) -> np.ndarray:
-        """-K q - D q-dot: the springs' generalized force (zero for rigid links)."""
+        """-K q - D q-dot: the springs' generalized force (zero for rigid links); q, v one state
+        or rows of states."""
         return -(self._K * np.asarray(q, float) + self._D * np.asarray(v, float))
 
     def elastic_energy(self, q) -> float:
@@ -153,7 +155,7 @@ class Multibody:
         the flexible links' springs out (TAU is then the whole generalized force)."""
         out = np.empty((len(Q), self.nv)) if out is None else out
         if springs and self.has_springs:
-            TAU = TAU - (self._K * Q + self._D * V)
+            TAU = TAU + self.spring_force(Q, V)
         # C-ordered (N, nv) rows are Fortran-ordered (nv, N) columns for Eigen: no copies
         pin.abaInParallel(THREADS, self._pool(), _columns(Q), _columns(V), _columns(TAU), out.T)
         return out
@@ -163,11 +165,11 @@ class Multibody:
         unit forces and rest (M^-1 e_j, no bias), the free accelerations from ABA at zero force."""
         N, k = len(Q), len(actuated)
         key = (N, actuated)
-        work = self._blocks.get(key)
+        work = self._workspaces.get(key)
         if work is None:  # per state: (q, v, 0), then (q, 0, e_j) for each actuated j
             Ts = np.zeros((N, k + 1, self.nv))
             Ts[:, np.arange(1, k + 1), list(actuated)] = 1.0
-            work = self._blocks[key] = (np.empty_like(Ts), np.zeros_like(Ts), Ts.reshape(-1, self.nv),
+            work = self._workspaces[key] = (np.empty_like(Ts), np.zeros_like(Ts), Ts.reshape(-1, self.nv),
                                         np.empty((N * (k + 1), self.nv)), list(actuated))
         Qs, Vs, Ts, out, rows = work
         Qs[:] = Q[:, None, :]
