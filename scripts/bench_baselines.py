@@ -21,7 +21,7 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import oracles  # noqa: E402
 
-from vmscap.control import reduced_dynamics  # noqa: E402
+from vmscap.engine import reduced_dynamics  # noqa: E402
 
 
 def params(sc, mass: float | None = None) -> oracles.Params:
@@ -125,7 +125,7 @@ def _num(values) -> str:
 
 def tree_info(sc, mass: float):
     """Joint kinds, placements and inertias of the welded post-capture tree of a satellite mass."""
-    model = sc.with_satellite(mass=mass).captured("weld").tree._model
+    model = sc.with_satellite(mass=mass).captured("weld").tree.pinocchio_model
     rows = []
     for i in range(1, model.njoints):
         inertia = model.inertias[i]

@@ -37,7 +37,7 @@ CASES = [
     ("missing key", SIM1.replace("satellite_velocity", "#satellite_velocity"), None, ["impact"]),
     ("invalid TOML", SIM1.replace("[vms]", "[vms"), None, ["impact"]),
     ("URDF missing", SIM1.replace("vms_planar.urdf", "nowhere.urdf"), None, ["impact"]),
-    ("URDF outside the allowed folders", SIM1.replace(f'"{MODELS}/vms_planar.urdf"', '"/etc/passwd"'), None, ["impact"]),
+    ("a file named as the URDF that is none", SIM1.replace(f'"{MODELS}/vms_planar.urdf"', '"/etc/passwd"'), None, ["impact"]),
     ("end-effector frame missing", SIM1.replace('ee_frame = "ee"', 'ee_frame = "gripper"'), None, ["impact"]),
     ("satellite not touching the end-effector", SIM1.replace("satellite_velocity = [1.0, 0.0, 0.01]", "satellite_velocity = [1.0, 0.0, 0.01]\nsatellite_position = [0.0, 0.0, 0.0]"), None, ["impact"]),
     ("unknown actuated coordinate", SIM1.replace('actuated = ["theta0", "q1", "q2"]', 'actuated = ["theta0", "elbow"]'), None, ["simulate"]),

@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from vmscap.batch import Cases, run_cases
-from vmscap.control import reduced_dynamics
+from vmscap.engine import reduced_dynamics
 from vmscap.errors import UserError
 from vmscap.rk import dop853
 

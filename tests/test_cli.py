@@ -130,8 +130,13 @@ BAD_OPTIONS = {
     "duration option": (["simulate", "--duration", "0"], ["--duration", "> 0"]),
     "duration not a number": (["simulate", "--duration", "ten"], ["--duration", "ten"]),
     "unknown option": (["impact", "--colour", "red"], ["--colour"]),
-    "no command": ([], ["command"]),
 }
+
+
+def test_vmscap_alone_prints_its_usage(capsys):
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    assert "usage: vmscap" in out and all(c in out for c in ("impact", "simulate", "identify", "sweep", "replay"))
 
 
 @pytest.mark.parametrize("name", sorted(BAD_OPTIONS))

@@ -16,7 +16,7 @@ from conftest import SCENARIOS, assert_one_line_error
 import vmscap
 from vmscap.cli import main
 from vmscap.config import ControlSpec
-from vmscap.control import reduced_dynamics
+from vmscap.engine import reduced_dynamics
 
 ARM = ("theta0", "q1", "q2")
 
@@ -165,7 +165,7 @@ def test_no_control_runs_free(capsys):
 
 
 BAD_CONTROL = {
-    "unknown coordinate": (["--actuated", "theta0,elbow"], ["control.actuated", "elbow", "not a VMS coordinate"]),
+    "unknown coordinate": (["--actuated", "theta0,elbow"], ["control.actuated", "elbow", "not a VMS joint"]),
     "kp zero": (["--kp", "0"], ["--kp", "> 0"]),
     "kp negative": (["--kp", "-1"], ["--kp", "> 0"]),
     "xi negative": (["--damping-ratio", "-0.5"], ["--damping-ratio", ">= 0"]),
@@ -187,7 +187,7 @@ def test_bad_control_input(name, capsys):
 @pytest.mark.parametrize("table, words", [
     ('actuated = ["q3"]', ["control.actuated", "q3"]),
     ('actuated = []', ["control.actuated", "non-empty"]),
-    ('kp = 1.0', ["control.actuated", "missing"]),
+    ('actuated = []\nkp = 1.0', ["control.actuated", "non-empty"]),
     ('actuated = ["q1"]\nkp = -2.0', ["control.kp", "> 0"]),
     ('actuated = ["q1", "q2"]\nkp = [1.0]', ["control.kp", "one value per actuated"]),
     ('actuated = ["q1"]\ndamping_ratio = -1', ["control.damping_ratio", ">= 0"]),

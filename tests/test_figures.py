@@ -41,24 +41,28 @@ def runs():
     return sc, free, ctl
 
 
-def _png(path):
+def _png(figure, path):
+    """A figure function returns its figure and writes a PNG where told."""
+    from matplotlib.figure import Figure
+
+    assert isinstance(figure, Figure)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_figure_functions(runs, drawn, tmp_path):
     sc, free, ctl = runs
-    _png(figures.plot_coordinates(free, tmp_path / "a.png"))
+    _png(figures.plot_coordinates(free, tmp_path / "a.png"), tmp_path / "a.png")
     assert drawn[-1] == (5, [1] * 5)
-    _png(figures.plot_coordinates(ctl, tmp_path / "b.png", ["0.5", "1"]))
+    _png(figures.plot_coordinates(ctl, tmp_path / "b.png", ["0.5", "1"]), tmp_path / "b.png")
     assert drawn[-1] == (5, [2] * 5)
-    _png(figures.plot_torques(ctl, tmp_path / "c.png"))
+    _png(figures.plot_torques(ctl, tmp_path / "c.png"), tmp_path / "c.png")
     assert drawn[-1] == (3, [2] * 3)
-    _png(figures.plot_configuration(sc.system, [free, ctl[0]], tmp_path / "d.png"))
+    _png(figures.plot_configuration(sc.system, [free, ctl[0]], tmp_path / "d.png"), tmp_path / "d.png")
     assert drawn[-1][0] == 2 and all(n == 5 for n in drawn[-1][1])  # arm and centre, twice, and the path
     t = np.linspace(0, 1, 11)
-    _png(figures.plot_curves(t, {"a": {"x": t, "y": t**2}, "b": {"x": t}, "c": {"z": -t}}, tmp_path / "e.png", "y", "T"))
+    _png(figures.plot_curves(t, {"a": {"x": t, "y": t**2}, "b": {"x": t}, "c": {"z": -t}}, tmp_path / "e.png", "y", "T"), tmp_path / "e.png")
     assert drawn[-1] == (3, [2, 1, 1])
-    _png(figures.plot_versus_guess([1, 2, 3], {"m": [1, 2, 3], "n": [3, 2, 1]}, tmp_path / "f.png", "y", "T", reference=2))
+    _png(figures.plot_versus_guess([1, 2, 3], {"m": [1, 2, 3], "n": [3, 2, 1]}, tmp_path / "f.png", "y", "T", reference=2), tmp_path / "f.png")
     assert drawn[-1] == (1, [3])
 
 

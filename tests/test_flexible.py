@@ -32,11 +32,12 @@ def with_rigidity(sc, EI):
 def test_elastic_coordinates_and_springs_are_the_modes(flex):
     """w_i = W_i(l) Q_i at each link's tip; the spring K_ii / W_i(l)^2 makes 1/2 k w^2 = (4.61)."""
     from vmscap.modes import link_beams, modes
-    from vmscap.engine import PlanarVMS
-    from vmscap.models import build_vms
+    from vmscap.engine import VMS
+    from vmscap.kinematics import PLANE
+    from vmscap.model import build_vms
 
     assert flex.vms.coordinate_names == ("x_b", "y_b", "theta0", "q1", "w1_1", "q2", "w2_1")
-    rigid = PlanarVMS(build_vms(flex.spec.vms.urdf, "ee", FLEX))
+    rigid = VMS(build_vms(flex.spec.vms, PLANE, FLEX))
     for i, beam in enumerate(link_beams(rigid, flex.satellite, flex.spec.flexible), start=1):
         m = modes(beam, 1)
         k, _ = flex.vms.built.springs[f"w{i}_1"]
@@ -156,7 +157,7 @@ def test_segments_vms_keeps_the_rigid_mass_and_momentum(flex):
     sc = vmscap.Scenario.from_spec(replace(flex.spec, flexible=replace(flex.spec.flexible, model="segments", segments=n)))
     assert sc.vms.nv == 5 + 2 * n and len(sc.vms.built.springs) == 2 * n
     rigid = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
-    mass = lambda vms: sum(vms._model.inertias[j].mass for j in range(vms._model.njoints))  # noqa: E731
+    mass = lambda vms: sum(vms.pinocchio_model.inertias[j].mass for j in range(vms.pinocchio_model.njoints))  # noqa: E731
     assert mass(sc.vms) == pytest.approx(mass(rigid.vms), rel=1e-12)
     hit = sc.impact("weld")
     assert np.allclose(hit.linear_momentum.after, hit.linear_momentum.before, atol=1e-9 * 3000)

@@ -107,9 +107,9 @@ def test_fuzzed_trajectory_csv(data, tmp_path_factory):
     from vmscap.scenario import Scenario
     from vmscap.trajectory import read_csv
 
-    names = Scenario.load().vms.coordinate_names
+    scenario = Scenario.load()
     with mutated_file(data, _trajectory_text(tmp_path_factory), "t.csv") as (_, path):
-        parse_or_one_line_error(lambda: read_csv(path, names))
+        parse_or_one_line_error(lambda: read_csv(path, scenario))
 
 
 _CACHE = {}

@@ -12,12 +12,26 @@ BASE = (SCENARIOS / "thesis_sim1.toml").read_text()
 
 
 @pytest.mark.parametrize("target", ["/etc/passwd", "../../../../../../etc/passwd", "/proc/self/environ"])
-def test_scenario_paths_are_confined(target, tmp_path, capsys):
+def test_a_file_the_user_names_that_is_no_urdf_is_a_one_line_error(target, tmp_path, capsys):
+    """The files a scenario names are the user's (anywhere, absolute or relative to it); what is
+    not a URDF is read as data and refused in one line, its text never shown."""
     (tmp_path / "sub").mkdir()
     path = tmp_path / "sub" / "s.toml"
-    path.write_text(BASE.replace('"../vms_planar.urdf"', f'"{target}"'))
+    path.write_text(BASE.replace('"../vms_planar.urdf"', f'"{target}"').replace(
+        '"../satellite_disk.urdf"', f'"{ROOT / "models" / "satellite_disk.urdf"}"'))
     code = main(["impact", str(path)])
-    assert_one_line_error(code, *capsys.readouterr(), ["vms.urdf", target, "refused"])
+    out, err = capsys.readouterr()
+    assert_one_line_error(code, out, err, [target.rsplit("/", 1)[-1], "URDF"])
+    assert "root:" not in err
+
+
+def test_a_copy_of_a_shipped_scenario_elsewhere_loads(tmp_path):
+    """A scenario names its URDFs relative to itself or absolutely, wherever it lives."""
+    import vmscap
+
+    path = tmp_path / "mine.toml"
+    path.write_text(BASE.replace('"../', f'"{ROOT / "models"}/'))
+    assert vmscap.Scenario.load(path).impact().capture == "weld"
 
 
 @pytest.mark.parametrize("mesh", ["/etc/passwd", "../../../../etc/passwd", "file:///etc/passwd",

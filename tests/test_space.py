@@ -12,9 +12,11 @@ import pytest
 from conftest import SCENARIOS, assert_one_line_error
 import vmscap
 from vmscap.cli import main
+from vmscap.config import ControlSpec
 from vmscap.engine import Multibody
-from vmscap.space import Scenario3D
-from vmscap.space.scenario import ROWS
+from vmscap.errors import NotIdentifiable
+from vmscap.identify import identify, simulate_measurements
+from vmscap.inertia import BodyInertia
 
 ARMS = {"panda": SCENARIOS / "panda_capture.toml", "ur5": SCENARIOS / "ur5_capture.toml"}
 
@@ -25,13 +27,13 @@ def scene(request):
 
 
 def test_arms_load_with_fingers_locked(scene):
-    assert isinstance(scene, Scenario3D)
-    names = scene.vms.coordinate_names
+    assert not scene.kinematics.planar
+    names = scene.vms.joint_names
     assert names[0] == "spacecraft" and not any("finger" in n for n in names)
     assert scene.vms.nv == 6 + len(names) - 1 and scene.vms.nq == scene.vms.nv + 1
     # the satellite is placed with its grapple frame on the end-effector frame
     pos_ee, rot_ee = scene.system.frame_placement(scene.system.ee_frame, scene.q0)
-    pos_g, rot_g = scene.system.frame_placement(scene.system.grapple_frame, scene.q0)
+    pos_g, rot_g = scene.system.frame_placement(scene.system.contact_frame, scene.q0)
     assert np.allclose(pos_ee, pos_g, atol=1e-12) and np.allclose(rot_ee, rot_g, atol=1e-12)
 
 
@@ -46,9 +48,9 @@ def test_impact_keeps_6d_momentum_and_obeys_the_constraint(scene, capture, e):
     if e == 1.0:
         assert abs(loss) <= 1e-10 * hit.kinetic_energy.before
     # Newton's law on the constrained rows: relative twist after = -e x before
-    J = scene.system.constraint_jacobian(scene.q0, ROWS[capture])
+    J = scene.system.constraint_jacobian(scene.q0, scene.kinematics.constrained[capture])
     before = J @ scene.v0
-    after = J @ np.concatenate([hit.vms_velocity, hit.satellite_velocity])
+    after = J @ hit.velocity
     assert np.allclose(after, -e * before, atol=1e-10 * np.abs(before).max())
     assert np.abs(before).max() > 1e-3  # the satellite does hit
 
@@ -57,7 +59,7 @@ def test_plastic_energy_loss_is_the_constraint_s_closed_form(scene):
     """1/2 g^T (J M^-1 J^T)^-1 g with g = J v-: the energy a plastic impulse removes (M from CRBA)."""
     for capture in ("weld", "hinge"):
         hit = scene.impact(capture, 0.0)
-        J = scene.system.constraint_jacobian(scene.q0, ROWS[capture])
+        J = scene.system.constraint_jacobian(scene.q0, scene.kinematics.constrained[capture])
         M = scene.system.mass_matrix(scene.q0)
         g = J @ scene.v0
         expected = 0.5 * g @ np.linalg.solve(J @ np.linalg.solve(M, J.T), g)
@@ -67,7 +69,7 @@ def test_plastic_energy_loss_is_the_constraint_s_closed_form(scene):
 def _free_floating_states(body: Multibody, q, v, torques, dt=1e-4, steps=2000):
     """RK4 on the configuration manifold (pin.integrate) of a free-floating system under joint
     torques only: its momentum stays zero if it starts at zero."""
-    model = body._model
+    model = body.pinocchio_model
     states = []
     f = lambda q, v, tau: body.forward_dynamics(q, v, tau)  # noqa: E731
     for k in range(steps):
@@ -110,7 +112,7 @@ def test_generalized_jacobian_maps_joint_rates_to_the_end_effector_twist(scene):
     v = _at_rest_momentum(body, q, 0.2 * rng.normal(size=n_arm), slice(0, 6))
     gains = rng.normal(size=n_arm)
     tau = lambda t: np.concatenate([np.zeros(6), 5.0 * gains * np.cos(3 * t)])  # noqa: E731
-    frame = scene.vms_model.ee_frame
+    frame = scene.vms.ee_frame
     arm_only = v.copy()
     arm_only[:6] = 0.0
     scale = np.abs(np.concatenate(body.momentum(q, arm_only))).max()  # the momentum the arm alone would have
@@ -159,34 +161,59 @@ def test_bad_3d_input(tmp_path, capsys, change, words):
     assert_one_line_error(code, *capsys.readouterr(), words)
 
 
-def test_impact_command_on_3d_scenarios_and_other_commands_say_not_yet(capsys):
+def test_impact_command_on_3d_scenarios_reports_world_twists(capsys):
+    """The JSON's velocities are world-axis twists, as the scenario gives them: the satellite's
+    before the impact is the scenario's satellite_twist, whatever its orientation."""
     import json
 
     assert main(["impact", str(ARMS["ur5"]), "--capture", "hinge", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["capture"] == "hinge" and len(out["vms_velocity"]) == 12 and len(out["satellite_velocity"]) == 6
+    given = vmscap.Scenario.load(ARMS["ur5"]).spec.initial.satellite_velocity
+    assert np.allclose(out["satellite_velocity_before"], given, rtol=0, atol=1e-15)
+    assert np.allclose(out["vms_velocity_before"], 0.0)
     code = main(["modes", str(ARMS["panda"])])
-    assert_one_line_error(code, *capsys.readouterr(), ["3D scenario", "vmscap modes"])
+    assert_one_line_error(code, *capsys.readouterr(), ["3D scenario", "planar only"])
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["simulate", "--kp", "0"], ["--kp = 0.0", "expected a number > 0"]),
+    (["simulate", "--kp", "-1"], ["--kp = -1.0", "expected a number > 0"]),
+    (["simulate", "--damping-ratio", "-0.5"], ["--damping-ratio = -0.5", "expected a number >= 0"]),
+    (["impact", "--capture", "pinv"], ["--capture = 'pinv'", "planar only"]),
+    (["impact", "--restitution", "2"], ["--restitution = 2.0", "[0, 1]"]),
+    (["simulate", "--guess-mass", "-3"], ["--guess-mass = -3.0", "> 0"]),
+])
+def test_3d_options_are_checked_as_the_plane_s(capsys, argv, words):
+    code = main([argv[0], str(ARMS["panda"]), *argv[1:], "--json"])
+    assert_one_line_error(code, *capsys.readouterr(), words)
+
+
+def test_restitution_option_reaches_the_3d_impact(capsys):
+    import json
+
+    assert main(["impact", str(ARMS["panda"]), "--restitution", "0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["restitution"] == 0.5
+    full = vmscap.Scenario.load(ARMS["panda"]).impact(restitution=0.0).energy_loss
+    assert out["energy_loss"] == pytest.approx(0.75 * full, rel=1e-9)  # loss(e) = (1 - e^2) loss(0)
 
 
 @pytest.mark.parametrize("capture", ["weld", "hinge"])
 def test_free_post_capture_motion_keeps_6d_momentum_and_energy(scene, capture):
     """10 s after the capture, on the quaternion manifold: momentum and energy to 1e-9, and they
     start where the impact left them."""
-    from vmscap.space.motion import simulate3d
-
-    t, Q, V, tree, hit = simulate3d(scene, capture, duration=10.0, rtol=1e-12, atol=1e-14)
-    lin0, ang0 = tree.momentum(Q[0], V[0])
+    traj = scene.simulate(capture, duration=10.0, control=False, rtol=1e-12, atol=1e-14)
+    hit = traj.impact
+    tree = traj.source.dynamics.tree
+    lin0, ang0 = tree.momentum(traj.q[0], traj.v[0])  # the tree's own, against the combined model's
     assert np.allclose(lin0, hit.linear_momentum.after, atol=1e-12 * np.abs(lin0).max())
     assert np.allclose(ang0, hit.angular_momentum.after, atol=1e-12 * np.abs(ang0).max())
-    assert tree.kinetic_energy(Q[0], V[0]) == pytest.approx(hit.kinetic_energy.after, rel=1e-12)
-    momenta = [tree.momentum(q, v) for q, v in zip(Q, V)]
-    for part in (0, 1):
-        m = np.array([mm[part] for mm in momenta])
+    assert tree.kinetic_energy(traj.q[0], traj.v[0]) == pytest.approx(hit.kinetic_energy.after, rel=1e-12)
+    for m in (traj.linear_momentum, traj.angular_momentum):
         assert np.ptp(m, axis=0).max() <= 1e-9 * np.abs(m[0]).max()
-    energy = np.array([tree.kinetic_energy(q, v) for q, v in zip(Q, V)])
-    assert np.ptp(energy) <= 1e-9 * energy[0]
-    assert np.ptp(Q[:, 7:], axis=0).max() > 1e-2  # the arm does move
+    assert np.ptp(traj.kinetic_energy) <= 1e-9 * traj.kinetic_energy[0]
+    assert np.ptp(traj.p[:, 7:], axis=0).max() > 1e-2  # the arm does move
 
 
 @pytest.mark.parametrize("capture", ["weld", "hinge"])
@@ -195,14 +222,14 @@ def test_computed_torque_on_a_real_arm_with_the_base_free(scene, capture):
     free-flying base unactuated: each joint's error obeys e'' + 2 e' + e = 0 (K_p = 1, xi = 1), and the
     joint torques, internal, keep the linear momentum."""
     from vmscap.control import error_response
-    from vmscap.space.motion import simulate3d
 
-    t, Q, V, tree, hit = simulate3d(scene, capture, duration=10.0, control={"kp": 1.0, "damping_ratio": 1.0})
+    traj = scene.simulate(capture, duration=10.0, control=ControlSpec(kp=1.0, damping_ratio=1.0))
     n = scene.vms.nv - 6
-    error = Q[:, 7:7 + n] - scene.q0[7:7 + n]
-    expected = np.column_stack([error_response(0.0, V[0, 6 + i], 1.0, 2.0, t) for i in range(n)])
+    assert traj.actuated == scene.vms.arm_joints and len(traj.actuated) == n
+    error = traj.p[:, 7:7 + n] - scene.q0[7:7 + n]
+    expected = np.column_stack([error_response(0.0, traj.v[0, 6 + i], 1.0, 2.0, traj.t) for i in range(n)])
     assert np.abs(error).max() > 1e-2 and np.abs(error - expected).max() <= 1e-6
-    lin = np.array([tree.momentum(q, v)[0] for q, v in zip(Q, V)])
+    lin = traj.linear_momentum
     assert np.ptp(lin, axis=0).max() <= 1e-8 * np.abs(lin[0]).max()
 
 
@@ -225,57 +252,65 @@ def _planar_state(Q, V):
 def test_the_planar_thesis_vms_built_in_3d_is_the_planar_model(capture):
     """Free-flyer base, the thesis's arm and disk: impact velocities and 10 s of free and of
     controlled motion (q1, q2 held, the base free) equal the planar model's to 1e-8."""
-    from vmscap.config import parse_control
-    from vmscap.space.motion import simulate3d
-
-    sc3 = vmscap.Scenario.load(SCENARIOS / "thesis_sim1_3d.toml")
+    sc3 = vmscap.Scenario.load(SCENARIOS / "thesis_sim1_3d.toml").with_simulation(rtol=1e-12, atol=1e-14)
     sc2 = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml").with_simulation(rtol=1e-12, atol=1e-14)
-    arm = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, sc2.spec.path)
-    for control, control3d in ((False, None), (arm, {"kp": 1.0, "damping_ratio": 1.0})):
+    arm = ControlSpec(actuated=("q1", "q2"), kp=1.0, damping_ratio=1.0)
+    for control in (False, arm):
         hit, dyn, _, t, Q2, V2 = sc2.run(capture=capture, control=control)
-        t3, Q3, V3, _, hit3 = simulate3d(sc3, capture, duration=10.0, rtol=1e-12, atol=1e-14, control=control3d)
-        p, pdot = _planar_state(Q3, V3)
+        hit3, dyn3, _, t3, Q3, V3 = sc3.run(capture=capture, control=control, duration=10.0)
+        p, pdot = _planar_state(*dyn3.vms_state(Q3, V3))
         assert np.allclose(pdot[0], hit.vms_velocity, rtol=0, atol=1e-12)
-        p2 = np.array([dyn.vms_state(q, v)[0] for q, v in zip(Q2, V2)])
-        pdot2 = np.array([dyn.vms_state(q, v)[1] for q, v in zip(Q2, V2)])
+        p2, pdot2 = dyn.vms_state(Q2, V2)
         assert np.abs(p - p2).max() <= 1e-8 and np.abs(pdot - pdot2).max() <= 1e-8
 
 
-GUESS = pin.Inertia(300.0, np.zeros(3), np.diag([150.0, 80.0, 200.0]))  # the controller's: wrong in all ten
+#: Where the fit starts: an inertia wrong in all ten parameters (the controller holds 300 kg).
+START = BodyInertia(300.0, np.zeros(3), np.diag([150.0, 80.0, 200.0]))
+GUESS_MASS = 300.0
 
 
 def _truth(sc):
-    return np.concatenate([sc.satellite.model.inertias[1].toDynamicParameters(), sc.satellite_twist])
+    return np.concatenate([sc.satellite.inertia.dynamic_parameters(), sc.satellite_twist])
 
 
 def test_identification_recovers_the_10_inertial_parameters_and_the_twist(scene):
-    """Noise-free arm joint angles over 10 s, the controller holding a guess wrong in every
-    parameter, the fit starting from that guess and a satellite at rest: mass to 0.1 %, inertia
-    tensor to 1 % (Frobenius), twist to 0.1 %, every parameter identifiable (a tumbling
-    satellite excites all ten)."""
-    from vmscap.space.identify import identify3d, measure3d
-
-    t, Y = measure3d(scene, GUESS)
-    est = identify3d(scene, t, Y, GUESS)
-    true = scene.satellite.model.inertias[1]
-    assert all(est.identifiable.values())
+    """Noise-free arm joint angles over 10 s, the controller holding 300 kg (the truth: 460), the fit
+    started from a satellite at rest, from the controller's model and from an inertia wrong in
+    every parameter: mass to 0.1 %, inertia tensor to 1 % (Frobenius), twist to 0.1 %, every
+    parameter identifiable (a tumbling satellite excites all ten). The lowest minimum wins: from
+    START alone the fit may end in another; `details["starts"]` shows each start's."""
+    meas = simulate_measurements(scene, GUESS_MASS)
+    est = identify(scene, meas, GUESS_MASS, starts=[START])
+    assert len(est.details["starts"]) == 2
+    true = scene.satellite.inertia
+    assert all(est.to_dict()["identifiable"].values()) and all(est.velocity.observable.values())
     assert abs(est.inertia.mass - true.mass) <= 1e-3 * true.mass
-    assert np.linalg.norm(est.inertia.inertia - true.inertia) <= 1e-2 * np.linalg.norm(true.inertia)
-    assert np.linalg.norm(est.inertia.lever - true.lever) <= 1e-3 * np.linalg.norm(true.lever)
-    assert np.linalg.norm(est.theta[10:] - scene.satellite_twist) <= 1e-3 * np.linalg.norm(scene.satellite_twist)
+    assert np.linalg.norm(est.inertia.rotational - true.rotational) <= 1e-2 * np.linalg.norm(true.rotational)
+    assert np.linalg.norm(est.inertia.com - true.com) <= 1e-3 * np.linalg.norm(true.com)
+    twist = np.array(est.velocity.values)
+    assert np.linalg.norm(twist - scene.satellite_twist) <= 1e-3 * np.linalg.norm(scene.satellite_twist)
 
 
 def test_identification_with_noise_gives_intervals_that_hold_the_truth():
     """sigma = 1e-3 rad on the panda's joints: every parameter within 3 of its standard deviations
     (offline, seeds 0-2: all 16 within 1.96)."""
-    from vmscap.space.identify import identify3d, measure3d
-
     sc = vmscap.Scenario.load(ARMS["panda"])
-    t, Y = measure3d(sc, GUESS, noise=1e-3, seed=1)
-    est = identify3d(sc, t, Y, GUESS)
-    z = (est.theta - _truth(sc)) / est.std
+    meas = simulate_measurements(sc, GUESS_MASS, noise=1e-3, seed=1)
+    est = identify(sc, meas, GUESS_MASS, starts=[START])
+    out = est.to_dict()
+    theta = np.array(out["inertial_parameters"] + out["satellite_velocity"])
+    std = np.array(out["inertial_parameters_std"] + out["satellite_velocity_std"])
+    z = (theta - _truth(sc)) / std
     assert np.all(np.isfinite(z)) and np.abs(z).max() < 3.0
-    assert 0 < est.std[0] < 0.1 * est.theta[0]  # a real interval: a few per cent of the mass
+    assert 0 < est.mass_std < 0.1 * est.mass  # a real interval: a few per cent of the mass
+
+
+def test_mass_and_twist_of_a_3d_satellite(scene):
+    """The planar question in space: the mass (its shape known) and the twist, from the joints."""
+    meas = simulate_measurements(scene, GUESS_MASS)
+    est = identify(scene, meas, GUESS_MASS, parameters="mass")
+    assert est.mass == pytest.approx(scene.satellite.mass, rel=1e-6)
+    assert np.allclose(est.velocity.values, scene.satellite_twist, rtol=0, atol=1e-6)
 
 
 def test_simulate_command_on_a_3d_scenario_with_replay(tmp_path, capsys):
@@ -294,6 +329,8 @@ def test_simulate_command_on_a_3d_scenario_with_replay(tmp_path, capsys):
     header = (tmp_path / "out" / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[:8] == ["t", "spacecraft_x", "spacecraft_y", "spacecraft_z", "spacecraft_qx", "spacecraft_qy",
                           "spacecraft_qz", "spacecraft_qw"] and "panda_joint7_dot" in header
+    assert (tmp_path / "out" / "coordinates.png").stat().st_size > 10_000
+    assert out["coordinates"][0] == "spacecraft_x" and len(out["coordinates"]) == len(out["final_vms_position"])
     text = html.read_text()
     assert "panda" in text and len(text) > 1_000_000  # the arm's meshes are in the file
 
@@ -310,15 +347,13 @@ def test_replay_command_reads_a_3d_trajectory(tmp_path, capsys):
     code = main(["replay", str(tmp_path / "trajectory.csv"), str(SCENARIOS / "thesis_sim1_3d.toml"), "--out",
                  str(tmp_path / "x.html")])
     assert_one_line_error(code, *capsys.readouterr(), ["not this scenario's"])
+    assert not (tmp_path / "x.html").exists()
 
 
 def test_a_satellite_at_rest_tells_nothing_of_its_inertia():
-    """No relative motion, no information: every inertial parameter comes out not identifiable
-    (a null direction of the sensitivities), not as a number that looks like one."""
-    from vmscap.space.identify import identify3d, measure3d
-
-    sc = vmscap.Scenario.load(ARMS["ur5"]).with_satellite(twist=np.zeros(6))
-    t, Y = measure3d(sc, GUESS, duration=2.0)
-    est = identify3d(sc, t, Y, GUESS)
-    assert not any(est.identifiable[p] for p in ("m", "I_xx", "I_yy", "I_zz"))
-    assert np.all(np.isnan(est.std[:10]))
+    """No relative motion, no information: the inertia is not identifiable (a null direction of the
+    sensitivities), and the fit says so instead of giving a number that looks like one."""
+    sc = vmscap.Scenario.load(ARMS["ur5"]).with_satellite(velocity=np.zeros(6)).with_simulation(duration=2.0)
+    meas = simulate_measurements(sc, GUESS_MASS)
+    with pytest.raises(NotIdentifiable):
+        identify(sc, meas, GUESS_MASS, starts=[START], resolution=1e-12)

@@ -6,16 +6,20 @@ Pinocchio is the multibody engine; the VMS and the satellite are URDF models. St
 
 from .errors import NotIdentifiable, ScenarioError, UserError, VmscapError
 from .impact import BeforeAfter, ImpactResult
-from .models import default_scenario, models_dir
+from .inertia import BodyInertia
+from .paths import default_scenario, models_dir
 from .scenario import Scenario
+from .scenario import Run
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
 
 __all__ = [
     "BeforeAfter",
+    "BodyInertia",
     "ImpactResult",
     "NotIdentifiable",
+    "Run",
     "Scenario",
     "ScenarioError",
     "Trajectory",

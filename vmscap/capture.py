@@ -1,24 +1,153 @@
 """Post-capture dynamics, one class per capture model: M(q) q-ddot + C(q, q-dot) = tau.
 
-After the impact the arm and the satellite move as one system. Each model here says what its
-coordinates q are, gives M and C in them, and maps (q, q-dot) back to the VMS's (p, p-dot) and the
-satellite's (psi, psi-dot) for output.
+After the impact the arm and the satellite move as one system. Each model says what its
+coordinates q are, gives M and C in them, and maps (q, q-dot) back to the VMS's state and the
+satellite's (its pose and generalized velocity) for output: the `PostCapture` protocol.
 
-- `PinvCapture` (the thesis, eqs. 4.14-4.19, 4.21): q = p. The satellite's pose is tied to the
-  end-effector, theta_O = theta_EE + pi - gamma (4.21), and its velocity is psi-dot = J_O^+ J p-dot
-  (4.14). M' and C' follow (4.19).
-- `TreeCapture` for ``weld`` (q = p) and ``hinge`` (q = (p, phi)): the satellite is a body of one
-  Pinocchio tree (see `models.captured_tree`), whose M is the constrained system's.
+- `TreeCapture` for ``weld`` (q = q_vms) and ``hinge`` (q = (q_vms, the hinge's)), plane and space
+  alike: the satellite is a body of one Pinocchio tree (`model.captured_tree`), whose M is the
+  constrained system's.
+- `PinvCapture` (the thesis, eqs. 4.14-4.19, 4.21; the plane only): q = p. The satellite's pose is
+  tied to the end-effector, theta_O = theta_EE + pi - gamma (4.21), and its velocity is
+  psi-dot = J_O^+ J p-dot (4.14). M' and C' follow (4.19).
 """
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
-from .control import reduced_dynamics
-from .engine import Multibody, PlanarVMS, Satellite, yaw
+from .engine import Multibody, Satellite, VMS, reduced_dynamics
 from .impact import ImpactResult
-from .models import captured_tree
+from .kinematics import quaternion_of
+from .model import captured_tree
+
+
+class PostCapture(Protocol):
+    """What the simulation, the controller and the identification need of a post-capture model."""
+
+    capture: str
+    nq: int
+    nv: int
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]: ...
+
+    def joint_index(self, name: str) -> tuple[int, int]: ...
+
+    def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def mass_matrix(self, q) -> np.ndarray: ...
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray: ...
+
+    def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray: ...
+
+    def configuration_rate(self, q, v) -> np.ndarray: ...
+
+    def normalize(self, q) -> np.ndarray: ...
+
+    def vms_state(self, q, v) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def satellite_state(self, q, v) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def state_from(self, q_vms, v_vms, q_sat, v_sat) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class TreeCapture:
+    """``weld`` or ``hinge``: the captured satellite as a body of one Pinocchio tree."""
+
+    def __init__(self, vms: VMS, satellite: Satellite, q_vms0, q_sat0, capture: str):
+        model, frame = captured_tree(vms.built, satellite.built, np.asarray(q_vms0, float),
+                                     np.asarray(q_sat0, float), capture, vms.kinematics)
+        self.capture = capture
+        self.vms, self.satellite = vms, satellite
+        self.kinematics = vms.kinematics
+        self.tree = Multibody(model, vms.built.springs)
+        self._frame = frame
+        self._nq, self._nv = vms.nq, vms.nv
+        self.nq, self.nv = self.tree.nq, self.tree.nv
+        # the satellite body's rotation relative to the end-effector frame at capture: the hinge's
+        # rotation is R_ee^T R_sat offset^T afterwards (state_from)
+        ee_rot = vms.frame_placement(vms.ee_frame, q_vms0)[1]
+        self._offset = ee_rot.T @ self.kinematics.rotation(np.asarray(q_sat0, float))
+
+    def _neutral(self, q_vms) -> np.ndarray:
+        """q_vms with the hinge at its identity (phi = 0, or the unit quaternion)."""
+        extra = np.zeros(self.nq - self._nq)
+        if extra.size == 4:
+            extra[3] = 1.0
+        return np.concatenate([q_vms, extra])
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return self.tree.coordinate_names
+
+    @property
+    def velocity_names(self) -> tuple[str, ...]:
+        return self.tree.velocity_names
+
+    def joint_index(self, name: str) -> tuple[int, int]:
+        return self.tree.joint_index(name)
+
+    def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]:
+        q_vms, q_sat = hit.vms_position, hit.satellite_position
+        n = self._nv
+        return self.state_from(q_vms, hit.velocity[:n], q_sat, hit.velocity[n:])
+
+    def state_from(self, q_vms, v_vms, q_sat, v_sat) -> tuple[np.ndarray, np.ndarray]:
+        """This model's (q, v) for a state of VMS and satellite: q_vms, v_vms, and for the hinge
+        the satellite's rotation and angular velocity relative to the end-effector."""
+        q_vms, v_vms = np.asarray(q_vms, float), np.asarray(v_vms, float)
+        if self.capture != "hinge":
+            return q_vms.copy(), v_vms.copy()
+        ee_rot = self.vms.frame_placement(self.vms.ee_frame, q_vms)[1]
+        sat_rot = self.kinematics.rotation(np.asarray(q_sat, float))
+        relative = ee_rot.T @ sat_rot @ self._offset.T  # the hinge's rotation
+        if self.kinematics.planar:
+            hinge = np.array([np.arctan2(relative[1, 0], relative[0, 0])])
+        else:
+            hinge = quaternion_of(relative)
+        q = np.concatenate([q_vms, hinge])
+        # the hinge's rate: the satellite frame's twist in the tree equals the satellite's own
+        rows = list(self.kinematics.twist_rows)
+        J = self.tree.frame_jacobian(self._frame, q, rows)
+        twist = self.satellite.world_velocity(np.asarray(q_sat, float), np.asarray(v_sat, float))
+        w, *_ = np.linalg.lstsq(J[:, self._nv:], twist - J[:, :self._nv] @ v_vms, rcond=None)
+        return q, np.concatenate([v_vms, w])
+
+    def mass_matrix(self, q) -> np.ndarray:
+        return self.tree.mass_matrix(q)
+
+    def bias(self, q, v) -> np.ndarray:
+        return self.tree.bias(q, v)
+
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        return self.tree.mass_matrix(q), self.tree.bias(q, v)
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        return self.tree.forward_dynamics(q, v, tau)
+
+    def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray:
+        return self.tree.actuated_inverse_dynamics(q, v, actuated, qdd_r)
+
+    def configuration_rate(self, q, v) -> np.ndarray:
+        return self.tree.configuration_rate(q, v)
+
+    def normalize(self, q) -> np.ndarray:
+        return self.tree.normalize(q)
+
+    def vms_state(self, q, v):
+        return np.asarray(q, float)[..., : self._nq], np.asarray(v, float)[..., : self._nv]
+
+    def satellite_state(self, q, v):
+        """The satellite's configuration and generalized velocity (the plane's psi, psi-dot; a
+        free-flyer's pose and LOCAL velocity)."""
+        pos, rot = self.tree.frame_placement(self._frame, q)
+        twist = self.tree.frame_velocity(self._frame, q, v)[list(self.kinematics.twist_rows)]
+        psi = self.kinematics.pose(pos, rot)
+        return psi, self.satellite.local_velocity(psi, twist)
 
 
 def _pinv_rate(A: np.ndarray, A_dot: np.ndarray) -> np.ndarray:
@@ -30,22 +159,31 @@ def _pinv_rate(A: np.ndarray, A_dot: np.ndarray) -> np.ndarray:
 
 class PinvCapture:
     """The thesis's post-capture model, eq. (4.19): M' = M + P^T M_O P, P = J_O^+ J, with the
-    satellite's orientation tied to the end-effector by eq. (4.21)."""
+    satellite's orientation tied to the end-effector by eq. (4.21). The plane only."""
 
     capture = "pinv"
 
-    def __init__(self, vms: PlanarVMS, satellite: Satellite, p0, psi0):
+    def __init__(self, vms: VMS, satellite: Satellite, p0, psi0):
         self.vms, self.satellite = vms, satellite
-        self.coordinate_names = vms.coordinate_names
-        self.nv = vms.nv
+        self.kinematics = vms.kinematics
+        self.nq = self.nv = vms.nv
         # The satellite's contact frame keeps the orientation it had relative to the end-effector
         # at capture (the identity when theta_O comes from eq. 4.20).
         _, ee_rot = vms.frame_placement(vms.ee_frame, p0)
         _, c_rot = satellite.frame_placement(satellite.contact_frame, psi0)
         self._offset = ee_rot.T @ c_rot
 
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return self.vms.coordinate_names
+
+    velocity_names = coordinate_names
+
+    def joint_index(self, name: str) -> tuple[int, int]:
+        return self.vms.joint_index(name)
+
     def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]:
-        return hit.vms_position.copy(), hit.vms_velocity.copy()
+        return np.array(hit.vms_position), np.array(hit.velocity[: self.nv])
 
     def satellite_pose(self, p) -> np.ndarray:
         """psi(p): the contact point on the end-effector, theta_O by eq. (4.21)."""
@@ -89,6 +227,12 @@ class PinvCapture:
         M_r, C_r = reduced_dynamics(*self.dynamics(p, pdot), actuated)
         return M_r @ qdd_r + C_r
 
+    def configuration_rate(self, q, v) -> np.ndarray:
+        return v
+
+    def normalize(self, q) -> np.ndarray:
+        return np.array(q, float)
+
     def _tied_satellite_velocity(self, p, pdot, psi) -> np.ndarray:
         """Time derivative of psi(p) under the tie (4.21): the satellite moves rigidly with the
         end-effector frame. This is what J_O's time derivative needs; it differs from (4.14)."""
@@ -101,9 +245,9 @@ class PinvCapture:
     def vms_state(self, q, v):
         return np.asarray(q, float), np.asarray(v, float)
 
-    def state_from(self, p, pdot, psi, psidot):
+    def state_from(self, q_vms, v_vms, q_sat, v_sat):
         """This model's (q, v) for a state of VMS and satellite (the satellite follows from p)."""
-        return np.asarray(p, float), np.asarray(pdot, float)
+        return np.array(q_vms, float), np.array(v_vms, float)
 
     def satellite_state(self, q, v):
         """psi(p) and the thesis's psi-dot = J_O^+ J p-dot, eq. (4.14)."""
@@ -111,64 +255,10 @@ class PinvCapture:
         return psi, P @ np.asarray(v, float)
 
 
-class TreeCapture:
-    """``weld`` or ``hinge``: the captured satellite as a body of one Pinocchio tree."""
-
-    def __init__(self, vms: PlanarVMS, satellite: Satellite, p0, psi0, capture: str):
-        model, frame = captured_tree(vms.built, satellite.built, np.asarray(p0, float), np.asarray(psi0, float), capture)
-        self.capture = capture
-        self.vms = vms
-        self.tree = Multibody(model, vms.built.springs)
-        self._frame = frame
-        self._n = vms.nv
-        self.coordinate_names = self.tree.coordinate_names
-        self.nv = self.tree.nv
-        # phi = (theta_O - theta_EE) - (its value at capture), for the hinge's coordinate
-        self._spin_offset = float(psi0[2]) - vms.ee_pose(p0)[2]
-
-    def initial_state(self, hit: ImpactResult) -> tuple[np.ndarray, np.ndarray]:
-        q, v = hit.vms_position.copy(), hit.vms_velocity.copy()
-        if self.capture == "hinge":
-            spin = hit.satellite_velocity[2] - self.vms.frame_velocity(self.vms.ee_frame, q, v)[5]
-            q, v = np.append(q, 0.0), np.append(v, spin)
-        return q, v
-
-    def mass_matrix(self, q) -> np.ndarray:
-        return self.tree.mass_matrix(q)
-
-    def bias(self, q, v) -> np.ndarray:
-        return self.tree.bias(q, v)
-
-    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
-        return self.tree.mass_matrix(q), self.tree.bias(q, v)
-
-    def forward_dynamics(self, q, v, tau) -> np.ndarray:
-        return self.tree.forward_dynamics(q, v, tau)
-
-    def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray:
-        return self.tree.actuated_inverse_dynamics(q, v, actuated, qdd_r)
-
-    def vms_state(self, q, v):
-        return np.asarray(q, float)[: self._n], np.asarray(v, float)[: self._n]
-
-    def state_from(self, p, pdot, psi, psidot):
-        """This model's (q, v) for a state of VMS and satellite: p, and for the hinge phi."""
-        q, v = np.asarray(p, float), np.asarray(pdot, float)
-        if self.capture != "hinge":
-            return q, v
-        ee_angle = self.vms.ee_pose(q)[2]
-        phi = (psi[2] - ee_angle - self._spin_offset + np.pi) % (2 * np.pi) - np.pi
-        spin = psidot[2] - self.vms.frame_velocity(self.vms.ee_frame, q, v)[5]
-        return np.append(q, phi), np.append(v, spin)
-
-    def satellite_state(self, q, v):
-        pos, rot = self.tree.frame_placement(self._frame, q)
-        twist = self.tree.frame_velocity(self._frame, q, v)
-        return np.array([pos[0], pos[1], yaw(rot)]), twist[[0, 1, 5]]
-
-
-def captured_dynamics(vms: PlanarVMS, satellite: Satellite, p0, psi0, capture: str):
-    """The post-capture model of a capture model, built at the capture configuration (p0, psi0)."""
+def captured_dynamics(vms: VMS, satellite: Satellite, q_vms0, q_sat0, capture: str) -> PostCapture:
+    """The post-capture model of a capture model, built at the capture configuration."""
     if capture == "pinv":
-        return PinvCapture(vms, satellite, p0, psi0)
-    return TreeCapture(vms, satellite, p0, psi0, capture)
+        if not vms.kinematics.planar:
+            raise ValueError("the thesis's pinv model is planar only")
+        return PinvCapture(vms, satellite, q_vms0, q_sat0)
+    return TreeCapture(vms, satellite, q_vms0, q_sat0, capture)

@@ -1,6 +1,8 @@
 """The `vmscap` command: parse, call the Python API, print JSON or a summary, write files.
 
-User errors print one line on stderr and exit 2; "not identifiable" exits 3; internal errors 1.
+Thin on purpose: every option is checked by the same code that checks a scenario file's values
+(`ScenarioSpec.with_simulation` / `with_control`), in the plane and in space alike. User errors
+print one line on stderr and exit 2; "not identifiable" exits 3; internal errors 1.
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .config import CAPTURE_MODELS
-from .errors import UserError, VmscapError
+from .errors import UserError, VmscapError, one_line
+
+#: Option names of the overrides, for messages.
+LABELS = {"capture": "--capture", "restitution": "--restitution", "duration": "--duration"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -22,20 +25,28 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{self.prog}: {message}")
 
 
-def _common(sub: argparse.ArgumentParser) -> None:
+def _scenario_argument(sub: argparse.ArgumentParser, default: str = "the thesis's Simulation 1") -> None:
     sub.add_argument("scenario", nargs="?", default=None,
-                     help="scenario TOML file (default: the thesis's Simulation 1, shipped with vmscap)")
-    sub.add_argument("--capture", choices=CAPTURE_MODELS, help="capture model (default: the scenario's)")
+                     help=f"scenario TOML file, planar or 3D (default: {default}, shipped with vmscap)")
+
+
+def _common(sub: argparse.ArgumentParser) -> None:
+    _scenario_argument(sub)
+    sub.add_argument("--capture", choices=CAPTURE_MODELS,
+                     help="capture model (default: the scenario's; pinv, the thesis's map, is planar only)")
     sub.add_argument("--restitution", type=float, metavar="E", help="coefficient of restitution in [0, 1] (weld, hinge)")
     sub.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="vmscap", description="Dynamics of a space robot capturing a tumbling satellite.")
     from . import __version__
+    from .identify import METHODS
 
+    parser = _Parser(prog="vmscap", description="Dynamics of a space robot capturing a tumbling satellite: the "
+                     "impact, the motion after it, its control and the satellite's identification, planar "
+                     "(the thesis's) or 3D.", epilog="`vmscap COMMAND --help` lists each command's options.")
     parser.add_argument("--version", action="version", version=f"vmscap {__version__}")
-    subs = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    subs = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
     imp = subs.add_parser("impact", help="velocities, impulse, energy and momenta across the impact")
     _common(imp)
@@ -52,39 +63,43 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write a self-contained HTML animation (meshcat) of the motion; opens with no server")
     ctl = sim.add_argument_group("control (eq. 4.30; default: the scenario's [control] table, if any)")
     ctl.add_argument("--no-control", action="store_true", help="free motion, even if the scenario has [control]")
-    ctl.add_argument("--actuated", type=names, metavar="NAMES", help="actuated coordinates, comma-separated: theta0,q1,q2")
+    ctl.add_argument("--actuated", type=names, metavar="NAMES",
+                     help="actuated joints, comma-separated, e.g. theta0,q1,q2 (default: the arm's joints)")
     ctl.add_argument("--kp", type=float, metavar="KP", help="proportional gain K_p (> 0)")
     ctl.add_argument("--damping-ratio", type=numbers, metavar="XI[,XI...]",
                      help="damping ratio xi >= 0, K_d = 2 xi sqrt(K_p); several values compare runs (Figs 4.5, 4.6)")
     ctl.add_argument("--guess-mass", type=float, metavar="M", help="satellite mass inside the controller, kg (> 0)")
 
-    from .identify import METHODS
-
-    idf = subs.add_parser("identify", help="recover the satellite's mass and pre-impact velocity from joint motion",
-                          description="Identify the satellite's mass and pre-impact velocity from the joint angles "
-                                      "after the capture: simulated from the scenario (plant with its true mass, "
-                                      "controller with --guess-mass), or read from --data.")
-    idf.add_argument("scenario", nargs="?", default=None,
-                     help="scenario TOML with a [control] table (default: the thesis's Simulation 1 with control)")
+    idf = subs.add_parser("identify", help="recover the satellite's mass, velocity (and in 3D inertia) from the joint motion",
+                          description="Identify the satellite after the capture from the measured joint angles: "
+                                      "simulated from the scenario (plant with its true satellite, controller with "
+                                      "--guess-mass), or read from --data.")
+    _scenario_argument(idf, "the thesis's Simulation 1 with control")
     idf.add_argument("--guess-mass", type=float, metavar="M",
                      help="satellite mass inside the controller that ran, kg (default: the scenario's control.guess_mass)")
-    idf.add_argument("--method", default="nonlinear", choices=METHODS, help="identification method (default: nonlinear)")
+    idf.add_argument("--method", default="nonlinear", choices=METHODS, help="identification method (default: nonlinear; "
+                     "the others are the thesis's planar methods)")
+    idf.add_argument("--parameters", choices=("mass", "inertia"),
+                     help="what nonlinear fits besides the twist: the mass (the plane's default) or the 10 inertial "
+                          "parameters (the default in 3D)")
     idf.add_argument("--capture", choices=CAPTURE_MODELS, help="capture model of the data and of the fit (default: the scenario's)")
-    idf.add_argument("--data", type=Path, metavar="FILE", help="measured joint angles, CSV with header t,q1,q2,... (t from 0)")
+    idf.add_argument("--data", type=Path, metavar="FILE", help="measured joint angles, CSV with header t,q1,q2,... (t "
+                     "from 0); a `vmscap simulate` trajectory.csv will do")
     idf.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help="white noise added to simulated data, rad")
-    idf.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the noise")
+    idf.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the noise (an integer >= 0)")
     idf.add_argument("--channels", type=names, metavar="NAMES",
-                     help="simulated channels, e.g. q1,q2 (default: the actuated arm joints) or x_b,y_b,theta0,q1,q2")
+                     help="measured coordinates, e.g. q1,q2 (default: the actuated arm joints) or x_b,y_b,theta0,q1,q2 "
+                          "(base pose channels too); with --data, the file's columns to use")
     idf.add_argument("--points", type=int, default=5, metavar="NP", help="N_p of coupled-discrete (default 5)")
     idf.add_argument("--initial-rates", choices=("data", "fit"), default="data",
                      help="linearised methods: read the rates at t = 0 off the data (the thesis) or fit them")
     idf.add_argument("--resolution", type=float, default=1e-5, metavar="RAD",
-                     help="sensor resolution: motion below 10 x max(noise, resolution) is no information (default 1e-5)")
+                     help="sensor resolution: motion below 6 x max(noise, resolution) is no information (default 1e-5)")
     idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
     idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
     mds = subs.add_parser("modes", help="natural frequencies and mode shapes of the flexible links (§4.2)")
-    mds.add_argument("scenario", help="scenario TOML with a [flexible] table")
+    mds.add_argument("scenario", help="planar scenario TOML with a [flexible] table")
     mds.add_argument("--modes", type=int, metavar="N", help="modes per link (default: the scenario's flexible.modes)")
     mds.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     mds.add_argument("--urdf", type=Path, metavar="FILE",
@@ -105,14 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     rpl = subs.add_parser("replay", help="animate a trajectory CSV in the browser (meshcat)")
     rpl.add_argument("trajectory", type=Path, help="trajectory.csv written by `vmscap simulate --out`")
-    rpl.add_argument("scenario", nargs="?", default=None, help="the scenario that made it (default: Simulation 1)")
+    _scenario_argument(rpl)
     rpl.add_argument("--out", type=Path, metavar="HTML", help="write a self-contained HTML file")
     rpl.add_argument("--serve", action="store_true",
                      help="play it on a live meshcat server bound to 127.0.0.1; prints the URL; Ctrl-C stops it")
     rpl.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     rpl.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
-    rep = subs.add_parser("reproduce", help="the thesis's Tables 6.1 and 6.2, computed again, beside its values")
+    rep = subs.add_parser("reproduce", help="the thesis's Tables 6.1 and 6.2 and figures, computed again, beside its values")
     rep.add_argument("--out", type=Path, required=True, metavar="DIR",
                      help="write index.md, the tables (tables.md, table_6_1.csv, table_6_2.csv) and the figures (PNG)")
     rep.add_argument("--no-figures", action="store_true", help="the tables only")
@@ -124,146 +139,58 @@ def build_parser() -> argparse.ArgumentParser:
 
 def numbers(text: str) -> list[float]:
     """A comma-separated list of numbers."""
-    return [float(x) for x in text.split(",")]
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
 
 
 def names(text: str) -> list[str]:
     """A comma-separated list of names."""
-    return [x.strip() for x in text.split(",")]
+    return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def _load(args):
-    """The scenario, after the command-line overrides have been checked as the file's values are."""
-    from .config import check_simulation_value
+# --- shared steps ---------------------------------------------------------------------------------
+
+
+def _load(args, default: str = "thesis_sim1.toml"):
+    """The scenario with the command line's simulation overrides, checked as the file's values."""
+    from .paths import shipped_scenario
     from .scenario import Scenario
 
-    for key in ("capture", "restitution", "duration"):
-        value = getattr(args, key, None)
-        if value is not None:
-            check_simulation_value(None, key, value, label="--" + key)
-    sc = Scenario.load(args.scenario)
-    if args.command not in ("impact", "simulate", "replay"):
-        planar_only(sc, args.command)
-    return sc
+    sc = Scenario.load(args.scenario or shipped_scenario(default))
+    changes = {k: getattr(args, k, None) for k in LABELS}
+    return sc.with_simulation(LABELS, **changes)
 
 
-def _planar_class():
-    from .scenario import Scenario
-
-    return Scenario
-
-
-def simulate3d_command(args, sc) -> int:
-    """`vmscap simulate` on a 3D scenario: the impact, then the captured system free or with the
-    arm held by computed torque ([control], or --kp/--damping-ratio/--guess-mass), the base free."""
-    from .space.motion import guessed_inertia, simulate3d, summary3d, trajectory_csv
-
-    if args.actuated or (args.damping_ratio and len(args.damping_ratio) > 1):
-        raise UserError(f"{sc.spec.path}: a 3D scenario: --actuated (the arm's joints are actuated) and several "
-                        "--damping-ratio values handle planar scenarios only so far")
-    control = None
-    if not args.no_control and (sc.spec.control is not None or args.kp or args.damping_ratio or args.guess_mass):
-        base = sc.spec.control or {"kp": 1.0, "damping_ratio": 1.0, "guess_mass": None}
-        guess = args.guess_mass if args.guess_mass is not None else base["guess_mass"]
-        if guess is not None and not guess > 0:
-            raise UserError(f"--guess-mass = {guess}: expected a number > 0")
-        control = {"kp": args.kp or base["kp"],
-                   "damping_ratio": args.damping_ratio[0] if args.damping_ratio else base["damping_ratio"],
-                   "guess": guessed_inertia(sc, guess)}
-    _check_outputs(args.out, ["trajectory.csv"], args.force)
-    _check_file(args.replay, ".html", args.force)
-    settings = {k: v for k, v in sc.spec.simulation.items() if k in ("output_step", "rtol", "atol")}
-    duration = args.duration or sc.spec.simulation.get("duration", 10.0)
-    t, Q, V, tree, hit = simulate3d(sc, args.capture, duration=duration, control=control, **settings)
-    result = summary3d(sc, tree, t, Q, V, hit)
-    written = []
-    if args.out is not None:
-        from .safeio import atomic_write
-
-        written.append(str(atomic_write(args.out / "trajectory.csv", trajectory_csv(tree, t, Q, V))))
-    if args.replay is not None:
-        from .replay import write_html
-        from .space.motion import replay_motion
-
-        title = f"{sc.spec.path.name}: {hit.capture} capture" + (", arm controlled" if control else ", free")
-        written.append(str(write_html(replay_motion(sc, tree, t, Q), sc.system, args.replay, title=title)))
-    if args.json:
-        if control is not None:
-            result["control"] = {"actuated": list(sc.vms_model.arm_joints), "kp": control["kp"],
-                                 "damping_ratio": control["damping_ratio"],
-                                 "guess_mass": sc.satellite.mass if control["guess"] is None else control["guess"].mass}
-        print(json.dumps({"capture": hit.capture, **result, "files": written}))
-        return 0
-    _print_impact(hit, sc)
-    print(f"after {t[-1]:g} s   q = {_vec(Q[-1, :sc.system.nq_vms])}")
-    for path in written:
-        print(f"wrote {path}")
-    return 0
+def _default_note(args, sc) -> None:
+    """Without a scenario the commands run the thesis's Simulation 1: say so, and how to get the
+    thesis's own numbers."""
+    if args.scenario is None and not args.json:
+        print(f"scenario: the thesis's Simulation 1 ({sc.spec.path.name}, shipped with vmscap), "
+              f"{sc.spec.simulation.capture} capture; `--capture pinv` gives the thesis's own numbers (§4.1.1)")
 
 
-def planar_only(sc, command: str):
-    """3D scenarios run `vmscap impact` so far; the other commands say so in one line."""
-    from .scenario import Scenario
+def print_json(result: dict) -> None:
+    """One JSON object on stdout; a non-finite number is an error, never `NaN` in a file that other
+    programs read as JSON."""
+    from .results import non_finite
 
-    if not isinstance(sc, Scenario):
-        raise UserError(f"{sc.spec.path}: a 3D scenario: `vmscap {command}` handles planar scenarios only so far; "
-                        "`vmscap impact` and the Python API (vmscap.space) handle 3D")
-    return sc
-
-
-def _vec(x) -> str:
-    return "[" + ", ".join(f"{v: .6g}" for v in x) + "]"
+    where = non_finite(result)
+    if where:
+        raise UserError(f"the result's {where} is not finite: the inputs drive the model out of floating point "
+                        "(check the masses, inertias and velocities for extreme values)")
+    print(json.dumps(result, allow_nan=False))
 
 
-def _print_impact(hit, sc) -> None:
-    print(f"capture model        {hit.capture} (restitution {hit.restitution:g})")
-    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   ({', '.join(sc.velocity_names)})")
-    print(f"satellite vel. after {_vec(hit.satellite_velocity)}   ({', '.join(sc.SATELLITE_VELOCITY)})")
-    print(f"impulse on the VMS   {_vec(hit.impulse)}")
-    ke = hit.kinetic_energy
-    print(f"kinetic energy       {ke.before:.6g} J -> {ke.after:.6g} J (loss {hit.energy_loss:.6g} J)")
-    print(f"linear momentum      {_vec(hit.linear_momentum.before)} -> {_vec(hit.linear_momentum.after)} N s")
-    print(f"angular momentum     {_vec(hit.angular_momentum.before)} -> {_vec(hit.angular_momentum.after)} N m s")
-
-
-def cmd_impact(args) -> int:
-    sc = _load(args)
-    hit = sc.impact(capture=args.capture, restitution=args.restitution)
-    if args.json:
-        print(json.dumps(hit.to_dict()))
-    else:
-        _print_impact(hit, sc)
-    return 0
-
-
-def _check_outputs(out: Path | None, names, force: bool) -> None:
+def _check_outputs(out: Path | None, files, force: bool) -> None:
     if out is None:
         return
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
-    clash = [n for n in names if (out / n).exists()]
+    clash = [n for n in files if (out / n).exists()]
     if clash and not force:
         raise UserError(f"--out {out}: {clash[0]} exists; use --force to overwrite")
-
-
-def _run_summary(traj) -> dict:
-    out = {
-        "t_final": float(traj.t[-1]),
-        "final_vms_position": traj.p[-1].tolist(),
-        "final_vms_velocity": traj.pdot[-1].tolist(),
-        "final_satellite_position": traj.psi[-1].tolist(),
-        "final_satellite_velocity": traj.psidot[-1].tolist(),
-        "kinetic_energy": {"initial": float(traj.kinetic_energy[0]), "final": float(traj.kinetic_energy[-1])},
-    }
-    if traj.torque is not None:
-        peaks = traj.peaks()
-        out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
-        out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
-    return out
-
-
-def _control_options(args) -> dict:
-    return {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass}
 
 
 def _check_file(path: Path | None, suffix: str, force: bool) -> None:
@@ -275,57 +202,58 @@ def _check_file(path: Path | None, suffix: str, force: bool) -> None:
         raise UserError(f"{path}: exists; use --force to overwrite")
 
 
+def _vec(x) -> str:
+    return "[" + ", ".join(f"{v: .6g}" for v in x) + "]"
+
+
+def progress_bar(total: float, quiet: bool, desc: str):
+    """A tqdm bar on a terminal's stderr; nothing when --quiet or not on a terminal."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(), file=sys.stderr, leave=False,
+                bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]")
+
+
+def _print_impact(hit, sc) -> None:
+    print(f"capture model        {hit.capture} (restitution {hit.restitution:g})")
+    print(f"VMS velocity after   {_vec(hit.vms_velocity)}   ({', '.join(sc.velocity_names)}; the base's world-axis twist)")
+    print(f"satellite vel. after {_vec(hit.satellite_velocity)}   ({', '.join(sc.satellite_velocity_names)}; world axes)")
+    print(f"impulse on the VMS   {_vec(hit.impulse)}")
+    ke = hit.kinetic_energy
+    print(f"kinetic energy       {ke.before:.6g} J -> {ke.after:.6g} J (loss {hit.energy_loss:.6g} J)")
+    print(f"linear momentum      {_vec(hit.linear_momentum.before)} -> {_vec(hit.linear_momentum.after)} N s")
+    print(f"angular momentum     {_vec(hit.angular_momentum.before)} -> {_vec(hit.angular_momentum.after)} N m s")
+
+
+# --- the commands ---------------------------------------------------------------------------------
+
+
+def cmd_impact(args) -> int:
+    sc = _load(args)
+    hit = sc.impact()
+    if args.json:
+        print_json(hit.to_dict())
+    else:
+        _default_note(args, sc)
+        _print_impact(hit, sc)
+    return 0
+
+
 def _title(sc, traj) -> str:
     name = sc.spec.path.name if sc.spec.path is not None else "scenario"
     return f"{name}: {traj.capture} capture, {traj.t[-1]:g} s" + (", controlled" if traj.torque is not None else "")
 
 
-def cmd_replay(args) -> int:
-    from .trajectory import read_csv
-
-    if args.out is None and not args.serve:
-        raise UserError("replay: give --out FILE.html or --serve")
-    _check_file(args.out, ".html", args.force)
-    sc = _load(args)
-    if not isinstance(sc, _planar_class()):
-        from .space.motion import read_trajectory_csv
-
-        traj = read_trajectory_csv(args.trajectory, sc)
-    else:
-        traj = read_csv(args.trajectory, sc.vms.coordinate_names)
-    if args.serve:
-        from .replay import serve
-
-        def ready(url):
-            print(f"serving {url} (127.0.0.1 only); Ctrl-C stops", flush=True)
-
-        serve(traj, sc.system, on_ready=ready)
-        print("stopped", flush=True)
-        return 0
-    if isinstance(sc, _planar_class()):
-        path = traj.replay(args.out, sc.system, title=f"{args.trajectory.name} ({_title(sc, traj)})")
-    else:
-        from .replay import write_html
-
-        path = write_html(traj, sc.system, args.out, title=f"{args.trajectory.name} ({sc.spec.path.name})")
-    if args.json:
-        print(json.dumps({"files": [str(path)], "frames": min(len(traj.t), 400), "t_final": float(traj.t[-1])}))
-    else:
-        print(f"wrote {path}")
-    return 0
-
-
 def cmd_simulate(args) -> int:
     ratios = args.damping_ratio or [None]
     several = len(ratios) > 1
-    control_asked = any(v is not None for v in _control_options(args).values()) or args.damping_ratio
-    if args.no_control and control_asked:
+    changes = {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass,
+               "damping_ratio": ratios[0]}
+    if args.no_control and any(v is not None for v in changes.values()):
         raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio or --guess-mass")
     sc = _load(args)
-    if not isinstance(sc, _planar_class()):
-        return simulate3d_command(args, sc)
     if not args.no_control:
-        sc = sc.with_control(**_control_options(args))
+        sc = sc.with_control(**changes)
     controlled = not args.no_control and sc.spec.control is not None
     if several and not controlled:
         raise UserError("--damping-ratio with several values needs a controller: add [control] or --actuated")
@@ -335,185 +263,162 @@ def cmd_simulate(args) -> int:
     _check_outputs(args.out, csvs + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
-    duration = args.duration or sc.spec.simulation.duration
+    duration = sc.spec.simulation.duration
     with progress_bar(round(duration * len(ratios), 6), args.quiet, "simulate") as bar:
         for k, xi in enumerate(ratios):
             case = sc.with_control(damping_ratio=xi) if controlled else sc
             advance = lambda t, k=k: bar.update(max(0.0, k * duration + t - bar.n))  # noqa: E731
-            runs.append(case.simulate(capture=args.capture, duration=args.duration, restitution=args.restitution,
-                                      control=None if controlled else False, progress=advance))
-    labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
+            runs.append(case.simulate(control=None if controlled else False, progress=advance))
+    first = runs[0]
     written = []
     if args.out is not None:
         from .figures import plot_coordinates, plot_torques
+        from .safeio import output_set
 
-        written += [str(traj.to_csv(args.out / name)) for traj, name in zip(runs, csvs)]
+        labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
         title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
-        written.append(str(plot_coordinates(runs, args.out / plots[0], labels, title=title)))
-        if controlled:
-            written.append(str(plot_torques(runs, args.out / "torques.png", labels)))
-    first = runs[0]
+        with output_set(args.out) as stage:
+            for traj, name in zip(runs, csvs):
+                traj.to_csv(stage / name)
+            plot_coordinates(runs, stage / plots[0], labels, title=title)
+            if controlled:
+                plot_torques(runs, stage / "torques.png", labels)
+        written += [str(args.out / name) for name in csvs + plots]
     if args.replay is not None:
-        written.append(str(first.replay(args.replay, sc.system, title=_title(sc, first))))
+        written.append(str(first.replay(args.replay, title=_title(sc, first))))
+    result = {"capture": first.capture, **first.to_dict(), "impact": first.impact.to_dict()}
+    if controlled:
+        c = sc.spec.control
+        result["control"] = {"actuated": list(first.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
+                             "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
+                             "model": c.model or first.capture}
+    if several:
+        result["runs"] = [{"damping_ratio": xi, **t.to_dict()} for xi, t in zip(ratios, runs)]
+    result["files"] = written
     if args.json:
-        result = {"capture": first.capture, **_run_summary(first), "impact": first.impact.to_dict()}
-        if controlled:
-            c = sc.spec.control
-            result["control"] = {"actuated": list(c.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
-                                 "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
-                                 "model": c.model or first.capture}
-        if several:
-            result["runs"] = [{"damping_ratio": xi, **_run_summary(t)} for xi, t in zip(ratios, runs)]
-        result["files"] = written
-        print(json.dumps(result))
-    else:
-        _print_impact(first.impact, sc)
-        for xi, traj in zip(ratios, runs):
-            head = f"xi = {xi:g}: " if several else ""
-            print(f"{head}after {traj.t[-1]:g} s   p = {_vec(traj.p[-1])}")
-            if traj.torque is not None:
-                for name, (dev, t) in traj.peaks().items():
-                    print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
-        for path in written:
-            print(f"wrote {path}")
+        print_json(result)
+        return 0
+    _default_note(args, sc)
+    _print_impact(first.impact, sc)
+    for xi, traj in zip(ratios, runs):
+        head = f"xi = {xi:g}: " if several else ""
+        print(f"{head}after {traj.t[-1]:g} s   q = {_vec(traj.p[-1])}")
+        for name, (dev, t) in traj.peaks().items():
+            print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
+    for path in written:
+        print(f"wrote {path}")
     return 0
 
 
 def cmd_identify(args) -> int:
+    from .config import as_count, as_float
     from .identify import identify, read_csv, simulate_measurements
     from .identify.data import check_guess
-    from .scenario import Scenario
 
-    if args.noise < 0 or args.noise != args.noise:
-        raise UserError(f"--noise = {args.noise}: expected a number >= 0")
-    if args.points < 1:
-        raise UserError(f"--points = {args.points}: expected an integer >= 1")
-    if args.data is not None and (args.noise or args.seed is not None or args.channels):
-        raise UserError("--noise, --seed and --channels shape simulated data; they cannot go with --data")
-    if args.save_data is not None and args.save_data.exists():
-        raise UserError(f"--save-data {args.save_data}: exists; remove it first")
-    from .models import models_dir
-
-    path = args.scenario or (models_dir() / "scenarios" / "thesis_sim1_control.toml")
-    sc = Scenario.load(path)
-    if not isinstance(sc, Scenario):
-        return identify3d_command(args, sc)
-    if args.capture:
-        sc = sc.with_simulation(capture=args.capture)
+    as_float(None, "--noise", args.noise, nonnegative=True)
+    as_float(None, "--resolution", args.resolution, positive=True)
+    as_count(None, "--points", args.points, 1, 1000)
+    if args.seed is not None:
+        as_count(None, "--seed", args.seed, 0, 2**63 - 1)
+    if args.data is not None and (args.noise or args.seed is not None):
+        raise UserError("--noise and --seed shape simulated data; they cannot go with --data")
+    if args.save_data is not None and (args.data is not None):
+        raise UserError("--save-data writes simulated measurements; it cannot go with --data")
+    _check_file(args.save_data, ".csv", False)
+    sc = _load(args, "thesis_sim1_control.toml")
     control = sc.spec.control
     if control is None:
-        raise UserError(f"{path}: identification needs the controller that ran: add a [control] table")
+        raise UserError(f"{sc.spec.path}: identification needs the controller that ran: add a [control] table")
     guess = args.guess_mass if args.guess_mass is not None else control.guess_mass
     if guess is None:
-        raise UserError(f"{path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
+        raise UserError(f"{sc.spec.path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
     guess = check_guess(guess)
     if args.data is not None:
-        meas = read_csv(args.data, sc)
+        meas = read_csv(args.data, sc, args.channels)
     else:
         meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
-        if args.save_data is not None:
-            meas.to_csv(args.save_data)
-    if not args.resolution > 0:
-        raise UserError(f"--resolution = {args.resolution}: expected a number > 0")
     est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
-                   resolution=args.resolution)
+                   resolution=args.resolution, parameters=args.parameters)
     result = est.to_dict()
     result["guess_mass"] = guess
     result["data"] = meas.source
     if meas.truth is not None:
         result["truth"] = meas.truth
         result["mass_error"] = (est.mass - meas.truth["mass"]) / meas.truth["mass"]
+    if args.save_data is not None:  # written only once the identification has succeeded
+        meas.to_csv(args.save_data)
     if args.json:
-        print(json.dumps(result))
+        print_json(result)
         return 0
     std = "" if est.mass_std is None else f" +- {est.mass_std:.4g}"
     print(f"method      {est.method} ({est.details.get('capture', sc.spec.simulation.capture)} capture, guess {guess:g} kg)")
     print(f"mass        {est.mass:.6g}{std} kg" + ("" if meas.truth is None else
                                                  f"   (true {meas.truth['mass']:g} kg, error {100 * result['mass_error']:+.4f} %)"))
-    for name, value, s_, ok in zip(("x_O-dot", "y_O-dot", "theta_O-dot"), est.velocity.values, est.velocity.std,
+    if est.inertia is not None:
+        print(f"centre      {_vec(est.inertia.com)} m")
+        print(f"inertia     {_vec(est.inertia.rotational.ravel())} kg m^2 (row by row, about the centre)")
+    for name, value, s_, ok in zip(est.velocity.observable, est.velocity.values, est.velocity.std,
                                    est.velocity.observable.values()):
         text = "not observable" if not ok else f"{value: .6g}" + ("" if s_ is None else f" +- {s_:.3g}")
         print(f"{name:11s} {text}")
+    if est.inertial_parameters is not None:
+        hidden = [k for k, (v, _) in est.inertial_parameters.items() if v is None]
+        if hidden:
+            print(f"not identifiable: {', '.join(hidden)}")
     if est.velocity.note:
         print(f"note        {est.velocity.note}")
     print(f"wall time   {est.wall_s * 1000:.1f} ms")
     return 0
 
 
-def identify3d_command(args, sc) -> int:
-    """`vmscap identify` on a 3D scenario: the satellite's 10 inertial parameters and its twist."""
-    import time
+def cmd_replay(args) -> int:
+    from .trajectory import read_csv
 
-    from .space.identify import PARAMS, identify3d, measure3d
-    from .space.motion import guessed_inertia
+    if args.out is None and not args.serve:
+        raise UserError("replay: give --out FILE.html or --serve")
+    if args.out is not None and args.serve:
+        raise UserError("replay: --out and --serve exclude each other")
+    _check_file(args.out, ".html", args.force)
+    sc = _load(args)
+    traj = read_csv(args.trajectory, sc)
+    if args.serve:
+        from .replay import serve
 
-    if args.data is not None or args.channels or args.method != "nonlinear":
-        raise UserError(f"{sc.spec.path}: a 3D scenario: identification is `nonlinear` on simulated data so far "
-                        "(no --data, --channels or other --method)")
-    guess_mass = args.guess_mass if args.guess_mass is not None else (sc.spec.control or {}).get("guess_mass")
-    if guess_mass is None:
-        raise UserError(f"{sc.spec.path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
-    if not guess_mass > 0:
-        raise UserError(f"--guess-mass = {guess_mass}: expected a number > 0")
-    if args.noise < 0:
-        raise UserError(f"--noise = {args.noise}: expected a number >= 0")
-    guess = guessed_inertia(sc, guess_mass)
-    t, Y = measure3d(sc, guess, noise=args.noise, seed=args.seed, capture=args.capture)
-    start = time.perf_counter()
-    est = identify3d(sc, t, Y, guess, capture=args.capture)
-    wall = time.perf_counter() - start
-    true = sc.satellite.model.inertias[1]
-    std = [None if not np.isfinite(x) else float(x) for x in est.std]
-    result = {"method": "nonlinear", "mass": float(est.theta[0]), "mass_std": std[0],
-              "satellite_velocity": est.theta[10:].tolist(), "satellite_velocity_std": std[10:],
-              "observable": {k: est.identifiable[k] for k in PARAMS[10:]},
-              "center_of_mass": est.inertia.lever.tolist(), "inertia": est.inertia.inertia.tolist(),
-              "inertial_parameters": est.theta[:10].tolist(), "inertial_parameters_std": std[:10],
-              "identifiable": {k: est.identifiable[k] for k in PARAMS[:10]}, "guess_mass": guess_mass,
-              "truth": {"mass": true.mass, "satellite_velocity": sc.satellite_twist.tolist(),
-                        "inertia": true.inertia.tolist(), "center_of_mass": true.lever.tolist()},
-              "mass_error": float((est.theta[0] - true.mass) / true.mass), "wall_s": wall}
-    if args.json:
-        print(json.dumps(result))
+        def ready(url):
+            print(f"serving {url} (127.0.0.1 only); Ctrl-C stops", flush=True)
+
+        serve(traj, sc.system, on_ready=ready)
+        print("stopped", flush=True)
         return 0
-    print(f"mass        {result['mass']:.6g} kg   (true {true.mass:g} kg, error {100 * result['mass_error']:+.4f} %)")
-    print(f"centre      {_vec(est.inertia.lever)} m")
-    print(f"inertia     {_vec(est.inertia.inertia.ravel())} kg m^2 (row by row)")
-    print(f"twist       {_vec(est.theta[10:])}   (v, omega, world axes)")
-    hidden = [k for k, ok in est.identifiable.items() if not ok]
-    if hidden:
-        print(f"not identifiable: {', '.join(hidden)}")
-    print(f"wall time   {wall:.1f} s")
+    from .replay import MAX_FRAMES, write_html
+
+    path = write_html(traj, sc.system, args.out, title=f"{args.trajectory.name} ({sc.spec.path.name})")
+    if args.json:
+        print_json({"files": [str(path)], "frames": min(len(traj.t), MAX_FRAMES), "t_final": float(traj.t[-1])})
+    else:
+        print(f"wrote {path}")
     return 0
-
-
-def progress_bar(total: int, quiet: bool, desc: str):
-    """A tqdm bar on a terminal's stderr; nothing when --quiet or not on a terminal."""
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(), file=sys.stderr, leave=False,
-                bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]")
 
 
 def cmd_reproduce(args) -> int:
     from . import reproduce
+    from .safeio import output_set
 
     _check_outputs(args.out, (*reproduce.TABLE_FILES, "index.md"), args.force)
     ticks = 2 * len(reproduce.GUESSES) + (0 if args.no_figures else reproduce.FIGURE_TICKS)
-    with progress_bar(ticks, args.quiet, "reproduce") as bar:
+    with progress_bar(ticks, args.quiet, "reproduce") as bar, output_set(args.out) as stage:
         rows = reproduce.mass_tables(progress=lambda: bar.update(1))
-        written = [str(p) for p in reproduce.write(args.out, rows)]
-        index = [] if args.no_figures else reproduce.figures(args.out, progress=lambda: bar.update(1))
-    written += [str(args.out / name) for _, name, _ in index]
-    from .safeio import atomic_write
-
-    written.append(str(atomic_write(args.out / "index.md", reproduce.index_markdown(index))))
+        names = [p.name for p in reproduce.write(stage, rows)]
+        index = [] if args.no_figures else reproduce.figures(stage, progress=lambda: bar.update(1))
+        names += [name for _, name, _ in index]
+        (stage / "index.md").write_text(reproduce.index_markdown(index))
+        names.append("index.md")
+    written = [str(args.out / n) for n in names]
     worst = max(abs(r.deviation) for r in rows)
     worst_nl = max(abs(r.nonlinear_error) for r in rows)
     if args.json:
-        print(json.dumps({"rows": [dict(zip(reproduce.HEADER, reproduce._values(r)), simulation=r.simulation)
-                                   for r in rows], "max_deviation": worst, "max_nonlinear_error": worst_nl,
-                          "files": written}))
+        print_json({"rows": [r.to_dict() for r in rows], "max_deviation": worst, "max_nonlinear_error": worst_nl,
+                    "files": written})
     else:
         print(reproduce.to_markdown(rows))
         print(f"largest deviation from the thesis's discrete column: {100 * worst:.3f} %; "
@@ -525,20 +430,23 @@ def cmd_reproduce(args) -> int:
 
 def cmd_modes(args) -> int:
     from .config import parse_flexible
+    from .engine import VMS
+    from .kinematics import PLANE
+    from .model import build_vms
     from .modes import link_beams, modes
+    from .safeio import atomic_write
     from .scenario import Scenario
 
-    sc = planar_only(Scenario.load(args.scenario), "modes")
+    sc = Scenario.load(args.scenario)
+    if not sc.kinematics.planar:
+        raise UserError(f"{args.scenario}: a 3D scenario: flexible links are planar only (the thesis's §4.2 beams)")
     if sc.spec.flexible is None:
         raise UserError(f"{args.scenario}: no [flexible] table: give the links' flexural_rigidity and linear_density")
     flexible = sc.spec.flexible
     if args.modes is not None:
         overrides = {**flexible.__dict__, "modes": args.modes}
         flexible = parse_flexible(overrides, sc.spec.path, {"modes": "--modes"})
-    from .engine import PlanarVMS
-    from .models import build_vms
-
-    rigid = PlanarVMS(build_vms(sc.spec.vms.urdf, sc.spec.vms.ee_frame, sc.spec.path))
+    rigid = VMS(build_vms(sc.spec.vms, PLANE, sc.spec.path), PLANE)
     links = []
     for i, beam in enumerate(link_beams(rigid, sc.satellite, flexible), start=1):
         m = modes(beam, flexible.modes)
@@ -549,12 +457,10 @@ def cmd_modes(args) -> int:
     written = []
     if args.urdf is not None:
         _check_file(args.urdf, ".urdf", args.force)
-        from .safeio import atomic_write
-
         written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text)))
     if args.json:
-        print(json.dumps({"links": links, "modes": flexible.modes, "model": flexible.model,
-                          "elastic_coordinates": list(sc.vms.built.elastic), "files": written}))
+        print_json({"links": links, "modes": flexible.modes, "model": flexible.model,
+                    "elastic_coordinates": list(sc.vms.built.elastic), "files": written})
         return 0
     for path in written:
         print(f"wrote {path}")
@@ -569,23 +475,17 @@ def cmd_modes(args) -> int:
 
 def cmd_sweep(args) -> int:
     from . import sweep
-    from .scenario import Scenario
 
     spec = sweep.load_sweep(args.spec)
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers = {args.workers}: expected an integer >= 1")
     if args.scheduler is not None and args.workers is not None:
         raise UserError("--workers and --scheduler exclude each other: the cluster has its own workers")
-    base = planar_only(Scenario.load(spec.scenario), "sweep")
-    if base.spec.control is None:
-        raise UserError(f"{spec.scenario}: a sweep identifies the satellite after a controlled capture: add a [control] table")
-    for i, case in enumerate(spec.cases[:1]):  # fail on a bad parameter before any worker starts
-        sweep.case_scenario(base, case)
     workers = args.workers or os.cpu_count() or 1
     with progress_bar(len(spec.cases), args.quiet, "sweep") as bar:
         summary = sweep.run(spec, args.out, workers, args.scheduler, args.force, progress=bar.update)
     if args.json:
-        print(json.dumps(summary))
+        print_json(summary)
     else:
         print(f"{summary['cases']} cases ({summary['resumed']} already done, {summary['ran']} run in "
               f"{summary['wall_s']:.1f} s, {summary['failed']} failed): wrote {summary['table']}")
@@ -597,7 +497,7 @@ COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_iden
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"vmscap: warning: {message}", file=sys.stderr)
+    print(f"vmscap: warning: {one_line(str(message))}", file=sys.stderr)
 
 
 def main(argv=None) -> int:
@@ -605,10 +505,14 @@ def main(argv=None) -> int:
 
     warnings.showwarning = _one_line_warning
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:  # `vmscap` alone: what it does and how to start
+            parser.print_help()
+            return 0
         return COMMANDS[args.command](args)
     except VmscapError as exc:
-        print(f"vmscap: error: {exc}", file=sys.stderr)
+        print(f"vmscap: error: {one_line(str(exc))}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("vmscap: interrupted", file=sys.stderr)
@@ -619,7 +523,8 @@ def main(argv=None) -> int:
     except Exception as exc:  # an internal error: one line, or the traceback with VMSCAP_DEBUG=1
         if os.environ.get("VMSCAP_DEBUG"):
             raise
-        print(f"vmscap: internal error: {type(exc).__name__}: {exc} (set VMSCAP_DEBUG=1 for the traceback)", file=sys.stderr)
+        print(f"vmscap: internal error: {type(exc).__name__}: {one_line(str(exc))} "
+              "(set VMSCAP_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
 
 

@@ -28,29 +28,6 @@ from .engine import compact_index
 Desired = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
-class Partition:
-    """Actuated (r) and unactuated (t) index sets of n coordinates, with their block indexers."""
-
-    def __init__(self, n: int, actuated: Sequence[int]):
-        self.r = np.asarray(actuated, int)
-        self.t = np.setdiff1d(np.arange(n), self.r)
-        self.rr, self.rt = np.ix_(self.r, self.r), np.ix_(self.r, self.t)
-        self.tt, self.tr = np.ix_(self.t, self.t), np.ix_(self.t, self.r)
-
-    def reduce(self, M: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """M~ and C~ of eq. (4.25)."""
-        if self.t.size == 0:
-            return M[self.rr], C[self.r]
-        M_rt = M[self.rt]
-        X = np.linalg.solve(M[self.tt], np.column_stack([M[self.tr], C[self.t]]))  # M_tt^-1 [M_tr, C_t]
-        return M[self.rr] - M_rt @ X[:, :-1], C[self.r] - M_rt @ X[:, -1]
-
-
-def reduced_dynamics(M: np.ndarray, C: np.ndarray, actuated: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-    """M~ and C~ of eq. (4.25) for the actuated indices; every other coordinate is unactuated."""
-    return Partition(M.shape[0], actuated).reduce(M, C)
-
-
 @dataclass(frozen=True)
 class Gains:
     """Diagonal gains on the actuated coordinates."""
@@ -85,8 +62,9 @@ class ComputedTorque:
     """The law (4.30) on the actuated coordinates of a post-capture model (the controller's model).
 
     `model` answers `actuated_inverse_dynamics(q, v, actuated, qdd_r)` = M~ qdd_r + C~ (4.24) in its
-    coordinates; `actuated` are indices into v (and into q, unless `configuration` says otherwise). Call it with the controller model's (t, q, v)
-    to get u on the actuated coordinates.
+    coordinates; `actuated` are indices into v (and into q, unless `configuration` says otherwise:
+    quaternions make q longer than v). Call it with the controller model's (t, q, v) to get u on
+    the actuated coordinates.
     """
 
     def __init__(self, model, actuated: Sequence[int], gains: Gains, desired: Desired,
@@ -136,13 +114,17 @@ class ControlLoop:
     """
 
     def __init__(self, plant, model, actuated: Sequence[str], gains: Gains, desired: Desired):
-        for name in actuated:
-            if name not in plant.coordinate_names or name not in model.coordinate_names:
-                raise ValueError(f"cannot actuate {name!r}: not a coordinate of the post-capture model")
+        def index(m, name):
+            try:
+                return m.joint_index(name)
+            except KeyError:
+                raise ValueError(f"cannot actuate {name!r}: not a joint of the post-capture model") from None
+
         self.plant, self.model = plant, model
         self.actuated = tuple(actuated)
-        self._plant_idx = np.array([plant.coordinate_names.index(n) for n in actuated])
-        self.law = ComputedTorque(model, [model.coordinate_names.index(n) for n in actuated], gains, desired)
+        self._plant_idx = np.array([index(plant, n)[1] for n in actuated])
+        at = [index(model, n) for n in actuated]
+        self.law = ComputedTorque(model, [iv for _, iv in at], gains, desired, configuration=[iq for iq, _ in at])
         self._same = plant is model or (plant.capture == model.capture and plant.coordinate_names == model.coordinate_names)
 
     def control(self, t: float, q, v) -> np.ndarray:

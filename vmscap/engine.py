@@ -11,19 +11,53 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
 from .errors import UserError
-from .models import SatelliteModel, VmsModel, combined_model
+from .inertia import BodyInertia
+from .kinematics import PLANE, JointLayout, Kinematics
+from .model import SatelliteModel, VmsModel, combined_model
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: Threads of Pinocchio's parallel algorithms (the batches of `*_many`).
-THREADS = max(1, min(os.cpu_count() or 1, 2))
+LOCAL = pin.ReferenceFrame.LOCAL
 #: The in-plane rows (v_x, v_y, omega_z) of a 6D twist or Jacobian.
-PLANAR_ROWS = (0, 1, 5)
+PLANAR_ROWS = PLANE.twist_rows
+
+
+def default_threads() -> int:
+    """Threads of Pinocchio's parallel algorithms (the batches of `*_many`): VMSCAP_THREADS if set
+    (a sweep's workers set 1: their parallelism is the processes), else up to two cores."""
+    try:
+        return max(1, int(os.environ.get("VMSCAP_THREADS", "")))
+    except ValueError:
+        return max(1, min(os.cpu_count() or 1, 2))
+
+
+def joint_layout(model: pin.Model) -> JointLayout:
+    """Where each joint of a Pinocchio model sits in q and v, by kind."""
+    free, ball, sq, sv = [], [], [], []
+    for joint in model.joints[1:]:
+        kind = joint.shortname()
+        if kind == "JointModelFreeFlyer":
+            free.append((joint.idx_q, joint.idx_v))
+        elif kind == "JointModelSpherical":
+            ball.append((joint.idx_q, joint.idx_v))
+        elif joint.nq == 1 and joint.nv == 1:
+            sq.append(joint.idx_q)
+            sv.append(joint.idx_v)
+        else:
+            raise UserError(f"joint {model.names[joint.id]!r} is a {kind}: vmscap handles free-flyer, spherical, "
+                            "revolute and prismatic joints")
+    return JointLayout(model.nq, model.nv, tuple(free), tuple(ball), tuple(sq), tuple(sv))
+
+
+_FREE_Q = ("x", "y", "z", "qx", "qy", "qz", "qw")
+_FREE_V = ("vx", "vy", "vz", "wx", "wy", "wz")
+_BALL_Q, _BALL_V = ("qx", "qy", "qz", "qw"), ("wx", "wy", "wz")
 
 
 def yaw(rotation: np.ndarray) -> float:
@@ -37,6 +71,29 @@ def compact_index(indices) -> slice | np.ndarray:
     if idx.size and np.all(np.diff(idx) == 1):
         return slice(int(idx[0]), int(idx[-1]) + 1)
     return idx
+
+
+class Partition:
+    """Actuated (r) and unactuated (t) index sets of n coordinates, with their block indexers."""
+
+    def __init__(self, n: int, actuated: Sequence[int]):
+        self.r = np.asarray(actuated, int)
+        self.t = np.setdiff1d(np.arange(n), self.r)
+        self.rr, self.rt = np.ix_(self.r, self.r), np.ix_(self.r, self.t)
+        self.tt, self.tr = np.ix_(self.t, self.t), np.ix_(self.t, self.r)
+
+    def reduce(self, M: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M~ and C~ of eq. (4.25)."""
+        if self.t.size == 0:
+            return M[self.rr], C[self.r]
+        M_rt = M[self.rt]
+        X = np.linalg.solve(M[self.tt], np.column_stack([M[self.tr], C[self.t]]))  # M_tt^-1 [M_tr, C_t]
+        return M[self.rr] - M_rt @ X[:, :-1], C[self.r] - M_rt @ X[:, -1]
+
+
+def reduced_dynamics(M: np.ndarray, C: np.ndarray, actuated: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """M~ and C~ of eq. (4.25) for the actuated indices; every other coordinate is unactuated."""
+    return Partition(M.shape[0], actuated).reduce(M, C)
 
 
 def _columns(rows: np.ndarray) -> np.ndarray:
@@ -65,9 +122,11 @@ class _Block:
 class Multibody:
     """One Pinocchio model and its workspace, answering with numpy arrays."""
 
-    def __init__(self, model: pin.Model, springs: dict | None = None):
+    def __init__(self, model: pin.Model, springs: dict | None = None, threads: int | None = None):
         self._model = model
         self._data = model.createData()
+        self.layout = joint_layout(model)
+        self.threads = threads or default_threads()
         self._zero = np.zeros(model.nv)
         # joint springs (flexible links): generalized force -K q - D v, at rest at q = 0
         self._K, self._D = np.zeros(model.nv), np.zeros(model.nv)
@@ -89,11 +148,59 @@ class Multibody:
         return self._model.nv
 
     @property
-    def coordinate_names(self) -> tuple[str, ...]:
+    def pinocchio_model(self):
+        """The Pinocchio model, for Pinocchio-aware consumers (meshcat's visualizer)."""
+        return self._model
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
         return tuple(self._model.names[i] for i in range(1, self._model.njoints))
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        """One name per configuration coordinate: a one-degree-of-freedom joint's name, a
+        free-flyer's `name_x ... name_qw`, a ball's `name_qx ... name_qw`."""
+        return self._names(_FREE_Q, _BALL_Q)
+
+    @property
+    def velocity_names(self) -> tuple[str, ...]:
+        """One name per velocity coordinate: a joint's name, a free-flyer's `name_vx ... name_wz`,
+        a ball's `name_wx ... name_wz`."""
+        return self._names(_FREE_V, _BALL_V)
+
+    def _names(self, free, ball) -> tuple[str, ...]:
+        out = []
+        for joint in self._model.joints[1:]:
+            name, kind = self._model.names[joint.id], joint.shortname()
+            parts = free if kind == "JointModelFreeFlyer" else ball if kind == "JointModelSpherical" else None
+            out += [name] if parts is None else [f"{name}_{c}" for c in parts]
+        return tuple(out)
+
+    def joint_index(self, name: str) -> tuple[int, int]:
+        """(index in q, index in v) of a one-degree-of-freedom joint."""
+        if not self._model.existJointName(name):
+            raise KeyError(name)
+        joint = self._model.joints[self._model.getJointId(name)]
+        if joint.nv != 1:
+            raise KeyError(f"{name} is not a one-degree-of-freedom joint")
+        return joint.idx_q, joint.idx_v
 
     def frame_id(self, name: str) -> int:
         return self._model.getFrameId(name)
+
+    def configuration_rate(self, q, v) -> np.ndarray:
+        """q-dot = T(q) v (v itself without quaternions); one state or rows of states."""
+        return self.layout.configuration_rate(q, v)
+
+    def normalize(self, q) -> np.ndarray:
+        return self.layout.normalize(q)
+
+    def world_velocity(self, q, v) -> np.ndarray:
+        """v with free-flyers' LOCAL velocities as world-axis twists of their origin."""
+        return self.layout.world_velocity(q, v)
+
+    def local_velocity(self, q, w) -> np.ndarray:
+        return self.layout.local_velocity(q, w)
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q) by the composite rigid body algorithm."""
@@ -147,7 +254,7 @@ class Multibody:
 
     def _pool(self):
         if self._parallel is None:
-            self._parallel = pin.ModelPool(self._model, THREADS)
+            self._parallel = pin.ModelPool(self._model, self.threads)
         return self._parallel
 
     def forward_dynamics_many(self, Q, V, TAU, out=None, springs: bool = True) -> np.ndarray:
@@ -157,7 +264,7 @@ class Multibody:
         if springs and self.has_springs:
             TAU = TAU + self.spring_force(Q, V)
         # C-ordered (N, nv) rows are Fortran-ordered (nv, N) columns for Eigen: no copies
-        pin.abaInParallel(THREADS, self._pool(), _columns(Q), _columns(V), _columns(TAU), out.T)
+        pin.abaInParallel(self.threads, self._pool(), _columns(Q), _columns(V), _columns(TAU), out.T)
         return out
 
     def actuated_inverse_dynamics_many(self, Q, V, actuated: tuple[int, ...], QDD_r) -> np.ndarray:
@@ -169,15 +276,15 @@ class Multibody:
         if work is None:  # per state: (q, v, 0), then (q, 0, e_j) for each actuated j
             Ts = np.zeros((N, k + 1, self.nv))
             Ts[:, np.arange(1, k + 1), list(actuated)] = 1.0
-            work = self._workspaces[key] = (np.empty_like(Ts), np.zeros_like(Ts), Ts.reshape(-1, self.nv),
-                                        np.empty((N * (k + 1), self.nv)), list(actuated))
+            work = self._workspaces[key] = (np.empty((N, k + 1, self.nq)), np.zeros_like(Ts), Ts.reshape(-1, self.nv),
+                                            np.empty((N * (k + 1), self.nv)), list(actuated))
         Qs, Vs, Ts, out, rows = work
         Qs[:] = Q[:, None, :]
         Vs[:, 0] = V
         if self.has_springs:  # the free accelerations feel the springs; the unit columns M^-1 e_j do not
             Ts = Ts.copy()
             Ts.reshape(N, k + 1, self.nv)[:, 0] = self.spring_force(Q, V)
-        A = self.forward_dynamics_many(Qs.reshape(-1, self.nv), Vs.reshape(-1, self.nv), Ts, out, springs=False)
+        A = self.forward_dynamics_many(Qs.reshape(-1, self.nq), Vs.reshape(-1, self.nv), Ts, out, springs=False)
         A = A.reshape(N, k + 1, self.nv)[:, :, rows]
         free, G = A[:, 0], A[:, 1:]  # G[i] = the actuated block of M^-1 at state i (symmetric)
         return np.linalg.solve(G, (QDD_r - free)[..., None])[..., 0]
@@ -242,71 +349,129 @@ class Multibody:
         return v_after.copy(), self._data.impulse_c.copy()
 
 
-class PlanarVMS(Multibody):
-    """The vehicle-manipulator system: p = (x_b, y_b, theta0, q1, q2) for the thesis's URDF."""
+def _base_joints(model: pin.Model) -> int:
+    """How many joints, from the root, carry the spacecraft: a free-flyer, or the plane's chain up
+    to its first body with mass (x_b and y_b move massless links, theta0 the base)."""
+    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+        return 1
+    for j in range(1, model.njoints):
+        if model.inertias[j].mass > 0:
+            return j
+    return model.njoints - 1
 
-    def __init__(self, built: VmsModel):
+
+class VMS(Multibody):
+    """The vehicle-manipulator system: the spacecraft base (the plane's x_b, y_b, theta0 chain, or a
+    free-flyer) and the arm's joints. In the plane q = p = (x_b, y_b, theta0, q1, q2) for the
+    thesis's URDF."""
+
+    def __init__(self, built: VmsModel, kinematics: Kinematics = PLANE):
         super().__init__(built.model, built.springs)
         self.built = built
+        self.kinematics = kinematics
         self.ee_frame = built.ee_frame
+        last = self._model.joints[_base_joints(self._model)]
+        #: the base's coordinates in v and in q
+        self.base_v = slice(0, last.idx_v + last.nv)
+        self.base_q = slice(0, last.idx_q + last.nq)
+
+    @property
+    def base_names(self) -> tuple[str, ...]:
+        return self.velocity_names[self.base_v]
+
+    @property
+    def arm_joints(self) -> tuple[str, ...]:
+        """The arm's joints (one degree of freedom each, after the base; elastic coordinates out)."""
+        return tuple(n for n in self.velocity_names[self.base_v.stop:] if n not in self.built.elastic)
+
+    def reference_configuration(self) -> np.ndarray:
+        """The robot's reference configuration (robot-data's q0 for the arm; the neutral elsewhere)."""
+        q = pin.neutral(self._model)
+        if self.built.reference is not None:
+            q[self.base_q.stop:] = self.built.reference
+        return q
 
     def ee_jacobian(self, p) -> np.ndarray:
-        """J (2, nv): end-effector point velocity in the plane, eq. (2.24)."""
-        return self.frame_jacobian(self.ee_frame, p, rows=(0, 1))
+        """The end-effector point's velocity per coordinate rate: (2, nv) in the plane, eq. (2.24)."""
+        return self.frame_jacobian(self.ee_frame, p, rows=(0, 1) if self.kinematics.planar else (0, 1, 2))
 
     def ee_pose(self, p) -> np.ndarray:
-        """(x, y, angle) of the end-effector frame, eq. (2.23)."""
+        """The end-effector frame's pose coordinates: (x, y, angle) in the plane, eq. (2.23)."""
         pos, rot = self.frame_placement(self.ee_frame, p)
-        return np.array([pos[0], pos[1], yaw(rot)])
+        return self.kinematics.pose(pos, rot)
 
     def arm_links(self) -> list[tuple[float, float, float]]:
-        """(length, mass, moment of inertia about z at the centre of mass) of each arm link: the
-        bodies after the base's planar chain, a link's length the distance to the next joint (the
-        last one's to the end-effector frame)."""
+        """(length, mass, moment of inertia about z at the centre of mass) of each planar arm link:
+        the bodies after the base, a link's length the distance to the next joint (the last one's
+        to the end-effector frame)."""
         model = self._model
-        joints = list(range(4, model.njoints))  # after x_b, y_b, theta0
+        joints = list(range(_base_joints(model) + 1, model.njoints))
         ends = [model.jointPlacements[j].translation for j in joints[1:]]
         ends.append(model.frames[self.ee_frame].placement.translation)
         return [(float(np.linalg.norm(end)), float(model.inertias[j].mass), float(model.inertias[j].inertia[2, 2]))
                 for j, end in zip(joints, ends)]
 
     def ee_drift(self, p, pdot) -> np.ndarray:
-        """J-dot p-dot (2,): the end-effector's acceleration at zero p-ddot."""
+        """J-dot p-dot (2,): the end-effector's acceleration at zero p-ddot (the plane)."""
         return self.frame_drift(self.ee_frame, p, pdot)[:2]
+
+    def base_twist(self, q, v) -> np.ndarray:
+        """The base frame's world-axis twist at its origin, the kinematics' rows."""
+        return self.world_velocity(q, v)[self.base_v]
+
+    def generalized_jacobian_at(self, q) -> np.ndarray:
+        """Umetani-Yoshida's generalized Jacobian of the end-effector, the kinematics' rows."""
+        return self.generalized_jacobian(q, self.ee_frame, self.base_v, self.kinematics.twist_rows)
 
 
 class Satellite(Multibody):
-    """The tumbling satellite: psi = (x_O, y_O, theta_O)."""
+    """The tumbling satellite: psi = (x_O, y_O, theta_O) in the plane, a free-flyer's pose in space."""
 
-    def __init__(self, built: SatelliteModel):
+    def __init__(self, built: SatelliteModel, kinematics: Kinematics = PLANE):
         super().__init__(built.model)
         self.built = built
+        self.kinematics = kinematics
         self.contact_frame = built.contact_frame
-        self.mass, self.radius, self.contact_angle = built.mass, built.radius, built.contact_angle
+        self.radius, self.contact_angle = built.radius, built.contact_angle
         self._contact_inv = built.model.frames[built.contact_frame].placement.inverse()
-        self.check_planar_chain()
+        if kinematics.planar:
+            self.check_planar_chain()
+
+    @property
+    def mass(self) -> float:
+        return self.built.mass
+
+    @property
+    def inertia(self) -> BodyInertia:
+        return self.built.inertia
 
     @property
     def inertia_z(self) -> float:
         """The satellite's moment of inertia about z at its centre of mass."""
-        return float(self._model.inertias[self.built.body_joint].inertia[2, 2])
+        return float(self.inertia.rotational[2, 2])
 
     def contact_jacobian(self, psi) -> np.ndarray:
-        """J_O (2, 3): contact point velocity in the plane, eq. (2.33)."""
-        return self.frame_jacobian(self.contact_frame, psi, rows=(0, 1))
+        """J_O: the contact point's velocity per coordinate rate, (2, 3) in the plane, eq. (2.33)."""
+        return self.frame_jacobian(self.contact_frame, psi, rows=(0, 1) if self.kinematics.planar else (0, 1, 2))
 
     def contact_point(self, psi) -> np.ndarray:
-        """Contact point in the plane, eq. (2.32)."""
-        return self.frame_placement(self.contact_frame, psi)[0][:2]
+        """Contact point in the world (the plane's (x, y), eq. 2.32)."""
+        point = self.frame_placement(self.contact_frame, psi)[0]
+        return point[:2] if self.kinematics.planar else point
 
     def pose_at(self, contact_position: np.ndarray, contact_rotation: np.ndarray) -> np.ndarray:
-        """psi that puts the contact frame at a world placement (the end-effector's, at capture).
-
-        Assumes the planar chain x -> y -> theta of the satellite URDF, which `check_planar_chain`
-        verifies once. theta_O is returned in [0, 2 pi), as in the thesis's Table 4.2.
-        """
+        """The satellite's configuration that puts its contact frame at a world placement (the
+        end-effector's, at capture). In the plane theta_O is returned in [0, 2 pi), as in the
+        thesis's Table 4.2."""
         oMs = pin.SE3(contact_rotation, contact_position) * self._contact_inv
-        return np.array([oMs.translation[0], oMs.translation[1], yaw(oMs.rotation) % (2 * math.pi)])
+        pose = self.kinematics.pose(oMs.translation, oMs.rotation)
+        if self.kinematics.planar:
+            pose[2] %= 2 * math.pi
+        return pose
+
+    def twist(self, psi, psidot) -> np.ndarray:
+        """The satellite frame's world-axis twist at its origin (the kinematics' rows)."""
+        return self.world_velocity(psi, psidot)
 
     def check_planar_chain(self) -> None:
         """psi = (x, y, theta) must place the satellite at translation (x, y), rotated by theta about z."""
@@ -319,18 +484,25 @@ class Satellite(Multibody):
 
 
 class System(Multibody):
-    """VMS and satellite side by side, q = (p, psi): energies, momenta, the impact's constraints."""
+    """VMS and satellite side by side, q = (q_vms, q_sat): energies, momenta, the impact's constraints."""
 
-    def __init__(self, vms: PlanarVMS, satellite: Satellite):
+    def __init__(self, vms: VMS, satellite: Satellite):
         model, visual, ee, contact = combined_model(vms.built, satellite.built)
         super().__init__(model, vms.built.springs)
         self.visual = visual
+        self.kinematics = vms.kinematics
         self.ee_frame, self.contact_frame = ee, contact
-        self.n_vms = vms.nv
+        self.n_vms, self.nq_vms = vms.nv, vms.nq
+        self.base_v = vms.base_v
 
     def split(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(VMS part, satellite part) of a velocity."""
         x = np.asarray(x, float)
-        return x[: self.n_vms], x[self.n_vms :]
+        return x[..., : self.n_vms], x[..., self.n_vms:]
+
+    def split_configuration(self, q) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(q, float)
+        return q[..., : self.nq_vms], q[..., self.nq_vms:]
 
     def constraint_jacobian(self, q, rows) -> np.ndarray:
         """Relative velocity of end-effector and contact frames, the given rows of (v, omega)."""

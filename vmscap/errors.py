@@ -40,8 +40,15 @@ class ScenarioError(UserError):
 
 def _short(value, limit: int = 60) -> str:
     """The value as the user wrote it, cut so that the message stays on one line."""
-    text = repr(value).replace("\n", " ")
+    text = one_line(repr(value))
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def one_line(text: str) -> str:
+    """The text with every control character escaped (a newline becomes \\n): a key, a path or a
+    value a message shows cannot start a second, forged line."""
+    return "".join(ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii")
+                   for ch in text)
 
 
 class SimulationError(UserError):

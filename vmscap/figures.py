@@ -1,15 +1,19 @@
-"""Figures, one function per kind, each writing a PNG (atomically) and returning its path."""
+"""Figures, one function per kind: each returns its matplotlib `Figure`, written as a PNG
+(atomically) when given a path.
+
+The figures are made with matplotlib's object API, never pyplot: no global figure state and no
+backend chosen behind a caller's back (a Jupyter user's stays theirs); a figure displays in a
+notebook and saves anywhere, with or without a screen.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")  # files only: no display is needed or assumed
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .safeio import atomic_path  # noqa: E402
+from .safeio import atomic_path
 
 #: Unit of each known coordinate, for axis labels.
 UNITS = {"x_b": "m", "y_b": "m", "theta0": "rad", "q1": "rad", "q2": "rad", "phi": "rad",
@@ -18,11 +22,17 @@ LABELS = {"x_b": "$x_b$", "y_b": "$y_b$", "theta0": r"$\theta_0$", "q1": "$q_1$"
           "x_O": "$x_O$", "y_O": "$y_O$", "theta_O": r"$\theta_O$"}
 
 
-def _save(fig, path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return Path(path)
+def _figure(rows: int = 1, cols: int = 1, figsize=(7, 4), **kw):
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, **kw)
+
+
+def _save(fig: Figure, path) -> Figure:
+    """The figure, written to `path` as a PNG (whole or not at all) if a path is given."""
+    if path is not None:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120, format="png")
+    return fig
 
 
 def _label(name: str) -> str:
@@ -40,13 +50,14 @@ def _runs(trajs, labels):
     return trajs, list(labels)
 
 
-def plot_coordinates(trajs, path, labels=None, title="Displacement from the capture configuration") -> Path:
+def plot_coordinates(trajs, path=None, labels=None, title="Displacement from the capture configuration") -> Figure:
     """Displacement of each generalized coordinate from its value at capture against time, one
     panel per coordinate, one line per run: Figs 4.2, 4.3 (one free run) and Figs 4.5, 4.6 (one
     controlled run per damping ratio)."""
     trajs, labels = _runs(trajs, labels)
     names = trajs[0].coordinate_names
-    fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True)
+    fig, axes = _figure(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True, squeeze=False)
+    axes = axes[:, 0]
     for ax, i in zip(axes, range(len(names))):
         biggest = 0.0
         for traj, label in zip(trajs, labels):
@@ -65,11 +76,11 @@ def plot_coordinates(trajs, path, labels=None, title="Displacement from the capt
     return _save(fig, path)
 
 
-def plot_torques(trajs, path, labels=None) -> Path:
+def plot_torques(trajs, path=None, labels=None) -> Figure:
     """Controller torques (generalized forces) on each actuated coordinate against time."""
     trajs, labels = _runs(trajs, labels)
     names = trajs[0].actuated
-    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.0 * len(names)), sharex=True, squeeze=False)
+    fig, axes = _figure(len(names), 1, figsize=(7, 2.0 * len(names)), sharex=True, squeeze=False)
     for ax, j in zip(axes[:, 0], range(len(names))):
         for traj, label in zip(trajs, labels):
             ax.plot(traj.t, traj.torque[:, j], label=label)
@@ -83,12 +94,12 @@ def plot_torques(trajs, path, labels=None) -> Path:
     return _save(fig, path)
 
 
-def plot_configuration(system, trajs, path, labels=None) -> Path:
+def plot_configuration(system, trajs, path, labels=None) -> Figure:
     """Fig. 4.1: the VMS and the satellite at capture (solid) and at the end (dashed), one panel per run."""
     import numpy as np
 
     trajs, labels = _runs(trajs, labels)
-    fig, axes = plt.subplots(1, len(trajs), figsize=(5.5 * len(trajs), 5), squeeze=False)
+    fig, axes = _figure(1, len(trajs), figsize=(5.5 * len(trajs), 5), squeeze=False)
     for ax, traj, label in zip(axes[0], trajs, labels):
         for k, style in ((0, "-"), (-1, "--")):
             q = np.concatenate([traj.p[k], traj.psi[k]])
@@ -97,7 +108,7 @@ def plot_configuration(system, trajs, path, labels=None) -> Path:
             ee = system.frame_placement(system.ee_frame, q)[0][:2]
             when = "capture" if k == 0 else f"t = {traj.t[-1]:g} s"
             ax.plot(*np.array([base, elbow, ee]).T, style, color="tab:blue", marker="o", ms=3, label=f"arm, {when}")
-            ax.add_patch(plt.Circle(traj.psi[k, :2], 0.35, fill=False, ls=style, color="tab:orange"))
+            ax.add_patch(Circle(traj.psi[k, :2], 0.35, fill=False, ls=style, color="tab:orange"))
             ax.plot(*traj.psi[k, :2], "x", color="tab:orange", label=f"satellite centre, {when}")
         ee_path = np.array([system.frame_placement(system.ee_frame, np.concatenate([p, s]))[0][:2]
                             for p, s in zip(traj.p, traj.psi)])
@@ -112,13 +123,13 @@ def plot_configuration(system, trajs, path, labels=None) -> Path:
     return _save(fig, path)
 
 
-def plot_curves(t, panels: dict, path, ylabel: str, title: str, styles=None) -> Path:
+def plot_curves(t, panels: dict, path, ylabel: str, title: str, styles=None) -> Figure:
     """One panel per key of `panels`, each a {label: y(t)} of lines against time: parametric
     responses (Fig. 5.2), noisy data (5.3), linearisation and approximation errors (6.2, 6.3, C.1, C.2)."""
     n = len(panels)
     cols = min(n, 2)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 3.2 * rows), squeeze=False, sharex=True)
+    fig, axes = _figure(rows, cols, figsize=(6.5 * cols, 3.2 * rows), squeeze=False, sharex=True)
     for ax, (name, lines) in zip(axes.flat, panels.items()):
         for label, y in lines.items():
             style = (styles or {}).get(label, {})
@@ -136,9 +147,9 @@ def plot_curves(t, panels: dict, path, ylabel: str, title: str, styles=None) -> 
     return _save(fig, path)
 
 
-def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, reference: float | None = None) -> Path:
+def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, reference: float | None = None) -> Figure:
     """Lines against the guessed mass: retrieved masses (Figs 6.4-6.10), velocity errors (6.11, 6.12)."""
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = _figure(figsize=(7, 4.2))
     for label, values in series.items():
         ax.plot(guesses, values, marker="o", ms=3, label=label)
     if reference is not None:

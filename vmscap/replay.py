@@ -46,9 +46,10 @@ class Motion:
 
 
 def _motion(traj) -> Motion:
+    """A trajectory's configurations of the combined model (VMS, then satellite)."""
     if isinstance(traj, Motion):
         return traj
-    return Motion(np.asarray(traj.t), np.hstack([traj.p, traj.psi]), True)
+    return Motion(np.asarray(traj.t), np.hstack([traj.vms_position, traj.satellite_position]), traj.kinematics.planar)
 
 
 def _frames(motion: Motion, max_frames: int) -> np.ndarray:
@@ -78,19 +79,19 @@ def _viewer():
             vis.window.zmq_socket.close(linger=0)
 
 
-def _scene(vis, system, motion: Motion):
+def _scene(vis, system, motion: Motion, frames: np.ndarray):
     """Load the geometry, the end-effector path, the impact marker and the camera: top-down on
     the plane of motion, or from the side of a 3D scene."""
     import meshcat.geometry as g
     import meshcat.transformations as tf
     from pinocchio.visualize import MeshcatVisualizer
 
-    viz = MeshcatVisualizer(system._model, system.visual, system.visual)
+    viz = MeshcatVisualizer(system.pinocchio_model, system.visual, system.visual)
     with contextlib.redirect_stdout(io.StringIO()):
         viz.initViewer(viewer=vis)
         viz.loadViewerModel("vmscap")
     q = motion.q
-    ee = np.array([system.frame_placement(system.ee_frame, x)[0] for x in q])
+    ee = np.array([system.frame_placement(system.ee_frame, x)[0] for x in q[frames]])  # decimated as the frames
     vis["path/ee"].set_object(g.Line(g.PointsGeometry(ee.T.astype(np.float32)),
                                      g.LineBasicMaterial(color=0xD02020, linewidth=2)))
     contact = ee[0]
@@ -121,7 +122,7 @@ def _animate(vis, system, traj, max_frames: int) -> None:
     motion = _motion(traj)
     frames = _frames(motion, max_frames)
     dt = float(np.median(np.diff(motion.t[frames]))) if len(frames) > 1 else 1.0
-    viz, q = _scene(vis, system, motion)
+    viz, q = _scene(vis, system, motion, frames)
     anim = ma.Animation(default_framerate=1.0 / dt)
     for k, i in enumerate(frames):
         with anim.at_frame(vis, k) as frame:

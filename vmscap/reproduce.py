@@ -14,7 +14,9 @@ import io
 from dataclasses import dataclass
 from pathlib import Path
 
+from .paths import shipped_scenario
 from .safeio import atomic_write
+from .scenario import Scenario
 
 GUESSES = (500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 3500.0, 4000.0, 4500.0, 5000.0)
 #: Tables 6.1 and 6.2 of the thesis: (discrete method, continuous method), kg, per guessed mass.
@@ -46,15 +48,20 @@ class Row:
     def nonlinear_error(self) -> float:
         return (self.nonlinear - TRUE_MASS) / TRUE_MASS
 
+    def values(self) -> tuple:
+        """The row's columns, in the order of HEADER."""
+        return (self.guess, self.thesis_discrete, self.thesis_continuous, self.vmscap, 100 * self.deviation,
+                self.nonlinear, 100 * self.nonlinear_error)
+
+    def to_dict(self) -> dict:
+        return {**dict(zip(HEADER, self.values())), "simulation": self.simulation}
+
 
 def mass_tables(progress=None) -> list[Row]:
     from .identify import identify, simulate_measurements
-    from .models import models_dir
-    from .scenario import Scenario
-
     rows = []
     for sim in (1, 2):
-        sc = Scenario.load(models_dir() / "scenarios" / f"thesis_sim{sim}_control.toml").with_simulation(capture="pinv")
+        sc = Scenario.load(shipped_scenario(f"thesis_sim{sim}_control.toml")).with_simulation(capture="pinv")
         for k, guess in enumerate(GUESSES):
             meas = simulate_measurements(sc, guess)
             pipeline = identify(sc, meas, guess, "coupled-continuous")
@@ -69,17 +76,12 @@ HEADER = ("guess_kg", "thesis_discrete_kg", "thesis_continuous_kg", "vmscap_kg",
           "nonlinear_kg", "nonlinear_error_pct")
 
 
-def _values(r: Row) -> tuple:
-    return (r.guess, r.thesis_discrete, r.thesis_continuous, r.vmscap, 100 * r.deviation, r.nonlinear,
-            100 * r.nonlinear_error)
-
-
 def to_csv(rows: list[Row]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(HEADER)
     for r in rows:
-        w.writerow([f"{x:.6g}" if isinstance(x, float) else x for x in _values(r)])
+        w.writerow([f"{x:.6g}" if isinstance(x, float) else x for x in r.values()])
     return buf.getvalue()
 
 
@@ -119,10 +121,7 @@ DECOUPLED = ("position-roots", "mass-fit", "derivative-roots", "damping-fit")
 
 
 def _thesis_scenario(sim: int):
-    from .models import models_dir
-    from .scenario import Scenario
-
-    return Scenario.load(models_dir() / "scenarios" / f"thesis_sim{sim}_control.toml").with_simulation(capture="pinv")
+    return Scenario.load(shipped_scenario(f"thesis_sim{sim}_control.toml")).with_simulation(capture="pinv")
 
 
 def _configs(sim: int):
@@ -149,8 +148,8 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
     tick = progress or (lambda: None)
     index = []
 
-    def add(figure, name, what, path):
-        index.append((figure, Path(path).name, what))
+    def add(figure, name, what, _drawn):
+        index.append((figure, name, what))
         tick()
 
     scs = {n: _thesis_scenario(n) for n in (1, 2)}
@@ -255,10 +254,7 @@ def _flexible_figures(out_dir: Path, add, fig) -> None:
     """Figs 4.8-4.13: the assumed-modes VMS (Table 4.4, one mode per link) after a weld capture,
     free and with q1, q2 controlled; the elastic coordinates over a 60 s window (Figs 4.10, 4.13)."""
     from .config import parse_control
-    from .models import models_dir
-    from .scenario import Scenario
-
-    flex = {n: Scenario.load(models_dir() / "scenarios" / f"thesis_sim{n}_flexible.toml") for n in (1, 2)}
+    flex = {n: Scenario.load(shipped_scenario(f"thesis_sim{n}_flexible.toml")) for n in (1, 2)}
     arm = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, flex[1].spec.path)
     for control, numbers, how in ((False, ("4.8", "4.9", "4.10"), "no control"),
                                   (arm, ("4.11", "4.12", "4.13"), "q1, q2 controlled")):

@@ -1,190 +1,257 @@
 """A capture case: the scenario file's data, the engine built from its URDFs, and the entry points.
 
-    >>> sc = Scenario.load("models/scenarios/thesis_sim1.toml")
+    >>> sc = Scenario.load("models/scenarios/thesis_sim1.toml")      # or panda_capture.toml: 3D
     >>> hit = sc.impact(capture="weld")
     >>> traj = sc.simulate(capture="weld", duration=10.0)
+
+One type for the plane and space: what differs is the scenario's `kinematics` (`vmscap.kinematics`)
+and the models its URDFs give; every entry point runs the same code.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from .capture import captured_dynamics
-from .config import ControlSpec, ScenarioSpec, parse_scenario as parse_spec
+from .capture import PostCapture, captured_dynamics
+from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
 from .control import ControlLoop, Gains, hold
-from .engine import PlanarVMS, Satellite, System
+from .engine import VMS, Satellite, System
 from .errors import ScenarioError
 from .impact import ImpactResult, impact
-from .models import build_satellite, build_vms, default_scenario, with_mass
+from .inertia import BodyInertia
+from .kinematics import PLANE, SPACE, Kinematics
+from .model import build_flexible_vms, build_satellite, build_vms, with_inertia
+from .modes import link_beams, modes
+from .paths import default_scenario
 from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory
 
 #: How far the satellite's given contact point may be from the end-effector at capture (m).
 CONTACT_TOLERANCE = 1e-6
+#: Satellite variants (masses, inertias) a scenario keeps built: a fit asks for the same ones
+#: again and again.
+VARIANTS = 64
+
+
+class Run(NamedTuple):
+    """An impact and the integration after it, before post-processing: the post-capture model's
+    coordinates q, v (T, nq), (T, nv) at the times t; `loop` the controller (None: free motion)."""
+
+    impact: ImpactResult
+    model: PostCapture
+    loop: ControlLoop | None
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A validated capture case. `vms` and `satellite` answer M, C, J questions with numpy arrays;
-    `p0`, `pdot0`, `psi0`, `psidot0` are the states just before the impact."""
+    `q0`, `v0` are the combined model's configuration and generalized velocity just before the
+    impact (VMS first), `p0`, `pdot0`, `psi0`, `psidot0` their VMS and satellite parts."""
 
     spec: ScenarioSpec
-    vms: PlanarVMS
+    kinematics: Kinematics
+    vms: VMS
     satellite: Satellite
     system: System
-    p0: np.ndarray
-    pdot0: np.ndarray
-    psi0: np.ndarray
-    psidot0: np.ndarray
+    q0: np.ndarray
+    v0: np.ndarray
+    #: the scenario file's satellite: the shape a guessed mass scales (the controller's model),
+    #: whatever satellite `with_satellite` puts in the plant
+    nominal: BodyInertia | None = None
     _variants: dict = field(default_factory=dict, repr=False, compare=False)
 
+    # --- loading ---
+
     @classmethod
-    def load(cls, path: str | Path | None = None):
-        """Load a scenario file (default: the thesis's Simulation 1 shipped with vmscap). A 3D
-        scenario (a [base] table, an `arm`) gives a `vmscap.space.Scenario3D`."""
-        from .config import read_toml
-        from .space.config import is_3d, parse_3d
-
-        path = Path(default_scenario() if path is None else path)
-        data = read_toml(path)
-        if is_3d(data):
-            from .space.scenario import Scenario3D
-
-            return Scenario3D.from_spec(parse_3d(data, path))
-        return cls.from_spec(parse_spec(data, path))
+    def load(cls, path: str | Path | None = None) -> "Scenario":
+        """Load a scenario file, planar or 3D (default: the thesis's Simulation 1 shipped with vmscap)."""
+        return cls.from_spec(load_spec(Path(default_scenario() if path is None else path)))
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
-        vms = PlanarVMS(build_vms(spec.vms.urdf, spec.vms.ee_frame, spec.path))
-        sat_spec = spec.satellite
-        satellite = Satellite(build_satellite(sat_spec.urdf, sat_spec.mass, sat_spec.radius, sat_spec.contact_angle,
-                                              spec.path))
-        rigid_names = vms.coordinate_names
+        kin = PLANE if spec.planar else SPACE
+        path = spec.path
+        vms = VMS(build_vms(spec.vms, kin, path), kin)
+        satellite = Satellite(build_satellite(spec.satellite, kin, path), kin)
+        _check_ee_frame(vms, spec)
         if spec.flexible is not None:
-            vms = flexible_vms(vms, satellite, spec.flexible, spec.path)
-        ini, path = spec.initial, spec.path
-        p0 = _vector(path, "initial.vms_position", ini.vms_position, vms, rigid_names)
-        pdot0 = (np.zeros(vms.nv) if ini.vms_velocity is None
-                 else _vector(path, "initial.vms_velocity", ini.vms_velocity, vms, rigid_names))
-        psidot0 = np.array(ini.satellite_velocity, float)
-        ee_pos, ee_rot = vms.frame_placement(vms.ee_frame, p0)
+            vms = flexible_vms(vms, satellite, spec.flexible, path)
+        q_vms, v_vms = _vms_state(vms, spec)
+        ee_pos, ee_rot = vms.frame_placement(vms.ee_frame, q_vms)
+        ini = spec.initial
         if ini.satellite_position is None:
-            psi0 = satellite.pose_at(ee_pos, ee_rot)  # eq. (4.20): contact point on the end-effector
+            q_sat = satellite.pose_at(ee_pos, ee_rot)  # eq. (4.20): the contact frame on the end-effector's
         else:
-            psi0 = np.array(ini.satellite_position, float)
-            gap = np.linalg.norm(satellite.frame_placement(satellite.contact_frame, psi0)[0] - ee_pos)
+            q_sat = np.array(ini.satellite_position, float)
+            gap = np.linalg.norm(satellite.frame_placement(satellite.contact_frame, q_sat)[0] - ee_pos)
             if gap > CONTACT_TOLERANCE:
                 raise ScenarioError(path, "initial.satellite_position",
                                     f"the contact point is {gap:.3g} m from the end-effector; it must touch it",
                                     list(ini.satellite_position))
-        return cls(spec, vms, satellite, System(vms, satellite), p0, pdot0, psi0, psidot0)
+        v_sat = satellite.local_velocity(q_sat, np.array(ini.satellite_velocity, float))
+        return cls(spec, kin, vms, satellite, System(vms, satellite), np.concatenate([q_vms, q_sat]),
+                   np.concatenate([v_vms, v_sat]), satellite.inertia)
 
-    SATELLITE_VELOCITY = ("x_O", "y_O", "theta_O")
+    # --- the state before the impact ---
+
+    @property
+    def p0(self) -> np.ndarray:
+        return self.q0[: self.vms.nq]
+
+    @property
+    def psi0(self) -> np.ndarray:
+        return self.q0[self.vms.nq:]
+
+    @property
+    def pdot0(self) -> np.ndarray:
+        return self.v0[: self.vms.nv]
+
+    @property
+    def psidot0(self) -> np.ndarray:
+        """The satellite's generalized velocity before the impact (in the plane its twist)."""
+        return self.v0[self.vms.nv:]
+
+    @property
+    def satellite_twist(self) -> np.ndarray:
+        """The satellite's world-axis twist before the impact, as the scenario gives it."""
+        return self.satellite.world_velocity(self.psi0, self.psidot0)
 
     @property
     def velocity_names(self) -> tuple[str, ...]:
-        return self.vms.coordinate_names
+        return self.vms.velocity_names
 
-    def with_simulation(self, **changes) -> "Scenario":
+    @property
+    def satellite_velocity_names(self) -> tuple[str, ...]:
+        return self.kinematics.satellite_twist_names
+
+    # --- variants ---
+
+    def with_simulation(self, labels: dict | None = None, **changes) -> "Scenario":
         """The same case with simulation settings changed (capture, restitution, duration, ...)."""
-        return self._replace_spec(self.spec.with_simulation(**changes))
+        return replace(self, spec=self.spec.with_simulation(labels, **changes))
+
+    def with_control(self, labels: dict | None = None, **changes) -> "Scenario":
+        """The same case with control settings changed (actuated, kp, damping_ratio, guess_mass, ...)."""
+        return replace(self, spec=self.spec.with_control(labels, **changes))
+
+    def at_configuration(self, vms_position) -> "Scenario":
+        """The same case captured in another VMS configuration (the satellite placed by eq. 4.20,
+        its contact frame on the end-effector's)."""
+        q_vms = np.asarray(vms_position, float)
+        ee_pos, ee_rot = self.vms.frame_placement(self.vms.ee_frame, q_vms)
+        q_sat = self.satellite.pose_at(ee_pos, ee_rot)
+        twist = self.satellite_twist
+        v_sat = self.satellite.local_velocity(q_sat, twist)
+        initial = replace(self.spec.initial, satellite_position=None)
+        if self.kinematics.planar:
+            initial = replace(initial, vms_position=tuple(map(float, q_vms)))
+        return replace(self, spec=replace(self.spec, initial=initial), q0=np.concatenate([q_vms, q_sat]),
+                       v0=np.concatenate([self.pdot0, v_sat]), _variants={})
+
+    def with_satellite(self, mass: float | None = None, velocity=None, inertia: BodyInertia | None = None
+                       ) -> "Scenario":
+        """The same case with another satellite: a mass (kg; the inertia tensor scales with it), or a
+        whole inertia (`BodyInertia` in the satellite's body frame), and/or a pre-impact twist
+        (world axes: (x_O-dot, y_O-dot, theta_O-dot) in the plane, (v, omega) in space)."""
+        sc = self
+        if mass is not None and inertia is None and mass != self.satellite.mass:
+            spec = self.spec.with_satellite_mass(mass)  # validates the mass
+            inertia = self.satellite.inertia.scaled_to(spec.satellite.mass)
+        if inertia is not None:
+            if not (inertia.mass > 0 and np.all(np.isfinite(inertia.rotational)) and np.all(np.isfinite(inertia.com))):
+                raise ValueError(f"not an inertia: mass {inertia.mass!r}, tensor {inertia.rotational!r}")
+            key = tuple(inertia.dynamic_parameters())
+            built = self._variants.get(key)
+            if built is None:
+                satellite = Satellite(with_inertia(self.satellite.built, inertia), self.kinematics)
+                built = (satellite, System(self.vms, satellite))
+                if len(self._variants) > VARIANTS:
+                    self._variants.clear()
+                self._variants[key] = built
+            # the cache holds models; the settings stay this scenario's, whatever copy asks
+            spec = replace(self.spec, satellite=replace(self.spec.satellite, mass=inertia.mass))
+            sc = replace(sc, spec=spec, satellite=built[0], system=built[1])
+        if velocity is not None:
+            velocity = np.asarray(velocity, float)
+            size = self.kinematics.twist_size
+            if velocity.shape != (size,) or not np.all(np.isfinite(velocity)):
+                raise ValueError(f"satellite velocity must be {size} finite numbers, got {velocity!r}")
+            v_sat = self.satellite.local_velocity(self.psi0, velocity)
+            sc = replace(sc, v0=np.concatenate([self.pdot0, v_sat]))
+        return sc
+
+    def guessed(self, mass: float) -> BodyInertia:
+        """The controller's satellite for a guessed mass: the scenario's satellite shape (centre of
+        mass, inertia per kg) at that mass."""
+        return (self.nominal or self.satellite.inertia).scaled_to(mass)
+
+    # --- the entry points ---
 
     def impact(self, capture: str | None = None, restitution: float | None = None) -> ImpactResult:
         """The impact map of a capture model (default: the scenario's), eqs. (4.9)-(4.11) for pinv."""
         sim = self.spec.with_simulation(capture=capture, restitution=restitution).simulation
-        return impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
+        return impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
 
-    def captured(self, capture: str | None = None):
+    def captured(self, capture: str | None = None) -> PostCapture:
         """The post-capture dynamics of a capture model, built at the capture configuration."""
         sim = self.spec.with_simulation(capture=capture).simulation
         return captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
 
-    def with_control(self, **changes) -> "Scenario":
-        """The same case with control settings changed (actuated, kp, damping_ratio, guess_mass, ...)."""
-        return self._replace_spec(self.spec.with_control(**changes))
+    def actuated(self, control: ControlSpec) -> tuple[str, ...]:
+        """The coordinates a [control] actuates (default: the arm's joints), checked."""
+        path = self.spec.path
+        joints = tuple(n for n in self.vms.velocity_names if n in self.vms.joint_names)
+        names = control.actuated if control.actuated is not None else self.vms.arm_joints
+        unknown = [a for a in names if a not in joints]
+        if unknown:
+            raise ScenarioError(path, "control.actuated", f"{unknown[0]!r} is not a VMS joint; expected some of "
+                                + ", ".join(joints), list(names))
+        if set(names) == set(self.vms.velocity_names):
+            free = ", ".join(self.vms.base_names[:2])
+            raise ScenarioError(path, "control.actuated", "actuates every coordinate, but the base of a free-floating "
+                                f"VMS must stay free: leave at least {free} unactuated", list(names))
+        check_control_lengths(path, control, len(names))
+        return tuple(names)
 
-    def _replace_spec(self, spec: ScenarioSpec) -> "Scenario":
-        return Scenario(spec, self.vms, self.satellite, self.system, self.p0, self.pdot0, self.psi0, self.psidot0,
-                        self._variants)
-
-    def controller(self, plant, control: ControlSpec | None = None, desired=None) -> ControlLoop:
+    def controller(self, plant: PostCapture, control: ControlSpec | None = None, desired=None) -> ControlLoop:
         """The computed-torque loop of a [control] spec (default: the scenario's) around `plant`.
 
         desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates; default: hold the
         capture configuration (or control.desired_position) at rest, as the thesis does."""
-        control = control or self.spec.control
-        path = self.spec.path
-        vms_names = self.vms.coordinate_names
-        unknown = [a for a in control.actuated if a not in vms_names]
-        if unknown:
-            raise ScenarioError(path, "control.actuated", f"{unknown[0]!r} is not a VMS coordinate; expected some of "
-                                + ", ".join(vms_names), list(control.actuated))
-        if set(control.actuated) == set(vms_names):
-            raise ScenarioError(path, "control.actuated", "actuates every coordinate, but the base of a free-floating "
-                                "VMS must stay free: leave at least x_b, y_b unactuated", list(control.actuated))
-        k = len(control.actuated)
-        for key in ("kp", "damping_ratio", "desired_position"):
-            value = getattr(control, key)
-            if isinstance(value, tuple) and len(value) != k:
-                raise ScenarioError(path, f"control.{key}", f"expected one value per actuated coordinate ({k})", list(value))
+        control = control or self.spec.control or ControlSpec()
+        names = self.actuated(control)
         capture = control.model or plant.capture
         if control.guess_mass is None and capture == plant.capture:
             model = plant  # the exact model
         else:
-            guess = self.with_satellite(mass=control.guess_mass)
+            guess = self if control.guess_mass is None else self.with_satellite(inertia=self.guessed(control.guess_mass))
             model = captured_dynamics(guess.vms, guess.satellite, self.p0, self.psi0, capture)
-        index = [vms_names.index(a) for a in control.actuated]
-        target = self.p0[index] if control.desired_position is None else np.array(control.desired_position)
-        gains = Gains.from_damping(control.kp, control.damping_ratio, k)
-        return ControlLoop(plant, model, control.actuated, gains, desired or hold(target))
-
-    def at_configuration(self, vms_position) -> "Scenario":
-        """The same case captured in another VMS configuration (the satellite placed by eq. 4.20)."""
-        initial = replace(self.spec.initial, vms_position=tuple(map(float, vms_position)), satellite_position=None)
-        return Scenario.from_spec(replace(self.spec, initial=initial))
-
-    def with_satellite(self, mass: float | None = None, velocity=None) -> "Scenario":
-        """The same case with another satellite mass (kg) and/or pre-impact velocity (x_O-dot, y_O-dot, theta_O-dot)."""
-        sc = self
-        if mass is not None and mass != self.satellite.mass:
-            spec = self.spec.with_satellite_mass(mass)  # validates the mass
-            built = self._variants.get(mass)
-            if built is None:  # cached: a fit asks for the same masses again and again
-                satellite = Satellite(with_mass(self.satellite.built, spec.satellite.mass))
-                built = (satellite, System(self.vms, satellite))
-                if len(self._variants) > 64:
-                    self._variants.clear()
-                self._variants[mass] = built
-            # the cache holds the models of a mass; the settings are this scenario's, whatever
-            # with_simulation / with_control copy asks
-            sc = Scenario(spec, self.vms, *built, self.p0, self.pdot0, self.psi0, self.psidot0, self._variants)
-        if velocity is not None:
-            velocity = np.asarray(velocity, float)
-            if velocity.shape != (3,) or not np.all(np.isfinite(velocity)):
-                raise ValueError(f"satellite velocity must be 3 finite numbers, got {velocity!r}")
-            sc = replace(sc, psidot0=velocity.copy())
-        return sc
+        target = (np.array([self.p0[self.vms.joint_index(n)[0]] for n in names])
+                  if control.desired_position is None else np.array(control.desired_position))
+        gains = Gains.from_damping(control.kp, control.damping_ratio, len(names))
+        return ControlLoop(plant, model, names, gains, desired or hold(target))
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
-            control: ControlSpec | bool | None = None, progress=None, desired=None, **settings):
-        """Impact and post-capture integration without post-processing: (hit, dynamics, loop, t, Q, V).
-
-        Q, V are the post-capture model's coordinates and rates at `times` (default: every
-        output_step up to duration). `simulate` turns them into a Trajectory.
-        """
+            control: ControlSpec | bool | None = None, progress=None, desired=None, **settings) -> Run:
+        """Impact and post-capture integration without post-processing (`simulate` makes a
+        Trajectory of it). times: default every output_step up to duration."""
         sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
         if control is None:
             control = self.spec.control
-        hit = impact(self.system, self.p0, self.pdot0, self.psi0, self.psidot0, sim.capture, sim.restitution)
+        hit = impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
         dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
-        loop = self.controller(dynamics, control, desired) if control else None
+        loop = self.controller(dynamics, None if control is True else control, desired) if control else None
         q0, v0 = dynamics.initial_state(hit)
         times = time_grid(sim.duration, sim.output_step) if times is None else times
         t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress)
-        return hit, dynamics, loop, t, Q, V
+        return Run(hit, dynamics, loop, t, Q, V)
 
     def simulate(self, capture: str | None = None, duration: float | None = None,
                  restitution: float | None = None, control: ControlSpec | bool | None = None,
@@ -192,25 +259,65 @@ class Scenario:
         """Impact, then the post-capture motion over `duration` seconds.
 
         control: None runs the scenario's [control] if it has one (free motion otherwise); False
-        runs free motion; a ControlSpec runs that controller. desired(t) -> (q_d, q_d-dot,
-        q_d-ddot) makes it track a motion instead of holding the capture configuration.
-        progress(t) hears the time reached.
+        runs free motion; True the scenario's [control] or the default (the arm held); a ControlSpec
+        runs that controller. desired(t) -> (q_d, q_d-dot, q_d-ddot) makes it track a motion
+        instead of holding the capture configuration. progress(t) hears the time reached.
         """
         hit, dynamics, loop, t, Q, V = self.run(capture=capture, duration=duration, restitution=restitution,
-                                                control=control, progress=progress, desired=desired,
-                                                **settings)
+                                                control=control, progress=progress, desired=desired, **settings)
+        common = dict(hit=hit, psi0=self.psi0, scenario=self.spec.path)
         if loop is None:
-            return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
+            return sample(dynamics, self.system, self.vms, t, Q, V, **common)
         torque = np.array([loop.control(ti, q, v) for ti, q, v in zip(t, Q, V)])
-        desired = np.array([loop.law.desired(ti)[0] for ti in t])
-        return sample(dynamics, self.system, t, Q, V, hit=hit, psi0=self.psi0, actuated=loop.actuated,
-                      torque=torque, desired=desired, scenario=self.spec.path)
+        desired_q = np.array([loop.law.desired(ti)[0] for ti in t])
+        return sample(dynamics, self.system, self.vms, t, Q, V, actuated=loop.actuated, torque=torque,
+                      desired=desired_q, **common)
+
+    def generalized_jacobian(self, q_vms=None) -> np.ndarray:
+        """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""
+        return self.vms.generalized_jacobian_at(self.p0 if q_vms is None else np.asarray(q_vms, float))
 
 
-def _vector(path, key, values, vms: PlanarVMS, rigid_names) -> np.ndarray:
+def _check_ee_frame(vms: VMS, spec: ScenarioSpec) -> None:
+    """The end-effector is a frame of the arm beyond its first joint: a frame on the base (or the
+    world) would make a capture that the arm's joints cannot feel."""
+    model = vms.pinocchio_model
+    frame = model.frames[vms.ee_frame]
+    first_arm_joint = next((j for j in range(1, model.njoints) if model.joints[j].idx_v >= vms.base_v.stop), None)
+    if first_arm_joint is None or frame.parentJoint < first_arm_joint:
+        where = "the world" if frame.parentJoint == 0 else f"joint {model.names[frame.parentJoint]!r} of the base"
+        raise ScenarioError(spec.path, "vms.ee_frame", f"is attached to {where}; expected a frame of the arm, beyond "
+                            "its first joint", spec.vms.ee_frame)
+
+
+def _vms_state(vms: VMS, spec: ScenarioSpec) -> tuple[np.ndarray, np.ndarray]:
+    """q and v of the VMS before the impact, from either schema."""
+    ini, path = spec.initial, spec.path
+    if spec.planar:
+        rigid = tuple(n for n in vms.coordinate_names if n not in vms.built.elastic)
+        q = _vector(path, "initial.vms_position", ini.vms_position, vms.coordinate_names, rigid)
+        v = (np.zeros(vms.nv) if ini.vms_velocity is None
+             else _vector(path, "initial.vms_velocity", ini.vms_velocity, vms.coordinate_names, rigid))
+        return q, v
+    n_arm = vms.nv - vms.base_v.stop
+    q = vms.reference_configuration()
+    q[vms.base_q] = ini.base_pose
+    for key, value in (("initial.arm_position", ini.arm_position), ("initial.arm_velocity", ini.arm_velocity)):
+        if value is not None and len(value) != n_arm:
+            raise ScenarioError(path, key, f"expected {n_arm} numbers (one per arm joint: "
+                                f"{', '.join(vms.velocity_names[vms.base_v.stop:])}), got {len(value)}", list(value))
+    if ini.arm_position is not None:
+        q[vms.base_q.stop:] = ini.arm_position
+    w = np.zeros(vms.nv)
+    w[vms.base_v] = ini.base_twist
+    if ini.arm_velocity is not None:
+        w[vms.base_v.stop:] = ini.arm_velocity
+    return q, vms.local_velocity(q, w)
+
+
+def _vector(path, key, values, names, rigid_names) -> np.ndarray:
     """One number per VMS coordinate; with flexible links the rigid ones alone will do (the
     elastic coordinates then start at 0)."""
-    names = vms.coordinate_names
     if len(values) == len(names):
         return np.array(values, float)
     if len(values) == len(rigid_names) and len(rigid_names) < len(names):
@@ -218,15 +325,13 @@ def _vector(path, key, values, vms: PlanarVMS, rigid_names) -> np.ndarray:
         out[[names.index(n) for n in rigid_names]] = values
         return out
     expected = f"{len(names)}" if len(rigid_names) == len(names) else f"{len(rigid_names)} or {len(names)}"
-    raise ScenarioError(path, key, f"expected {expected} numbers (one per VMS coordinate), got {len(values)}", list(values))
+    raise ScenarioError(path, key, f"expected {expected} numbers (one per VMS coordinate: {', '.join(names)}), "
+                        f"got {len(values)}", list(values))
 
 
-def flexible_vms(rigid: PlanarVMS, satellite: Satellite, flexible, path) -> PlanarVMS:
+def flexible_vms(rigid: VMS, satellite: Satellite, flexible, path) -> VMS:
     """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data."""
-    from .models import build_flexible_vms
-    from .modes import link_beams, modes
-
     mode_sets = None
     if flexible.model == "assumed-modes":
         mode_sets = [modes(beam, flexible.modes) for beam in link_beams(rigid, satellite, flexible)]
-    return PlanarVMS(build_flexible_vms(rigid.built, flexible, mode_sets, path))
+    return VMS(build_flexible_vms(rigid.built, flexible, mode_sets, path), rigid.kinematics)

@@ -12,7 +12,11 @@ A sweep file (TOML) names the scenario and what varies, as a grid or a random sa
     noise = 0.005               # rad; each case's noise seed is its number unless `seed` varies
 
 or `[random]` with `samples`, `seed` and per parameter [low, high] (uniform), a value (fixed) or,
-for `capture`, a list to choose from. Parameters: see PARAMETERS.
+for `capture`, a list to choose from. Parameters: see `parameters`: the satellite's mass (its
+inertia scaled with it), the controller's guessed mass, the satellite's pre-impact twist components
+(`x_O_dot, y_O_dot, theta_O_dot` in the plane; `vx_O ... wz_O` in space), any joint of the VMS (the
+configuration at capture, the satellite placed on the end-effector), the capture model, the
+measurement noise and its seed. A 3D scenario sweeps the same way.
 
 The output folder holds `sweep.json` (what the sweep is), `cases.jsonl` (one line per finished
 case, appended and flushed as each one ends) and, when every case is done, `sweep.csv`. Started
@@ -26,26 +30,36 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .config import CAPTURE_MODELS, as_choice, as_float, read_toml, resolve_file
+from .config import as_choice, as_float, check_simulation_value, read_toml, resolve_file
 from .errors import ScenarioError, UserError, VmscapError
+from .identify import METHODS, identify
+from .identify.data import controller_with_guess, default_channels, measure
 from .safeio import atomic_write
+from .scenario import Scenario
 
-#: What a sweep may vary: the satellite (mass, pre-impact velocity), the controller's guessed
-#: mass, the arm's configuration at capture, the capture model, the measurement noise and its seed.
-PARAMETERS = ("mass", "guess_mass", "x_O_dot", "y_O_dot", "theta_O_dot", "theta0", "q1", "q2", "capture",
-              "noise", "seed")
-VELOCITY = ("x_O_dot", "y_O_dot", "theta_O_dot")
-CONFIGURATION = ("theta0", "q1", "q2")
-#: Columns of the table after the case's parameters.
-METRICS = ("status", "energy_loss", "impulse", "peak_deviation", "final_error", "mass_estimate", "mass_std",
-           "mass_error", "x_O_dot_estimate", "y_O_dot_estimate", "theta_O_dot_estimate", "wall_s")
+#: What every sweep may vary; the scenario adds its velocity components and its joints (`parameters`).
+COMMON = ("mass", "guess_mass", "capture", "noise", "seed")
 TABLE, JOURNAL, META = "sweep.csv", "cases.jsonl", "sweep.json"
+
+
+def parameters(scenario) -> tuple[str, ...]:
+    """What a sweep of this scenario may vary."""
+    joints = tuple(n for n in scenario.vms.velocity_names if n in scenario.vms.joint_names)
+    return (*COMMON[:2], *scenario.satellite_velocity_names, *joints, *COMMON[2:])
+
+
+def metrics(scenario) -> tuple[str, ...]:
+    """Columns of the table after the case's parameters: each estimate with its standard deviation."""
+    velocity = [f"{c}_{k}" for c in scenario.satellite_velocity_names for k in ("estimate", "std")]
+    return ("status", "energy_loss", "impulse", "peak_deviation", "final_error", "mass_estimate", "mass_std",
+            "mass_error", *velocity, "wall_s")
 
 
 @dataclass(frozen=True)
@@ -55,22 +69,25 @@ class Sweep:
     cases: tuple[dict, ...]  # parameters of each case, in order
     method: str = "nonlinear"
     noise: float = 0.0
+    parameters: tuple[str, ...] = ()  # what the scenario lets vary, in the table's order
+    metrics: tuple[str, ...] = ()
+    fit: str = "mass"  # what the nonlinear fit seeks: "mass" or (3D) "inertia"
 
     @property
     def columns(self) -> tuple[str, ...]:
-        varied = [p for p in PARAMETERS if any(p in c for c in self.cases)]
-        return ("case", *varied, *METRICS)
+        varied = [p for p in self.parameters if any(p in c for c in self.cases)]
+        return ("case", *varied, *self.metrics)
 
     def fingerprint(self) -> str:
         """What decides the results: the cases, the settings and the scenario file's text."""
-        text = json.dumps({"cases": self.cases, "method": self.method, "noise": self.noise,
+        text = json.dumps({"cases": self.cases, "method": self.method, "noise": self.noise, "fit": self.fit,
                            "scenario": self.scenario.read_text()}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _check_value(path, key: str, name: str, value):
+def _check_value(path, key: str, name: str, value, planar: bool = True):
     if name == "capture":
-        return as_choice(path, key, value, CAPTURE_MODELS)
+        return check_simulation_value(path, "capture", value, key, planar)
     if name == "seed":
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ScenarioError(path, key, "expected an integer >= 0", value)
@@ -96,14 +113,24 @@ def load_sweep(path: str | Path) -> Sweep:
     if ("grid" in data) == ("random" in data):
         raise ScenarioError(path, None, "expected exactly one of [grid] and [random]")
     identify = data.get("identify", {})
-    if not isinstance(identify, dict) or set(identify) - {"method", "noise"}:
-        raise ScenarioError(path, "identify", "expected a table with method and noise", identify)
-    from .identify import METHODS
-
-    method = as_choice(path, "identify.method", identify.get("method", "nonlinear"), METHODS)
+    if not isinstance(identify, dict) or set(identify) - {"method", "noise", "parameters"}:
+        raise ScenarioError(path, "identify", "expected a table with method, noise and parameters", identify)
+    base = Scenario.load(scenario)
+    if base.spec.control is None:
+        raise ScenarioError(path, "scenario", f"{scenario.name} has no [control] table: a sweep identifies the "
+                            "satellite after a controlled capture", data["scenario"])
+    method = as_choice(path, "identify.method", identify.get("method", "nonlinear"),
+                       METHODS if base.kinematics.planar else ("nonlinear",))
     noise = as_float(path, "identify.noise", identify.get("noise", 0.0), nonnegative=True)
-    cases = _grid(path, data["grid"]) if "grid" in data else _random(path, data["random"])
-    return Sweep(path, scenario, tuple(cases), method, noise)
+    fit = as_choice(path, "identify.parameters", identify.get("parameters", "mass"),
+                    ("mass",) if base.kinematics.planar else ("mass", "inertia"))
+    names = parameters(base)
+    planar = base.kinematics.planar
+    cases = (_grid(path, data["grid"], names, planar) if "grid" in data
+             else _random(path, data["random"], names, planar))
+    for case in cases[:1]:  # a bad combination fails here, before any worker starts
+        case_scenario(base, case)
+    return Sweep(path, scenario, tuple(cases), method, noise, names, metrics(base), fit)
 
 
 def _table(path, name: str, table) -> dict:
@@ -112,23 +139,23 @@ def _table(path, name: str, table) -> dict:
     return table
 
 
-def _grid(path, table) -> list[dict]:
+def _grid(path, table, names, planar) -> list[dict]:
     table = _table(path, "grid", table)
     values = {}
     for name, value in table.items():
-        if name not in PARAMETERS:
-            raise ScenarioError(path, f"grid.{name}", "unknown parameter; expected one of " + ", ".join(PARAMETERS))
+        if name not in names:
+            raise ScenarioError(path, f"grid.{name}", "unknown parameter; expected one of " + ", ".join(names))
         items = value if isinstance(value, list) else [value]
         if not items:
             raise ScenarioError(path, f"grid.{name}", "expected a value or a non-empty list", value)
-        values[name] = [_check_value(path, f"grid.{name}", name, v) for v in items]
+        values[name] = [_check_value(path, f"grid.{name}", name, v, planar) for v in items]
     if not values:
         raise ScenarioError(path, "grid", "varies nothing: give at least one parameter")
     names = list(values)
     return [dict(zip(names, combo)) for combo in itertools.product(*(values[n] for n in names))]
 
 
-def _random(path, table) -> list[dict]:
+def _random(path, table, names, planar) -> list[dict]:
     table = dict(_table(path, "random", table))
     samples = table.pop("samples", None)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
@@ -142,22 +169,22 @@ def _random(path, table) -> list[dict]:
     draws = {}
     for name, value in table.items():
         key = f"random.{name}"
-        if name not in PARAMETERS:
-            raise ScenarioError(path, key, "unknown parameter; expected one of " + ", ".join(PARAMETERS))
+        if name not in names:
+            raise ScenarioError(path, key, "unknown parameter; expected one of " + ", ".join(names))
         if name == "capture":
-            choices = [_check_value(path, key, name, v) for v in (value if isinstance(value, list) else [value])]
+            choices = [_check_value(path, key, name, v, planar) for v in (value if isinstance(value, list) else [value])]
             draws[name] = [choices[i] for i in rng.integers(0, len(choices), samples)]
         elif name == "seed":
             raise ScenarioError(path, key, "the noise seed of a random sweep is each case's number", value)
         elif isinstance(value, list):
             if len(value) != 2:
                 raise ScenarioError(path, key, "expected [low, high] or one value", value)
-            low, high = (_check_value(path, key, name, v) for v in value)
+            low, high = (_check_value(path, key, name, v, planar) for v in value)
             if not low < high:
                 raise ScenarioError(path, key, "expected low < high", value)
             draws[name] = rng.uniform(low, high, samples).tolist()
         else:
-            draws[name] = [_check_value(path, key, name, value)] * samples
+            draws[name] = [_check_value(path, key, name, value, planar)] * samples
     return [{n: draws[n][i] for n in draws} for i in range(samples)]
 
 
@@ -167,10 +194,6 @@ _SCENARIOS: dict = {}
 
 
 def _scenario(path: str):
-    from . import engine
-    from .scenario import Scenario
-
-    engine.THREADS = 1  # the sweep's parallelism is its workers
     if path not in _SCENARIOS:
         _SCENARIOS[path] = Scenario.load(path)
     return _SCENARIOS[path]
@@ -179,53 +202,53 @@ def _scenario(path: str):
 def case_scenario(base, case: dict):
     """The scenario of one case: the base with the case's configuration, capture and satellite."""
     sc = base
-    if any(k in case for k in CONFIGURATION):
-        p = base.p0.copy()
-        names = base.vms.coordinate_names
-        for k in CONFIGURATION:
-            if k in case:
-                p[names.index(k)] = case[k]
-        sc = sc.at_configuration(p)
+    vms = base.vms
+    joints = [k for k in case if k in vms.joint_names]
+    if joints:
+        q = base.p0.copy()
+        for k in joints:
+            q[vms.joint_index(k)[0]] = case[k]
+        sc = sc.at_configuration(q)
     if "capture" in case:
         sc = sc.with_simulation(capture=case["capture"])
     velocity = None
-    if any(k in case for k in VELOCITY):
-        velocity = [case.get(k, float(sc.psidot0[i])) for i, k in enumerate(VELOCITY)]
+    components = base.satellite_velocity_names
+    if any(k in case for k in components):
+        velocity = [case.get(k, float(x)) for k, x in zip(components, sc.satellite_twist)]
     return sc.with_satellite(mass=case.get("mass"), velocity=velocity)
 
 
-def run_case(scenario_path: str, index: int, case: dict, method: str, noise: float) -> dict:
+def run_case(scenario_path: str, index: int, case: dict, method: str, noise: float, fit: str = "mass") -> dict:
     """Impact, 10 s of controlled response, identification of one case: a row of the table."""
-    from .identify import identify
-    from .identify.data import controller_with_guess, default_channels, measure
-
     start = time.perf_counter()
     row = {"case": index, **case}
-    metrics = dict.fromkeys(METRICS)
+    base = _scenario(scenario_path)
+    metrics_ = dict.fromkeys(metrics(base))
     try:
-        sc = case_scenario(_scenario(scenario_path), case)
+        sc = case_scenario(base, case)
         guess = case.get("guess_mass") or (sc.spec.control and sc.spec.control.guess_mass) or sc.satellite.mass
         control = controller_with_guess(sc, guess)
         hit, dynamics, loop, t, Q, V = sc.run(control=control)
-        metrics.update(energy_loss=hit.energy_loss, impulse=float(np.linalg.norm(hit.impulse)))
-        r = [dynamics.coordinate_names.index(a) for a in control.actuated]
+        metrics_.update(energy_loss=hit.energy_loss, impulse=float(np.linalg.norm(hit.impulse)))
+        r = [dynamics.joint_index(a)[0] for a in loop.actuated]
         error = Q[:, r] - loop.law.desired(0.0)[0]
-        metrics.update(peak_deviation=float(np.max(np.abs(error))), final_error=float(np.linalg.norm(error[-1])))
+        metrics_.update(peak_deviation=float(np.max(np.abs(error))), final_error=float(np.linalg.norm(error[-1])))
         meas = measure(sc, dynamics, t, Q, V, default_channels(sc, control), case.get("noise", noise),
                        case.get("seed", index))
-        est = identify(sc, meas, guess, method)
-        metrics.update(status="ok", mass_estimate=est.mass, mass_std=est.mass_std,
-                       mass_error=(est.mass - sc.satellite.mass) / sc.satellite.mass)
-        for name, value in zip(VELOCITY, est.velocity.values):
-            metrics[f"{name}_estimate"] = value
+        est = identify(sc, meas, guess, method, parameters=fit)
+        metrics_.update(status="ok", mass_estimate=est.mass, mass_std=est.mass_std,
+                        mass_error=(est.mass - sc.satellite.mass) / sc.satellite.mass)
+        for name, value, std in zip(base.satellite_velocity_names, est.velocity.values, est.velocity.std):
+            metrics_[f"{name}_estimate"], metrics_[f"{name}_std"] = value, std
     except VmscapError as exc:  # a case that fails is a result too: the table says why
-        metrics["status"] = f"{type(exc).__name__}: {exc}"
-    metrics["wall_s"] = time.perf_counter() - start
-    return {**row, **metrics}
+        metrics_["status"] = f"{type(exc).__name__}: {exc}"
+    metrics_["wall_s"] = time.perf_counter() - start
+    return {**row, **metrics_}
 
 
-def run_chunk(scenario_path: str, chunk: list[tuple[int, dict]], method: str, noise: float) -> list[dict]:
-    return [run_case(scenario_path, i, case, method, noise) for i, case in chunk]
+def run_chunk(scenario_path: str, chunk: list[tuple[int, dict]], method: str, noise: float, fit: str) -> list[dict]:
+    os.environ["VMSCAP_THREADS"] = "1"  # the sweep's parallelism is its workers
+    return [run_case(scenario_path, i, case, method, noise, fit) for i, case in chunk]
 
 
 # --- the journal --------------------------------------------------------------------------------
@@ -314,7 +337,7 @@ def _chunks(todo, workers: int) -> list[list]:
 
 def _execute(sweep: Sweep, todo, workers: int, scheduler: str | None):
     """Rows of finished cases as they come, from this process, a process pool or a Dask cluster."""
-    args = (str(sweep.scenario), sweep.method, sweep.noise)
+    args = (str(sweep.scenario), sweep.method, sweep.noise, sweep.fit)
     if not todo:
         return
     if scheduler:

@@ -1,63 +1,157 @@
-"""The result of a simulation: a time series of the VMS, the satellite and what they conserve."""
+"""The result of a simulation: a time series of the VMS, the satellite and what they conserve.
+
+A `Trajectory` holds the post-capture model's (q, v) at its sample times; the VMS's and the
+satellite's states, the world-axis twists, the kinetic energy and the momenta are derived from
+them on first access (a simulation that only wants the joints pays for nothing else). A trajectory
+read back from a CSV file has them as columns.
+
+CSV columns, by name (a reader finds them by name, never by position): `t`; the VMS's
+configuration (`x_b, y_b, theta0, q1, q2` in the plane; `spacecraft_x ... spacecraft_qw` and the
+arm's joints in space); its velocity in vmscap's one convention (the base's world-axis twist and
+the joints' rates: `x_b_dot ...` in the plane, `spacecraft_vx ... spacecraft_wz` and `joint_dot`
+in space); the satellite's pose and world-axis twist (`x_O, y_O, theta_O, x_O_dot, ...` or
+`x_O, y_O, z_O, qx_O, ..., vx_O, ..., wz_O`); `kinetic_energy`, `linear_momentum_{x,y,z}`,
+`angular_momentum_{x,y,z}`; `torque_{joint}` when a controller ran.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .impact import ImpactResult
+from .kinematics import PLANE, Kinematics
+from .results import frozen_arrays, plain, readonly
 from .safeio import atomic_write
 
-SATELLITE_NAMES = ("x_O", "y_O", "theta_O")
+
+def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple[str, ...]) -> list[str]:
+    """CSV names of velocity coordinates: `name_dot` for a one-degree-of-freedom joint's rate; a
+    free-flyer's components (`name_vx`, ...) are names of their own."""
+    return [n if n not in configuration_names else f"{n}_dot" for n in velocity_names]
 
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """Post-capture motion sampled at times `t` (s, from the impact).
 
-    p, pdot: (N, n) VMS coordinates (x_b, y_b, theta0, q1, q2) and rates; psi, psidot: (N, 3) the
-    satellite's (x_O, y_O, theta_O); kinetic_energy (N,); linear_momentum and angular_momentum
-    (N, 3), about the world origin. `torque` (N, k) holds the actuator torques on the coordinates
-    `actuated` when a controller ran.
+    q, v: (N, nq), (N, nv), the post-capture model's coordinates (`model_names`). Derived on
+    first access: `vms_position` (N, nq_vms) and `vms_velocity` (generalized; in the plane p and
+    p-dot), `vms_twist` (the base's world-axis twist and the joint rates), `satellite_position`
+    (psi: (x_O, y_O, theta_O), or a free-flyer's pose) and `satellite_twist` (world axes; in the
+    plane psi-dot), `kinetic_energy` (N,), `linear_momentum` and `angular_momentum` (N, 3) about the
+    world origin. `torque` (N, k) holds the actuator torques on the coordinates `actuated` when a
+    controller ran, `desired` (N, k) what it held them to.
     """
 
     capture: str
     t: np.ndarray
-    p: np.ndarray
-    pdot: np.ndarray
-    psi: np.ndarray
-    psidot: np.ndarray
-    kinetic_energy: np.ndarray
-    linear_momentum: np.ndarray
-    angular_momentum: np.ndarray
-    coordinate_names: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    source: Any  # derives the states and diagnostics: a `simulate.Sampled` or a CSV's `Columns`
+    coordinate_names: tuple[str, ...]  # the VMS's configuration coordinates
+    velocity_names: tuple[str, ...]  # the VMS's velocity coordinates
+    kinematics: Kinematics = PLANE
     impact: ImpactResult | None = None
     actuated: tuple[str, ...] = ()
     torque: np.ndarray | None = None
     desired: np.ndarray | None = None
     scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
 
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    # --- derived, on first access ---
+
+    @cached_property
+    def _vms(self) -> tuple[np.ndarray, np.ndarray]:
+        return tuple(readonly(x) for x in self.source.vms())
+
+    @cached_property
+    def _satellite(self) -> tuple[np.ndarray, np.ndarray]:
+        return tuple(readonly(x) for x in self.source.satellite())
+
+    @cached_property
+    def _world(self) -> tuple[np.ndarray, np.ndarray]:
+        return tuple(readonly(x) for x in self.source.world(*self._vms, *self._satellite))
+
+    @cached_property
+    def _diagnostics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return tuple(readonly(x) for x in self.source.diagnostics(*self._vms, *self._satellite))
+
+    @property
+    def vms_position(self) -> np.ndarray:
+        return self._vms[0]
+
+    @property
+    def vms_velocity(self) -> np.ndarray:
+        return self._vms[1]
+
+    @property
+    def satellite_position(self) -> np.ndarray:
+        return self._satellite[0]
+
+    @property
+    def satellite_velocity(self) -> np.ndarray:
+        """The satellite's generalized velocity (a free-flyer's LOCAL one); see `satellite_twist`."""
+        return self._satellite[1]
+
+    @property
+    def vms_twist(self) -> np.ndarray:
+        return self._world[0]
+
+    @property
+    def satellite_twist(self) -> np.ndarray:
+        return self._world[1]
+
+    @property
+    def kinetic_energy(self) -> np.ndarray:
+        return self._diagnostics[0]
+
+    @property
+    def linear_momentum(self) -> np.ndarray:
+        return self._diagnostics[1]
+
+    @property
+    def angular_momentum(self) -> np.ndarray:
+        return self._diagnostics[2]
+
+    # the plane's names, as the thesis writes them
+    p = vms_position
+    pdot = vms_velocity
+    psi = satellite_position
+
+    @property
+    def psidot(self) -> np.ndarray:
+        return self.satellite_twist
+
+    # --- views ---
+
     def actuated_index(self) -> list[int]:
         return [self.coordinate_names.index(a) for a in self.actuated]
 
     def peaks(self) -> dict[str, tuple[float, float]]:
         """Per actuated coordinate: (peak deviation q - q_d, time of the peak), the peak located
-        between samples by a parabola through the largest sample and its neighbours."""
+        between samples where a local cubic spline's derivative vanishes."""
         out = {}
+        if self.desired is None:
+            return out
         for j, (name, i) in enumerate(zip(self.actuated, self.actuated_index())):
-            dev = self.p[:, i] - self.desired[:, j]
-            out[name] = find_peak(self.t, dev)
+            out[name] = find_peak(self.t, self.p[:, i] - self.desired[:, j])
         return out
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Header names and the matching (N, k) table written by `to_csv`."""
-        names = ["t", *self.coordinate_names, *(f"{c}_dot" for c in self.coordinate_names)]
-        names += [*SATELLITE_NAMES, *(f"{c}_dot" for c in SATELLITE_NAMES), "kinetic_energy"]
-        names += [f"linear_momentum_{a}" for a in "xyz"] + [f"angular_momentum_{a}" for a in "xyz"]
-        blocks = [self.t[:, None], self.p, self.pdot, self.psi, self.psidot, self.kinetic_energy[:, None],
-                  self.linear_momentum, self.angular_momentum]
+        kin = self.kinematics
+        names = ["t", *self.coordinate_names, *velocity_columns(self.velocity_names, self.coordinate_names),
+                 *kin.satellite_pose_names, *kin.satellite_twist_names, "kinetic_energy",
+                 *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
+        blocks = [self.t[:, None], self.vms_position, self.vms_twist, self.satellite_position, self.satellite_twist,
+                  self.kinetic_energy[:, None], self.linear_momentum, self.angular_momentum]
         if self.torque is not None:
             names += [f"torque_{c}" for c in self.actuated]
             blocks.append(self.torque)
@@ -69,80 +163,79 @@ class Trajectory:
         lines = [",".join(names)] + [",".join(f"{x:.17g}" for x in row) for row in table]
         return atomic_write(Path(path), "\n".join(lines) + "\n")
 
-    def plot(self, path: str | Path) -> Path:
-        """Generalized coordinates against time, as the thesis's Figs 4.2 and 4.3."""
+    def to_dict(self) -> dict:
+        """The `vmscap simulate --json` summary: final states (the one twist convention), energy,
+        and per actuated coordinate the peak deviation and its time."""
+        out: dict = {
+            "t_final": float(self.t[-1]),
+            "coordinates": list(self.coordinate_names),
+            "final_vms_position": plain(self.vms_position[-1]),
+            "final_vms_velocity": plain(self.vms_twist[-1]),
+            "final_satellite_position": plain(self.satellite_position[-1]),
+            "final_satellite_velocity": plain(self.satellite_twist[-1]),
+            "kinetic_energy": {"initial": float(self.kinetic_energy[0]), "final": float(self.kinetic_energy[-1])},
+        }
+        if self.torque is not None:
+            peaks = self.peaks()
+            out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
+            out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
+        return out
+
+    def plot(self, path: str | Path | None = None, **options):
+        """The coordinates against time (Figs 4.2, 4.3): the figure, written to `path` if given."""
         from .figures import plot_coordinates
 
-        return plot_coordinates(self, path)
+        return plot_coordinates(self, path, **options)
 
-    def replay(self, path: str | Path, system=None, title: str = "vmscap replay") -> Path:
-        """A self-contained HTML animation of this trajectory (meshcat). `system` is the scenario's
-        combined model (`Scenario.system`); by default it is rebuilt from the scenario file."""
-        from .replay import write_html
-
-        if system is None:
-            if self.scenario is None:
-                raise ValueError("this trajectory does not know its scenario: pass system=Scenario.system")
-            from .scenario import Scenario
-
-            system = Scenario.load(self.scenario).system
-        return write_html(self, system, path, title)
-
-    def plot_torques(self, path: str | Path) -> Path:
+    def plot_torques(self, path: str | Path | None = None, **options):
         """The controller's torques against time (controlled runs only)."""
         from .figures import plot_torques
 
         if self.torque is None:
             raise ValueError("this trajectory ran without a controller: no torques to plot")
-        return plot_torques(self, path)
+        return plot_torques(self, path, **options)
+
+    def replay(self, path: str | Path, title: str = "vmscap replay") -> Path:
+        """A self-contained HTML animation of this trajectory (meshcat), with the geometry of the
+        scenario's combined model that made it."""
+        from .replay import write_html
+
+        return write_html(self, self.source.system, path, title)
 
 
-def read_csv(path: str | Path, coordinate_names: tuple[str, ...], capture: str = "unknown") -> "Trajectory":
-    """A trajectory written by `to_csv`, checked against the scenario's coordinates: the columns t,
-    the coordinates, their rates, the satellite's pose and rates must all be there, t increasing."""
-    from .errors import UserError
+class Columns:
+    """The states of a trajectory read from CSV: its columns, converted back to generalized
+    velocities where the model needs them (a free-flyer's LOCAL ones)."""
 
-    path = Path(path)
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot be read as text ({exc})") from None
-    if len(lines) < 3:
-        raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
-    header = [h.strip() for h in lines[0].split(",")]
-    needed = ["t", *coordinate_names, *(f"{c}_dot" for c in coordinate_names), *SATELLITE_NAMES,
-              *(f"{c}_dot" for c in SATELLITE_NAMES)]
-    missing = [n for n in needed if n not in header]
-    if missing:
-        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory does not fit the scenario "
-                        f"(its VMS has coordinates {', '.join(coordinate_names)})")
-    rows = []
-    for k, line in enumerate(lines[1:], start=2):
-        cells = line.split(",")
-        if len(cells) != len(header):
-            raise UserError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
-        try:
-            rows.append([float(c) for c in cells])
-        except ValueError:
-            raise UserError(f"{path}: line {k}: a value is not a number") from None
-    table = np.array(rows)
-    if not np.all(np.isfinite(table)):
-        raise UserError(f"{path}: non-finite values")
-    col = lambda names: table[:, [header.index(n) for n in names]]  # noqa: E731
-    t = table[:, 0]
-    if np.any(np.diff(t) <= 0):
-        raise UserError(f"{path}: time must increase")
-    optional = lambda name: table[:, header.index(name)] if name in header else np.full(len(t), np.nan)  # noqa: E731
-    return Trajectory(
-        capture=capture, t=t, p=col(coordinate_names), pdot=col([f"{c}_dot" for c in coordinate_names]),
-        psi=col(SATELLITE_NAMES), psidot=col([f"{c}_dot" for c in SATELLITE_NAMES]),
-        kinetic_energy=optional("kinetic_energy"),
-        linear_momentum=np.column_stack([optional(f"linear_momentum_{a}") for a in "xyz"]),
-        angular_momentum=np.column_stack([optional(f"angular_momentum_{a}") for a in "xyz"]),
-        coordinate_names=tuple(coordinate_names),
-    )
+    def __init__(self, system, P, W_vms, Psi, W_sat, diagnostics=None):
+        self.system = system
+        self.P, self.W_vms, self.Psi, self.W_sat, self._diagnostics = P, W_vms, Psi, W_sat, diagnostics
+
+    def vms(self):
+        return self.P, self.generalized()[0]
+
+    def satellite(self):
+        return self.Psi, self.generalized()[1]
+
+    def generalized(self):
+        X, W = np.hstack([self.P, self.Psi]), np.hstack([self.W_vms, self.W_sat])
+        return self.system.split(self.system.local_velocity(X, W))
+
+    def world(self, *_):
+        return self.W_vms, self.W_sat
+
+    def diagnostics(self, P, Pdot, Psi, Psidot):
+        if self._diagnostics is not None:
+            return self._diagnostics
+        return energy_and_momenta(self.system, np.hstack([P, Psi]), np.hstack([Pdot, Psidot]))
+
+
+def energy_and_momenta(system, X, Xdot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kinetic energy (N,), linear and angular momentum about the world origin (N, 3) of rows of
+    the combined model's states."""
+    energy = np.array([system.kinetic_energy(x, xd) for x, xd in zip(X, Xdot)])
+    momenta = [system.momentum(x, xd) for x, xd in zip(X, Xdot)]
+    return energy, np.array([m[0] for m in momenta]), np.array([m[1] for m in momenta])
 
 
 def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
@@ -160,3 +253,55 @@ def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
         return float(y[k]), float(t[k])
     best = max(roots, key=lambda r: abs(spline(r)))
     return float(spline(best)), float(best)
+
+
+def read_csv(path: str | Path, scenario) -> Trajectory:
+    """A trajectory written by `to_csv`, its columns found by name and checked against the
+    scenario's: t (finite, strictly increasing), the VMS's coordinates and rates, the satellite's
+    pose and twist must be there; energy and momenta are recomputed when missing."""
+    from .errors import UserError
+    from .safeio import read_input
+
+    path = Path(path)
+    lines = [ln for ln in read_input(path, "a trajectory CSV").splitlines() if ln.strip()]
+    if len(lines) < 3:
+        raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
+    header = [h.strip() for h in lines[0].split(",")]
+    vms, kin = scenario.vms, scenario.kinematics
+    vel = velocity_columns(vms.velocity_names, vms.coordinate_names)
+    needed = ["t", *vms.coordinate_names, *vel, *kin.satellite_pose_names, *kin.satellite_twist_names]
+    missing = [n for n in needed if n not in header]
+    if missing:
+        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory is not this scenario's "
+                        f"(its VMS has coordinates {', '.join(vms.coordinate_names)})")
+    rows = []
+    for k, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise UserError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise UserError(f"{path}: line {k}: a value is not a number") from None
+    table = np.array(rows)
+    bad = np.argwhere(~np.isfinite(table))
+    if bad.size:
+        raise UserError(f"{path}: line {bad[0][0] + 2}: column {header[bad[0][1]]} is not finite")
+    col = lambda names: table[:, [header.index(n) for n in names]]  # noqa: E731
+    t = table[:, header.index("t")]
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise UserError(f"{path}: line {k + 3}: t = {t[k + 1]:g} after t = {t[k]:g}: time must increase")
+    diag_names = ["kinetic_energy", *(f"{m}_momentum_{a}" for m in ("linear", "angular") for a in "xyz")]
+    diagnostics = None
+    if all(n in header for n in diag_names):
+        d = col(diag_names)
+        diagnostics = (d[:, 0], d[:, 1:4], d[:, 4:7])
+    P, Psi = col(vms.coordinate_names), col(kin.satellite_pose_names)
+    if not kin.planar:  # unit quaternions, whatever the file's rounding
+        P, Psi = vms.normalize(P), scenario.satellite.normalize(Psi)
+    source = Columns(scenario.system, P, col(vel), Psi, col(kin.satellite_twist_names), diagnostics)
+    return Trajectory(capture="unknown", t=t, q=np.hstack([P, Psi]), v=np.hstack(source.generalized()), source=source,
+                      coordinate_names=vms.coordinate_names, velocity_names=vms.velocity_names, kinematics=kin,
+                      scenario=scenario.spec.path)

@@ -21,7 +21,8 @@ from . import coupled, decoupled
 from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
 from .estimate import RESOLUTION, Estimate, fit_std, rates_at_impact, require_motion
 from .linearised import LinearModel, linearise
-from .nonlinear import fit as nonlinear_fit
+from .nonlinear import fit as nonlinear_fit, velocity_estimate
+from .parameters import PARAMETRISATIONS
 from .velocity import retrieve_velocity
 
 LINEAR_METHODS = (*decoupled.METHODS, "coupled-continuous", "coupled-discrete")
@@ -33,51 +34,95 @@ __all__ = ["METHODS", "Estimate", "LinearModel", "Measurements", "identify", "li
 
 def identify(scenario, meas: Measurements, guess_mass: float, method: str = "nonlinear", *,
              capture: str | None = None, control: ControlSpec | None = None, points: int = 5,
-             initial_rates: str = "data", resolution: float = RESOLUTION) -> Estimate:
-    """Estimate the satellite's mass (and velocity) from measurements after the capture.
+             initial_rates: str = "data", resolution: float = RESOLUTION, parameters: str | None = None,
+             starts=()) -> Estimate:
+    """Estimate the satellite's mass (and velocity, and in space its inertia) from measurements after
+    the capture.
 
     scenario: the capture case (geometry, VMS, satellite shape; its mass is what is sought and is
     not used). guess_mass: the mass inside the controller that ran. capture: the capture model the
     fit assumes (default: the scenario's). points: N_p of coupled-discrete. initial_rates: "data" reads the
     coupled methods' initial rates off the data at t = 0 (the thesis), "fit" fits them.
     resolution: the sensor's resolution (rad), below which motion is not information.
+    parameters: what `nonlinear` seeks: "mass" (and the twist; the default in the plane) or
+    "inertia" (the 10 inertial parameters and the twist; the default in space). starts: more
+    `BodyInertia` for the 3D fit to start from besides the controller's model (the satellite's shape
+    at the guessed mass); the lowest minimum wins and `details["starts"]` lists each one's.
     """
+    planar = scenario.kinematics.planar
     if method not in METHODS:
         raise UserError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
+    if not planar and method != "nonlinear":
+        raise UserError(f"--method {method}: the thesis's linearised methods are planar; a 3D scenario is "
+                        "identified by `nonlinear`")
     if initial_rates not in ("data", "fit"):
         raise UserError(f"--initial-rates {initial_rates!r}: expected 'data' or 'fit'")
+    parameters = parameters or ("mass" if planar else "inertia")
+    if parameters not in PARAMETRISATIONS or (planar and parameters != "mass"):
+        choices = "mass" if planar else "mass, inertia"
+        raise UserError(f"--parameters {parameters!r}: expected one of {choices}")
     start = time.perf_counter()
     control = controller_with_guess(scenario, guess_mass, control)
     capture = capture or scenario.spec.simulation.capture
-    base = scenario.vms.coordinate_names[:3]
-    arm = [n for n in meas.names if n not in base and n in control.actuated]
-    if not arm:
+    actuated = scenario.actuated(control)
+    arm = [n for n in meas.names if n in actuated]
+    if planar and not arm:
         raise UserError(f"the measurements ({', '.join(meas.names)}) hold no actuated arm joint "
-                        f"({', '.join(a for a in control.actuated if a not in base)})")
-    moved = require_motion(meas, arm, method, resolution)
+                        f"({', '.join(a for a in actuated if a not in scenario.vms.base_names)})")
+    moved = require_motion(meas, arm or list(meas.names), method, resolution)
     rates = rates_at_impact(meas, meas.names)
-    details: dict = {"moving_joints": moved, "rates_at_impact": rates}
-    if method == "nonlinear":
-        start_mass, start_rates = guess_mass, rates
-        try:
-            coarse = _coarse(meas)
-            start_mass = _linear_estimate(scenario, coarse, guess_mass, control, capture, "coupled-continuous",
-                                          rates, moved, points, fit_rates=True, rough=True)[0]
-            model = linearise(scenario, guess_mass, control, capture)
-            start_rates = {**rates, **coupled.fitted_rates(model, coarse.t, {n: coarse.channel(n) for n in model.names},
-                                                           start_mass)}
-        except VmscapError:
-            pass  # no linear estimate: the guessed mass and the rates read off the data are a start too
-        start_velocity = retrieve_velocity(scenario, start_mass, capture, start_rates).values
-        theta0 = [start_mass, *(0.0 if v is None else v for v in start_velocity)]
-        mass, std, velocity, more = nonlinear_fit(scenario, meas, control, capture, theta0)
-        details.update(more, start=theta0)
-    else:
+    details: dict = {"moving_joints": moved}
+    if planar:
+        details["rates_at_impact"] = rates
+    if method != "nonlinear":
         mass, std, per_joint = _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved,
                                                 points, fit_rates=initial_rates == "fit")
         details["per_joint"] = per_joint
         velocity = retrieve_velocity(scenario, mass, capture, rates)
-    return Estimate(method, mass, std, velocity, time.perf_counter() - start, details)
+        return Estimate(method, mass, std, velocity, time.perf_counter() - start, details)
+    param = PARAMETRISATIONS[parameters].of(scenario)
+    theta0 = param.start(scenario, guess_mass)
+    if planar:
+        theta0 = _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, points)
+    candidates = [theta0]
+    for inertia in starts:  # a start far from the truth can end in another minimum: the lowest wins
+        extra = theta0.copy()
+        extra[:10] = inertia.dynamic_parameters()
+        candidates.append(extra)
+    fits = [nonlinear_fit(scenario, meas, control, capture, theta, param) for theta in candidates]
+    result = min(fits, key=lambda fit: fit.details["cost"])
+    details.update(result.details, start=theta0)
+    if len(fits) > 1:
+        details["starts"] = [{"start": theta.tolist(), "mass": float(fit.theta[0]), "cost": fit.details["cost"]}
+                             for theta, fit in zip(candidates, fits)]
+    ok = result.identifiable
+    std = [None if not ok[i] else float(result.std[i]) for i in range(len(result.theta))]
+    inertial = None
+    inertia = None
+    if parameters == "inertia":
+        inertial = {name: (float(result.theta[i]) if ok[i] else None, std[i])
+                    for i, name in enumerate(param.names[:10])}
+        inertia = param.inertia(scenario, result.theta) if all(ok[:10]) else None
+        details["physical"] = bool(inertia is not None and inertia.is_physical())
+    return Estimate("nonlinear", float(result.theta[0]), std[0], velocity_estimate(result, param, meas.names),
+                    time.perf_counter() - start, details, inertia, inertial)
+
+
+def _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, points) -> np.ndarray:
+    """The planar nonlinear fit's start: the coarse linear estimate of the mass, and the velocity
+    (5.24) from the initial rates that estimate fits (far better than derivatives of noisy data)."""
+    start_mass, start_rates = guess_mass, rates
+    try:
+        coarse = _coarse(meas)
+        start_mass = _linear_estimate(scenario, coarse, guess_mass, control, capture, "coupled-continuous",
+                                      rates, moved, points, fit_rates=True, rough=True)[0]
+        model = linearise(scenario, guess_mass, control, capture)
+        start_rates = {**rates, **coupled.fitted_rates(model, coarse.t, {n: coarse.channel(n) for n in model.names},
+                                                       start_mass)}
+    except VmscapError:
+        pass  # no linear estimate: the guessed mass and the rates read off the data are a start too
+    start_velocity = retrieve_velocity(scenario, start_mass, capture, start_rates).values
+    return np.array([start_mass, *(0.0 if v is None else v for v in start_velocity)])
 
 
 def _coarse(meas: Measurements, samples: int = 101) -> Measurements:

@@ -7,13 +7,15 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..config import ControlSpec
+from ..config import ControlSpec, as_float
 from ..errors import ScenarioError, UserError
+from ..safeio import atomic_write, read_input
+from ..trajectory import velocity_columns
 
 #: The fewest samples a file may hold: enough for a rate at t = 0 and a fit.
 MIN_SAMPLES = 20
@@ -34,8 +36,6 @@ class Measurements:
         return self.values[:, self.names.index(name)]
 
     def to_csv(self, path) -> Path:
-        from ..safeio import atomic_write
-
         rows = [",".join(("t", *self.names))]
         rows += [",".join(f"{x:.17g}" for x in (ti, *row)) for ti, row in zip(self.t, self.values)]
         return atomic_write(Path(path), "\n".join(rows) + "\n")
@@ -51,18 +51,20 @@ def simulate_measurements(scenario, guess_mass: float, *, channels=None, noise: 
     control = controller_with_guess(scenario, guess_mass, control)
     names = tuple(channels) if channels else default_channels(scenario, control)
     _check_channels(scenario, names)
-    _, dynamics, _, t, Q, V = scenario.run(times=times, capture=capture, control=control)
-    return measure(scenario, dynamics, t, Q, V, names, noise, seed)
+    run = scenario.run(times=times, capture=capture, control=control)
+    return measure(scenario, run.model, run.t, run.q, run.v, names, noise, seed)
 
 
 def measure(scenario, dynamics, t, Q, V, names, noise: float = 0.0, seed: int | None = None) -> Measurements:
     """The channels `names` of a simulated post-capture motion (Q, V in the model's coordinates),
     with white noise N(0, noise^2) of the given seed."""
     index = [scenario.vms.coordinate_names.index(n) for n in names]
-    values = np.array([dynamics.vms_state(q, v)[0][index] for q, v in zip(Q, V)])
+    values = np.array(dynamics.vms_state(Q, V)[0][:, index])
     if noise > 0:
         values = values + np.random.default_rng(seed).normal(0.0, noise, values.shape)
-    truth = {"mass": scenario.satellite.mass, "satellite_velocity": scenario.psidot0.tolist()}
+    truth = {"mass": scenario.satellite.mass, "satellite_velocity": scenario.satellite_twist.tolist()}
+    if not scenario.kinematics.planar:
+        truth.update(scenario.satellite.inertia.to_dict())
     return Measurements(t, tuple(names), values, "simulated", noise, truth)
 
 
@@ -71,18 +73,13 @@ def controller_with_guess(scenario, guess_mass: float, control: ControlSpec | No
     control = control or scenario.spec.control
     if control is None:
         raise UserError(f"{scenario.spec.path}: identification needs the controller that ran: add a [control] table")
-    return scenario.spec.with_control(**{**control.__dict__, "guess_mass": guess_mass}).control
+    return replace(control, guess_mass=check_guess(guess_mass))
 
 
 def default_channels(scenario, control: ControlSpec) -> tuple[str, ...]:
     """The actuated arm joints: what a robot's encoders measure."""
-    base = base_coordinates(scenario)
-    return tuple(a for a in control.actuated if a not in base)
-
-
-def base_coordinates(scenario) -> tuple[str, ...]:
-    """The base's planar chain (x_b, y_b, theta0): the first three coordinates of the planar VMS."""
-    return scenario.vms.coordinate_names[:3]
+    base = scenario.vms.base_names
+    return tuple(a for a in scenario.actuated(control) if a not in base)
 
 
 def _check_channels(scenario, names) -> None:
@@ -92,17 +89,12 @@ def _check_channels(scenario, names) -> None:
             raise UserError(f"measurement channel {n!r} is not a VMS coordinate; expected some of {', '.join(known)}")
 
 
-def read_csv(path: str | Path, scenario=None) -> Measurements:
-    """A user's measurements: header `t,q1,q2,...` (VMS coordinate names), t from 0, increasing."""
+def read_csv(path: str | Path, scenario=None, channels=None) -> Measurements:
+    """A user's measurements: header `t,q1,q2,...` (VMS configuration coordinates), t from 0,
+    increasing. A `vmscap simulate` trajectory CSV will do: its other columns (rates, the
+    satellite, energy, momenta, torques) are ignored, by name. `channels` picks some columns."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, expected a CSV file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot be read as text ({exc})") from None
+    text = read_input(path, "a CSV file")
     rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
     if not rows:
         raise UserError(f"{path}: empty file; expected a header row t,q1,q2,... and samples")
@@ -112,13 +104,21 @@ def read_csv(path: str | Path, scenario=None) -> Measurements:
     names = tuple(header[1:])
     if not names:
         raise UserError(f"{path}: line 1: the header names no channel after 't'")
-    if len(set(names)) != len(names):
-        raise UserError(f"{path}: line 1: a channel is named twice in {','.join(header)!r}")
+    if len(set(header)) != len(header):
+        raise UserError(f"{path}: line 1: a column is named twice in {','.join(header)[:80]!r}")
+    keep = list(range(len(header)))
     if scenario is not None:
         known = scenario.vms.coordinate_names
+        ignored = set(trajectory_columns(scenario)) - set(known)
         for n in names:
-            if n not in known:
-                raise UserError(f"{path}: line 1: column {n!r} is not a VMS coordinate; expected some of {', '.join(known)}")
+            if n not in known and n not in ignored:
+                raise UserError(f"{path}: line 1: column {n!r} is not a VMS coordinate; expected some of "
+                                f"{', '.join(known)}")
+        wanted = [n for n in names if n in known] if channels is None else list(channels)
+        for n in wanted:
+            if n not in names:
+                raise UserError(f"{path}: line 1: no column {n!r} (its columns: {', '.join(names)})")
+        keep = [0, *(header.index(n) for n in wanted)]
     data = []
     for lineno, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -135,7 +135,8 @@ def read_csv(path: str | Path, scenario=None) -> Measurements:
         data.append(values)
     if len(data) < MIN_SAMPLES:
         raise UserError(f"{path}: {len(data)} samples; expected at least {MIN_SAMPLES}")
-    table = np.array(data)
+    table = np.array(data)[:, keep]
+    names = tuple(header[i] for i in keep[1:])
     t = table[:, 0]
     steps = np.diff(t)
     if np.any(steps <= 0):
@@ -146,10 +147,17 @@ def read_csv(path: str | Path, scenario=None) -> Measurements:
     return Measurements(t - t[0], names, table[:, 1:], str(path))
 
 
+def trajectory_columns(scenario) -> list[str]:
+    """Every column a `vmscap simulate` trajectory CSV of this scenario may hold."""
+    vms, kin = scenario.vms, scenario.kinematics
+    return ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
+            *kin.satellite_pose_names, *kin.satellite_twist_names, "kinetic_energy",
+            *(f"{m}_momentum_{a}" for m in ("linear", "angular") for a in "xyz"),
+            *(f"torque_{n}" for n in vms.joint_names)]
+
+
 def check_guess(guess_mass, key: str = "--guess-mass") -> float:
     """The controller's guessed mass: a finite number > 0."""
-    from ..config import as_float
-
     try:
         return as_float(None, key, guess_mass, positive=True)
     except ScenarioError as exc:

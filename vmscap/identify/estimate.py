@@ -10,6 +10,8 @@ import numpy as np
 from ..errors import NotIdentifiable
 from .data import Measurements, initial_rates, noise_level
 from .velocity import VelocityEstimate
+from ..inertia import BodyInertia
+from ..results import plain
 
 #: Default sensor resolution (rad): about a 19-bit absolute encoder. Noise-free data are read as
 #: if measured with it, so that micro-radian motion is not taken for information.
@@ -19,14 +21,20 @@ RESOLUTION = 1e-5
 MOTION_FACTOR = 6.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Estimate:
+    """What an identification found: the satellite's mass (and its standard deviation, None where
+    the method gives none), its pre-impact velocity (world-axis twist components, None where not
+    observable), and, when the whole inertia was sought, each inertial parameter."""
+
     method: str
     mass: float
     mass_std: float | None
     velocity: VelocityEstimate
     wall_s: float = 0.0
     details: dict = field(default_factory=dict)
+    inertia: BodyInertia | None = None  # the fitted inertia (InertiaAndTwist)
+    inertial_parameters: dict | None = None  # name -> (value or None, std or None)
 
     @property
     def satellite_velocity(self):
@@ -35,21 +43,17 @@ class Estimate:
     def to_dict(self) -> dict:
         out = {"method": self.method, "mass": self.mass, "mass_std": self.mass_std}
         out.update(self.velocity.to_dict())
+        if self.inertial_parameters is not None:
+            params = self.inertial_parameters
+            out["inertial_parameters"] = [v for v, _ in params.values()]
+            out["inertial_parameters_std"] = [s for _, s in params.values()]
+            out["identifiable"] = {k: v is not None for k, (v, _) in params.items()}
+            if self.inertia is not None:
+                out["center_of_mass"] = self.inertia.com.tolist()
+                out["inertia"] = self.inertia.rotational.tolist()
         out["wall_s"] = self.wall_s
-        out["details"] = _plain(self.details)
+        out["details"] = plain(self.details)
         return out
-
-
-def _plain(x):
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
 
 
 def motion_floor(y: np.ndarray, resolution: float = RESOLUTION) -> float:

@@ -19,7 +19,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..config import ControlSpec
-from ..control import Gains, Partition, error_response
+from ..control import Gains, error_response
+from ..engine import Partition
 from ..errors import VmscapError
 
 

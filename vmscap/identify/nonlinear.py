@@ -1,31 +1,31 @@
-"""``nonlinear``: the satellite's mass and pre-impact velocity fitted on the full nonlinear model.
+"""``nonlinear``: the satellite's parameters fitted on the full nonlinear model, plane and space.
 
 The thesis fits a model linearised about the capture configuration, and its masses are off by up
-to ~5 % for that reason alone (NOTES.md item 6). Here the model is the one that made the data: the
-Pinocchio plant, the impact of the chosen capture model, and the computed-torque controller with
-its known guessed mass. The parameters theta = (m, x_O-dot, y_O-dot, theta_O-dot) minimise the
-output error sum |q_model(t_k; theta) - q_data(t_k)|^2 over the measured channels, by
-Levenberg-Marquardt with finite-difference sensitivities, in scaled units and through an SVD, so
-that a direction the data do not determine is found rather than followed.
+to ~5 % for that reason alone (its inconsistency 6, docs/thesis-notes.md). Here the model is the one
+that made the data: the Pinocchio plant, the impact of the chosen capture model, and the
+computed-torque controller with its known guessed satellite. The parameters theta (a
+`parameters.MassAndTwist` or `InertiaAndTwist`) minimise the output error
+sum |q_model(t_k; theta) - q_data(t_k)|^2 over the measured channels, by Levenberg-Marquardt with
+finite-difference sensitivities, in scaled units and through an SVD, so that a direction the data
+do not determine is found rather than followed.
 
 Uncertainty: sigma^2 (J^T J)^-1 at the solution, sigma^2 from the residual (the data's own noise).
-A parameter along a (numerically) null direction of J is not identifiable: for the mass that is
-`NotIdentifiable`; for a velocity component it is reported without a number, the others fitted
-with it at zero.
+A parameter along a (numerically) null direction of J is not identifiable: for every inertial
+parameter at once that is `NotIdentifiable`; otherwise it is reported without a number, the others
+fitted with it held (a velocity component at zero, an inertial parameter at its start).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
 import numpy as np
 
+from ..batch import run_cases
 from ..errors import NotIdentifiable, VmscapError
-from ..batch import Cases, run_cases
-from .velocity import COMPONENTS, VelocityEstimate, carriers
+from .velocity import VelocityEstimate, carriers
 
-PARAMS = ("mass", *COMPONENTS)
-#: The fit's own simulations: their error (~1e-8 rad on the joints) is far below what a 1e-4
-#: change of the mass moves them (~1e-5 rad), and they cost half the scenario's default 1e-10.
-FIT_TOLERANCES = {"rtol": 1e-7, "atol": 1e-9}
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
 RANK_TOLERANCE = 1e-7
 #: A step smaller than this fraction of the parameter's standard deviation changes no conclusion.
@@ -34,24 +34,33 @@ STATISTICAL_TOL = 1e-2
 REFRESH_RATE = 0.1
 
 
-class OutputError:
-    """q_model(theta) - q_data on the measured channels."""
+class Residual(Protocol):
+    """r(theta): what a least-squares fit minimises, one or many thetas at a time."""
 
-    def __init__(self, scenario, meas, control, capture: str):
+    def __call__(self, theta: np.ndarray) -> np.ndarray: ...
+
+    def residuals_many(self, thetas: np.ndarray) -> np.ndarray: ...
+
+
+class OutputError:
+    """q_model(theta) - q_data on the measured channels (configuration coordinates of the VMS)."""
+
+    def __init__(self, scenario, meas, control, capture: str, parameters):
         self.scenario, self.meas, self.control, self.capture = scenario, meas, control, capture
+        self.parameters = parameters
         self.index = [scenario.vms.coordinate_names.index(n) for n in meas.names]
         self.data = meas.values.ravel()
         self.calls = 0
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
-        if not theta[0] > 0:
-            return np.full(self.data.shape, np.inf)
+        if not self.parameters.valid(theta):
+            return np.full(self.meas.values.shape, np.inf)
         self.calls += 1
-        sc = self.scenario.with_satellite(mass=float(theta[0]), velocity=theta[1:4])
         try:
-            *_, Q, _ = sc.run(times=self.meas.t, capture=self.capture, control=self.control, **FIT_TOLERANCES)
-        except VmscapError:
-            return np.full(self.data.shape, np.inf)
+            sc = self.parameters.scenario(self.scenario, theta)
+            Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, **self.parameters.tolerances).q
+        except (VmscapError, np.linalg.LinAlgError):
+            return np.full(self.meas.values.shape, np.inf)
         return Q[:, self.index]
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
@@ -62,21 +71,30 @@ class OutputError:
         single-tree capture model, which also gives all of them the same step sequence (smooth
         finite differences); case by case for pinv."""
         thetas = np.asarray(thetas, float)
-        if self.capture == "pinv" or np.any(thetas[:, 0] <= 0):
+        if self.capture == "pinv" or not all(self.parameters.valid(th) for th in thetas):
             return np.array([self(th) for th in thetas])
         self.calls += len(thetas)
-        cases = Cases.of(self.scenario, velocity=thetas[:, 1:4], mass=thetas[:, 0], guess_mass=self.control.guess_mass,
-                         n=len(thetas))
+        cases = self.parameters.cases(self.scenario, thetas, self.control.guess_mass)
         try:
-            _, Q, _, _ = run_cases(self.scenario, cases, times=self.meas.t, capture=self.capture, control=self.control,
-                                   **FIT_TOLERANCES)
-        except VmscapError:
+            Q = run_cases(self.scenario, cases, times=self.meas.t, capture=self.capture, control=self.control,
+                          **self.parameters.tolerances).q
+        except (VmscapError, np.linalg.LinAlgError):
             return np.full((len(thetas), self.data.size), np.inf)
         return Q[:, :, self.index].transpose(1, 0, 2).reshape(len(thetas), -1) - self.data
 
 
-def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8,
-                        geodesic: bool = False):
+class Fit(NamedTuple):
+    """A Levenberg-Marquardt result: theta, the residual there, the last Jacobian of the free
+    components (at most one step old), the iterations taken."""
+
+    theta: np.ndarray
+    residual: np.ndarray
+    jacobian: np.ndarray
+    iterations: int
+
+
+def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8,
+                        geodesic: bool = False) -> Fit:
     """Minimise |f(theta)|^2 over the `free` components of theta (the rest held), in units of
     `scale`; converged when the next step would move no parameter by more than `tol` of its scale.
 
@@ -85,13 +103,12 @@ def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_ite
     near the minimum is little) and refreshed when a step fails or shrinks by less than
     REFRESH_RATE. first = (r, J) at theta0, if known. geodesic: add the geodesic acceleration
     (Transtrum and Sethna, 2012), one more run per step, which follows curved valleys where plain
-    steps crawl. Returns theta, the residual, the last Jacobian of the free components (at most
-    one step old), iterations.
+    steps crawl.
     """
     theta = np.array(theta0, float)
     free = np.asarray(free, int)
     steps = 1e-6 * scale[free]
-    r, J = first if first is not None else _free_jacobian(f, theta, free, steps)
+    r, J = first if first is not None else free_jacobian(f, theta, free, steps)
     cost, fresh, last, lam, it = float(r @ r), True, np.inf, 1e-6, 0
     for it in range(1, max_iter + 1):
         U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
@@ -111,7 +128,7 @@ def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_ite
             if np.isfinite(cost_new) and cost_new <= cost:
                 break
             if not fresh:  # a stale Jacobian first, damping after
-                r, J = _free_jacobian(f, theta, free, steps)
+                r, J = free_jacobian(f, theta, free, steps)
                 U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
                 keep = s > RANK_TOLERANCE * s[0]
                 g, fresh = U[:, keep].T @ r, True
@@ -124,12 +141,12 @@ def levenberg_marquardt(f: OutputError, theta0, scale, free, first=None, max_ite
         theta, r, cost = trial, r_new, cost_new
         lam = max(lam / 10.0, 1e-12)
         if size > REFRESH_RATE * last:
-            r, J = _free_jacobian(f, theta, free, steps)
+            r, J = free_jacobian(f, theta, free, steps)
             fresh = True
         else:
             fresh = False
         last = size
-    return theta, r, J, it
+    return Fit(theta, r, J, it)
 
 
 def _accelerated(f, theta, free, scale, r, J, svd, lam, delta, h: float = 0.1, ratio: float = 0.75) -> np.ndarray:
@@ -149,7 +166,7 @@ def _step(U, s, Vt, keep, g, lam) -> np.ndarray:
     return -(Vt[keep].T @ (s[keep] / (s[keep] ** 2 + lam * s[0] ** 2) * g))
 
 
-def _free_jacobian(f: OutputError, theta, free, steps) -> tuple[np.ndarray, np.ndarray]:
+def free_jacobian(f: Residual, theta, free, steps) -> tuple[np.ndarray, np.ndarray]:
     """The residual at theta and its forward-difference Jacobian in the `free` components, all
     from one batch (one step sequence: smooth differences)."""
     full = np.zeros(len(theta))
@@ -165,54 +182,81 @@ def _put(theta, free, values):
     return out
 
 
-def fit(scenario, meas, control, capture: str, theta0) -> tuple[float, float, VelocityEstimate, dict]:
-    """The nonlinear output-error fit, with identifiability of each parameter.
+@dataclass(frozen=True, eq=False)
+class ParameterFit:
+    """theta and its standard deviations (NaN where not identifiable), which are identifiable, how
+    the reported velocity components shift per unit of a hidden one, and the fit's details."""
 
-    The null directions of the sensitivities at the start decide which parameters the data
-    determine (they depend on the capture model and on the measured channels, not on the noise);
-    the fit then runs over those, the others held at zero.
+    theta: np.ndarray
+    std: np.ndarray
+    identifiable: tuple[bool, ...]
+    coupling: dict
+    details: dict
+
+
+def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterFit:
+    """The nonlinear output-error fit of `parameters` from theta0, with identifiability.
+
+    The null directions of the sensitivities decide which parameters the data determine (they
+    depend on the capture model and on the measured channels, not on the noise); the fit runs over
+    the others, the hidden ones held. A start whose twist is zero (a satellite "at rest", nothing
+    known) fits the twist first, the inertia held: until the satellite moves relative to the arm,
+    nothing tells its inertia.
     """
-    f = OutputError(scenario, meas, control, capture)
+    f = OutputError(scenario, meas, control, capture, parameters)
     theta0 = np.array(theta0, float)
-    vscale = max(float(np.linalg.norm(theta0[1:3])), 1e-3)
-    scale = np.array([theta0[0], vscale, vscale, vscale / scenario.satellite.radius])
-    r0, J_all = _free_jacobian(f, theta0, np.arange(4), 1e-6 * scale)
-    hidden = _hidden(J_all * scale, [0, 1, 2, 3])
-    if 0 in hidden:
-        raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass "
+    n = len(theta0)
+    twist = np.arange(n)[parameters.twist]
+    scale = parameters.scale(scenario, theta0)
+    if not np.any(theta0[twist]):
+        theta0 = levenberg_marquardt(f, theta0, scale, twist, max_iter=8, tol=1e-4).theta
+    r0, J_all = free_jacobian(f, theta0, np.arange(n), 1e-6 * scale)
+    hidden = hidden_parameters(J_all * scale, list(range(n)))
+    if set(parameters.inertial) <= set(hidden):
+        raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass or inertia "
                               "(a null direction of the sensitivities)")
-    free = [i for i in range(4) if i not in hidden]
+    free = [i for i in range(n) if i not in hidden]
     first = (r0, J_all[:, free])
-    if hidden and np.any(theta0[hidden] != 0):
-        theta0[hidden] = 0.0
+    held_twist = [i for i in hidden if i in twist]
+    if held_twist and np.any(theta0[held_twist] != 0):
+        theta0[held_twist] = 0.0
         first = None
-    theta, r, J, iters = levenberg_marquardt(f, theta0, scale, free, first=first)
+    result = levenberg_marquardt(f, theta0, scale, free, first=first, geodesic=not scenario.kinematics.planar)
+    theta, r, J = result.theta, result.residual, result.jacobian
+    names = parameters.names
     coupling = {}
-    if hidden:  # how the reported components would move per unit of a hidden one
-        shift = -np.linalg.lstsq(J, J_all[:, hidden], rcond=None)[0]
+    if held_twist:  # how the reported components would move per unit of a hidden one
+        shift = -np.linalg.lstsq(J, J_all[:, held_twist], rcond=None)[0]
         for j, i in enumerate(free):
-            for k, h in enumerate(hidden):
-                if i and abs(shift[j, k]) > 0:
-                    coupling[f"{PARAMS[i]} per {PARAMS[h]}"] = float(shift[j, k])
-    dof = max(r.size - len(free), 1)
-    sigma2 = float(r @ r) / dof
-    cov = sigma2 * np.linalg.pinv(J.T @ J)
-    std = np.zeros(4)
-    std[free] = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    values = tuple(None if i in hidden else float(theta[i]) for i in (1, 2, 3))
-    stds = tuple(None if i in hidden else float(std[i]) for i in (1, 2, 3))
-    observable = {PARAMS[i]: i not in hidden for i in (1, 2, 3)}
+            for k, h in enumerate(held_twist):
+                if i in twist and abs(shift[j, k]) > 0:
+                    coupling[f"{names[i]} per {names[h]}"] = float(shift[j, k])
+    sigma2 = float(r @ r) / max(r.size - len(free), 1)
+    std = np.full(n, np.nan)
+    std[free] = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.pinv(J.T @ J)), 0.0, None))
+    details = {"iterations": result.iterations, "model_runs": f.calls, "residual_rms": float(np.sqrt(np.mean(r**2))),
+               "cost": float(r @ r),
+               "capture": capture, "channels": list(meas.names), "parameters": list(names)}
+    return ParameterFit(theta, std, tuple(i not in hidden for i in range(n)), coupling, details)
+
+
+def velocity_estimate(result: ParameterFit, parameters, channels) -> VelocityEstimate:
+    """The twist part of a fit as the velocity every method reports."""
+    idx = np.arange(len(result.theta))[parameters.twist]
+    names = parameters.names
+    values = tuple(float(result.theta[i]) if result.identifiable[i] else None for i in idx)
+    stds = tuple(float(result.std[i]) if result.identifiable[i] else None for i in idx)
+    observable = {names[i]: result.identifiable[i] for i in idx}
+    hidden = [names[i] for i in idx if not result.identifiable[i]]
     note = ""
     if hidden:
-        names = ", ".join(PARAMS[h] for h in hidden)
-        note = (f"{names} not observable: the measured channels ({', '.join(meas.names)}) do not depend on it; "
-                f"the other components assume {names} = 0 and shift by velocity_coupling per unit of it")
-    details = {"iterations": iters, "model_runs": f.calls, "residual_rms": float(np.sqrt(np.mean(r**2))),
-               "capture": capture, "channels": list(meas.names)}
-    return float(theta[0]), float(std[0]), VelocityEstimate(values, stds, observable, note, coupling), details
+        listed = ", ".join(hidden)
+        note = (f"{listed} not observable: the measured channels ({', '.join(channels)}) do not depend on it; "
+                f"the other components assume {listed} = 0 and shift by velocity_coupling per unit of it")
+    return VelocityEstimate(values, stds, observable, note, dict(result.coupling))
 
 
-def _hidden(Js: np.ndarray, free) -> list[int]:
+def hidden_parameters(Js: np.ndarray, free) -> list[int]:
     """Parameters that carry the null directions of the scaled Jacobian."""
     _, s, Vt = np.linalg.svd(Js, full_matrices=False)  # Vt holds every right singular vector
     rank = int(np.sum(s > RANK_TOLERANCE * s[0]))

@@ -18,16 +18,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..impact import impact
+from ..kinematics import PLANE
 
-COMPONENTS = ("x_O_dot", "y_O_dot", "theta_O_dot")
+#: The plane's velocity components (the thesis's methods are planar).
+COMPONENTS = PLANE.satellite_twist_names
 #: Singular values below this fraction of the largest count as zero.
 RANK_TOLERANCE = 1e-8
 
 
 @dataclass(frozen=True)
 class VelocityEstimate:
-    values: tuple[float | None, float | None, float | None]
-    std: tuple[float | None, float | None, float | None]
+    values: tuple[float | None, ...]
+    std: tuple[float | None, ...]
     observable: dict
     note: str = ""
     coupling: dict = field(default_factory=dict)  # reported component -> shift per unit of the hidden one
@@ -41,8 +43,11 @@ class VelocityEstimate:
 def impact_matrix(scenario, mass: float, capture: str) -> np.ndarray:
     """T (n, 3): p-dot_f for unit pre-impact satellite velocities, the VMS at rest."""
     sc = scenario.with_satellite(mass=mass)
-    rest = np.zeros_like(sc.pdot0)
-    cols = [impact(sc.system, sc.p0, rest, sc.psi0, e, capture).vms_velocity for e in np.eye(3)]
+    n = sc.vms.nv
+    cols = []
+    for e in np.eye(3):
+        v = np.concatenate([np.zeros(n), sc.satellite.local_velocity(sc.psi0, e)])
+        cols.append(impact(sc.system, sc.q0, v, capture).velocity[:n])
     return np.column_stack(cols)
 
 

@@ -1,0 +1,92 @@
+"""What is truly 3D: a spacecraft box on a free-flyer, real arms from example-robot-data, mounts.
+
+A 3D VMS is either a whole-robot URDF whose root link is the spacecraft (SPART's and SpaceDyn's
+style, loaded on a free-flyer by `models.build_vms`), or an arm mounted on a spacecraft box built
+here: the box a free-flyer joint carrying a uniform inertia (or the scenario's), the arm loaded
+through `example_robot_data` (or from a URDF), its gripper's fingers locked with
+`pin.buildReducedModel`, and attached with `pin.appendModel` at `mount` in `mount_frame`.
+
+Free-flyer conventions (Pinocchio's; users get them wrong): a configuration is (x, y, z, qx, qy,
+qz, qw) -- the quaternion's real part last -- and a velocity is LOCAL: the body frame's linear and
+angular velocity in body axes. Scenarios and every output give world-axis twists (v, omega) of a
+frame's origin instead; `kinematics.JointLayout` converts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..config import ROBOT_PREFIX
+from ..errors import ScenarioError
+from .urdf import load_urdf, native_stderr_silenced, zero_gravity
+
+#: Robots of example-robot-data that make sense as a space arm, for the message of a wrong name.
+KNOWN_ARMS = "panda, ur3, ur5, ur10, iiwa, kinova"
+
+
+def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
+    if spec.arm.startswith(ROBOT_PREFIX):
+        name = spec.arm[len(ROBOT_PREFIX):]
+        import example_robot_data
+
+        try:
+            with native_stderr_silenced():
+                robot = example_robot_data.load(name)
+        except (ValueError, KeyError, ImportError, OSError, RuntimeError, AttributeError):
+            raise ScenarioError(scenario, "vms.arm", f"no such robot in example-robot-data; e.g. {KNOWN_ARMS}",
+                                spec.arm) from None
+        model, visual = robot.model, robot.visual_model
+        q_ref = np.array(getattr(robot, "q0", pin.neutral(model)), float)
+    else:
+        model, visual = load_urdf(Path(spec.arm), "arm")
+        q_ref = pin.neutral(model)
+    if model.nq != model.nv:
+        raise ScenarioError(scenario, "vms.arm", "the arm has a joint whose configuration is not its velocity "
+                            "(a continuous joint); vmscap needs revolute or prismatic joints", spec.arm)
+    names = [model.names[i] for i in range(1, model.njoints)]
+    lock = spec.lock if spec.lock is not None else tuple(n for n in names if "finger" in n)
+    unknown = [n for n in lock if n not in names]
+    if unknown:
+        raise ScenarioError(scenario, "vms.lock", f"no joint {unknown[0]!r} in the arm; its joints: {', '.join(names)}",
+                            list(lock))
+    if lock:
+        ids = [model.getJointId(n) for n in lock]
+        model, visual = pin.buildReducedModel(model, visual, ids, q_ref)
+        kept = [i for i, n in enumerate(names) if n not in lock]
+        q_ref = q_ref[kept]
+    return model, visual, q_ref
+
+
+def spacecraft_box(base) -> tuple[pin.Model, pin.GeometryModel]:
+    """A free-flyer joint `spacecraft` carrying a uniform box (a `config.BaseSpec`)."""
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "spacecraft")
+    model.appendBodyToJoint(joint, pin.Inertia(base.mass, np.zeros(3), np.array(base.inertia)), pin.SE3.Identity())
+    model.addFrame(pin.Frame("spacecraft", joint, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    visual = pin.GeometryModel()
+    try:
+        import coal as fcl
+    except ImportError:  # Pinocchio before 3.4 names it hppfcl
+        import hppfcl as fcl
+
+    box = pin.GeometryObject("spacecraft_box", joint, pin.SE3.Identity(), fcl.Box(*base.size))
+    box.meshColor = np.array([0.7, 0.7, 0.75, 1.0])
+    visual.addGeometryObject(box)
+    return model, visual
+
+
+def arm_on_base(spec, scenario: Path | None = None) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
+    """The [base] box with the [vms] arm mounted at `mount` in `mount_frame`; the arm's reference
+    joint angles (after locking)."""
+    base, base_visual = spacecraft_box(spec.base)
+    arm, arm_visual, q_ref = _arm(spec, scenario)
+    if not base.existFrame(spec.mount_frame):
+        names = ", ".join(f.name for f in base.frames if f.name != "universe")
+        raise ScenarioError(scenario, "vms.mount_frame", f"no such frame on the base; its frames: {names}",
+                            spec.mount_frame)
+    mount = pin.XYZQUATToSE3(np.asarray(spec.mount, float))
+    model, visual = pin.appendModel(base, arm, base_visual, arm_visual, base.getFrameId(spec.mount_frame), mount)
+    return zero_gravity(model), visual, q_ref
