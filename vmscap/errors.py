@@ -7,13 +7,45 @@ about the quantity asked for) exits with 3. Anything else is an internal error: 
 
 from __future__ import annotations
 
+import unicodedata
 from pathlib import Path
+
+#: Format characters that reorder what a terminal shows (a "Trojan source" line could otherwise
+#: make a message read as something else); the other format characters are harmless.
+_BIDI = set("\u061c\u200e\u200f\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+
+
+def one_line(text) -> str:
+    """`text` with every character that could end, rewrite or reorder a terminal line escaped.
+
+    Messages quote keys, paths and values that come from files and file names: one holding a
+    newline would print a second line that reads like vmscap's own (`vmscap: error: ...`), an escape
+    sequence could rewrite the line. Control characters (C0, DEL, C1), line and paragraph separators
+    (Python's `splitlines` breaks on them too) and bidirectional overrides become `\\n`, `\\x1b`,
+    `\\u2028`...; a backslash stays itself, so an ordinary Windows path reads as written.
+    """
+    text = str(text)
+    if text.isprintable():  # the common case: nothing to escape
+        return text
+    out = []
+    for ch in text:
+        if ch in "\n\r\t":
+            out.append({"\n": "\\n", "\r": "\\r", "\t": "\\t"}[ch])
+        elif unicodedata.category(ch) in ("Cc", "Zl", "Zp") or ch in _BIDI:
+            code = ord(ch)
+            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}")
+        else:
+            out.append(ch)
+    return "".join(out)
 
 
 class VmscapError(Exception):
-    """Base class of the errors vmscap raises on purpose."""
+    """Base class of the errors vmscap raises on purpose; its text is always one line."""
 
     exit_code = 1
+
+    def __str__(self) -> str:
+        return one_line(super().__str__())
 
 
 class UserError(VmscapError):
@@ -40,7 +72,7 @@ class ScenarioError(UserError):
 
 def _short(value, limit: int = 60) -> str:
     """The value as the user wrote it, cut so that the message stays on one line."""
-    text = repr(value).replace("\n", " ")
+    text = one_line(repr(value))
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
