@@ -94,43 +94,126 @@ def test_replay_command_and_bad_trajectory(tmp_path, capsys):
         assert not target.exists()  # no HTML written
 
 
-def test_live_server_binds_loopback_and_stops_on_ctrl_c(tmp_path, capsys):
-    import signal
-    import sys
-    import time
-    import urllib.request
-    from urllib.parse import urlparse
-
+def _trajectory(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "--duration", "1", "--out", str(out)]) == 0
     capsys.readouterr()
+    return out / "trajectory.csv"
+
+
+def _serve(csv):
+    """`vmscap replay --serve` in its own session (as from a terminal of its own); returns the
+    process, the printed URL and meshcat's server process (vmscap's child)."""
+    import sys
+
+    import psutil
+
     env = {**os.environ, "PYTHONFAULTHANDLER": "1"}  # a hang dumps its threads' stacks on SIGABRT
-    proc = subprocess.Popen([sys.executable, "-m", "vmscap", "replay", str(out / "trajectory.csv"), "--serve"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen([sys.executable, "-m", "vmscap", "replay", str(csv), "--serve"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    line = proc.stdout.readline()
+    assert line.startswith("serving http://127.0.0.1:"), (line, proc.stderr.read() if proc.poll() else "")
+    (server,) = psutil.Process(proc.pid).children(recursive=True)
+    return proc, line.split()[1], server
+
+
+def _listening(process) -> list:
+    """The addresses a process listens on, read from the kernel (not from what it prints)."""
+    import psutil
+
+    return [c.laddr for c in process.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+
+
+def _gone(process, timeout=30.0) -> bool:
+    """The process ended (reaped, or a zombie nobody reaps: it holds no socket either way)."""
+    import time
+
+    import psutil
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if process.status() == psutil.STATUS_ZOMBIE:
+                return True
+        except psutil.NoSuchProcess:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _refused(port: int) -> bool:
+    import socket
+
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) != 0
+
+
+def _other_addresses() -> list[str]:
+    import ipaddress
+
+    import psutil
+
+    return [a.address for addrs in psutil.net_if_addrs().values() for a in addrs
+            if a.family.name == "AF_INET" and not ipaddress.ip_address(a.address).is_loopback]
+
+
+@pytest.mark.parametrize("how", ["SIGINT", "SIGHUP", "SIGKILL"])
+def test_live_server_listens_on_loopback_only_and_dies_with_vmscap(how, tmp_path, capsys):
+    """The sockets themselves: every listening socket of meshcat's server is on 127.0.0.1 (its
+    HTTP and its ZMQ port), a connection to another address of this machine is refused, and the
+    server is gone after Ctrl-C, a hang-up (the terminal closed) or kill -9 of vmscap."""
+    import signal
+    import socket
+    import urllib.request
+
+    proc, url, server = _serve(_trajectory(tmp_path, capsys))
     try:
-        line = proc.stdout.readline()
-        assert line.startswith("serving http://127.0.0.1:"), (line, proc.stderr.read() if proc.poll() else "")
-        url = line.split()[1]
-        host, port = urlparse(url).hostname, urlparse(url).port
-        assert host == "127.0.0.1"
-        page = urllib.request.urlopen(url, timeout=10).read()
-        assert b"meshcat" in page.lower()
-        proc.send_signal(signal.SIGINT)
+        addresses = _listening(server)
+        assert len(addresses) >= 2, addresses  # the web server and the ZMQ socket
+        assert all(a.ip == "127.0.0.1" for a in addresses), addresses
+        assert _listening(__import__("psutil").Process(proc.pid)) == []  # vmscap itself listens on nothing
+        assert b"meshcat" in urllib.request.urlopen(url, timeout=10).read().lower()
+        for address in _other_addresses():
+            for port in {a.port for a in addresses}:
+                with socket.socket() as s:
+                    s.settimeout(5)
+                    assert s.connect_ex((address, port)) != 0, (address, port)
+        proc.send_signal(getattr(signal, how))
         try:
             proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGABRT)
             proc.wait(timeout=10)
-            raise AssertionError("Ctrl-C did not stop the server; its stacks:\n" + proc.stderr.read()[-4000:]) from None
-        assert proc.returncode == 0
-        assert "stopped" in proc.stdout.read()
+            raise AssertionError(f"{how} did not stop vmscap; its stacks:\n" + proc.stderr.read()[-4000:]) from None
+        if how != "SIGKILL":
+            assert proc.returncode == 0, proc.stderr.read()
+            assert "stopped" in proc.stdout.read()
+        assert _gone(server), f"meshcat's server outlived vmscap ({how})"
+        assert all(_refused(a.port) for a in addresses)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    # the meshcat server went with it: nothing listens on its port any more
-    time.sleep(0.5)
-    import socket
+        for p in (proc, server):
+            with __import__("contextlib").suppress(Exception):
+                p.kill()
+        proc.wait()
 
-    with socket.socket() as s:
-        assert s.connect_ex(("127.0.0.1", port)) != 0
+
+def test_html_export_starts_no_public_server(tmp_path, capsys, monkeypatch):
+    """Writing an HTML file runs the same loopback server, stopped afterwards."""
+    import vmscap.replay as replay
+
+    started = []
+    real = replay.start_server
+
+    def spy():
+        proc, url = real()
+        import psutil
+
+        started.append((psutil.Process(proc.pid), _listening(psutil.Process(proc.pid))))
+        return proc, url
+
+    monkeypatch.setattr(replay, "start_server", spy)
+    csv = _trajectory(tmp_path, capsys)
+    assert main(["replay", str(csv), "--out", str(tmp_path / "r.html")]) == 0
+    (server, addresses), = started
+    assert addresses and all(a.ip == "127.0.0.1" for a in addresses)
+    assert _gone(server, timeout=10)

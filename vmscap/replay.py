@@ -4,7 +4,8 @@ Pinocchio's `MeshcatVisualizer` places the URDFs' visual geometry of the combine
 q = (p, psi) (VMS and satellite side by side), frame by frame, into a meshcat `Animation`; the
 end-effector's path is a line, the impact point a red sphere, and the simulated time is shown in
 a corner. `static_html()` then packs scene and animation into one file that opens with no server
-and no network. meshcat runs its own server on the loopback interface (127.0.0.1) meanwhile.
+and no network. meshcat's server runs meanwhile (`vmscap.meshcat_server`: loopback only, and gone
+with vmscap however vmscap ends).
 """
 
 from __future__ import annotations
@@ -56,26 +57,72 @@ def _frames(motion: Motion, max_frames: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
 
 
+#: How long the server may take to start (import tornado and zmq, bind two ports).
+SERVER_START_S = 60.0
+
+
+def start_server() -> tuple["subprocess.Popen", str]:
+    """vmscap's meshcat server (`vmscap.meshcat_server`: every socket on 127.0.0.1, dying with this
+    process), in a session of its own so that the terminal's signals reach vmscap, which stops it.
+    Returns the process and its ZMQ address."""
+    import os
+    import selectors
+    import subprocess
+    import sys
+    import time
+
+    from .errors import VmscapError
+
+    env = dict(os.environ)
+    here = str(Path(__file__).resolve().parent.parent)  # the child imports this vmscap, not another
+    env["PYTHONPATH"] = os.pathsep.join([here, *filter(None, [env.get("PYTHONPATH")])])
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "vmscap.meshcat_server", str(os.getpid())],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            env=env, start_new_session=True)
+    urls, deadline = {}, time.monotonic() + SERVER_START_S
+    try:
+        with selectors.DefaultSelector() as sel:
+            sel.register(proc.stdout, selectors.EVENT_READ)
+            while len(urls) < 2 and time.monotonic() < deadline:
+                if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
+                    continue
+                line = proc.stdout.readline().decode("utf-8", "replace").strip()
+                if not line:
+                    break  # it exited
+                key, _, value = line.partition("=")
+                urls[key] = value
+        if "zmq_url" not in urls:
+            raise VmscapError("the replay's meshcat server did not start")
+        return proc, urls["zmq_url"]
+    except BaseException:
+        stop_server(proc)
+        raise
+
+
+def stop_server(proc) -> None:
+    with contextlib.suppress(Exception):
+        proc.kill()
+        proc.wait(timeout=10)
+    with contextlib.suppress(Exception):
+        proc.stdout.close()
+
+
 @contextlib.contextmanager
 def _viewer():
-    """A meshcat viewer with its own loopback server, closed afterwards; meshcat's banner muted."""
+    """A meshcat viewer on vmscap's own loopback server, stopped afterwards; meshcat's banner muted."""
     import meshcat
 
-    with contextlib.redirect_stdout(io.StringIO()):
-        vis = meshcat.Visualizer()
+    proc, zmq_url = start_server()
+    vis = None
     try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            vis = meshcat.Visualizer(zmq_url=zmq_url)
         yield vis
     finally:  # the server first, then the socket with linger 0: nothing waits on a dead peer
-        proc = getattr(vis.window, "server_proc", None)
-        if proc is not None:
+        stop_server(proc)
+        if vis is not None:
             with contextlib.suppress(Exception):
-                proc.kill()
-                proc.wait(timeout=5)
-            for pipe in (proc.stdout, proc.stderr):
-                with contextlib.suppress(Exception):
-                    pipe.close()
-        with contextlib.suppress(Exception):
-            vis.window.zmq_socket.close(linger=0)
+                vis.window.zmq_socket.close(linger=0)
 
 
 def _scene(vis, system, motion: Motion):
@@ -142,32 +189,21 @@ def to_html(traj, system, title: str = "vmscap replay", max_frames: int = MAX_FR
 
 
 def serve(traj, system, on_ready=print, max_frames: int = MAX_FRAMES, stop=None) -> None:
-    """Play the trajectory on a live meshcat server bound to 127.0.0.1 until Ctrl-C (or until
-    `stop()` returns true); the server is stopped on the way out."""
-    import signal
-    import threading
+    """Play the trajectory on a live meshcat server bound to 127.0.0.1 until Ctrl-C, SIGTERM or
+    SIGHUP (or until `stop()` returns true); the server is stopped on the way out, and dies with
+    this process if it is killed outright."""
     import time
 
-    def interrupt(*_):
-        raise KeyboardInterrupt
+    from .procs import stop_signals
 
-    restore = {}
-    if threading.current_thread() is threading.main_thread():
-        # Ctrl-C and a plain kill both stop the server cleanly, even if this process was started
-        # with SIGINT ignored (a background job of a non-interactive shell)
-        restore = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with _viewer() as vis:
-            _animate(vis, system, traj, max_frames)
-            on_ready(vis.url())
-            try:
-                while not (stop and stop()):
-                    time.sleep(0.2)
-            except KeyboardInterrupt:
-                pass
-    finally:
-        for sig, handler in restore.items():
-            signal.signal(sig, handler)
+    with stop_signals(), _viewer() as vis:
+        _animate(vis, system, traj, max_frames)
+        on_ready(vis.url())
+        try:
+            while not (stop and stop()):
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
 
 
 def write_html(traj, system, path, title: str = "vmscap replay") -> Path:

@@ -1,0 +1,82 @@
+"""Child processes that never outlive vmscap, and the signals that stop vmscap cleanly.
+
+vmscap starts children (the replay's web server, a sweep's workers). Each asks the kernel to kill
+it when its parent dies (`die_with_parent`, Linux's PR_SET_PDEATHSIG), so that a `kill -9` of vmscap,
+which runs no cleanup at all, still takes them along; on other systems the parent's own cleanup is
+all there is. In vmscap itself SIGTERM and SIGHUP (the terminal closing) stop a command the way
+Ctrl-C does (`stop_signals`): the `finally` blocks run, the children are stopped, no output is
+half written.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+import threading
+from contextlib import contextmanager
+
+_PR_SET_PDEATHSIG = 1
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, SIGTERM or SIGHUP: the command stops; the exit code is 128 + the signal's number."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+def die_with_parent(parent_pid: int | None, sig: int = signal.SIGKILL) -> bool:
+    """In a child: be sent `sig` when the parent dies (Linux); exit at once if it already has
+    (between the fork and this call). Returns whether the kernel took the request."""
+    ok = False
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            ok = libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+        except (OSError, AttributeError):  # pragma: no cover - a libc without prctl
+            ok = False
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(1)  # orphaned already: nobody will read what we do
+    return ok
+
+
+@contextmanager
+def stop_signals():
+    """Within the block (main thread only), SIGINT, SIGTERM and SIGHUP raise `Interrupted`.
+
+    SIGINT and SIGTERM are taken even if they were ignored (a background job of a script starts
+    with SIGINT ignored, and should still stop on it); SIGHUP is left alone if ignored, so that
+    `nohup vmscap ...` still survives the terminal.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(signum)
+
+    saved = {}
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        if sig == signal.SIGHUP and signal.getsignal(sig) == signal.SIG_IGN:
+            continue
+        saved[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
+
+
+def ignore_stop_signals() -> None:
+    """In a child that its parent stops: the terminal's Ctrl-C and hang-up reach the whole
+    foreground process group, and a child dying of them first would look like a crash; the parent
+    decides."""
+    for sig in (signal.SIGINT, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
