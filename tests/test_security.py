@@ -20,8 +20,7 @@ def test_scenario_paths_are_confined(target, tmp_path, capsys):
     assert_one_line_error(code, *capsys.readouterr(), ["vms.urdf", target, "refused"])
 
 
-@pytest.mark.parametrize("mesh", ["/etc/passwd", "../../../../etc/passwd", "file:///etc/passwd",
-                                  "package://x/../../../etc/passwd"])
+@pytest.mark.parametrize("mesh", ["/etc/passwd", "../" * 40 + "etc/passwd", "file:///etc/passwd"])
 def test_urdf_meshes_are_confined(mesh, tmp_path, capsys):
     urdf = tmp_path / "arm.urdf"
     urdf.write_text((ROOT / "models" / "vms_planar.urdf").read_text().replace(
@@ -30,7 +29,7 @@ def test_urdf_meshes_are_confined(mesh, tmp_path, capsys):
     path.write_text(BASE.replace('"../vms_planar.urdf"', '"arm.urdf"').replace(
         '"../satellite_disk.urdf"', f'"{ROOT / "models" / "satellite_disk.urdf"}"'))
     code = main(["impact", str(path)])
-    assert_one_line_error(code, *capsys.readouterr(), [str(urdf), "mesh", "refused"])
+    assert_one_line_error(code, *capsys.readouterr(), [str(urdf), "mesh", "refused"])  # more: test_urdfcheck.py
 
 
 def test_scenario_files_are_never_evaluated(tmp_path, capsys):

@@ -6,6 +6,7 @@ User errors print one line on stderr and exit 2; "not identifiable" exits 3; int
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import CAPTURE_MODELS
-from .errors import UserError, VmscapError
+from .errors import UserError, VmscapError, one_line
 
 
 class _Parser(argparse.ArgumentParser):
@@ -119,6 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    from .paths import add_option
+
+    for command in subs.choices.values():
+        add_option(command)
     return parser
 
 
@@ -177,16 +182,19 @@ def simulate3d_command(args, sc) -> int:
     t, Q, V, tree, hit = simulate3d(sc, args.capture, duration=duration, control=control, **settings)
     result = summary3d(sc, tree, t, Q, V, hit)
     written = []
-    if args.out is not None:
-        from .safeio import atomic_write
+    from .safeio import atomic_write, output_set
 
-        written.append(str(atomic_write(args.out / "trajectory.csv", trajectory_csv(tree, t, Q, V))))
-    if args.replay is not None:
-        from .replay import write_html
-        from .space.motion import replay_motion
+    with output_set() as files:  # all the files or none
+        if args.out is not None:
+            atomic_write(files.path(args.out / "trajectory.csv"), trajectory_csv(tree, t, Q, V))
+            written.append(str(args.out / "trajectory.csv"))
+        if args.replay is not None:
+            from .replay import write_html
+            from .space.motion import replay_motion
 
-        title = f"{sc.spec.path.name}: {hit.capture} capture" + (", arm controlled" if control else ", free")
-        written.append(str(write_html(replay_motion(sc, tree, t, Q), sc.system, args.replay, title=title)))
+            title = f"{sc.spec.path.name}: {hit.capture} capture" + (", arm controlled" if control else ", free")
+            write_html(replay_motion(sc, tree, t, Q), sc.system, files.path(args.replay), title=title)
+            written.append(str(args.replay))
     if args.json:
         if control is not None:
             result["control"] = {"actuated": list(sc.vms_model.arm_joints), "kp": control["kp"],
@@ -244,6 +252,9 @@ def _check_outputs(out: Path | None, names, force: bool) -> None:
     clash = [n for n in names if (out / n).exists()]
     if clash and not force:
         raise UserError(f"--out {out}: {clash[0]} exists; use --force to overwrite")
+    from .safeio import check_writable
+
+    check_writable(out, "--out", folder=True)
 
 
 def _run_summary(traj) -> dict:
@@ -273,6 +284,9 @@ def _check_file(path: Path | None, suffix: str, force: bool) -> None:
         raise UserError(f"{path}: expected a {suffix} file name")
     if path.exists() and not force:
         raise UserError(f"{path}: exists; use --force to overwrite")
+    from .safeio import check_writable
+
+    check_writable(path)
 
 
 def _title(sc, traj) -> str:
@@ -300,7 +314,8 @@ def cmd_replay(args) -> int:
             print(f"serving {url} (127.0.0.1 only); Ctrl-C stops", flush=True)
 
         serve(traj, sc.system, on_ready=ready)
-        print("stopped", flush=True)
+        with contextlib.suppress(OSError):  # after a hang-up there is no terminal to tell
+            print("stopped", flush=True)
         return 0
     if isinstance(sc, _planar_class()):
         path = traj.replay(args.out, sc.system, title=f"{args.trajectory.name} ({_title(sc, traj)})")
@@ -344,17 +359,23 @@ def cmd_simulate(args) -> int:
                                       control=None if controlled else False, progress=advance))
     labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
     written = []
-    if args.out is not None:
-        from .figures import plot_coordinates, plot_torques
-
-        written += [str(traj.to_csv(args.out / name)) for traj, name in zip(runs, csvs)]
-        title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
-        written.append(str(plot_coordinates(runs, args.out / plots[0], labels, title=title)))
-        if controlled:
-            written.append(str(plot_torques(runs, args.out / "torques.png", labels)))
     first = runs[0]
-    if args.replay is not None:
-        written.append(str(first.replay(args.replay, sc.system, title=_title(sc, first))))
+    from .safeio import output_set
+
+    with output_set() as files:  # the CSVs, the figures and the replay appear together or not at all
+        if args.out is not None:
+            from .figures import plot_coordinates, plot_torques
+
+            for traj, name in zip(runs, csvs):
+                traj.to_csv(files.path(args.out / name))
+            title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
+            plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
+            if controlled:
+                plot_torques(runs, files.path(args.out / "torques.png"), labels)
+            written += [str(args.out / name) for name in csvs + plots]
+        if args.replay is not None:
+            first.replay(files.path(args.replay), sc.system, title=_title(sc, first))
+            written.append(str(args.replay))
     if args.json:
         result = {"capture": first.capture, **_run_summary(first), "impact": first.impact.to_dict()}
         if controlled:
@@ -407,16 +428,19 @@ def cmd_identify(args) -> int:
     if guess is None:
         raise UserError(f"{path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
     guess = check_guess(guess)
-    if args.data is not None:
-        meas = read_csv(args.data, sc)
-    else:
-        meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
-        if args.save_data is not None:
-            meas.to_csv(args.save_data)
     if not args.resolution > 0:
         raise UserError(f"--resolution = {args.resolution}: expected a number > 0")
-    est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
-                   resolution=args.resolution)
+    from .safeio import output_set
+
+    with output_set() as files:  # --save-data appears with a result, not before a failure
+        if args.data is not None:
+            meas = read_csv(args.data, sc)
+        else:
+            meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
+            if args.save_data is not None:
+                meas.to_csv(files.path(args.save_data))
+        est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
+                       resolution=args.resolution)
     result = est.to_dict()
     result["guess_mass"] = guess
     result["data"] = meas.source
@@ -500,14 +524,16 @@ def cmd_reproduce(args) -> int:
 
     _check_outputs(args.out, (*reproduce.TABLE_FILES, "index.md"), args.force)
     ticks = 2 * len(reproduce.GUESSES) + (0 if args.no_figures else reproduce.FIGURE_TICKS)
-    with progress_bar(ticks, args.quiet, "reproduce") as bar:
-        rows = reproduce.mass_tables(progress=lambda: bar.update(1))
-        written = [str(p) for p in reproduce.write(args.out, rows)]
-        index = [] if args.no_figures else reproduce.figures(args.out, progress=lambda: bar.update(1))
-    written += [str(args.out / name) for _, name, _ in index]
-    from .safeio import atomic_write
+    from .safeio import atomic_write, output_set
 
-    written.append(str(atomic_write(args.out / "index.md", reproduce.index_markdown(index))))
+    with output_set() as files, progress_bar(ticks, args.quiet, "reproduce") as bar:
+        stage = files.folder(args.out)  # tables, figures and index appear together or not at all
+        rows = reproduce.mass_tables(progress=lambda: bar.update(1))
+        written = [str(args.out / p.name) for p in reproduce.write(stage, rows)]
+        index = [] if args.no_figures else reproduce.figures(stage, progress=lambda: bar.update(1))
+        written += [str(args.out / name) for _, name, _ in index]
+        atomic_write(stage / "index.md", reproduce.index_markdown(index))
+        written.append(str(args.out / "index.md"))
     worst = max(abs(r.deviation) for r in rows)
     worst_nl = max(abs(r.nonlinear_error) for r in rows)
     if args.json:
@@ -597,30 +623,55 @@ COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_iden
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"vmscap: warning: {message}", file=sys.stderr)
+    print(f"vmscap: warning: {one_line(message)}", file=sys.stderr)
+
+
+def _say(text: str) -> None:
+    with contextlib.suppress(OSError):  # no terminal left to tell (a hang-up), or a full one
+        print(one_line(text), file=sys.stderr)
 
 
 def main(argv=None) -> int:
+    """Every message is one line (`errors.one_line`: a newline in a key, a path or a value is
+    shown as \\n); SIGTERM and SIGHUP stop a command as Ctrl-C does (`procs.stop_signals`)."""
     import warnings
+
+    from .paths import allowing
+    from .procs import stop_signals
 
     warnings.showwarning = _one_line_warning
     try:
-        args = build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
+        with stop_signals():
+            args = build_parser().parse_args(argv)
+            with allowing(getattr(args, "allow_path", None)):
+                return COMMANDS[args.command](args)
     except VmscapError as exc:
-        print(f"vmscap: error: {exc}", file=sys.stderr)
+        _say(f"vmscap: error: {exc}")
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("vmscap: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        _say("vmscap: interrupted")
+        return getattr(exc, "exit_code", 130)
     except BrokenPipeError:  # the reader left (e.g. `| head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except Exception as exc:  # an internal error: one line, or the traceback with VMSCAP_DEBUG=1
-        if os.environ.get("VMSCAP_DEBUG"):
-            raise
-        print(f"vmscap: internal error: {type(exc).__name__}: {exc} (set VMSCAP_DEBUG=1 for the traceback)", file=sys.stderr)
-        return 1
+    except OSError as exc:
+        if exc.filename is None or os.environ.get("VMSCAP_DEBUG"):
+            return _internal(exc)
+        # a file the user named (vmscap opens no other): unwritable, on a full or read-only device
+        from .safeio import shown
+
+        _say(f"vmscap: error: {shown(exc.filename)}: {exc.strerror or type(exc).__name__}")
+        return 2
+    except Exception as exc:  # noqa: BLE001
+        return _internal(exc)
+
+
+def _internal(exc: BaseException) -> int:
+    """An internal error: one line, or the traceback with VMSCAP_DEBUG=1."""
+    if os.environ.get("VMSCAP_DEBUG"):
+        raise exc
+    _say(f"vmscap: internal error: {type(exc).__name__}: {exc} (set VMSCAP_DEBUG=1 for the traceback)")
+    return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

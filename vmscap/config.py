@@ -238,19 +238,13 @@ _REQUIRED = {
 }
 
 
-def read_toml(path: Path) -> dict:
-    """Parse a TOML file; an unreadable or malformed file is a user error naming the file."""
+def read_toml(path: Path, what: str = "scenario") -> dict:
+    """Parse a TOML file; an unreadable or malformed file is a user error naming the file (and so
+    is a FIFO, a device or an over-sized file: `safeio.read_input`)."""
+    from .safeio import read_input
+
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(path, None, "no such file") from None
-    except IsADirectoryError:
-        raise ScenarioError(path, None, "is a directory, expected a TOML file") from None
-    except PermissionError:
-        raise ScenarioError(path, None, "cannot be read (permission denied)") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(path, None, "is not UTF-8 text") from None
+        return tomllib.loads(read_input(path, what))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, None, f"invalid TOML: {exc}") from None
 
@@ -263,8 +257,13 @@ def resolve_file(path: Path, key: str, value) -> Path:
     text = as_str(path, key, value)
     target = (path.parent / text).resolve()
     if not inside(target, allowed_roots(path)):
-        _fail(path, key, value, "outside the scenario's folder, vmscap's models and the robot-data packages: refused")
-    if not target.is_file():
+        _fail(path, key, value, "outside the scenario's folder, vmscap's models, the robot-data packages and "
+              "--allow-path: refused")
+    try:
+        found = target.is_file()
+    except OSError as exc:  # a name too long for the system: is_file() passes that on
+        _fail(path, key, value, f"cannot be read ({exc.strerror})")
+    if not found:
         _fail(path, key, value, f"no such file ({target})")
     return target
 

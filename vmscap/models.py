@@ -16,13 +16,12 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ScenarioError, UserError
-from .paths import allowed_roots, inside
+from .paths import allowed_roots
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -52,8 +51,15 @@ def _zero_gravity(model: pin.Model) -> pin.Model:
 @contextmanager
 def _native_stderr_silenced():
     """urdfdom prints its parse errors on the process's stderr; vmscap reports them in one line."""
+    import faulthandler
+
     sys.stderr.flush()
     saved = os.dup(2)
+    # a crash in the parser still reports on the real stderr (if faulthandler is already on, it
+    # writes to a descriptor of its own, which is not fd 2)
+    crash = None if faulthandler.is_enabled() else os.fdopen(os.dup(saved), "w")
+    if crash is not None:
+        faulthandler.enable(crash)
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 2)
@@ -61,21 +67,25 @@ def _native_stderr_silenced():
     finally:
         os.dup2(saved, 2)
         os.close(saved)
+        if crash is not None:
+            faulthandler.disable()
+            crash.close()
 
 
 def load_urdf(path: Path, what: str, scenario: Path | None = None) -> tuple[pin.Model, pin.GeometryModel]:
     """Kinematic model and visual geometry of a URDF; a URDF Pinocchio cannot read is a user error,
-    and so is one whose meshes lie outside the folders a scenario may use (`vmscap.paths`)."""
-    try:
-        tree = ElementTree.parse(path)
-    except ElementTree.ParseError as exc:
-        raise UserError(f"{path}: the {what} URDF is not well-formed XML ({exc})") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read the {what} URDF ({exc.strerror})") from None
-    _check_meshes(tree, path, scenario)
+    and so is one that `vmscap.urdfcheck` refuses (a loop, a chain too deep for the C++ parser, a
+    negative mass, a mesh outside the folders a scenario may use, `vmscap.paths`)."""
+    from .urdfcheck import check_geometry, check_urdf
+
+    folder = Path(path).resolve().parent
+    roots = (*allowed_roots(scenario), folder)
+    # Pinocchio gets the checked text, not the path, and the URDF's folder as the first package
+    # folder: a relative mesh name is looked up beside the URDF (as the flexible rewrite reads it)
+    checked = check_urdf(Path(path), what, roots, [folder])
     try:
         with _native_stderr_silenced():
-            model = pin.buildModelFromUrdf(str(path))
+            model = pin.buildModelFromXML(checked.text)
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise UserError(f"{path}: cannot load the {what} URDF: {first}") from None
@@ -86,28 +96,15 @@ def load_urdf(path: Path, what: str, scenario: Path | None = None) -> tuple[pin.
         )
     try:
         with _native_stderr_silenced():
-            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL)
+            visual = pin.buildGeomFromUrdfString(model, checked.text, pin.GeometryType.VISUAL,
+                                                 package_dirs=[str(folder)])
     except (RuntimeError, ValueError) as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip().startswith(("message:", "Could not"))]
         first = next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
         detail = lines[0].removeprefix("message:").strip() if lines else first[:200]
         raise UserError(f"{path}: cannot load the {what} URDF's visual geometry: {detail}") from None
+    check_geometry(visual, roots, str(path))
     return _zero_gravity(model), visual
-
-
-def _check_meshes(tree: ElementTree.ElementTree, path: Path, scenario: Path | None) -> None:
-    """Every <mesh filename=...> must lie in the folders a scenario may use, before anything reads it."""
-    roots = (*allowed_roots(scenario), path.resolve().parent)
-    for mesh in tree.iter("mesh"):
-        name = (mesh.get("filename") or "").strip()
-        if name.startswith("package://"):
-            ok = ".." not in Path(name[len("package://"):]).parts  # resolved inside a package folder
-        else:
-            name_path = name[len("file://"):] if name.startswith("file://") else name
-            ok = inside(path.parent / name_path, roots)
-        if not ok:
-            raise UserError(f"{path}: mesh filename = {name!r}: outside the URDF's and the scenario's folders, "
-                            "vmscap's models and the robot-data packages: refused")
 
 
 def _frame_id(model: pin.Model, name: str, urdf: Path, scenario: Path | None, key: str) -> int:
@@ -153,9 +150,16 @@ def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None =
 
     ee_name = rigid.model.frames[rigid.ee_frame].name
     text, elastic = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
+    from .urdfcheck import check_geometry, check_urdf
+
+    folder = rigid.urdf.resolve().parent
+    roots = (*allowed_roots(scenario), folder)
+    label = f"{rigid.urdf}: the flexible VMS ({spec.model}, flexible.segments = {spec.segments})"
+    check_urdf(text, "flexible VMS", roots, [folder], label=label)  # the rewrite may be too large for the C++ parser
     with _native_stderr_silenced():
         model = pin.buildModelFromXML(text)
-        visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
+        visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, package_dirs=[str(folder)])
+    check_geometry(visual, roots, label)
     return VmsModel(_zero_gravity(model), visual, model.getFrameId(ee_name), rigid.urdf, springs(text), tuple(elastic),
                     text)
 

@@ -101,14 +101,10 @@ def read_csv(path: str | Path, coordinate_names: tuple[str, ...], capture: str =
     """A trajectory written by `to_csv`, checked against the scenario's coordinates: the columns t,
     the coordinates, their rates, the satellite's pose and rates must all be there, t increasing."""
     from .errors import UserError
+    from .safeio import read_input
 
     path = Path(path)
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot be read as text ({exc})") from None
+    lines = [ln for ln in read_input(path, "CSV").splitlines() if ln.strip()]
     if len(lines) < 3:
         raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
     header = [h.strip() for h in lines[0].split(",")]

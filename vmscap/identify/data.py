@@ -94,15 +94,10 @@ def _check_channels(scenario, names) -> None:
 
 def read_csv(path: str | Path, scenario=None) -> Measurements:
     """A user's measurements: header `t,q1,q2,...` (VMS coordinate names), t from 0, increasing."""
+    from ..safeio import read_input
+
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a directory, expected a CSV file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot be read as text ({exc})") from None
+    text = read_input(path, "CSV")
     rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
     if not rows:
         raise UserError(f"{path}: empty file; expected a header row t,q1,q2,... and samples")

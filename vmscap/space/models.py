@@ -54,6 +54,10 @@ def _arm(spec: Spec3D) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
             raise ScenarioError(spec.path, "vms.arm", f"no such robot in example-robot-data; e.g. {known}",
                                 spec.arm) from None
         model, visual = robot.model, robot.visual_model
+        from ..paths import robot_data_roots
+        from ..urdfcheck import check_geometry
+
+        check_geometry(visual, robot_data_roots(), spec.arm)  # the meshes a replay embeds
         q_ref = np.array(getattr(robot, "q0", pin.neutral(model)), float)
     else:
         model, visual = load_urdf(Path(spec.arm), "arm", spec.path)
@@ -109,12 +113,20 @@ def build_vms3d(spec: Spec3D) -> Vms3D:
 
 def build_satellite3d(spec: Spec3D) -> Satellite3D:
     """The satellite URDF on a free-flyer; mass and inertia overridden if the scenario gives them."""
+    from ..paths import allowed_roots
+    from ..urdfcheck import check_geometry, check_urdf
+
+    folder = spec.satellite_urdf.resolve().parent
+    roots = (*allowed_roots(spec.path), folder)
+    checked = check_urdf(spec.satellite_urdf, "satellite", roots, [folder])  # Pinocchio gets the checked text
     try:
         with _native_stderr_silenced():
-            model = pin.buildModelFromUrdf(str(spec.satellite_urdf), pin.JointModelFreeFlyer())
-            visual = pin.buildGeomFromUrdf(model, str(spec.satellite_urdf), pin.GeometryType.VISUAL)
+            model = pin.buildModelFromXML(checked.text, pin.JointModelFreeFlyer())
+            visual = pin.buildGeomFromUrdfString(model, checked.text, pin.GeometryType.VISUAL,
+                                                 package_dirs=[str(folder)])
     except (RuntimeError, ValueError) as exc:
         raise UserError(f"{spec.satellite_urdf}: cannot load the satellite URDF: {str(exc).strip()[:200]}") from None
+    check_geometry(visual, roots, str(spec.satellite_urdf))
     if model.njoints != 2:
         raise UserError(f"{spec.satellite_urdf}: the satellite must be one rigid body (it has {model.njoints - 2} joints)")
     inertia = model.inertias[1]

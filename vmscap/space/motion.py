@@ -205,12 +205,10 @@ def read_trajectory_csv(path, sc):
     """A `vmscap simulate --out` CSV of a 3D scenario as a replay `Motion` (the capture model read
     off its columns: a hinge's ball joint has its own)."""
     from ..errors import UserError
+    from ..safeio import read_input
 
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot be read ({exc.strerror})") from None
+    lines = read_input(path, "CSV").splitlines()
     if not lines or not lines[0].startswith("t,"):
         raise UserError(f"{path}: expected the header of a `vmscap simulate --out` trajectory (t, ...)")
     header = lines[0].split(",")
