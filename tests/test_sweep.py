@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -150,3 +151,329 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\n")
     code = main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"])
     assert_one_line_error(code, *capsys.readouterr(), ["--scheduler tcp://127.0.0.1:9: cannot connect"])
+
+
+# --- hardening: one sweep per folder, every case a row, clean stops ---------------------------------
+
+import fcntl  # noqa: E402
+
+import psutil  # noqa: E402
+
+from vmscap.sweep import LOCK, META  # noqa: E402
+
+PY = [sys.executable, "-m", "vmscap"]
+FAST = "[grid]\nmass = [2500.0, 2600.0, 2700.0, 2800.0, 2900.0, 3000.0]\nguess_mass = 2000.0\n"
+
+
+def _wait_for(predicate, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _lines(path) -> int:
+    return path.read_text().count("\n") if path.exists() else 0
+
+
+def _journal_ok(path) -> list[int]:
+    """Every line of the journal a whole row: the case numbers."""
+    return [json.loads(line)["case"] for line in path.read_text().splitlines()]
+
+
+def test_two_sweeps_on_one_folder_one_runs_one_refuses(tmp_path, capsys):
+    spec = write_spec(tmp_path, FAST)
+    out = tmp_path / "out"
+    first = subprocess.Popen([*PY, "sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait_for(lambda: (out / LOCK).exists() and (out / LOCK).read_text().strip() == str(first.pid))
+        code = main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"])
+        assert_one_line_error(code, *capsys.readouterr(), [f"--out {out}", f"another sweep (pid {first.pid})"])
+        other = write_spec(tmp_path, FAST.replace("2000.0", "2100.0"), "other.toml")  # --force does not break in
+        code = main(["sweep", str(other), "--out", str(out), "--force", "--quiet"])
+        assert_one_line_error(code, *capsys.readouterr(), ["another sweep"])
+        assert first.wait(timeout=300) == 0, first.stderr.read()
+    finally:
+        if first.poll() is None:
+            first.kill()
+    rows = read_table(out / TABLE)
+    assert [int(r["case"]) for r in rows] == list(range(6)) and {r["guess_mass"] for r in rows} == {"2000.0"}
+    assert sorted(_journal_ok(out / JOURNAL)) == list(range(6))
+
+
+def test_the_lock_is_the_kernel_s_not_a_file_s(tmp_path, capsys):
+    """A lock file left by a killed sweep does not block: the lock is a flock, gone with its holder."""
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK).write_text("999999\n")
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    with open(out / LOCK) as fh:  # and a live holder does block, whoever it is
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        assert_one_line_error(main(["sweep", str(spec), "--out", str(out), "--quiet"]), *capsys.readouterr(),
+                              ["another sweep"])
+
+
+def test_one_rule_for_duplicate_journal_lines(tmp_path, capsys):
+    """A case's first complete line counts for the resume and for the table alike; a line of a case
+    this sweep does not have (another sweep's) is dropped."""
+    from vmscap.sweep import load_sweep, read_journal
+
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0, 2600.0]\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    lines = (out / JOURNAL).read_text().splitlines()
+    first = json.loads(lines[0])
+    forged = {**first, "mass_estimate": 1.0}
+    stranger = {**json.loads(lines[1]), "mass": 9999.0}
+    (out / JOURNAL).write_text("\n".join([lines[0], json.dumps(forged), json.dumps(stranger), lines[1]]) + "\n")
+    done, dirty = read_journal(load_sweep(spec), out)
+    assert dirty and done[0]["mass_estimate"] == first["mass_estimate"] and done[1]["mass"] == 2600.0
+    (out / TABLE).unlink()
+    summary = json.loads(_cli_json(["sweep", str(spec), "--out", str(out), "--quiet", "--json"], capsys))
+    assert summary["ran"] == 0 and summary["resumed"] == 2
+    rows = read_table(out / TABLE)
+    assert float(rows[0]["mass_estimate"]) == first["mass_estimate"]
+    assert len((out / JOURNAL).read_text().splitlines()) == 2  # the journal now says what the table says
+
+
+def _cli_json(argv, capsys) -> str:
+    assert main(argv) == 0
+    return capsys.readouterr().out
+
+
+def test_a_case_that_raises_anything_is_its_own_failed_row(tmp_path, capsys):
+    """guess_mass = 1e-300 makes numpy's SVD fail (LinAlgError, not a vmscap error): that case's
+    row, with the worker processes, and the other cases all run."""
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0, 3000.0]\nguess_mass = [1e-300, 2000.0]\n")
+    code = main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    rows = read_table(tmp_path / "out" / TABLE)
+    status = {(r["mass"], r["guess_mass"]): r["status"] for r in rows}
+    assert status[("2500.0", "1e-300")].startswith("LinAlgError: ") and status[("3000.0", "2000.0")] == "ok"
+    assert len(rows) == 4 and "2 failed" in out
+    # the workers' numpy warnings: summarised on stderr, one line each, never raw
+    assert all(line.startswith("vmscap: warning: ") for line in err.strip().splitlines()), err
+    assert "case(s) (0, 2): RuntimeWarning" in err
+    assert all("RuntimeWarning" in r["warnings"] for r in rows if r["guess_mass"] == "1e-300")
+
+
+def test_an_exception_of_any_kind_in_process(tmp_path, capsys, monkeypatch):
+    import vmscap.sweep as sweep
+
+    real = sweep._measure_case
+
+    def sometimes(scenario_path, case, index, *args):
+        if index == 1:
+            raise ZeroDivisionError("a bug\nwith a second line")
+        return real(scenario_path, case, index, *args)
+
+    monkeypatch.setattr(sweep, "_measure_case", sometimes)
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0, 2600.0]\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    rows = read_table(tmp_path / "out" / TABLE)
+    assert [r["status"] for r in rows] == ["ok", "ZeroDivisionError: a bug\\nwith a second line"]
+
+
+def crash_on_three(x):
+    """A task for the worker pool test (imported by the spawned workers)."""
+    if x == 3:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return x * x
+
+
+def test_a_worker_that_dies_fails_its_own_task_only(monkeypatch):
+    from vmscap.workers import Pool, WorkerDied
+
+    here = str(Path(__file__).resolve().parent)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([here, str(Path(here).parent), os.environ.get("PYTHONPATH", "")]))
+    with Pool(2) as pool:
+        results = {key: (ok, value) for key, ok, value in pool.run((k, crash_on_three, (k,)) for k in range(6))}
+    assert {k: v for k, (ok, v) in results.items() if ok} == {0: 0, 1: 1, 2: 4, 4: 16, 5: 25}
+    ok, exc = results[3]
+    assert not ok and isinstance(exc, WorkerDied) and "SIGSEGV" in str(exc)
+
+
+def _children(pid) -> list:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _all_gone(procs, timeout=30.0) -> bool:
+    def gone(p):
+        try:
+            return p.status() == psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return True
+
+    return _wait_for(lambda: all(gone(p) for p in procs), timeout)
+
+
+def test_ctrl_c_in_a_terminal_stops_within_seconds(tmp_path):
+    """The real thing: Ctrl-C typed in a pseudo-terminal reaches the whole foreground group. The
+    sweep (10^7 cases: they start at once) stops, exit 130, its journal whole, no worker left; the
+    README says 2 s typical, this allows 5."""
+    import pty
+    import select
+
+    spec = write_spec(tmp_path, "[random]\nsamples = 10000000\nmass = [2500.0, 3500.0]\nguess_mass = 2000.0\n")
+    out = tmp_path / "out"
+    pid, fd = pty.fork()
+    if pid == 0:  # pragma: no cover - the child
+        os.execv(sys.executable, [*PY, "sweep", str(spec), "--out", str(out), "--workers", "2"])
+    screen = bytearray()
+
+    def drain(seconds):
+        while select.select([fd], [], [], seconds)[0]:
+            try:
+                chunk = os.read(fd, 4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            screen.extend(chunk)
+            seconds = 0
+
+    try:
+        assert _wait_for(lambda: drain(0.05) or _lines(out / JOURNAL) >= 2, 180), bytes(screen)[-2000:]
+        workers = _children(pid)
+        assert len([w for w in workers if "multiprocessing" in " ".join(w.cmdline())]) >= 2
+        start = time.monotonic()
+        os.write(fd, b"\x03")  # the terminal's Ctrl-C: SIGINT to every process of the foreground group
+        while True:
+            drain(0.05)
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            assert time.monotonic() - start < 60, "Ctrl-C did not stop the sweep"
+        stopped = time.monotonic() - start
+    finally:
+        with contextlib.suppress(ProcessLookupError, ChildProcessError):
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 130, bytes(screen)[-2000:]
+    assert stopped < 5.0, f"stopped after {stopped:.2f} s"
+    assert _all_gone(workers, timeout=10)
+    assert b"interrupted" in screen
+    cases = _journal_ok(out / JOURNAL)
+    assert len(cases) == len(set(cases)) >= 2
+    print(f"Ctrl-C: stopped in {stopped:.2f} s")
+
+
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGHUP, signal.SIGKILL])
+def test_a_signal_to_the_parent_alone(how, tmp_path):
+    """kill -INT or -HUP of vmscap alone stops it and its workers (exit 128 + signal); kill -9 leaves
+    the workers to the kernel, which kills them too (PR_SET_PDEATHSIG)."""
+    spec = write_spec(tmp_path, "[random]\nsamples = 1000\nmass = [2500.0, 3500.0]\nguess_mass = 2000.0\n")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([*PY, "sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait_for(lambda: _lines(out / JOURNAL) >= 1, 180)
+        workers = _children(proc.pid)
+        proc.send_signal(how)
+        code = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert code == (-9 if how == signal.SIGKILL else 128 + how)
+    assert workers and _all_gone(workers), [w.pid for w in workers]
+    _journal_ok(out / JOURNAL)  # every line whole
+
+
+def test_workers_are_capped_at_the_cores(tmp_path, capsys):
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\n")
+    cores = len(os.sched_getaffinity(0))
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1000", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"vmscap: warning: --workers 1000: more than the {cores} cores here; using {cores}" in err
+
+
+def test_ten_million_cases_in_constant_memory(tmp_path):
+    import tracemalloc
+
+    from vmscap.sweep import load_sweep
+
+    spec = write_spec(tmp_path, "[random]\nsamples = 10000000\nseed = 5\nmass = [1000.0, 5000.0]\n"
+                                'capture = ["weld", "hinge"]\n')
+    tracemalloc.start()
+    sweep = load_sweep(spec)
+    last = sweep.case(9_999_999)
+    sweep.fingerprint()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert len(sweep.cases) == 10_000_000 and peak < 2_000_000, peak
+    assert load_sweep(spec).case(9_999_999) == last  # the same case on a resume
+    grid = load_sweep(write_spec(tmp_path, "[grid]\nmass = [1.0, 2.0]\nq1 = [0.1, 0.2, 0.3]\n", "g.toml"))
+    assert list(grid.cases) == [{"mass": m, "q1": q} for m in (1.0, 2.0) for q in (0.1, 0.2, 0.3)]
+
+
+def test_a_refused_sweep_leaves_nothing(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\n")
+    for argv in (["--scheduler", "tcp://127.0.0.1:9"], ["--scheduler", "not-an-address"], ["--workers", "0"]):
+        code = main(["sweep", str(spec), "--out", str(tmp_path / "out"), *argv])
+        assert_one_line_error(code, *capsys.readouterr(), [argv[0]])
+        assert not (tmp_path / "out").exists()
+
+
+def test_a_server_that_is_not_a_scheduler(tmp_path, capsys):
+    """Its bytes read as a frame length made Dask allocate exabytes: MemoryError, now a user error."""
+    import socket
+    import threading
+
+    pytest.importorskip("distributed")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+
+    def answer():
+        with contextlib.suppress(OSError):
+            conn, _ = server.accept()
+            conn.recv(100)
+            conn.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n" * 4)
+            time.sleep(2)
+            conn.close()
+
+    threading.Thread(target=answer, daemon=True).start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\n")
+    code = main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--scheduler", address])
+    server.close()
+    assert_one_line_error(code, *capsys.readouterr(), [f"--scheduler {address}: cannot connect"])
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_table_has_every_estimate_s_deviation_and_observability(tmp_path, capsys):
+    spec = write_spec(tmp_path, "[grid]\nmass = [2500.0]\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    (row,) = read_table(tmp_path / "out" / TABLE)
+    for name in ("x_O_dot", "y_O_dot", "theta_O_dot"):
+        assert {f"{name}_estimate", f"{name}_std", f"{name}_observable"} <= set(row)
+    assert row["x_O_dot_observable"] == "true" and float(row["x_O_dot_std"]) > 0
+    assert row["theta_O_dot_observable"] == "false" and row["theta_O_dot_estimate"] == ""
+
+
+def test_the_random_captures_case_that_raised(tmp_path, capsys):
+    """Case 61 of models/sweeps/random_captures.toml (the sample generator of the time): the fit
+    starts where the model's hinge spins away, every residual is infinite and numpy's SVD gives up.
+    The sweep records it and goes on."""
+    spec = write_spec(tmp_path, "[grid]\nmass = 1794.0521780370213\nguess_mass = 2289.146898959327\n"
+                                "x_O_dot = 0.5482655950018953\ny_O_dot = -0.4285914029465172\ncapture = \"hinge\"\n"
+                                "seed = 61\n[identify]\nnoise = 0.005\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    (row,) = read_table(tmp_path / "out" / TABLE)
+    assert row["status"] == "LinAlgError: SVD did not converge"

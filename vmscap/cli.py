@@ -605,11 +605,21 @@ def cmd_sweep(args) -> int:
     base = planar_only(Scenario.load(spec.scenario), "sweep")
     if base.spec.control is None:
         raise UserError(f"{spec.scenario}: a sweep identifies the satellite after a controlled capture: add a [control] table")
-    for i, case in enumerate(spec.cases[:1]):  # fail on a bad parameter before any worker starts
-        sweep.case_scenario(base, case)
-    workers = args.workers or os.cpu_count() or 1
-    with progress_bar(len(spec.cases), args.quiet, "sweep") as bar:
+    sweep.case_scenario(base, spec.case(0))  # fail on a bad parameter before any worker starts
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = args.workers or cores
+    if workers > cores:  # more processes than cores only share them, at a worker's memory each
+        import warnings
+
+        warnings.warn(f"--workers {workers}: more than the {cores} cores here; using {cores}", stacklevel=1)
+        workers = cores
+    workers = min(workers, spec.count)
+    with progress_bar(spec.count, args.quiet, "sweep") as bar:
         summary = sweep.run(spec, args.out, workers, args.scheduler, args.force, progress=bar.update)
+    for text, cases in summary["warnings"].items():  # the workers' warnings, once each
+        cases = sorted(cases)
+        shown = ", ".join(map(str, cases[:8])) + (f" and {len(cases) - 8} more" if len(cases) > 8 else "")
+        print(f"vmscap: warning: {len(cases)} case(s) ({shown}): {one_line(text)}", file=sys.stderr)
     if args.json:
         print(json.dumps(summary))
     else:

@@ -14,27 +14,41 @@ A sweep file (TOML) names the scenario and what varies, as a grid or a random sa
 or `[random]` with `samples`, `seed` and per parameter [low, high] (uniform), a value (fixed) or,
 for `capture`, a list to choose from. Parameters: see PARAMETERS.
 
+Cases are generated when they run, never all at once (`Sweep.case(i)`): a grid's i-th combination
+by its digits, a random case from its own generator seeded with (seed, i), so that 10^7 cases start
+at once in constant memory and a resumed sweep sees the very cases it began.
+
 The output folder holds `sweep.json` (what the sweep is), `cases.jsonl` (one line per finished
-case, appended and flushed as each one ends) and, when every case is done, `sweep.csv`. Started
-again on the same folder, a sweep reads the finished cases, drops a line a kill cut short, and
-runs only the rest: killed at any point, it loses no case and repeats none.
+case, written by the parent alone and flushed as each case ends), `.lock` (held by the sweep
+running there: a second one is refused) and, when every case is done, `sweep.csv`. Started again
+on the same folder, a sweep reads the finished cases (`read_journal`: the first complete line of a
+case that is this sweep's case counts, the same rule for the resume and for the table), and runs
+only the rest: killed at any point, it loses no case and repeats none.
+
+A case that fails -- a vmscap error, any other exception, or its worker process dying -- is a row
+of the table with the error's type and message in `status`; the sweep goes on.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
-import itertools
 import json
 import math
+import os
+import stat
 import time
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .config import CAPTURE_MODELS, as_choice, as_float, read_toml, resolve_file
-from .errors import ScenarioError, UserError, VmscapError
-from .safeio import atomic_write
+from .errors import ScenarioError, UserError, one_line
+from .safeio import atomic_path, atomic_write, read_input, shown
 
 #: What a sweep may vary: the satellite (mass, pre-impact velocity), the controller's guessed
 #: mass, the arm's configuration at capture, the capture model, the measurement noise and its seed.
@@ -42,29 +56,90 @@ PARAMETERS = ("mass", "guess_mass", "x_O_dot", "y_O_dot", "theta_O_dot", "theta0
               "noise", "seed")
 VELOCITY = ("x_O_dot", "y_O_dot", "theta_O_dot")
 CONFIGURATION = ("theta0", "q1", "q2")
-#: Columns of the table after the case's parameters.
+#: Columns of the table after the case's parameters: every estimate with its standard deviation,
+#: and for each velocity component whether the data determine it at all.
 METRICS = ("status", "energy_loss", "impulse", "peak_deviation", "final_error", "mass_estimate", "mass_std",
-           "mass_error", "x_O_dot_estimate", "y_O_dot_estimate", "theta_O_dot_estimate", "wall_s")
-TABLE, JOURNAL, META = "sweep.csv", "cases.jsonl", "sweep.json"
+           "mass_error", *(f"{c}_{k}" for c in VELOCITY for k in ("estimate", "std", "observable")),
+           "warnings", "wall_s")
+TABLE, JOURNAL, META, LOCK = "sweep.csv", "cases.jsonl", "sweep.json", ".lock"
+#: The case generator's version, part of the fingerprint: a folder begun by another generator is
+#: another sweep.
+GENERATOR = 2
+#: A status or warning longer than this is cut (one line of the table stays readable).
+TEXT_LIMIT = 300
+
+
+class Cases(Sequence):
+    """The cases of a sweep, each made when asked for."""
+
+    def __init__(self, sweep: "Sweep"):
+        self._sweep = sweep
+
+    def __len__(self) -> int:
+        return self._sweep.count
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self._sweep.case(k) for k in range(*i.indices(len(self)))]
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        return self._sweep.case(i)
+
+    def __eq__(self, other):
+        return isinstance(other, Cases) and self._sweep.definition == other._sweep.definition
 
 
 @dataclass(frozen=True)
 class Sweep:
     path: Path
     scenario: Path
-    cases: tuple[dict, ...]  # parameters of each case, in order
+    kind: str  # "grid" or "random"
+    # per varied parameter, in the file's order: (name, values) for a grid; (name, "uniform",
+    # (low, high)), (name, "choice", values) or (name, "fixed", value) for a random sample
+    definition: tuple
+    count: int
+    seed: int = 0
     method: str = "nonlinear"
     noise: float = 0.0
 
     @property
+    def varied(self) -> tuple[str, ...]:
+        return tuple(d[0] for d in self.definition)
+
+    @property
+    def cases(self) -> Cases:
+        return Cases(self)
+
+    def case(self, i: int) -> dict:
+        """The parameters of case i (0 <= i < count)."""
+        if self.kind == "grid":
+            out = {}
+            for name, values in reversed(self.definition):  # the last parameter varies fastest
+                i, k = divmod(i, len(values))
+                out[name] = values[k]
+            return {name: out[name] for name in self.varied}
+        rng = np.random.default_rng([self.seed, i])
+        out = {}
+        for name, how, what in self.definition:
+            if how == "uniform":
+                out[name] = float(rng.uniform(*what))
+            elif how == "choice":
+                out[name] = what[int(rng.integers(0, len(what)))]
+            else:
+                out[name] = what
+        return out
+
+    @property
     def columns(self) -> tuple[str, ...]:
-        varied = [p for p in PARAMETERS if any(p in c for c in self.cases)]
-        return ("case", *varied, *METRICS)
+        return ("case", *(p for p in PARAMETERS if p in self.varied), *METRICS)
 
     def fingerprint(self) -> str:
-        """What decides the results: the cases, the settings and the scenario file's text."""
-        text = json.dumps({"cases": self.cases, "method": self.method, "noise": self.noise,
-                           "scenario": self.scenario.read_text()}, sort_keys=True)
+        """What decides the results: the cases' definition, the settings, the scenario file's text."""
+        text = json.dumps({"generator": GENERATOR, "kind": self.kind, "definition": self.definition,
+                           "count": self.count, "seed": self.seed, "method": self.method, "noise": self.noise,
+                           "scenario": read_input(self.scenario, "scenario")}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -85,7 +160,7 @@ def _check_value(path, key: str, name: str, value):
 def load_sweep(path: str | Path) -> Sweep:
     """Parse and check a sweep file; every error names the file, the key and the value."""
     path = Path(path)
-    data = read_toml(path)
+    data = read_toml(path, "sweep")
     unknown = set(data) - {"scenario", "grid", "random", "identify"}
     if unknown:
         key = sorted(unknown)[0]
@@ -102,8 +177,14 @@ def load_sweep(path: str | Path) -> Sweep:
 
     method = as_choice(path, "identify.method", identify.get("method", "nonlinear"), METHODS)
     noise = as_float(path, "identify.noise", identify.get("noise", 0.0), nonnegative=True)
-    cases = _grid(path, data["grid"]) if "grid" in data else _random(path, data["random"])
-    return Sweep(path, scenario, tuple(cases), method, noise)
+    if "grid" in data:
+        definition, count, seed = _grid(path, data["grid"]), None, 0
+        count = math.prod(len(values) for _, values in definition)
+        kind = "grid"
+    else:
+        definition, count, seed = _random(path, data["random"])
+        kind = "random"
+    return Sweep(path, scenario, kind, definition, count, seed, method, noise)
 
 
 def _table(path, name: str, table) -> dict:
@@ -112,23 +193,22 @@ def _table(path, name: str, table) -> dict:
     return table
 
 
-def _grid(path, table) -> list[dict]:
+def _grid(path, table) -> tuple:
     table = _table(path, "grid", table)
-    values = {}
+    out = []
     for name, value in table.items():
         if name not in PARAMETERS:
             raise ScenarioError(path, f"grid.{name}", "unknown parameter; expected one of " + ", ".join(PARAMETERS))
         items = value if isinstance(value, list) else [value]
         if not items:
             raise ScenarioError(path, f"grid.{name}", "expected a value or a non-empty list", value)
-        values[name] = [_check_value(path, f"grid.{name}", name, v) for v in items]
-    if not values:
+        out.append((name, tuple(_check_value(path, f"grid.{name}", name, v) for v in items)))
+    if not out:
         raise ScenarioError(path, "grid", "varies nothing: give at least one parameter")
-    names = list(values)
-    return [dict(zip(names, combo)) for combo in itertools.product(*(values[n] for n in names))]
+    return tuple(out)
 
 
-def _random(path, table) -> list[dict]:
+def _random(path, table) -> tuple[tuple, int, int]:
     table = dict(_table(path, "random", table))
     samples = table.pop("samples", None)
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
@@ -138,15 +218,16 @@ def _random(path, table) -> list[dict]:
         raise ScenarioError(path, "random.seed", "expected an integer >= 0", seed)
     if not table:
         raise ScenarioError(path, "random", "varies nothing: give at least one parameter")
-    rng = np.random.default_rng(seed)
-    draws = {}
+    out = []
     for name, value in table.items():
         key = f"random.{name}"
         if name not in PARAMETERS:
             raise ScenarioError(path, key, "unknown parameter; expected one of " + ", ".join(PARAMETERS))
         if name == "capture":
             choices = [_check_value(path, key, name, v) for v in (value if isinstance(value, list) else [value])]
-            draws[name] = [choices[i] for i in rng.integers(0, len(choices), samples)]
+            if not choices:
+                raise ScenarioError(path, key, "expected a capture model or a non-empty list", value)
+            out.append((name, "choice", tuple(choices)))
         elif name == "seed":
             raise ScenarioError(path, key, "the noise seed of a random sweep is each case's number", value)
         elif isinstance(value, list):
@@ -155,10 +236,10 @@ def _random(path, table) -> list[dict]:
             low, high = (_check_value(path, key, name, v) for v in value)
             if not low < high:
                 raise ScenarioError(path, key, "expected low < high", value)
-            draws[name] = rng.uniform(low, high, samples).tolist()
+            out.append((name, "uniform", (low, high)))
         else:
-            draws[name] = [_check_value(path, key, name, value)] * samples
-    return [{n: draws[n][i] for n in draws} for i in range(samples)]
+            out.append((name, "fixed", _check_value(path, key, name, value)))
+    return tuple(out), samples, seed
 
 
 # --- one case -----------------------------------------------------------------------------------
@@ -194,155 +275,351 @@ def case_scenario(base, case: dict):
     return sc.with_satellite(mass=case.get("mass"), velocity=velocity)
 
 
-def run_case(scenario_path: str, index: int, case: dict, method: str, noise: float) -> dict:
-    """Impact, 10 s of controlled response, identification of one case: a row of the table."""
+def failure(exc: BaseException) -> str:
+    """A failed case's status: the error's type and its message, on one line."""
+    text = one_line(f"{type(exc).__name__}: {exc}")
+    return text if len(text) <= TEXT_LIMIT else text[:TEXT_LIMIT - 3] + "..."
+
+
+def run_case(scenario_path: str, index: int, case: dict, method: str, noise: float, roots=()) -> dict:
+    """Impact, 10 s of controlled response, identification of one case: a row of the table.
+
+    Any exception is the case's result (its `status`), not the sweep's end; the warnings it
+    raised ride along in `warnings` (the parent summarises them, nothing is printed here).
+    `roots`: the folders the user allowed (`--allow-path`), for a worker that did not inherit them."""
     from .identify import identify
     from .identify.data import controller_with_guess, default_channels, measure
+    from .paths import _USER
 
     start = time.perf_counter()
     row = {"case": index, **case}
     metrics = dict.fromkeys(METRICS)
+    _USER.append(tuple(Path(r) for r in roots))
     try:
-        sc = case_scenario(_scenario(scenario_path), case)
-        guess = case.get("guess_mass") or (sc.spec.control and sc.spec.control.guess_mass) or sc.satellite.mass
-        control = controller_with_guess(sc, guess)
-        hit, dynamics, loop, t, Q, V = sc.run(control=control)
-        metrics.update(energy_loss=hit.energy_loss, impulse=float(np.linalg.norm(hit.impulse)))
-        r = [dynamics.coordinate_names.index(a) for a in control.actuated]
-        error = Q[:, r] - loop.law.desired(0.0)[0]
-        metrics.update(peak_deviation=float(np.max(np.abs(error))), final_error=float(np.linalg.norm(error[-1])))
-        meas = measure(sc, dynamics, t, Q, V, default_channels(sc, control), case.get("noise", noise),
-                       case.get("seed", index))
-        est = identify(sc, meas, guess, method)
-        metrics.update(status="ok", mass_estimate=est.mass, mass_std=est.mass_std,
-                       mass_error=(est.mass - sc.satellite.mass) / sc.satellite.mass)
-        for name, value in zip(VELOCITY, est.velocity.values):
-            metrics[f"{name}_estimate"] = value
-    except VmscapError as exc:  # a case that fails is a result too: the table says why
-        metrics["status"] = f"{type(exc).__name__}: {exc}"
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            try:
+                _measure_case(scenario_path, case, index, method, noise, metrics, identify, controller_with_guess,
+                              default_channels, measure)
+            except Exception as exc:  # noqa: BLE001 - a case that fails is a result too: the table says why
+                metrics["status"] = failure(exc)
+    finally:
+        _USER.pop()
+    texts = [_warning_text(w) for w in caught]
+    metrics["warnings"] = list(dict.fromkeys(texts))[:10] or None
     metrics["wall_s"] = time.perf_counter() - start
     return {**row, **metrics}
 
 
-def run_chunk(scenario_path: str, chunk: list[tuple[int, dict]], method: str, noise: float) -> list[dict]:
-    return [run_case(scenario_path, i, case, method, noise) for i, case in chunk]
+def _warning_text(w) -> str:
+    text = one_line(f"{w.category.__name__}: {w.message}")
+    return text if len(text) <= TEXT_LIMIT else text[:TEXT_LIMIT - 3] + "..."
 
 
-# --- the journal --------------------------------------------------------------------------------
+def _measure_case(scenario_path, case, index, method, noise, metrics, identify, controller_with_guess,
+                  default_channels, measure) -> None:
+    sc = case_scenario(_scenario(scenario_path), case)
+    guess = case.get("guess_mass") or (sc.spec.control and sc.spec.control.guess_mass) or sc.satellite.mass
+    control = controller_with_guess(sc, guess)
+    hit, dynamics, loop, t, Q, V = sc.run(control=control)
+    metrics.update(energy_loss=hit.energy_loss, impulse=float(np.linalg.norm(hit.impulse)))
+    r = [dynamics.coordinate_names.index(a) for a in control.actuated]
+    error = Q[:, r] - loop.law.desired(0.0)[0]
+    metrics.update(peak_deviation=float(np.max(np.abs(error))), final_error=float(np.linalg.norm(error[-1])))
+    meas = measure(sc, dynamics, t, Q, V, default_channels(sc, control), case.get("noise", noise),
+                   case.get("seed", index))
+    est = identify(sc, meas, guess, method)
+    metrics.update(status="ok", mass_estimate=float(est.mass),
+                   mass_std=None if est.mass_std is None else float(est.mass_std),
+                   mass_error=float((est.mass - sc.satellite.mass) / sc.satellite.mass))
+    for name, value, std in zip(VELOCITY, est.velocity.values, est.velocity.std):
+        metrics[f"{name}_estimate"] = None if value is None else float(value)
+        metrics[f"{name}_std"] = None if std is None else float(std)
+        metrics[f"{name}_observable"] = bool(est.velocity.observable.get(name, value is not None))
 
 
-def prepare(sweep: Sweep, out: Path, force: bool) -> dict[int, dict]:
-    """The finished cases in `out` (case -> row), after checking that `out` holds this sweep.
-    A journal line cut short by a kill is dropped (its case runs again)."""
-    out.mkdir(parents=True, exist_ok=True)
-    meta_path, journal = out / META, out / JOURNAL
-    meta = {"sweep": str(sweep.path), "scenario": str(sweep.scenario), "cases": len(sweep.cases),
-            "fingerprint": sweep.fingerprint()}
-    if meta_path.exists() and not force:
+# --- the folder: lock, journal, table ------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def locked(out: Path):
+    """Hold the sweep folder `out` exclusively (flock on `out/.lock`, which holds our pid): a second
+    sweep on it is refused, naming the holder. Yields the folders this call created."""
+    from .safeio import _make_folder
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {shown(out)}: exists and is not a folder")
+    created = _make_folder(out)
+    try:
+        # O_NOFOLLOW: a link planted in the folder does not make us truncate the file it points at
+        fd = os.open(out / LOCK, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        raise UserError(f"--out {shown(out)}: cannot write its {LOCK} ({exc.strerror})") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise UserError(f"--out {shown(out)}: its {LOCK} is not a regular file")
+    try:
         try:
-            old = json.loads(meta_path.read_text())
-        except (OSError, json.JSONDecodeError):
-            raise UserError(f"{meta_path}: unreadable; remove {out} or pass --force") from None
-        if old.get("fingerprint") != meta["fingerprint"]:
-            raise UserError(f"{out}: holds another sweep ({old.get('sweep')}, or the files changed since); "
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+            raise UserError(f"--out {shown(out)}: another sweep (pid {holder}) is running in this folder; "
+                            "wait for it or use another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield created
+    finally:
+        os.close(fd)
+
+
+def read_journal(sweep: Sweep, out: Path) -> tuple[dict[int, dict], bool]:
+    """The finished cases in `out/cases.jsonl` (case -> row) and whether the file holds anything
+    else. The one rule, for the resume and the table alike: a case's first complete line counts if
+    it is a row of this sweep's case (its parameters are that case's); every other line -- a
+    second row of a case, a line a kill cut short, a row of a case this sweep does not have -- is
+    dropped, and its case, if it has none yet, runs again."""
+    path = out / JOURNAL
+    done: dict[int, dict] = {}
+    if not path.exists():
+        return done, False
+    dirty = False
+    with open(path, "rb") as fh:
+        for raw in fh:
+            try:
+                row = json.loads(raw) if raw.endswith(b"\n") else None
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                row = None
+            i = row.get("case") if isinstance(row, dict) else None
+            if (isinstance(i, int) and not isinstance(i, bool) and 0 <= i < sweep.count and i not in done
+                    and all(row.get(k) == v for k, v in sweep.case(i).items())):
+                done[i] = row
+            else:
+                dirty = True
+    return done, dirty
+
+
+def _rewrite_journal(out: Path, done: dict[int, dict]) -> None:
+    with atomic_path(out / JOURNAL) as tmp, open(tmp, "w") as fh:
+        for i in sorted(done):
+            fh.write(json.dumps(done[i]) + "\n")
+
+
+def prepare(sweep: Sweep, out: Path, force: bool) -> tuple[dict[int, dict], bool]:
+    """The finished cases in `out` (case -> row), after checking that `out` holds this sweep (the
+    caller holds its lock), and whether this call began the folder's sweep (wrote sweep.json)."""
+    meta_path = out / META
+    meta = {"sweep": str(sweep.path), "scenario": str(sweep.scenario), "cases": sweep.count,
+            "fingerprint": sweep.fingerprint()}
+    began = force or not meta_path.exists()
+    if not began:
+        try:
+            old = json.loads(read_input(meta_path, "sweep"))
+        except (UserError, json.JSONDecodeError):
+            raise UserError(f"{shown(meta_path)}: unreadable; remove {shown(out)} or pass --force") from None
+        if not isinstance(old, dict) or old.get("fingerprint") != meta["fingerprint"]:
+            other = old.get("sweep") if isinstance(old, dict) else None
+            raise UserError(f"{shown(out)}: holds another sweep ({one_line(other)}, or the files changed since); "
                             "use another --out, or --force to start again")
-    elif force or not meta_path.exists():
+    else:
         for name in (JOURNAL, TABLE):
             (out / name).unlink(missing_ok=True)
         atomic_write(meta_path, json.dumps(meta, indent=1) + "\n")
-    done: dict[int, dict] = {}
-    if journal.exists():
-        text = journal.read_text()
-        kept = []
-        for line in text.splitlines(keepends=True):
-            try:
-                row = json.loads(line) if line.endswith("\n") else None
-            except json.JSONDecodeError:
-                row = None
-            if isinstance(row, dict) and isinstance(row.get("case"), int) and 0 <= row["case"] < len(sweep.cases):
-                if row["case"] not in done:
-                    kept.append(line)
-                done[row["case"]] = row
-        if "".join(kept) != text:
-            atomic_write(journal, "".join(kept))
-    return done
+    done, dirty = read_journal(sweep, out)
+    if dirty:
+        _rewrite_journal(out, done)
+    return done, began
 
 
 def write_table(sweep: Sweep, out: Path, rows: dict[int, dict]) -> Path:
     columns = sweep.columns
-    lines = [",".join(columns)]
-    for i in sorted(rows):
-        lines.append(",".join(_cell(rows[i].get(c)) for c in columns))
-    return atomic_write(out / TABLE, "\n".join(lines) + "\n")
+    with atomic_path(out / TABLE) as tmp, open(tmp, "w") as fh:
+        fh.write(",".join(columns) + "\n")
+        for i in sorted(rows):
+            fh.write(",".join(_cell(rows[i].get(c)) for c in columns) + "\n")
+    return out / TABLE
 
 
 def _cell(value) -> str:
     if value is None:
         return ""
+    if isinstance(value, list):
+        value = "; ".join(map(str, value))
+    if isinstance(value, bool):
+        return "true" if value else "false"
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else str(value)
-    text = str(value)
-    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\n') else text
+    text = one_line(value)
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"') else text
+
+
+def _failed_row(sweep: Sweep, i: int, exc: BaseException) -> dict:
+    return {"case": i, **sweep.case(i), **dict.fromkeys(METRICS), "status": failure(exc)}
+
+
+# --- running ------------------------------------------------------------------------------------
 
 
 def run(sweep: Sweep, out: Path, workers: int = 1, scheduler: str | None = None, force: bool = False,
         progress=None) -> dict:
-    """Run every case not yet in `out`; returns a summary. progress(n) hears n more cases done."""
-    done = prepare(sweep, out, force)
-    todo = [(i, c) for i, c in enumerate(sweep.cases) if i not in done]
+    """Run every case not yet in `out`; returns a summary (with `warnings`: message -> the cases
+    that raised it, this run's). progress(n) hears n more cases done.
+
+    Nothing is created before the sweep can run (the scheduler reached, the folder locked and
+    holding this sweep); a sweep that stops before its first case leaves nothing it made."""
+    from .paths import user_roots
+
+    client = connect(scheduler) if scheduler else None
+    try:
+        with locked(out) as created:
+            began = False
+            try:
+                done, began = prepare(sweep, out, force)
+                summary = _run(sweep, out, done, workers, client, progress, user_roots())
+            except BaseException:
+                if began and _no_case(out):
+                    _undo(out, created)
+                raise
+    finally:
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.close()
+    return summary
+
+
+def _no_case(out: Path) -> bool:
+    try:
+        return (out / JOURNAL).stat().st_size == 0
+    except FileNotFoundError:
+        return True
+
+
+def _undo(out: Path, created) -> None:
+    """Remove what a sweep that ran no case made: its sweep.json and empty journal, and the folder
+    if this run created it (the lock file goes with the folder only: another sweep may have it open)."""
+    for name in (META, JOURNAL):
+        (out / name).unlink(missing_ok=True)
+    if created:
+        (out / LOCK).unlink(missing_ok=True)
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+
+
+def _run(sweep, out, done, workers, client, progress, roots) -> dict:
+    ran = 0
+    total = sweep.count
+    todo = total - len(done)
     if progress and done:
         progress(len(done))
+    heard: dict[str, list[int]] = {}
     start = time.perf_counter()
-    with open(out / JOURNAL, "a") as journal:
-        for rows in _execute(sweep, todo, workers, scheduler):
-            for row in rows:
-                journal.write(json.dumps(row) + "\n")
-                done[row["case"]] = row
+    fd = os.open(out / JOURNAL, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o644)
+    with open(fd, "a") as journal:
+        for row in _execute(sweep, done, workers, client, roots):
+            journal.write(json.dumps(row) + "\n")  # one write of one line: a kill cuts at most this one
             journal.flush()
+            done[row["case"]] = row
+            ran += 1
+            for text in row.get("warnings") or ():
+                heard.setdefault(text, []).append(row["case"])
             if progress:
-                progress(len(rows))
+                progress(1)
     table = write_table(sweep, out, done)
     failed = sum(1 for r in done.values() if r.get("status") != "ok")
-    return {"cases": len(sweep.cases), "ran": len(todo), "resumed": len(sweep.cases) - len(todo), "failed": failed,
-            "wall_s": time.perf_counter() - start, "table": str(table)}
+    return {"cases": total, "ran": ran, "resumed": total - todo, "failed": failed,
+            "wall_s": time.perf_counter() - start, "table": str(table), "warnings": heard}
 
 
-def _chunks(todo, workers: int) -> list[list]:
-    size = max(1, min(50, len(todo) // (8 * max(workers, 1)) or 1))
-    return [todo[i: i + size] for i in range(0, len(todo), size)]
+def _todo(sweep: Sweep, done):
+    return ((i, sweep.case(i)) for i in range(sweep.count) if i not in done)
 
 
-def _execute(sweep: Sweep, todo, workers: int, scheduler: str | None):
-    """Rows of finished cases as they come, from this process, a process pool or a Dask cluster."""
+def _execute(sweep: Sweep, done, workers: int, client, roots):
+    """Rows of finished cases as they come: from this process, a worker pool or a Dask cluster."""
     args = (str(sweep.scenario), sweep.method, sweep.noise)
-    if not todo:
-        return
-    if scheduler:
-        yield from _dask(scheduler, _chunks(todo, 16), args)
+    roots = tuple(map(str, roots))
+    todo = _todo(sweep, done)
+    if client is not None:
+        yield from _dask(client, sweep, todo, args, roots)
     elif workers <= 1:
         for i, case in todo:
-            yield [run_case(args[0], i, case, *args[1:])]
+            yield run_case(args[0], i, case, *args[1:], roots)
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from .workers import Pool
 
-        context = multiprocessing.get_context("spawn")  # no fork of a process with OpenMP threads
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            futures = [pool.submit(run_chunk, args[0], chunk, *args[1:]) for chunk in _chunks(todo, workers)]
-            for future in as_completed(futures):
-                yield future.result()
+        tasks = ((i, run_case, (args[0], i, case, *args[1:], roots)) for i, case in todo)
+        with Pool(workers) as pool:
+            for i, ok, value in pool.run(tasks):
+                yield value if ok else _failed_row(sweep, i, value)
 
 
-def _dask(address: str, chunks, args):
+def connect(address: str):
+    """A Dask client of the cluster at `address`; anything that goes wrong reaching it (refused,
+    timed out, not a Dask scheduler, a malformed address) is a one-line user error. The address is
+    probed first (`_probe`): a `Client` that fails half-built lingers until exit, when its cleanup
+    waits 10 s and prints a traceback."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise UserError("--scheduler needs Dask's distributed package: pip install 'vmscap[dask]'") from None
+    if not address.isprintable() or len(address) > 500:
+        raise UserError(f"--scheduler {one_line(address)[:80]}: not an address such as tcp://host:8786")
+    import asyncio
+
     try:
-        client = Client(address, timeout="5s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise UserError(f"--scheduler {address}: cannot connect ({exc})") from None
-    with client:
-        futures = [client.submit(run_chunk, args[0], chunk, *args[1:], pure=False) for chunk in chunks]
-        for future in as_completed(futures):
-            yield future.result()
+        asyncio.run(_probe(address))
+        return Client(address, timeout="5s", set_as_default=False)
+    except Exception as exc:  # noqa: BLE001 - e.g. a MemoryError reading a non-Dask server's bytes as a length
+        raise UserError(f"--scheduler {address}: cannot connect ({failure(exc)[:200]})") from None
+
+
+#: How long the probe of a scheduler may take, seconds.
+PROBE_S = 5.0
+
+
+async def _probe(address: str) -> None:
+    """Ask the server at `address` who it is, over Dask's own protocol: a Dask scheduler says so."""
+    import asyncio
+
+    from distributed.comm import connect as comm_connect
+
+    comm = await comm_connect(address, timeout=PROBE_S)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        reply = await asyncio.wait_for(comm.read(), PROBE_S)
+    finally:
+        await comm.close()
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise ValueError(f"not a Dask scheduler (it answers {str(reply)[:60]!r})")
+
+
+def _dask(client, sweep: Sweep, todo, args, roots):
+    from distributed import as_completed
+
+    nthreads = max(1, sum(client.nthreads().values()))
+    futures = as_completed(loop=client.loop)
+    keys: dict = {}
+
+    def submit():
+        item = next(todo, None)
+        if item is None:
+            return
+        i, case = item
+        future = client.submit(run_case, args[0], i, case, *args[1:], roots, pure=False)
+        keys[future] = i
+        futures.add(future)
+
+    for _ in range(2 * nthreads):  # a bounded window of cases in flight, not the whole sweep
+        submit()
+    try:
+        for future in futures:
+            i = keys.pop(future)
+            try:
+                row = future.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the case's row says so
+                row = _failed_row(sweep, i, exc)
+            yield row
+            submit()
+    finally:
+        for future in keys:
+            future.cancel()
