@@ -10,7 +10,9 @@ Exit codes: 2 for user errors, 3 for "not identifiable", 1 for internal errors o
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import io
+import os
 import re
 import sys
 import tempfile
@@ -22,7 +24,46 @@ SIM1 = (MODELS / "scenarios" / "thesis_sim1_control.toml").read_text().replace('
 CSV_OK = "t,q1,q2\n" + "".join(f"{0.01 * k:.2f},{0.001 * k:.4f},{-0.001 * k:.4f}\n" for k in range(40))
 START, END = "<!-- error-catalog:start -->", "<!-- error-catalog:end -->"
 
-# (what is wrong, scenario text or None for the shipped one, data CSV text or None, command-line arguments)
+URDF = (MODELS / "vms_planar.urdf").read_text()
+ON_ARM = SIM1.replace(f'"{MODELS}/vms_planar.urdf"', '"arm.urdf"')  # the scenario, its VMS URDF in the folder
+SWEEP = f'scenario = "{MODELS}/scenarios/thesis_sim1_control.toml"\n[grid]\nmass = [2500.0]\n'
+CYLINDER = '<geometry><cylinder radius="0.05" length="5.59"/></geometry>'
+LIMIT = '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+
+
+def chain(n: int) -> str:
+    return ('<robot name="chain">' + "".join(f'<link name="l{i}"/>' for i in range(n + 1)) + "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>{LIMIT}</joint>'
+        for i in range(n)) + "</robot>")
+
+
+def arm(text: str):
+    """Setup: the folder's arm.urdf holds `text`."""
+    return lambda folder: (folder / "arm.urdf").write_text(text)
+
+
+def fifo(name: str):
+    return lambda folder: os.mkfifo(folder / name)
+
+
+def symlink_loop(folder: Path) -> None:
+    (folder / "a.toml").symlink_to(folder / "b.toml")
+    (folder / "b.toml").symlink_to(folder / "a.toml")
+
+
+def sweep_running(folder: Path) -> None:
+    """Setup: a sweep (this process, standing in for it) holds the folder's lock."""
+    (folder / "out").mkdir()
+    fd = os.open(folder / "out" / ".lock", os.O_RDWR | os.O_CREAT)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    _HELD.append(fd)
+
+
+_HELD: list[int] = []
+
+# (what is wrong, scenario text or None for the shipped one, data CSV text or None, command-line
+# arguments[, setup(folder)]); "{dir}/" in the arguments is the case's temporary folder
 CASES = [
     ("satellite mass negative", SIM1.replace("mass = 3000.0", "mass = -5.0"), None, ["impact"]),
     ("satellite mass not a number", SIM1.replace("mass = 3000.0", 'mass = "heavy"'), None, ["impact"]),
@@ -51,20 +92,47 @@ CASES = [
     ("data CSV time not increasing", None, CSV_OK.replace("0.02,", "0.005,", 1), ["identify", "--guess-mass", "2000"]),
     ("data CSV with NaN", None, CSV_OK.replace("0.0030,", "nan,", 1), ["identify", "--guess-mass", "2000"]),
     ("data CSV too short", None, "".join(CSV_OK.splitlines(True)[:6]), ["identify", "--guess-mass", "2000"]),
+    ("URDF with a loop (a link with two parents)", ON_ARM, None, ["impact"], arm(URDF.replace(
+        "</robot>", f'<joint name="back" type="revolute"><parent link="link2"/><child link="link1"/>{LIMIT}</joint></robot>'))),
+    ("URDF chain of 10 000 links", ON_ARM, None, ["impact"], arm(chain(10_000))),
+    ("URDF link of negative mass", ON_ARM, None, ["impact"], arm(URDF.replace('<mass value="300.0"/>', '<mass value="-300.0"/>', 1))),
+    ("URDF inertia not positive", ON_ARM, None, ["impact"], arm(URDF.replace('iyy="781.2025" iyz="0" izz="781.2025"', 'iyy="-781.2025" iyz="0" izz="781.2025"', 1))),
+    ("mesh outside the allowed folders (XML namespace)", ON_ARM, None, ["impact"], arm(URDF.replace(
+        "<robot name=", '<robot xmlns="urn:x" name=').replace(CYLINDER, '<geometry><mesh filename="/etc/passwd"/></geometry>', 1))),
+    ("mesh is a FIFO", ON_ARM, None, ["impact"], lambda folder: (arm(URDF.replace(
+        CYLINDER, '<geometry><mesh filename="pipe.obj"/></geometry>', 1))(folder), fifo("pipe.obj")(folder))),
+    ("URDF with a DTD (entities)", ON_ARM, None, ["impact"], arm(URDF.replace(
+        "<robot name=", '<!DOCTYPE robot [<!ENTITY m "/etc/passwd">]><robot name='))),
+    ("flexible links in 5000 segments", SIM1.replace("[control]", '[flexible]\nmodel = "segments"\nsegments = 5000\n\n[control]'),
+     None, ["impact"]),
+    ("scenario is a FIFO", None, None, ["impact", "{dir}/pipe.toml"], fifo("pipe.toml")),
+    ("scenario is a device", None, None, ["impact", "/dev/zero"]),
+    ("scenario in a symbolic link loop", None, None, ["impact", "{dir}/a.toml"], symlink_loop),
+    ("scenario name of 5000 characters", None, None, ["impact", "x" * 5000 + ".toml"]),
+    ("key with a newline", SIM1.replace("mass = 3000.0", 'mass = 3000.0\n"colour\\nvmscap: error: forged" = 1'), None, ["impact"]),
+    ("data CSV is a directory", None, None, ["identify", "--guess-mass", "2000", "--data", "{dir}/data.csv"],
+     lambda folder: (folder / "data.csv").mkdir()),
+    ("--out under /proc", None, None, ["simulate", "--out", "/proc/vmscap"]),
+    ("--allow-path not a folder", None, None, ["impact", "--allow-path", "/etc/passwd"]),
+    ("sweep on a folder another sweep holds", SWEEP, None, ["sweep", "--out", "{dir}/out"], sweep_running),
+    ("sweep with --workers 0", SWEEP, None, ["sweep", "--out", "{dir}/out", "--workers", "0"]),
+    ("sweep with a scheduler address of another scheme", SWEEP, None, ["sweep", "--out", "{dir}/out", "--scheduler", "http://localhost:8786"]),
     ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
 ]
 
 
-def run_case(scenario, data, argv) -> tuple[int, str, list[str]]:
+def run_case(scenario, data, argv, setup=None) -> tuple[int, str, list[str]]:
     from vmscap.cli import main
 
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        args = list(argv)
+        args = [a.replace("{dir}/", str(folder) + "/") for a in argv]
+        if setup is not None:
+            setup(folder)
         if scenario is not None:
             (folder / "scenario.toml").write_text(scenario)
             args.insert(1, str(folder / "scenario.toml"))
-        else:
+        elif len(args) < 2 or args[1].startswith("-"):
             args.insert(1, str(MODELS / "scenarios" / "thesis_sim1_control.toml"))
         if data is not None:
             (folder / "data.csv").write_text(data)
@@ -74,14 +142,17 @@ def run_case(scenario, data, argv) -> tuple[int, str, list[str]]:
             code = main(args)
         shown = [a.replace(str(folder) + "/", "").replace(str(MODELS) + "/", "models/") for a in args]
         lines = [ln for ln in err.getvalue().strip().splitlines() if not ln.startswith("vmscap: warning:")]
-        message = "\n".join(lines).replace(str(folder) + "/", "").replace(str(MODELS) + "/", "models/")
-        return code, message, shown
+        message = "\n".join(lines).replace(str(folder) + "/", "").replace(str(folder), ".").replace(
+            str(MODELS) + "/", "models/").replace(f"pid {os.getpid()}", "pid PID")
+        while _HELD:
+            os.close(_HELD.pop())
+        return code, message, [a if len(a) < 80 else a[:20] + "..." for a in shown]
 
 
 def table() -> str:
     rows = ["| input | command | message (stderr, one line) | exit |", "| --- | --- | --- | --- |"]
-    for what, scenario, data, argv in CASES:
-        code, message, shown = run_case(scenario, data, argv)
+    for what, scenario, data, argv, *setup in CASES:
+        code, message, shown = run_case(scenario, data, argv, *setup)
         message = re.sub(r"\|", r"\\|", message)
         rows.append(f"| {what} | `vmscap {' '.join(shown)}` | `{message}` | {code} |")
     return "\n".join(rows)

@@ -1,6 +1,7 @@
-"""Fuzzed inputs: mutated scenario files, measurement and trajectory CSVs and URDFs give a result or
-vmscap's own one-line error (exit 2 or 3) -- never a traceback, a hang or a crash. The example
-counts are bounded for CI; HYPOTHESIS_PROFILE=nightly runs more."""
+"""Fuzzed inputs: mutated scenario files, sweep files, measurement and trajectory CSVs (planar and
+3D), URDFs and file names give a result or vmscap's own one-line error (exit 2 or 3) -- never a
+traceback, a hang or a crash. The example counts are bounded for CI; HYPOTHESIS_PROFILE=nightly
+runs more."""
 
 from __future__ import annotations
 
@@ -123,3 +124,66 @@ def _trajectory_text(factory) -> str:
         Scenario.load().simulate(duration=0.5, output_step=0.05).to_csv(path)
         _CACHE["t"] = path.read_text()
     return _CACHE["t"]
+
+
+SWEEP = (f'scenario = "{SCENARIOS / "thesis_sim1_control.toml"}"\n'
+         "[random]\nsamples = 20\nseed = 3\nmass = [1000.0, 5000.0]\nguess_mass = [1500.0, 4500.0]\n"
+         'capture = ["weld", "hinge"]\nq2 = 1.2\n[identify]\nmethod = "nonlinear"\nnoise = 0.005\n')
+GRID = (f'scenario = "{SCENARIOS / "thesis_sim1_control.toml"}"\n'
+        "[grid]\nmass = [2000.0, 3000.0]\nx_O_dot = [0.8, 1.2]\nseed = [0, 1]\ntheta0 = 1.5\n")
+
+
+@FUZZ
+@given(data=st.data(), text=st.sampled_from([SWEEP, GRID]))
+def test_fuzzed_sweep_specs(data, text):
+    """A sweep file: parsed, its first and last cases made and applied to the scenario, or one line."""
+    from vmscap.sweep import _scenario, case_scenario, load_sweep
+
+    with mutated_file(data, text, "sweep.toml") as (_, path):
+        def parse():
+            sweep = load_sweep(path)
+            assert len(sweep.cases) == sweep.count >= 1
+            for i in {0, sweep.count - 1}:
+                case = sweep.case(i)
+                assert set(case) == set(sweep.varied) and sweep.case(i) == case  # the same case twice
+                case_scenario(_scenario(str(sweep.scenario)), case)
+            sweep.columns
+            sweep.fingerprint()
+
+        parse_or_one_line_error(parse)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_3d_replay_csv(data, tmp_path_factory):
+    from vmscap.space.motion import read_trajectory_csv
+
+    sc, text = _trajectory_3d(tmp_path_factory)
+    with mutated_file(data, text, "t3.csv") as (_, path):
+        parse_or_one_line_error(lambda: read_trajectory_csv(path, sc))
+
+
+@FUZZ
+@given(name=st.text(min_size=1, max_size=300))
+def test_fuzzed_file_names(name, capsys):
+    """Any file name (control characters, separators, 300 characters): one line, exit 2."""
+    import vmscap
+
+    folder = Path(vmscap.__file__).resolve().parent.parent / "nowhere-at-all"
+    run_cli(["impact", str(folder / name.replace("\x00", ""))], capsys)
+    run_cli(["replay", str(folder / name.replace("\x00", "")), "--out", "x.html"], capsys)
+
+
+def _trajectory_3d(factory):
+    if "t3" not in _CACHE:
+        import io
+
+        from vmscap.cli import main as cli
+
+        out = factory.mktemp("traj3")
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert cli(["simulate", str(SCENARIOS / "thesis_sim1_3d.toml"), "--duration", "0.3", "--out", str(out)]) == 0
+        from vmscap.scenario import Scenario
+
+        _CACHE["t3"] = (Scenario.load(SCENARIOS / "thesis_sim1_3d.toml"), (out / "trajectory.csv").read_text())
+    return _CACHE["t3"]
