@@ -154,7 +154,8 @@ def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None =
 
     folder = rigid.urdf.resolve().parent
     roots = (*allowed_roots(scenario), folder)
-    label = f"{rigid.urdf}: the flexible VMS ({spec.model}, flexible.segments = {spec.segments})"
+    detail = f"flexible.segments = {spec.segments}" if spec.model == "segments" else f"flexible.modes = {spec.modes}"
+    label = f"{rigid.urdf}: the flexible VMS ({spec.model}, {detail})"
     check_urdf(text, "flexible VMS", roots, [folder], label=label)  # the rewrite may be too large for the C++ parser
     with _native_stderr_silenced():
         model = pin.buildModelFromXML(text)
