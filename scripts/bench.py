@@ -1,5 +1,6 @@
-"""vmscap against baselines measured in the same run: impact maps, 10 s of controlled motion at
-equal accuracy, one mass estimate per method, a batch of capture cases.
+"""vmscap as users call it, against baselines measured in the same run: the commands as processes
+(start-up included), impact maps, `Scenario.simulate()` with its Trajectory, 10 s of controlled
+motion at equal accuracy, one mass estimate per method, the 3D estimate, a sweep's cases.
 
     python scripts/bench.py [--repeat 7] [--cases 40] [--out DIR]     (MuJoCo: pip install -e '.[bench]')
 
@@ -18,13 +19,15 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+import bench_baselines as base
 import numpy as np
 
-import bench_baselines as base
 import vmscap
 from vmscap.identify import METHODS, identify, simulate_measurements
 from vmscap.identify.data import controller_with_guess
@@ -95,16 +98,51 @@ def main() -> None:
 
     print(machine())
     print(f"{'task':34s} {'engine':14s} {'median':>10s} {'min':>10s} {'max':>10s}    {'ratio':>9s}")
-    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "thesis_sim1_control.toml")
+    scenarios = vmscap.models_dir() / "scenarios"
+    sc = vmscap.Scenario.load(scenarios / "thesis_sim1_control.toml")
+
+    # the commands as a user runs them: a fresh process each, start-up included
+    vmscap_cmd = [str(Path(sys.executable).parent / "vmscap")]
+    floor = [sys.executable, "-c", "import numpy, pinocchio"]
+
+    def process(argv):
+        return lambda: subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    row("process: import numpy, pinocchio", "python", timed(process(floor), args.repeat),
+        note="the floor: what any Pinocchio program pays")
+    for name, argv in (("vmscap --help", ["--help"]), ("vmscap impact --json", ["impact", "--json"]),
+                       ("vmscap simulate --json", ["simulate", str(scenarios / "thesis_sim1_control.toml"), "--json",
+                                                   "--quiet"]),
+                       ("vmscap identify --json", ["identify", "--guess-mass", "2000", "--json"])):
+        row(f"process: {name}", "vmscap", timed(process(vmscap_cmd + argv), args.repeat))
+
+    # Scenario.simulate(), the Trajectory included, as a user calls it: the scenario's own tolerance
+    controlled = sc.with_control(guess_mass=GUESS)
+    t = np.linspace(0.0, 10.0, 1001)
+    rtol = sc.spec.simulation.rtol
+    from scipy.integrate import solve_ivp
+
+    for capture, rhs in (("weld", base.numpy_loop(sc, GUESS)), ("pinv", base.numpy_pinv_loop(sc, GUESS))):
+        task = f"Scenario.simulate() 10 s ({capture})"
+        traj = controlled.simulate(capture=capture)
+        row(task, "vmscap", timed(lambda: controlled.simulate(capture=capture), args.repeat),
+            note=f"controlled, rtol {rtol:g}, the Trajectory's states computed when asked")
+        x0 = np.concatenate([sc.p0, base.numpy_impact(sc, capture)])
+
+        def numpy_run():
+            return solve_ivp(rhs, (0, 10), x0, method="DOP853", t_eval=t, rtol=rtol, atol=rtol * 1e-2).y
+
+        diff = float(np.max(np.abs(numpy_run()[:5].T - traj.p)))
+        row(task, "numpy", timed(numpy_run, args.repeat), note=f"the same equations by hand, solve_ivp rtol {rtol:g}; "
+            f"|q - vmscap's| <= {diff:.1e}")
     for capture in ("pinv", "weld", "hinge"):
         row(f"impact map ({capture})", "vmscap", timed(lambda: sc.impact(capture), args.repeat * 10))
         row(f"impact map ({capture})", "numpy", timed(lambda: base.numpy_impact(sc, capture), args.repeat * 10))
 
     # 10 s of controlled motion: weld capture, theta0, q1, q2 actuated, the controller's mass a guess
     control = controller_with_guess(sc, GUESS)
-    t = np.linspace(0.0, 10.0, 1001)
     ref = sc.with_simulation(rtol=1e-13, atol=1e-15).run(control=control)
-    x_ref = np.concatenate([ref[4][-1], ref[5][-1]])
+    x_ref = np.concatenate([ref.q[-1], ref.v[-1]])
 
     def ours(rtol):
         *_, Q, V = sc.with_simulation(rtol=rtol, atol=rtol * 1e-2).run(control=control)
@@ -114,9 +152,8 @@ def main() -> None:
     rtol, err = loosest(ours, x_ref)
     fast = sc.with_simulation(rtol=rtol, atol=rtol * 1e-2)
     row(task, "vmscap", timed(lambda: fast.run(control=control), args.repeat), note=f"rtol {rtol:g}, error {err:.1e}")
-    x0 = np.concatenate([ref[4][0], ref[5][0]])
+    x0 = np.concatenate([ref.q[0], ref.v[0]])
     numpy_rhs = base.numpy_loop(sc, GUESS)
-    from scipy.integrate import solve_ivp
 
     def numpy_run(rtol):
         pdot = base.numpy_impact(sc, "weld")
@@ -141,6 +178,18 @@ def main() -> None:
         est = identify(sc, meas, GUESS, method)
         row(f"mass estimate: {method}", "vmscap", timed(lambda: identify(sc, meas, GUESS, method), args.repeat),
             note=f"{est.mass:.2f} kg")
+    pinv = sc.with_simulation(capture="pinv")
+    pinv_meas = simulate_measurements(pinv, GUESS)
+    est = identify(pinv, pinv_meas, GUESS, "nonlinear")
+    row("mass estimate: nonlinear (pinv)", "vmscap", timed(lambda: identify(pinv, pinv_meas, GUESS, "nonlinear"),
+                                                          args.repeat), note=f"{est.mass:.2f} kg")
+    for arm in ("ur5", "panda"):  # the 3D estimate: the 10 inertial parameters and the twist
+        sc3 = vmscap.Scenario.load(scenarios / f"{arm}_capture.toml")
+        meas3 = simulate_measurements(sc3, 300.0)
+        est = identify(sc3, meas3, 300.0)
+        row(f"3D estimate: 10 inertial + twist ({arm})", "vmscap",
+            timed(lambda: identify(sc3, meas3, 300.0), max(1, args.repeat // 3)),
+            note=f"{est.mass:.2f} kg (true {sc3.satellite.mass:g}), {est.details['model_runs']} model runs")
     start = identify(sc, meas, GUESS, "nonlinear").details["start"]
     data = np.column_stack([meas.channel("q1"), meas.channel("q2")])
     mass = base.numpy_identify(sc, meas.t, data, GUESS, start)

@@ -74,6 +74,45 @@ def numpy_loop(sc, guess: float, actuated=(2, 3, 4), kp=1.0, kd=2.0):
     return rhs
 
 
+def pinv_dynamics(p, pdot, k: oracles.Params):
+    """M' and C' of (4.19) by hand: Appendix A's M and C, J (2.24), J_O (2.33) at the tied pose
+    (4.20)-(4.21), M_O (3.17, C_O = 0 for the disk), the drifts and d/dt J_O^+ in closed form."""
+    _, _, th0, q1, q2 = p
+    a, b = th0 + q1, th0 + q1 + q2
+    w1, w2 = pdot[2] + pdot[3], pdot[2] + pdot[3] + pdot[4]
+    J = oracles.ee_jacobian(p, k)
+    psi = oracles.capture_pose(p, k)
+    phi = psi[2] + k.gamma
+    J_O = oracles.contact_jacobian(psi, k)
+    J_O_dot = np.array([[0, 0, -k.rO * np.cos(phi) * w2], [0, 0, -k.rO * np.sin(phi) * w2]])
+    AAt_inv = np.linalg.inv(J_O @ J_O.T)
+    J_O_pinv = J_O.T @ AAt_inv
+    pinv_rate = -J_O_pinv @ J_O_dot @ J_O_pinv + (np.eye(3) - J_O_pinv @ J_O) @ J_O_dot.T @ AAt_inv
+    ee_drift = -k.l1 * w1**2 * np.array([np.cos(a), np.sin(a)]) - k.l2 * w2**2 * np.array([np.cos(b), np.sin(b)])
+    P = J_O_pinv @ J
+    M_O = oracles.satellite_mass_matrix(k)
+    M = oracles.mass_matrix(p, k) + P.T @ M_O @ P
+    C = oracles.bias(p, pdot, k) + P.T @ M_O @ (pinv_rate @ J @ pdot + J_O_pinv @ ee_drift)
+    return M, C
+
+
+def numpy_pinv_loop(sc, guess: float, actuated=(2, 3, 4), kp=1.0, kd=2.0):
+    """The thesis's own model (4.19) in a closed loop, by hand, for solve_ivp."""
+    plant, model = params(sc), params(sc, guess)
+    r = list(actuated)
+    q_d = sc.p0[r]
+
+    def rhs(t, x):
+        p, pdot = x[:5], x[5:]
+        Mr, Cr = reduced_dynamics(*pinv_dynamics(p, pdot, model), r)
+        tau = np.zeros(5)
+        tau[r] = Mr @ (kd * -pdot[r] + kp * (q_d - p[r])) + Cr
+        M, C = pinv_dynamics(p, pdot, plant)
+        return np.concatenate([pdot, np.linalg.solve(M, tau - C)])
+
+    return rhs
+
+
 def numpy_simulate(sc, guess: float, times, rtol: float, velocity=None, mass=None):
     """Impact (KKT by hand) and 10 s of the closed loop: the joint angles (T, 5)."""
     k = params(sc, mass)

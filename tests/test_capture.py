@@ -4,9 +4,8 @@ and conservation over long free motions."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import oracles
+import pytest
 
 RNG = np.random.default_rng(7)
 
@@ -85,7 +84,7 @@ def test_free_motion_conserves_momentum_and_energy_over_100_s(capture, sim, requ
 
 def test_pinv_free_motion_keeps_energy_but_not_momentum(sim1):
     """(4.19) differs from the Lagrangian of 1/2 p-dot^T M' p-dot by a power-free term: the kinetic
-    energy is kept, the momentum is not (NOTES.md item 1)."""
+    energy is kept, the momentum is not (thesis inconsistency 1, docs/thesis-notes.md)."""
     traj = sim1.simulate(capture="pinv", duration=10.0)
     E, L = traj.kinetic_energy, traj.angular_momentum[:, 2]
     assert np.abs(E - E[0]).max() <= 1e-8 * E[0]

@@ -8,7 +8,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, SCENARIOS, assert_one_line_error
 
 from vmscap.cli import main

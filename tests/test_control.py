@@ -6,12 +6,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import oracles
 import pytest
+from conftest import SCENARIOS, assert_one_line_error
 from scipy.integrate import cumulative_simpson
 from scipy.linalg import expm
-
-import oracles
-from conftest import SCENARIOS, assert_one_line_error
 
 import vmscap
 from vmscap.cli import main

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import oracles
+import pytest
 from conftest import vms_urdf
 from oracles import Params
 

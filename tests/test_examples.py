@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import runpy
+
 from conftest import ROOT
 
 
@@ -22,6 +23,15 @@ def test_readme_example_runs(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     rates = [float(x) for x in out.splitlines()[0].strip("[]").split()]
     assert abs(rates[0] + 0.157864) < 5e-7 and abs(rates[1] - 0.157862) < 5e-7  # as the comment says
+
+
+def test_every_readme_python_block_runs(tmp_path, monkeypatch, capsys):
+    """The README's other Python blocks (the 3D case among them) run as shown, in order."""
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    monkeypatch.chdir(tmp_path)
+    for k, block in enumerate(readme_python_blocks()[1:], start=2):
+        exec(compile(block, f"README.md (Python block {k})", "exec"), {})
+    assert (tmp_path / "panda.csv").is_file() and (tmp_path / "panda.png").is_file()
 
 
 def test_capture_case_script(capsys):

@@ -8,7 +8,6 @@ import re
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS
 
 import vmscap
@@ -60,9 +59,11 @@ def test_figure_functions(runs, drawn, tmp_path):
     _png(figures.plot_configuration(sc.system, [free, ctl[0]], tmp_path / "d.png"), tmp_path / "d.png")
     assert drawn[-1][0] == 2 and all(n == 5 for n in drawn[-1][1])  # arm and centre, twice, and the path
     t = np.linspace(0, 1, 11)
-    _png(figures.plot_curves(t, {"a": {"x": t, "y": t**2}, "b": {"x": t}, "c": {"z": -t}}, tmp_path / "e.png", "y", "T"), tmp_path / "e.png")
+    panels = {"a": {"x": t, "y": t**2}, "b": {"x": t}, "c": {"z": -t}}
+    _png(figures.plot_curves(t, panels, tmp_path / "e.png", "y", "T"), tmp_path / "e.png")
     assert drawn[-1] == (3, [2, 1, 1])
-    _png(figures.plot_versus_guess([1, 2, 3], {"m": [1, 2, 3], "n": [3, 2, 1]}, tmp_path / "f.png", "y", "T", reference=2), tmp_path / "f.png")
+    series = {"m": [1, 2, 3], "n": [3, 2, 1]}
+    _png(figures.plot_versus_guess([1, 2, 3], series, tmp_path / "f.png", "y", "T", reference=2), tmp_path / "f.png")
     assert drawn[-1] == (1, [3])
 
 

@@ -10,8 +10,8 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import SCENARIOS, assert_one_line_error
+
 import vmscap
 from vmscap.cli import main
 from vmscap.config import parse_control
@@ -31,10 +31,10 @@ def with_rigidity(sc, EI):
 
 def test_elastic_coordinates_and_springs_are_the_modes(flex):
     """w_i = W_i(l) Q_i at each link's tip; the spring K_ii / W_i(l)^2 makes 1/2 k w^2 = (4.61)."""
-    from vmscap.modes import link_beams, modes
     from vmscap.engine import VMS
     from vmscap.kinematics import PLANE
     from vmscap.model import build_vms
+    from vmscap.modes import link_beams, modes
 
     assert flex.vms.coordinate_names == ("x_b", "y_b", "theta0", "q1", "w1_1", "q2", "w2_1")
     rigid = VMS(build_vms(flex.spec.vms, PLANE, FLEX))

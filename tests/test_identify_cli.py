@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS, assert_one_line_error
 
 from vmscap.cli import main
@@ -46,6 +45,34 @@ def test_identify_from_a_csv_file_equals_the_simulation(capsys, tmp_path):
     from_file = json.loads(out)
     assert from_file["mass"] == pytest.approx(simulated["mass"], rel=1e-12)
     assert "truth" not in from_file
+
+
+def test_identify_reads_a_simulate_trajectory_and_the_shipped_measurements(capsys, tmp_path):
+    """A `vmscap simulate` trajectory.csv is measurement data: its other columns are ignored by
+    name, --channels picks the measured ones; the shipped sample file identifies its satellite."""
+    from conftest import ROOT
+
+    code, _, err = run(capsys, "simulate", SIM1, "--guess-mass", "2000", "--out", str(tmp_path / "run"), "--quiet")
+    assert code == 0, err
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", str(tmp_path / "run" / "trajectory.csv"),
+                         "--channels", "q1,q2", "--method", "coupled-discrete", "--json")
+    assert code == 0, err
+    from_trajectory = json.loads(out)
+    code, out, _ = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--method", "coupled-discrete", "--json")
+    assert from_trajectory["mass"] == pytest.approx(json.loads(out)["mass"], rel=1e-9)
+    assert from_trajectory["details"]["moving_joints"] == ["q1", "q2"]
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data",
+                         str(ROOT / "models" / "data" / "thesis_sim1_measured.csv"), "--json")
+    assert code == 0, err
+    shipped = json.loads(out)
+    assert abs(shipped["mass"] - 3000.0) < 3 * shipped["mass_std"] and shipped["mass_std"] < 100.0
+
+
+def test_a_data_column_that_is_no_coordinate_is_named(capsys, tmp_path):
+    path = tmp_path / "d.csv"
+    path.write_text("t,q1,q3\n" + "".join(f"{0.01 * k},0.0,0.0\n" for k in range(30)))
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", str(path))
+    assert_one_line_error(code, out, err, ["'q3'", "not a VMS coordinate"])
 
 
 def test_noise_and_seed_are_reproducible(capsys):

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import oracles
+import pytest
 
 import vmscap
 
@@ -34,7 +33,7 @@ def test_pinv_reproduces_the_thesis_post_impact_rates(sim1, sim2):
 
 
 def test_pinv_does_not_conserve_momentum_and_the_test_says_by_how_much(sim1, sim2):
-    """NOTES.md item 1: psi-dot = J_O^+ J p-dot is not momentum-consistent. For Simulation 1 the
+    """Thesis inconsistency 1 (docs/thesis-notes.md): psi-dot = J_O^+ J p-dot is not momentum-consistent. For Simulation 1 the
     linear momentum gains a y component of 0.0259 N s (8.6e-6 of |P| = 3000 N s) and the angular
     momentum about the origin changes by -0.26 N m s (1.1e-5 relative). The oracle recomputes both."""
     for sc in (sim1, sim2):

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import SCENARIOS, assert_one_line_error
 from scipy.optimize import brentq
 
-from conftest import SCENARIOS, assert_one_line_error
 from vmscap.cli import main
 from vmscap.modes import Beam, modes, roots
 
@@ -128,5 +128,6 @@ def test_segments_urdf_is_plain_urdf_with_the_link_s_mass():
     assert root.tag == "robot" and len(root.findall("joint")) == 10
     model = pin.buildModelFromXML(text)
     assert model.nv == 8
-    assert sum(model.inertias[j].mass for j in range(model.njoints)) == pytest.approx(53.67 * 5.59 + 100.0)  # the clamped half piece: the universe
+    # the clamped half piece is the universe's
+    assert sum(model.inertias[j].mass for j in range(model.njoints)) == pytest.approx(53.67 * 5.59 + 100.0)
     assert np.allclose([k for k, _ in springs(text).values()], 1.14e7 / (5.59 / 8), rtol=1e-14)

@@ -9,11 +9,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-
 import oracles
 from conftest import ROOT, scenario_text, vms_urdf
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from oracles import Params
 
 import vmscap

@@ -1,15 +1,17 @@
 """3D capture: real arms (example-robot-data) on a free-flying spacecraft, a tumbling satellite.
 
-Momentum (6D, about the world origin) across weld and hinge impacts, the constraint itself, the
-energy balance, and Umetani-Yoshida's generalized Jacobian against free-floating motion."""
+Umetani-Yoshida's generalized Jacobian against free-floating motion, control with the base free,
+the planar VMS built in 3D against the planar model, the 3D commands, identification of the 10
+inertial parameters. (Momentum and energy across impacts and free motion: `test_laws.py`, over the
+plane and space alike.)"""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import SCENARIOS, assert_one_line_error
+
 import vmscap
 from vmscap.cli import main
 from vmscap.config import ControlSpec
@@ -35,35 +37,6 @@ def test_arms_load_with_fingers_locked(scene):
     pos_ee, rot_ee = scene.system.frame_placement(scene.system.ee_frame, scene.q0)
     pos_g, rot_g = scene.system.frame_placement(scene.system.contact_frame, scene.q0)
     assert np.allclose(pos_ee, pos_g, atol=1e-12) and np.allclose(rot_ee, rot_g, atol=1e-12)
-
-
-@pytest.mark.parametrize("capture", ["weld", "hinge"])
-@pytest.mark.parametrize("e", [0.0, 0.4, 1.0])
-def test_impact_keeps_6d_momentum_and_obeys_the_constraint(scene, capture, e):
-    hit = scene.impact(capture, e)
-    for m in (hit.linear_momentum, hit.angular_momentum):
-        assert np.abs(m.after - m.before).max() <= 1e-9 * np.abs(m.before).max()
-    loss = hit.energy_loss
-    assert loss >= -1e-12 * hit.kinetic_energy.before
-    if e == 1.0:
-        assert abs(loss) <= 1e-10 * hit.kinetic_energy.before
-    # Newton's law on the constrained rows: relative twist after = -e x before
-    J = scene.system.constraint_jacobian(scene.q0, scene.kinematics.constrained[capture])
-    before = J @ scene.v0
-    after = J @ hit.velocity
-    assert np.allclose(after, -e * before, atol=1e-10 * np.abs(before).max())
-    assert np.abs(before).max() > 1e-3  # the satellite does hit
-
-
-def test_plastic_energy_loss_is_the_constraint_s_closed_form(scene):
-    """1/2 g^T (J M^-1 J^T)^-1 g with g = J v-: the energy a plastic impulse removes (M from CRBA)."""
-    for capture in ("weld", "hinge"):
-        hit = scene.impact(capture, 0.0)
-        J = scene.system.constraint_jacobian(scene.q0, scene.kinematics.constrained[capture])
-        M = scene.system.mass_matrix(scene.q0)
-        g = J @ scene.v0
-        expected = 0.5 * g @ np.linalg.solve(J @ np.linalg.solve(M, J.T), g)
-        assert hit.energy_loss == pytest.approx(expected, rel=1e-9)
 
 
 def _free_floating_states(body: Multibody, q, v, torques, dt=1e-4, steps=2000):
@@ -200,23 +173,6 @@ def test_restitution_option_reaches_the_3d_impact(capsys):
 
 
 @pytest.mark.parametrize("capture", ["weld", "hinge"])
-def test_free_post_capture_motion_keeps_6d_momentum_and_energy(scene, capture):
-    """10 s after the capture, on the quaternion manifold: momentum and energy to 1e-9, and they
-    start where the impact left them."""
-    traj = scene.simulate(capture, duration=10.0, control=False, rtol=1e-12, atol=1e-14)
-    hit = traj.impact
-    tree = traj.source.dynamics.tree
-    lin0, ang0 = tree.momentum(traj.q[0], traj.v[0])  # the tree's own, against the combined model's
-    assert np.allclose(lin0, hit.linear_momentum.after, atol=1e-12 * np.abs(lin0).max())
-    assert np.allclose(ang0, hit.angular_momentum.after, atol=1e-12 * np.abs(ang0).max())
-    assert tree.kinetic_energy(traj.q[0], traj.v[0]) == pytest.approx(hit.kinetic_energy.after, rel=1e-12)
-    for m in (traj.linear_momentum, traj.angular_momentum):
-        assert np.ptp(m, axis=0).max() <= 1e-9 * np.abs(m[0]).max()
-    assert np.ptp(traj.kinetic_energy) <= 1e-9 * traj.kinetic_energy[0]
-    assert np.ptp(traj.p[:, 7:], axis=0).max() > 1e-2  # the arm does move
-
-
-@pytest.mark.parametrize("capture", ["weld", "hinge"])
 def test_computed_torque_on_a_real_arm_with_the_base_free(scene, capture):
     """The arm's joints held at the capture configuration by (4.30) on the exact model, the
     free-flying base unactuated: each joint's error obeys e'' + 2 e' + e = 0 (K_p = 1, xi = 1), and the
@@ -273,15 +229,17 @@ def _truth(sc):
     return np.concatenate([sc.satellite.inertia.dynamic_parameters(), sc.satellite_twist])
 
 
-def test_identification_recovers_the_10_inertial_parameters_and_the_twist(scene):
+@pytest.mark.parametrize("arm, starts", [("ur5", [START]), ("panda", [])])
+def test_identification_recovers_the_10_inertial_parameters_and_the_twist(arm, starts):
     """Noise-free arm joint angles over 10 s, the controller holding 300 kg (the truth: 460), the fit
-    started from a satellite at rest, from the controller's model and from an inertia wrong in
-    every parameter: mass to 0.1 %, inertia tensor to 1 % (Frobenius), twist to 0.1 %, every
-    parameter identifiable (a tumbling satellite excites all ten). The lowest minimum wins: from
-    START alone the fit may end in another; `details["starts"]` shows each start's."""
+    started from a satellite at rest and the controller's model (and, on the UR5, from an inertia
+    wrong in every parameter as well): mass to 0.1 %, inertia tensor to 1 % (Frobenius), twist to
+    0.1 %, every parameter identifiable (a tumbling satellite excites all ten). The lowest minimum
+    wins; `details["starts"]` shows each start's."""
+    scene = vmscap.Scenario.load(ARMS[arm])
     meas = simulate_measurements(scene, GUESS_MASS)
-    est = identify(scene, meas, GUESS_MASS, starts=[START])
-    assert len(est.details["starts"]) == 2
+    est = identify(scene, meas, GUESS_MASS, starts=starts)
+    assert len(est.details.get("starts", [None])) == 1 + len(starts)
     true = scene.satellite.inertia
     assert all(est.to_dict()["identifiable"].values()) and all(est.velocity.observable.values())
     assert abs(est.inertia.mass - true.mass) <= 1e-3 * true.mass
@@ -296,7 +254,7 @@ def test_identification_with_noise_gives_intervals_that_hold_the_truth():
     (offline, seeds 0-2: all 16 within 1.96)."""
     sc = vmscap.Scenario.load(ARMS["panda"])
     meas = simulate_measurements(sc, GUESS_MASS, noise=1e-3, seed=1)
-    est = identify(sc, meas, GUESS_MASS, starts=[START])
+    est = identify(sc, meas, GUESS_MASS)
     out = est.to_dict()
     theta = np.array(out["inertial_parameters"] + out["satellite_velocity"])
     std = np.array(out["inertial_parameters_std"] + out["satellite_velocity_std"])

@@ -8,8 +8,7 @@ from .errors import NotIdentifiable, ScenarioError, UserError, VmscapError
 from .impact import BeforeAfter, ImpactResult
 from .inertia import BodyInertia
 from .paths import default_scenario, models_dir
-from .scenario import Scenario
-from .scenario import Run
+from .scenario import Run, Scenario
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"

@@ -18,7 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .engine import Multibody, Satellite, VMS, reduced_dynamics
+from .engine import VMS, Multibody, Partition, Satellite
 from .impact import ImpactResult
 from .kinematics import quaternion_of
 from .model import captured_tree
@@ -132,6 +132,9 @@ class TreeCapture:
     def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray:
         return self.tree.actuated_inverse_dynamics(q, v, actuated, qdd_r)
 
+    def actuated_inverse_dynamics_many(self, Q, V, actuated, QDD_r) -> np.ndarray:
+        return self.tree.actuated_inverse_dynamics_many(Q, V, actuated, QDD_r)
+
     def configuration_rate(self, q, v) -> np.ndarray:
         return self.tree.configuration_rate(q, v)
 
@@ -150,11 +153,15 @@ class TreeCapture:
         return psi, self.satellite.local_velocity(psi, twist)
 
 
-def _pinv_rate(A: np.ndarray, A_dot: np.ndarray) -> np.ndarray:
-    """d/dt of A^+ = A^T (A A^T)^-1 for A of full row rank."""
-    AAt_inv = np.linalg.inv(A @ A.T)
-    A_pinv = A.T @ AAt_inv
-    return -A_pinv @ A_dot @ A_pinv + (np.eye(A.shape[1]) - A_pinv @ A) @ A_dot.T @ AAt_inv
+def _pinv_and_rate(A: np.ndarray, A_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A^+ = A^T (A A^T)^-1 and its time derivative, for A (2, n) of full row rank: the 2 x 2
+    inverse written out (no general inverse on the hot path)."""
+    G = A @ A.T
+    det = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+    G_inv = np.array([[G[1, 1], -G[0, 1]], [-G[1, 0], G[0, 0]]]) / det
+    A_pinv = A.T @ G_inv
+    rate = -A_pinv @ A_dot @ A_pinv + (np.eye(A.shape[1]) - A_pinv @ A) @ A_dot.T @ G_inv
+    return A_pinv, rate
 
 
 class PinvCapture:
@@ -172,6 +179,7 @@ class PinvCapture:
         _, ee_rot = vms.frame_placement(vms.ee_frame, p0)
         _, c_rot = satellite.frame_placement(satellite.contact_frame, psi0)
         self._offset = ee_rot.T @ c_rot
+        self._partitions: dict = {}  # actuated set -> Partition (4.22)
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
@@ -195,20 +203,30 @@ class PinvCapture:
         psi = self.satellite_pose(p)
         J = self.vms.ee_jacobian(p)
         J_O = self.satellite.contact_jacobian(psi)
-        J_O_pinv = J_O.T @ np.linalg.inv(J_O @ J_O.T)  # J_O has full row rank: its rows are [I | s]
+        J_O_pinv = _pinv_and_rate(J_O, np.zeros_like(J_O))[0]  # J_O has full row rank: its rows are [I | s]
         return psi, J, J_O, J_O_pinv, J_O_pinv @ J
 
     def dynamics(self, p, pdot) -> tuple[np.ndarray, np.ndarray]:
         """M' and C' of eq. (4.19) together:
-        M' = M + P^T M_O P,  C' = C + P^T M_O (d/dt(J_O^+) J p-dot + J_O^+ J-dot p-dot) + J^T J_O^+T C_O."""
+        M' = M + P^T M_O P,  C' = C + P^T M_O (d/dt(J_O^+) J p-dot + J_O^+ J-dot p-dot) + J^T J_O^+T C_O.
+
+        One pass of Pinocchio per body (`Multibody.frame_terms`), and 2 x 2 inverses written out:
+        the terms of (4.19) are a dozen small products."""
         p, pdot = np.asarray(p, float), np.asarray(pdot, float)
-        psi, J, J_O, J_O_pinv, P = self._projection(p)
-        M_O = self.satellite.mass_matrix(psi)
-        psidot = self._tied_satellite_velocity(p, pdot, psi)
-        J_O_dot = self.satellite.frame_jacobian_rate(self.satellite.contact_frame, psi, psidot, rows=(0, 1))
-        drift = _pinv_rate(J_O, J_O_dot) @ J @ pdot + J_O_pinv @ self.vms.ee_drift(p, pdot)
-        M = self.vms.mass_matrix(p) + P.T @ M_O @ P
-        C = self.vms.bias(p, pdot) + P.T @ (M_O @ drift + self.satellite.bias(psi, psidot))
+        vms = self.vms.frame_terms(self.vms.ee_frame, p, pdot)
+        psi = self.satellite.pose_at(vms.position, vms.rotation @ self._offset)
+        # the satellite moves rigidly with the end-effector frame (the tie 4.21): what J_O's time
+        # derivative needs (it differs from 4.14's psi-dot)
+        omega = vms.twist[5]
+        rel = psi[:2] - vms.position[:2]
+        psidot = np.array([vms.twist[0] - omega * rel[1], vms.twist[1] + omega * rel[0], omega])
+        sat = self.satellite.frame_terms(self.satellite.contact_frame, psi, psidot)
+        J, J_O, J_O_dot = vms.jacobian[:2], sat.jacobian[:2], sat.jacobian_rate[:2]
+        J_O_pinv, J_O_pinv_rate = _pinv_and_rate(J_O, J_O_dot)
+        P = J_O_pinv @ J
+        drift = J_O_pinv_rate @ (J @ pdot) + J_O_pinv @ vms.drift[:2]
+        M = vms.M + P.T @ sat.M @ P
+        C = vms.C + P.T @ (sat.M @ drift + sat.C)
         return M, C
 
     def mass_matrix(self, p) -> np.ndarray:
@@ -224,7 +242,10 @@ class PinvCapture:
 
     def actuated_inverse_dynamics(self, p, pdot, actuated, qdd_r) -> np.ndarray:
         """u = M~ qdd_r + C~ on the actuated coordinates, the others force-free (4.24)-(4.25)."""
-        M_r, C_r = reduced_dynamics(*self.dynamics(p, pdot), actuated)
+        partition = self._partitions.get(actuated)
+        if partition is None:
+            partition = self._partitions[actuated] = Partition(self.nv, actuated)
+        M_r, C_r = partition.reduce(*self.dynamics(p, pdot))
         return M_r @ qdd_r + C_r
 
     def configuration_rate(self, q, v) -> np.ndarray:
@@ -232,15 +253,6 @@ class PinvCapture:
 
     def normalize(self, q) -> np.ndarray:
         return np.array(q, float)
-
-    def _tied_satellite_velocity(self, p, pdot, psi) -> np.ndarray:
-        """Time derivative of psi(p) under the tie (4.21): the satellite moves rigidly with the
-        end-effector frame. This is what J_O's time derivative needs; it differs from (4.14)."""
-        twist = self.vms.frame_velocity(self.vms.ee_frame, p, pdot)
-        ee = self.vms.ee_pose(p)
-        omega = twist[5]
-        rel = psi[:2] - ee[:2]
-        return np.array([twist[0] - omega * rel[1], twist[1] + omega * rel[0], omega])
 
     def vms_state(self, q, v):
         return np.asarray(q, float), np.asarray(v, float)

@@ -8,6 +8,7 @@ print one line on stderr and exit 2; "not identifiable" exits 3; internal errors
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -15,6 +16,9 @@ from pathlib import Path
 
 from .config import CAPTURE_MODELS
 from .errors import UserError, VmscapError, one_line
+from .paths import add_option, allowing
+from .procs import stop_signals
+from .safeio import check_writable, output_set, shown
 
 #: Option names of the overrides, for messages.
 LABELS = {"capture": "--capture", "restitution": "--restitution", "duration": "--duration"}
@@ -82,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--parameters", choices=("mass", "inertia"),
                      help="what nonlinear fits besides the twist: the mass (the plane's default) or the 10 inertial "
                           "parameters (the default in 3D)")
-    idf.add_argument("--capture", choices=CAPTURE_MODELS, help="capture model of the data and of the fit (default: the scenario's)")
+    idf.add_argument("--capture", choices=CAPTURE_MODELS,
+                     help="capture model of the data and of the fit (default: the scenario's)")
     idf.add_argument("--data", type=Path, metavar="FILE", help="measured joint angles, CSV with header t,q1,q2,... (t "
                      "from 0); a `vmscap simulate` trajectory.csv will do")
     idf.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help="white noise added to simulated data, rad")
@@ -111,7 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "identification, into DIR/sweep.csv. Run again on the same DIR, a sweep that "
                                       "was stopped or killed resumes where it was.")
     swp.add_argument("spec", type=Path, help="sweep TOML file (see models/sweeps/)")
-    swp.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder of the results (resumed if it holds this sweep)")
+    swp.add_argument("--out", type=Path, required=True, metavar="DIR",
+                     help="folder of the results (resumed if it holds this sweep)")
     swp.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: the CPU count)")
     swp.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
     swp.add_argument("--force", action="store_true", help="start again, discarding the cases DIR holds")
@@ -134,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    for command in subs.choices.values():
+        add_option(command)
     return parser
 
 
@@ -191,6 +199,7 @@ def _check_outputs(out: Path | None, files, force: bool) -> None:
     clash = [n for n in files if (out / n).exists()]
     if clash and not force:
         raise UserError(f"--out {out}: {clash[0]} exists; use --force to overwrite")
+    check_writable(out, "--out", folder=True)
 
 
 def _check_file(path: Path | None, suffix: str, force: bool) -> None:
@@ -200,6 +209,7 @@ def _check_file(path: Path | None, suffix: str, force: bool) -> None:
         raise UserError(f"{path}: expected a {suffix} file name")
     if path.exists() and not force:
         raise UserError(f"{path}: exists; use --force to overwrite")
+    check_writable(path)
 
 
 def _vec(x) -> str:
@@ -241,7 +251,7 @@ def cmd_impact(args) -> int:
 
 def _title(sc, traj) -> str:
     name = sc.spec.path.name if sc.spec.path is not None else "scenario"
-    return f"{name}: {traj.capture} capture, {traj.t[-1]:g} s" + (", controlled" if traj.torque is not None else "")
+    return f"{name}: {traj.capture} capture, {traj.t[-1]:g} s" + (", controlled" if traj.torques is not None else "")
 
 
 def cmd_simulate(args) -> int:
@@ -271,21 +281,21 @@ def cmd_simulate(args) -> int:
             runs.append(case.simulate(control=None if controlled else False, progress=advance))
     first = runs[0]
     written = []
-    if args.out is not None:
-        from .figures import plot_coordinates, plot_torques
-        from .safeio import output_set
+    with output_set() as files:  # the CSVs, the figures and the replay appear together or not at all
+        if args.out is not None:
+            from .figures import plot_coordinates, plot_torques
 
-        labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
-        title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
-        with output_set(args.out) as stage:
+            labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
+            title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
             for traj, name in zip(runs, csvs):
-                traj.to_csv(stage / name)
-            plot_coordinates(runs, stage / plots[0], labels, title=title)
+                traj.to_csv(files.path(args.out / name))
+            plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
             if controlled:
-                plot_torques(runs, stage / "torques.png", labels)
-        written += [str(args.out / name) for name in csvs + plots]
-    if args.replay is not None:
-        written.append(str(first.replay(args.replay, title=_title(sc, first))))
+                plot_torques(runs, files.path(args.out / "torques.png"), labels)
+            written += [str(args.out / name) for name in csvs + plots]
+        if args.replay is not None:
+            first.replay(files.path(args.replay), title=_title(sc, first))
+            written.append(str(args.replay))
     result = {"capture": first.capture, **first.to_dict(), "impact": first.impact.to_dict()}
     if controlled:
         c = sc.spec.control
@@ -333,27 +343,29 @@ def cmd_identify(args) -> int:
     if guess is None:
         raise UserError(f"{sc.spec.path}: give --guess-mass (the satellite mass inside the controller), or control.guess_mass")
     guess = check_guess(guess)
-    if args.data is not None:
-        meas = read_csv(args.data, sc, args.channels)
-    else:
-        meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
-    est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
-                   resolution=args.resolution, parameters=args.parameters)
+    with output_set() as files:  # --save-data appears with a result, not before a failure
+        if args.data is not None:
+            meas = read_csv(args.data, sc, args.channels)
+        else:
+            meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
+            if args.save_data is not None:
+                meas.to_csv(files.path(args.save_data))
+        est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
+                       resolution=args.resolution, parameters=args.parameters)
     result = est.to_dict()
     result["guess_mass"] = guess
     result["data"] = meas.source
     if meas.truth is not None:
         result["truth"] = meas.truth
         result["mass_error"] = (est.mass - meas.truth["mass"]) / meas.truth["mass"]
-    if args.save_data is not None:  # written only once the identification has succeeded
-        meas.to_csv(args.save_data)
     if args.json:
         print_json(result)
         return 0
     std = "" if est.mass_std is None else f" +- {est.mass_std:.4g}"
     print(f"method      {est.method} ({est.details.get('capture', sc.spec.simulation.capture)} capture, guess {guess:g} kg)")
-    print(f"mass        {est.mass:.6g}{std} kg" + ("" if meas.truth is None else
-                                                 f"   (true {meas.truth['mass']:g} kg, error {100 * result['mass_error']:+.4f} %)"))
+    truth = "" if meas.truth is None else \
+        f"   (true {meas.truth['mass']:g} kg, error {100 * result['mass_error']:+.4f} %)"
+    print(f"mass        {est.mass:.6g}{std} kg{truth}")
     if est.inertia is not None:
         print(f"centre      {_vec(est.inertia.com)} m")
         print(f"inertia     {_vec(est.inertia.rotational.ravel())} kg m^2 (row by row, about the centre)")
@@ -388,7 +400,8 @@ def cmd_replay(args) -> int:
             print(f"serving {url} (127.0.0.1 only); Ctrl-C stops", flush=True)
 
         serve(traj, sc.system, on_ready=ready)
-        print("stopped", flush=True)
+        with contextlib.suppress(OSError):  # after a hang-up there is no terminal to tell
+            print("stopped", flush=True)
         return 0
     from .replay import MAX_FRAMES, write_html
 
@@ -402,11 +415,11 @@ def cmd_replay(args) -> int:
 
 def cmd_reproduce(args) -> int:
     from . import reproduce
-    from .safeio import output_set
 
     _check_outputs(args.out, (*reproduce.TABLE_FILES, "index.md"), args.force)
     ticks = 2 * len(reproduce.GUESSES) + (0 if args.no_figures else reproduce.FIGURE_TICKS)
-    with progress_bar(ticks, args.quiet, "reproduce") as bar, output_set(args.out) as stage:
+    with output_set() as files, progress_bar(ticks, args.quiet, "reproduce") as bar:
+        stage = files.folder(args.out)  # tables, figures and index appear together or not at all
         rows = reproduce.mass_tables(progress=lambda: bar.update(1))
         names = [p.name for p in reproduce.write(stage, rows)]
         index = [] if args.no_figures else reproduce.figures(stage, progress=lambda: bar.update(1))
@@ -457,7 +470,7 @@ def cmd_modes(args) -> int:
     written = []
     if args.urdf is not None:
         _check_file(args.urdf, ".urdf", args.force)
-        written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text)))
+        written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text or "")))
     if args.json:
         print_json({"links": links, "modes": flexible.modes, "model": flexible.model,
                     "elastic_coordinates": list(sc.vms.built.elastic), "files": written})
@@ -481,9 +494,20 @@ def cmd_sweep(args) -> int:
         raise UserError(f"--workers = {args.workers}: expected an integer >= 1")
     if args.scheduler is not None and args.workers is not None:
         raise UserError("--workers and --scheduler exclude each other: the cluster has its own workers")
-    workers = args.workers or os.cpu_count() or 1
-    with progress_bar(len(spec.cases), args.quiet, "sweep") as bar:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = args.workers or cores
+    if workers > cores:  # more processes than cores only share them, at a worker's memory each
+        import warnings
+
+        warnings.warn(f"--workers {workers}: more than the {cores} cores here; using {cores}", stacklevel=1)
+        workers = cores
+    workers = min(workers, spec.count)
+    with progress_bar(spec.count, args.quiet, "sweep") as bar:
         summary = sweep.run(spec, args.out, workers, args.scheduler, args.force, progress=bar.update)
+    for text, cases in summary["warnings"].items():  # the workers' warnings, once each
+        cases = sorted(cases)
+        listed = ", ".join(map(str, cases[:8])) + (f" and {len(cases) - 8} more" if len(cases) > 8 else "")
+        _say(f"vmscap: warning: {len(cases)} case(s) ({listed}): {text}")
     if args.json:
         print_json(summary)
     else:
@@ -497,35 +521,54 @@ COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_iden
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"vmscap: warning: {one_line(str(message))}", file=sys.stderr)
+    _say(f"vmscap: warning: {message}")
+
+
+def _say(text: str) -> None:
+    with contextlib.suppress(OSError):  # no terminal left to tell (a hang-up), or a full one
+        print(one_line(text), file=sys.stderr)
 
 
 def main(argv=None) -> int:
+    """Every message is one line (`errors.one_line`: a newline in a key, a path or a value is
+    shown as \\n); SIGTERM and SIGHUP stop a command as Ctrl-C does (`procs.stop_signals`)."""
     import warnings
 
     warnings.showwarning = _one_line_warning
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        if args.command is None:  # `vmscap` alone: what it does and how to start
-            parser.print_help()
-            return 0
-        return COMMANDS[args.command](args)
+        with stop_signals():
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if args.command is None:  # `vmscap` alone: what it does and how to start
+                parser.print_help()
+                return 0
+            with allowing(getattr(args, "allow_path", None)):
+                return COMMANDS[args.command](args)
     except VmscapError as exc:
-        print(f"vmscap: error: {one_line(str(exc))}", file=sys.stderr)
+        _say(f"vmscap: error: {exc}")
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("vmscap: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        _say("vmscap: interrupted")
+        return getattr(exc, "exit_code", 130)
     except BrokenPipeError:  # the reader left (e.g. `| head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except Exception as exc:  # an internal error: one line, or the traceback with VMSCAP_DEBUG=1
-        if os.environ.get("VMSCAP_DEBUG"):
-            raise
-        print(f"vmscap: internal error: {type(exc).__name__}: {one_line(str(exc))} "
-              "(set VMSCAP_DEBUG=1 for the traceback)", file=sys.stderr)
-        return 1
+    except OSError as exc:
+        if exc.filename is None or os.environ.get("VMSCAP_DEBUG"):
+            return _internal(exc)
+        # a file the user named (vmscap opens no other): unwritable, on a full or read-only device
+        _say(f"vmscap: error: {shown(exc.filename)}: {exc.strerror or type(exc).__name__}")
+        return 2
+    except Exception as exc:  # noqa: BLE001
+        return _internal(exc)
+
+
+def _internal(exc: BaseException) -> int:
+    """An internal error: one line, or the traceback with VMSCAP_DEBUG=1."""
+    if os.environ.get("VMSCAP_DEBUG"):
+        raise exc
+    _say(f"vmscap: internal error: {type(exc).__name__}: {exc} (set VMSCAP_DEBUG=1 for the traceback)")
+    return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

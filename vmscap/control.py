@@ -71,11 +71,11 @@ class ComputedTorque:
                  configuration: Sequence[int] | None = None):
         self.model = model
         self.actuated = np.asarray(actuated, int)
-        self._key = tuple(int(i) for i in self.actuated)
-        self._r = compact_index(self.actuated)
+        self.key = tuple(int(i) for i in self.actuated)
+        self.v_index = compact_index(self.actuated)
         # where the actuated coordinates sit in q: the same indices unless quaternions (a
         # free-flying base) make q longer than v
-        self._rq = self._r if configuration is None else compact_index(configuration)
+        self.q_index = self.v_index if configuration is None else compact_index(configuration)
         self.gains = gains
         self.desired = desired
 
@@ -83,11 +83,10 @@ class ComputedTorque:
         """The commanded accelerations q_d-ddot + K_d (q_d-dot - q-dot) + K_p (q_d - q) of (4.30);
         q, v one state (n,) or a batch (N, n)."""
         q_d, qd_d, qdd_d = self.desired(t)
-        r = self._r
-        return qdd_d + self.gains.kd * (qd_d - v[..., r]) + self.gains.kp * (q_d - q[..., self._rq])
+        return qdd_d + self.gains.kd * (qd_d - v[..., self.v_index]) + self.gains.kp * (q_d - q[..., self.q_index])
 
     def __call__(self, t: float, q, v) -> np.ndarray:
-        return self.model.actuated_inverse_dynamics(q, v, self._key, self.command(t, q, v))
+        return self.model.actuated_inverse_dynamics(q, v, self.key, self.command(t, q, v))
 
 
 def error_response(e0, edot0, kp: float, kd: float, t) -> np.ndarray:
@@ -132,6 +131,18 @@ class ControlLoop:
         if not self._same:
             q, v = self.model.state_from(*self.plant.vms_state(q, v), *self.plant.satellite_state(q, v))
         return self.law(t, q, v)
+
+    def control_many(self, times, Q, V) -> np.ndarray:
+        """u (N, k) at the samples (times[i], Q[i], V[i]) of a run: one batched call where the
+        controller's model has one (a single tree), sample by sample otherwise."""
+        batched = getattr(self.model, "actuated_inverse_dynamics_many", None)
+        if not self._same or batched is None:
+            return np.array([self.control(t, q, v) for t, q, v in zip(times, Q, V)])
+        law = self.law
+        wanted = [law.desired(t) for t in times]
+        q_d, qd_d, qdd_d = (np.array([w[i] for w in wanted]) for i in range(3))
+        command = qdd_d + law.gains.kd * (qd_d - V[:, law.v_index]) + law.gains.kp * (q_d - Q[:, law.q_index])
+        return batched(np.ascontiguousarray(Q), np.ascontiguousarray(V), law.key, command)
 
     def __call__(self, t: float, q, v) -> np.ndarray:
         """Generalized forces on every plant coordinate: u on the actuated ones, zero elsewhere."""

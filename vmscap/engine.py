@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -117,6 +117,20 @@ class _Block:
 
     def unsort(self, x: np.ndarray) -> np.ndarray:
         return x if self._back is None else x[self._back]
+
+
+class FrameTerms(NamedTuple):
+    """A body's M and C at a state, and one frame's placement, world-aligned Jacobian (6, nv), its
+    time derivative, twist (v, omega) and drift J-dot q-dot (6,)."""
+
+    M: np.ndarray
+    C: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    jacobian: np.ndarray
+    jacobian_rate: np.ndarray
+    twist: np.ndarray
+    drift: np.ndarray
 
 
 class Multibody:
@@ -274,10 +288,10 @@ class Multibody:
         key = (N, actuated)
         work = self._workspaces.get(key)
         if work is None:  # per state: (q, v, 0), then (q, 0, e_j) for each actuated j
-            Ts = np.zeros((N, k + 1, self.nv))
-            Ts[:, np.arange(1, k + 1), list(actuated)] = 1.0
-            work = self._workspaces[key] = (np.empty((N, k + 1, self.nq)), np.zeros_like(Ts), Ts.reshape(-1, self.nv),
-                                            np.empty((N * (k + 1), self.nv)), list(actuated))
+            units = np.zeros((N, k + 1, self.nv))
+            units[:, np.arange(1, k + 1), list(actuated)] = 1.0
+            work = self._workspaces[key] = (np.empty((N, k + 1, self.nq)), np.zeros_like(units),
+                                            units.reshape(-1, self.nv), np.empty((N * (k + 1), self.nv)), list(actuated))
         Qs, Vs, Ts, out, rows = work
         Qs[:] = Q[:, None, :]
         Vs[:, 0] = V
@@ -330,6 +344,23 @@ class Multibody:
         pin.computeJointJacobiansTimeVariation(self._model, self._data, np.asarray(q, float), np.asarray(v, float))
         pin.updateFramePlacements(self._model, self._data)
         return pin.getFrameJacobianTimeVariation(self._model, self._data, frame, LWA)[list(rows)].copy()
+
+    def frame_terms(self, frame: int, q, v) -> "FrameTerms":
+        """Everything the thesis's pinv model (4.19) asks of a body at one state, in one pass of
+        Pinocchio: M, C, and the frame's placement, world-aligned Jacobian, its time derivative,
+        twist and drift (the classical acceleration at zero q-ddot, J-dot q-dot)."""
+        model, data = self._model, self._data
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, frame, LWA)
+        dJ = pin.getFrameJacobianTimeVariation(model, data, frame, LWA)
+        oMf = data.oMf[frame]
+        twist = J @ v
+        M = pin.crba(model, data, q).copy()
+        C = pin.nonLinearEffects(model, data, q, v).copy()
+        if self.has_springs:
+            C -= self.spring_force(q, v)
+        return FrameTerms(M, C, oMf.translation.copy(), oMf.rotation.copy(), J, dJ, twist, dJ @ v)
 
     def kinetic_energy(self, q, v) -> float:
         return float(pin.computeKineticEnergy(self._model, self._data, np.asarray(q, float), np.asarray(v, float)))

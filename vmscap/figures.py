@@ -8,8 +8,6 @@ notebook and saves anywhere, with or without a screen.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 

@@ -2,7 +2,7 @@
 rotary inertia at its tip (thesis §4.2, eqs. 4.49-4.57, with M_D = 0).
 
 In the dimensionless root x = beta l, with M = M_L / (rho l) and J = J_L / (rho l^3) (4.55; rho
-the linear density, NOTES.md item 4), the frequency equation (4.56) is
+the linear density, thesis inconsistency 4 in docs/thesis-notes.md), the frequency equation (4.56) is
 
     1 + cos x cosh x - M x (sin x cosh x - cos x sinh x) - J x^3 (sin x cosh x + cos x sinh x)
       + M J x^4 (1 - cos x cosh x) = 0.
@@ -11,7 +11,7 @@ Its terms grow like cosh x: divided by cosh x (1 + M x + J x^3 + M J x^4) it sta
 so its sign changes on a fine grid bracket every root once (Brent then refines each). The natural
 frequencies are omega = beta^2 sqrt(EI / rho); the mode shapes (4.53) with nu from the tip's
 shear condition (4.54), mass-normalised by (4.57), int_0^l rho W^2 dx = 1; the modal stiffness is
-K_jk = int_0^l EI W_j'' W_k'' dx (NOTES.md item 2: the square of (4.64), (4.66)). The modes are
+K_jk = int_0^l EI W_j'' W_k'' dx (thesis inconsistency 2, docs/thesis-notes.md: the square of (4.64), (4.66)). The modes are
 orthogonal in the inner product int rho W_j W_k dx + M_L W_j(l) W_k(l) + J_L W_j'(l) W_k'(l),
 which the tests check.
 """

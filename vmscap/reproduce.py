@@ -66,7 +66,8 @@ def mass_tables(progress=None) -> list[Row]:
             meas = simulate_measurements(sc, guess)
             pipeline = identify(sc, meas, guess, "coupled-continuous")
             exact = identify(sc, meas, guess, "nonlinear")
-            rows.append(Row(sim, guess, THESIS[sim][0][k], THESIS[sim][1][k], pipeline.mass, exact.mass, exact.mass_std))
+            rows.append(Row(sim, guess, THESIS[sim][0][k], THESIS[sim][1][k], pipeline.mass, exact.mass,
+                            float("nan") if exact.mass_std is None else exact.mass_std))
             if progress is not None:
                 progress()
     return rows
@@ -140,8 +141,8 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
     import numpy as np
 
     from . import figures as fig
-    from .identify import identify, linearise, simulate_measurements
     from .errors import VmscapError
+    from .identify import identify, linearise, simulate_measurements
     from .identify.velocity import COMPONENTS
 
     out_dir = Path(out_dir)
@@ -210,13 +211,13 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
     coupled_figs = {1: "6.9", 2: "6.10"}
     velocity_figs = {1: "6.11", 2: "6.12"}
     for n in (1, 2):
-        masses = {m: {} for m in (*DECOUPLED, "coupled-continuous")}
+        masses: dict[str, dict[str, list[float]]] = {m: {} for m in (*DECOUPLED, "coupled-continuous")}
         vel_err = {}
         for q2 in _configs(n):
             sc = _at(scs[n], q2)
             for m in masses:
                 masses[m][CONFIG_LABELS[q2]] = []
-            errs = {c: [] for c in COMPONENTS[:2]}
+            errs: dict[str, list[float]] = {c: [] for c in COMPONENTS[:2]}
             for g in guesses:
                 meas = simulate_measurements(sc, g, channels=("x_b", "y_b", "theta0", "q1", "q2"))
                 for m in masses:

@@ -98,7 +98,7 @@ def dop853(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, on_st
             continue
         t_new = t + h
         # every requested time inside (t, t_new]: the dense output of Hairer's DOP853
-        last = np.searchsorted(times, t_new, side="right") if t_new < t_end else len(times)
+        last = int(np.searchsorted(times, t_new, side="right")) if t_new < t_end else len(times)
         if last > next_out:
             out[next_out:last] = _dense(f, t, h, xf, x_new, K, times[next_out:last])
             next_out = last

@@ -162,8 +162,8 @@ class Scenario:
         (world axes: (x_O-dot, y_O-dot, theta_O-dot) in the plane, (v, omega) in space)."""
         sc = self
         if mass is not None and inertia is None and mass != self.satellite.mass:
-            spec = self.spec.with_satellite_mass(mass)  # validates the mass
-            inertia = self.satellite.inertia.scaled_to(spec.satellite.mass)
+            checked = self.spec.with_satellite_mass(mass).satellite.mass  # validates the mass
+            inertia = self.satellite.inertia.scaled_to(float(mass if checked is None else checked))
         if inertia is not None:
             if not (inertia.mass > 0 and np.all(np.isfinite(inertia.rotational)) and np.all(np.isfinite(inertia.com))):
                 raise ValueError(f"not an inertia: mass {inertia.mass!r}, tensor {inertia.rotational!r}")
@@ -265,13 +265,11 @@ class Scenario:
         """
         hit, dynamics, loop, t, Q, V = self.run(capture=capture, duration=duration, restitution=restitution,
                                                 control=control, progress=progress, desired=desired, **settings)
-        common = dict(hit=hit, psi0=self.psi0, scenario=self.spec.path)
         if loop is None:
-            return sample(dynamics, self.system, self.vms, t, Q, V, **common)
-        torque = np.array([loop.control(ti, q, v) for ti, q, v in zip(t, Q, V)])
+            return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
         desired_q = np.array([loop.law.desired(ti)[0] for ti in t])
-        return sample(dynamics, self.system, self.vms, t, Q, V, actuated=loop.actuated, torque=torque,
-                      desired=desired_q, **common)
+        return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
+                      actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q)
 
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""

@@ -112,10 +112,11 @@ class Sampled:
 
 
 def sample(dynamics, system: System, vms, t, Q, V, hit: ImpactResult | None = None, psi0=None,
-           actuated: tuple[str, ...] = (), torque: np.ndarray | None = None,
-           desired: np.ndarray | None = None, scenario=None) -> Trajectory:
-    """A Trajectory of post-capture coordinates; its states and diagnostics follow when asked for."""
+           actuated: tuple[str, ...] = (), torques=None, desired: np.ndarray | None = None,
+           scenario=None) -> Trajectory:
+    """A Trajectory of post-capture coordinates; its states, diagnostics and torques (torques():
+    the controller's, (N, k)) follow when asked for."""
     return Trajectory(capture=dynamics.capture, t=np.asarray(t, float), q=Q, v=V,
                       source=Sampled(dynamics, system, Q, V, psi0), coordinate_names=vms.coordinate_names,
                       velocity_names=vms.velocity_names, kinematics=system.kinematics, impact=hit,
-                      actuated=actuated, torque=torque, desired=desired, scenario=scenario)
+                      actuated=actuated, torques=torques, desired=desired, scenario=scenario)

@@ -58,7 +58,7 @@ class Trajectory:
     kinematics: Kinematics = PLANE
     impact: ImpactResult | None = None
     actuated: tuple[str, ...] = ()
-    torque: np.ndarray | None = None
+    torques: Any = None  # () -> (N, k) actuator torques, computed when first asked for; None: no controller
     desired: np.ndarray | None = None
     scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
 
@@ -68,20 +68,25 @@ class Trajectory:
     # --- derived, on first access ---
 
     @cached_property
-    def _vms(self) -> tuple[np.ndarray, np.ndarray]:
+    def _vms(self) -> tuple[np.ndarray, ...]:
         return tuple(readonly(x) for x in self.source.vms())
 
     @cached_property
-    def _satellite(self) -> tuple[np.ndarray, np.ndarray]:
+    def _satellite(self) -> tuple[np.ndarray, ...]:
         return tuple(readonly(x) for x in self.source.satellite())
 
     @cached_property
-    def _world(self) -> tuple[np.ndarray, np.ndarray]:
+    def _world(self) -> tuple[np.ndarray, ...]:
         return tuple(readonly(x) for x in self.source.world(*self._vms, *self._satellite))
 
     @cached_property
-    def _diagnostics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _diagnostics(self) -> tuple[np.ndarray, ...]:
         return tuple(readonly(x) for x in self.source.diagnostics(*self._vms, *self._satellite))
+
+    @cached_property
+    def torque(self) -> np.ndarray | None:
+        """(N, k): the controller's torques on the `actuated` coordinates (None without one)."""
+        return None if self.torques is None else readonly(self.torques())
 
     @property
     def vms_position(self) -> np.ndarray:
@@ -137,7 +142,7 @@ class Trajectory:
     def peaks(self) -> dict[str, tuple[float, float]]:
         """Per actuated coordinate: (peak deviation q - q_d, time of the peak), the peak located
         between samples where a local cubic spline's derivative vanishes."""
-        out = {}
+        out: dict[str, tuple[float, float]] = {}
         if self.desired is None:
             return out
         for j, (name, i) in enumerate(zip(self.actuated, self.actuated_index())):
@@ -175,7 +180,7 @@ class Trajectory:
             "final_satellite_velocity": plain(self.satellite_twist[-1]),
             "kinetic_energy": {"initial": float(self.kinetic_energy[0]), "final": float(self.kinetic_energy[-1])},
         }
-        if self.torque is not None:
+        if self.torques is not None:
             peaks = self.peaks()
             out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
             out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
@@ -191,7 +196,7 @@ class Trajectory:
         """The controller's torques against time (controlled runs only)."""
         from .figures import plot_torques
 
-        if self.torque is None:
+        if self.torques is None:
             raise ValueError("this trajectory ran without a controller: no torques to plot")
         return plot_torques(self, path, **options)
 
@@ -263,7 +268,7 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
     from .safeio import read_input
 
     path = Path(path)
-    lines = [ln for ln in read_input(path, "a trajectory CSV").splitlines() if ln.strip()]
+    lines = [ln for ln in read_input(path, "CSV").splitlines() if ln.strip()]
     if len(lines) < 3:
         raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
     header = [h.strip() for h in lines[0].split(",")]

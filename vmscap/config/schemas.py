@@ -15,10 +15,33 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ScenarioError
-from .spec import (CONTROL_KEYS, SIMULATION_KEYS, BaseSpec, FlexibleSpec, InitialSpec, SatelliteSpec, ScenarioSpec,
-                   SimulationSpec, VmsSpec, check_simulation, check_simulation_value, parse_control)
-from .values import (as_choice, as_count, as_float, as_str, as_vector, check_tables, fail, read_toml, require,
-                     resolve_file, scalar_or_vector)
+from .spec import (
+    CONTROL_KEYS,
+    SIMULATION_KEYS,
+    BaseSpec,
+    FlexibleSpec,
+    InitialSpec,
+    SatelliteSpec,
+    ScenarioSpec,
+    SimulationSpec,
+    VmsSpec,
+    check_simulation,
+    check_simulation_value,
+    parse_control,
+)
+from .values import (
+    as_choice,
+    as_count,
+    as_float,
+    as_str,
+    as_vector,
+    check_tables,
+    fail,
+    read_toml,
+    require,
+    resolve_file,
+    scalar_or_vector,
+)
 
 ROBOT_PREFIX = "example-robot-data:"
 FLEXIBLE_MODELS = ("assumed-modes", "segments")
@@ -86,7 +109,8 @@ def _parse_plane(data: dict, path: Path) -> ScenarioSpec:
             mass=opt(sat_t, "mass", "satellite.mass", positive=True),
             radius=opt(sat_t, "radius", "satellite.radius", positive=True),
             contact_angle=as_float(path, "satellite.contact_angle", sat_t.get("contact_angle", 0.0))),
-        initial=InitialSpec(satellite_velocity=vec("satellite_velocity", 3), vms_position=vec("vms_position"),
+        initial=InitialSpec(satellite_velocity=as_vector(path, "initial.satellite_velocity", ini_t["satellite_velocity"], 3),
+                            vms_position=vec("vms_position"),
                             vms_velocity=vec("vms_velocity"), satellite_position=vec("satellite_position", 3)),
         simulation=_simulation(path, data.get("simulation", {}), True),
         control=None if "control" not in data else parse_control(data["control"], path),

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
-from .values import as_choice, as_float, as_names, fail, scalar_or_vector, as_vector
+from .values import as_choice, as_float, as_names, as_vector, fail, scalar_or_vector
 
 CAPTURE_MODELS = ("pinv", "weld", "hinge")
 #: The [simulation] keys and what each accepts.

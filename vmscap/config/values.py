@@ -16,6 +16,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 from ..errors import ScenarioError
+from ..safeio import read_input
 
 
 def fail(path, key, value, expected):
@@ -90,11 +91,10 @@ def scalar_or_vector(path, key, value, **checks) -> float | tuple[float, ...]:
     return as_float(path, key, value, **checks)
 
 
-def read_toml(path: Path) -> dict:
-    """Parse a TOML file; an unreadable or malformed file is a user error naming the file."""
-    from ..safeio import read_input
-
-    text = read_input(path, "a TOML file")
+def read_toml(path: Path, what: str = "scenario") -> dict:
+    """Parse a TOML file; an unreadable or malformed file is a user error naming the file (and so
+    is a FIFO, a device or an over-sized file: `safeio.read_input`)."""
+    text = read_input(path, what)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

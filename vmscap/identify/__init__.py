@@ -21,8 +21,9 @@ from . import coupled, decoupled
 from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
 from .estimate import RESOLUTION, Estimate, fit_std, rates_at_impact, require_motion
 from .linearised import LinearModel, linearise
-from .nonlinear import fit as nonlinear_fit, velocity_estimate
-from .parameters import PARAMETRISATIONS
+from .nonlinear import fit as nonlinear_fit
+from .nonlinear import velocity_estimate
+from .parameters import PARAMETRISATIONS, InertiaAndTwist, MassAndTwist
 from .velocity import retrieve_velocity
 
 LINEAR_METHODS = (*decoupled.METHODS, "coupled-continuous", "coupled-discrete")
@@ -80,7 +81,7 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
         details["per_joint"] = per_joint
         velocity = retrieve_velocity(scenario, mass, capture, rates)
         return Estimate(method, mass, std, velocity, time.perf_counter() - start, details)
-    param = PARAMETRISATIONS[parameters].of(scenario)
+    param: MassAndTwist | InertiaAndTwist = PARAMETRISATIONS[parameters].of(scenario)
     theta0 = param.start(scenario, guess_mass)
     if planar:
         theta0 = _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, points)

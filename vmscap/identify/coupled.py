@@ -15,11 +15,13 @@ derivative read off noisy samples is far worse than the samples.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 from scipy.integrate import simpson
 from scipy.interpolate import CubicSpline
 
-from .decoupled import _grid_then_bounded
+from .decoupled import grid_then_bounded
 from .linearised import LinearModel
 
 
@@ -50,7 +52,7 @@ def fitted_rates(model: LinearModel, t, y: dict, m: float) -> dict[str, float]:
     return dict(zip(model.names, map(float, v0)))
 
 
-def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool = False) -> tuple[float, callable]:
+def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool = False) -> tuple[float, Callable]:
     """(5.21)-(5.22). rates=None fits the initial rates (variable projection). rough: a coarser
     search, to 1e-3 (a starting point for the nonlinear fit)."""
     data = _data(model, y)
@@ -62,11 +64,12 @@ def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool =
     def residual(m):
         return (predict(m) - data).ravel()
 
-    search = {"points": 21, "xatol": 1e-3} if rough else {}
-    return _grid_then_bounded(cost, model.guess_mass, **search), residual
+    if rough:
+        return grid_then_bounded(cost, model.guess_mass, points=21, xatol=1e-3), residual
+    return grid_then_bounded(cost, model.guess_mass), residual
 
 
-def discrete(model: LinearModel, t, y: dict, rates: dict | None, points: int = 5) -> tuple[float, callable]:
+def discrete(model: LinearModel, t, y: dict, rates: dict | None, points: int = 5) -> tuple[float, Callable]:
     """(5.23) on N_p + 1 instants. rates=None fits the initial rates (variable projection)."""
     data = _data(model, y)
     tk = np.linspace(0.0, t[-1], points + 1)
@@ -76,4 +79,4 @@ def discrete(model: LinearModel, t, y: dict, rates: dict | None, points: int = 5
     def residual(m):
         return (predict(m) - dk).ravel()
 
-    return _grid_then_bounded(lambda m: float(residual(m) @ residual(m)), model.guess_mass), residual
+    return grid_then_bounded(lambda m: float(residual(m) @ residual(m)), model.guess_mass), residual

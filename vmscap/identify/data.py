@@ -94,7 +94,7 @@ def read_csv(path: str | Path, scenario=None, channels=None) -> Measurements:
     increasing. A `vmscap simulate` trajectory CSV will do: its other columns (rates, the
     satellite, energy, momenta, torques) are ignored, by name. `channels` picks some columns."""
     path = Path(path)
-    text = read_input(path, "a CSV file")
+    text = read_input(path, "CSV")
     rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
     if not rows:
         raise UserError(f"{path}: empty file; expected a header row t,q1,q2,... and samples")

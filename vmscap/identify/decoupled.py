@@ -31,7 +31,7 @@ def _roots(f, guess: float) -> float | None:
     return min(roots, key=lambda m: abs(np.log(m / guess)))
 
 
-def _grid_then_bounded(cost, guess: float, points: int = 81, xatol: float = 1e-10) -> float:
+def grid_then_bounded(cost, guess: float, points: int = 81, xatol: float = 1e-10) -> float:
     """Minimise a cost over m > 0: a log grid of `points`, then a bounded search around its best
     point to `xatol` in log m."""
     grid = guess * np.logspace(-np.log10(SPAN), np.log10(SPAN), points)
@@ -67,7 +67,7 @@ def mass_fit(model: LinearModel, t, y: dict, rates: dict) -> dict:
     """§5.1.1.2: least squares of the decoupled closed-form response over m, joint by joint."""
 
     def solve(i, name):
-        return _grid_then_bounded(
+        return grid_then_bounded(
             lambda m: float(np.sum((model.decoupled_response(i, m, t, rates[name]) - y[name]) ** 2)), model.guess_mass)
 
     return _per_joint(model, y, solve)

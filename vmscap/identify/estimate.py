@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import NotIdentifiable
-from .data import Measurements, initial_rates, noise_level
-from .velocity import VelocityEstimate
 from ..inertia import BodyInertia
 from ..results import plain
+from .data import Measurements, initial_rates, noise_level
+from .velocity import VelocityEstimate
 
 #: Default sensor resolution (rad): about a 19-bit absolute encoder. Noise-free data are read as
 #: if measured with it, so that micro-radian motion is not taken for information.

@@ -79,7 +79,8 @@ class LinearModel:
 def linearise(scenario, guess_mass: float, control: ControlSpec, capture: str | None = None) -> LinearModel:
     """The linearised fixed-base model of a scenario's capture (default: its capture model)."""
     capture = capture or scenario.spec.simulation.capture
-    base = set(scenario.vms.coordinate_names[:3])
+    base = set(scenario.vms.base_names)
+    actuated = scenario.actuated(control)
 
     def mass_matrix(m: float):
         sc = scenario.with_satellite(mass=m)
@@ -87,7 +88,7 @@ def linearise(scenario, guess_mass: float, control: ControlSpec, capture: str | 
         q0, _ = dyn.state_from(sc.p0, sc.pdot0, sc.psi0, sc.psidot0)
         keep = [i for i, n in enumerate(dyn.coordinate_names) if n not in base]
         names = [dyn.coordinate_names[i] for i in keep]
-        arm = [n for n in control.actuated if n not in base]
+        arm = [n for n in actuated if n not in base]
         M = dyn.mass_matrix(q0)[np.ix_(keep, keep)]
         Mr, _ = Partition(len(keep), [names.index(n) for n in arm]).reduce(M, np.zeros(len(keep)))
         return Mr, tuple(arm)
@@ -99,8 +100,8 @@ def linearise(scenario, guess_mass: float, control: ControlSpec, capture: str | 
     M3, _ = mass_matrix(5.0 * guess_mass)
     if np.linalg.norm(M3 - (A + 5.0 * guess_mass * B)) > 1e-9 * np.linalg.norm(M3):
         raise VmscapError("the post-capture mass matrix is not affine in the satellite mass; cannot linearise")
-    gains = Gains.from_damping(control.kp, control.damping_ratio, len(control.actuated))
-    index = [control.actuated.index(n) for n in names]
+    gains = Gains.from_damping(control.kp, control.damping_ratio, len(actuated))
+    index = [actuated.index(n) for n in names]
     q_d = np.array([scenario.p0[scenario.vms.coordinate_names.index(n)] for n in names])
     if control.desired_position is not None:
         q_d = np.array(control.desired_position)[index]

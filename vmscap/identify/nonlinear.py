@@ -216,7 +216,7 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
         raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass or inertia "
                               "(a null direction of the sensitivities)")
     free = [i for i in range(n) if i not in hidden]
-    first = (r0, J_all[:, free])
+    first: tuple[np.ndarray, np.ndarray] | None = (r0, J_all[:, free])
     held_twist = [i for i in hidden if i in twist]
     if held_twist and np.any(theta0[held_twist] != 0):
         theta0[held_twist] = 0.0

@@ -137,4 +137,5 @@ class InertiaAndTwist:
         return BodyInertia.from_dynamic_parameters(theta[:10])
 
 
-PARAMETRISATIONS = {"mass": MassAndTwist, "inertia": InertiaAndTwist}
+PARAMETRISATIONS: dict[str, type[MassAndTwist] | type[InertiaAndTwist]] = {"mass": MassAndTwist,
+                                                                          "inertia": InertiaAndTwist}

@@ -27,7 +27,6 @@ from .robots import arm_on_base
 from .urdf import frame_id, load_urdf, zero_gravity
 
 
-
 @dataclass(frozen=True)
 class VmsModel:
     model: pin.Model
@@ -73,9 +72,14 @@ def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None =
     from ..flexible import flexible_urdf
     from ..segments import springs
 
+    if rigid.urdf is None:
+        raise UserError("flexible links rewrite the VMS's URDF: this VMS has none")
     ee_name = rigid.model.frames[rigid.ee_frame].name
     text, elastic = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
-    model, visual = load_urdf(rigid.urdf, "flexible VMS", text=text)
+    detail = f"flexible.segments = {spec.segments}" if spec.model == "segments" else f"flexible.modes = {spec.modes}"
+    # the rewrite may be too large for the C++ parser: the check says which key sized it
+    model, visual = load_urdf(rigid.urdf, "flexible VMS", text=text,
+                              label=f"{rigid.urdf}: the flexible VMS ({spec.model}, {detail})")
     return VmsModel(model, visual, model.getFrameId(ee_name), rigid.urdf, None, springs(text), tuple(elastic), text)
 
 

@@ -21,6 +21,8 @@ import pinocchio as pin
 
 from ..config import ROBOT_PREFIX
 from ..errors import ScenarioError
+from ..paths import robot_data_roots
+from ..urdfcheck import check_geometry
 from .urdf import load_urdf, native_stderr_silenced, zero_gravity
 
 #: Robots of example-robot-data that make sense as a space arm, for the message of a wrong name.
@@ -39,6 +41,7 @@ def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.
             raise ScenarioError(scenario, "vms.arm", f"no such robot in example-robot-data; e.g. {KNOWN_ARMS}",
                                 spec.arm) from None
         model, visual = robot.model, robot.visual_model
+        check_geometry(visual, robot_data_roots(), spec.arm)  # the meshes a replay embeds
         q_ref = np.array(getattr(robot, "q0", pin.neutral(model)), float)
     else:
         model, visual = load_urdf(Path(spec.arm), "arm")

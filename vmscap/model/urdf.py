@@ -1,10 +1,5 @@
-"""Reading a URDF into Pinocchio: well-formed, its meshes confined, its joints loadable, g = 0.
-
-The text is parsed here first (namespaces stripped, as urdfdom ignores them), each mesh reference
-resolved to the absolute path that will be opened and checked against the folders a URDF may use
-(`vmscap.paths`), revolute joints without <limit> given open ones; then Pinocchio loads that text
-from memory, so that what was checked is what is opened.
-"""
+"""Reading a URDF into Pinocchio: checked before the C++ parser sees it, its meshes confined on
+the paths really opened, revolute joints without <limit> loadable, g = 0."""
 
 from __future__ import annotations
 
@@ -17,8 +12,8 @@ from pathlib import Path
 import pinocchio as pin
 
 from ..errors import ScenarioError, UserError
-from ..paths import allowed_roots, inside
-from ..safeio import read_input
+from ..paths import allowed_roots
+from ..urdfcheck import check_geometry, check_urdf
 
 #: Wide limits given to a revolute or prismatic joint that has none (SPART's URDFs have none;
 #: urdfdom refuses a revolute joint without them): unlimited for the dynamics.
@@ -34,8 +29,15 @@ def zero_gravity(model: pin.Model) -> pin.Model:
 @contextmanager
 def native_stderr_silenced():
     """urdfdom prints its parse errors on the process's stderr; vmscap reports them in one line."""
+    import faulthandler
+
     sys.stderr.flush()
     saved = os.dup(2)
+    # a crash in the parser still reports on the real stderr (if faulthandler is already on, it
+    # writes to a descriptor of its own, which is not fd 2)
+    crash = None if faulthandler.is_enabled() else os.fdopen(os.dup(saved), "w")
+    if crash is not None:
+        faulthandler.enable(crash)
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 2)
@@ -43,8 +45,12 @@ def native_stderr_silenced():
     finally:
         os.dup2(saved, 2)
         os.close(saved)
+        if crash is not None:
+            faulthandler.disable()
+            crash.close()
 
 
+# --- reading a URDF ------------------------------------------------------------------------------
 
 
 def _strip_namespaces(root: ET.Element) -> None:
@@ -54,81 +60,79 @@ def _strip_namespaces(root: ET.Element) -> None:
             element.tag = element.tag.split("}", 1)[1]
 
 
-def urdf_tree(path: Path, what: str, text: str | None = None) -> ET.Element:
-    """The URDF's XML root, namespaces stripped; malformed XML is a user error naming the file."""
-    text = read_input(path, f"the {what} URDF") if text is None else text
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise UserError(f"{path}: the {what} URDF is not well-formed XML ({exc})") from None
+def _with_open_limits(text: str) -> str:
+    """The URDF's text, with open limits given to the revolute and prismatic joints that have
+    none (the text unchanged when every joint has its own)."""
+    root = ET.fromstring(text)
     _strip_namespaces(root)
-    if root.tag != "robot":
-        raise UserError(f"{path}: the {what} URDF's root element is <{root.tag}>, expected <robot>")
-    return root
+    bare = [j for j in root.iter("joint") if j.get("type") in ("revolute", "prismatic") and j.find("limit") is None]
+    if not bare:
+        return text
+    for joint in bare:
+        ET.SubElement(joint, "limit", OPEN_LIMIT)
+    return ET.tostring(root, encoding="unicode")
 
 
-def _open_limits(root: ET.Element) -> None:
-    for joint in root.iter("joint"):
-        if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
-            ET.SubElement(joint, "limit", OPEN_LIMIT)
+def _root_link(text: str) -> str:
+    root = ET.fromstring(text)
+    _strip_namespaces(root)
+    children = {child.get("link") for j in root.iter("joint") if (child := j.find("child")) is not None}
+    roots = [str(link.get("name")) for link in root.iter("link") if link.get("name") not in children]
+    return roots[0] if roots else "root_joint"
 
 
-def _resolve_meshes(root: ET.Element, path: Path, what: str, roots) -> None:
-    """Every <mesh filename=...> resolved to the absolute path that will be opened, and confined to
-    `roots`, before anything reads it; the URDF is then loaded from memory with those paths."""
-    for mesh in root.iter("mesh"):
-        name = (mesh.get("filename") or "").strip()
-        if name.startswith("package://"):
-            ok = ".." not in Path(name[len("package://"):]).parts  # resolved inside a package folder
-            target = None
-        else:
-            plain = name[len("file://"):] if name.startswith("file://") else name
-            target = (path.parent / plain).resolve()
-            ok = inside(target, roots)
-        if not ok:
-            raise UserError(f"{path}: mesh filename = {name!r}: outside the URDF's folder, vmscap's models and the "
-                            "robot-data packages: refused")
-        if target is not None:
-            mesh.set("filename", str(target))
+def _unique_joint_frame(model: pin.Model, joint: int) -> None:
+    """A free-flyer named after the root link gives a joint frame and a body frame of one name,
+    which Pinocchio's appendModel cannot tell apart: the joint's frame gets a suffix (the joint,
+    and so the coordinates' names, keep theirs)."""
+    name = model.names[joint]
+    for i, frame in enumerate(model.frames):
+        if frame.name == name and frame.type == pin.FrameType.JOINT:
+            frame.name = f"{name}_joint"
+            model.frames[i] = frame
 
 
 def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | None = None,
-              root_name: str | None = None) -> tuple[pin.Model, pin.GeometryModel]:
-    """Kinematic model and visual geometry of a URDF, on its own root (None) or on a free-flyer
-    ("free-flyer", named `root_name`, by default after the URDF's root link). A URDF Pinocchio
-    cannot read, or whose meshes lie outside the folders a URDF may use (`vmscap.paths`), is a user
-    error."""
-    root = urdf_tree(path, what, text)
-    _open_limits(root)
-    _resolve_meshes(root, path, what, allowed_roots(path))
-    xml = ET.tostring(root, encoding="unicode")
+              root_name: str | None = None, label: str | None = None) -> tuple[pin.Model, pin.GeometryModel]:
+    """Kinematic model and visual geometry of a URDF (the file at `path`, or `text` written for
+    it, e.g. the flexible rewrite), on its own root (None) or on a free-flyer ("free-flyer", named
+    `root_name`, by default after the URDF's root link).
+
+    `urdfcheck` reads and checks it first (a loop, a chain too deep for the C++ parser, a negative
+    mass, a mesh outside the URDF's folder tree, vmscap's models, the robot-data packages or
+    --allow-path): Pinocchio then gets the checked text, not the path, with the URDF's folder as
+    its first package folder, and the geometry it built is checked again on the paths it opened.
+    Every problem is a one-line user error.
+    """
+    folder = Path(path).resolve().parent
+    roots = (*allowed_roots(), folder)
+    checked = check_urdf(Path(path) if text is None else text, what, roots, [folder], base=folder, label=label)
+    xml = _with_open_limits(checked.text)
+    where = label or str(path)
     try:
         with native_stderr_silenced():
             if root_joint is None:
                 model = pin.buildModelFromXML(xml)
             else:
-                model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer(), root_name or _root_link(root))
+                model = pin.buildModelFromXML(xml, pin.JointModelFreeFlyer(), root_name or _root_link(xml))
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UserError(f"{path}: cannot load the {what} URDF: {first}") from None
+        raise UserError(f"{where}: cannot load the {what} URDF: {first}") from None
+    if root_joint is not None:
+        _unique_joint_frame(model, 1)
     if root_joint is None and model.nq != model.nv:
-        raise UserError(f"{path}: the {what} URDF has a joint whose configuration is not its velocity "
+        raise UserError(f"{where}: the {what} URDF has a joint whose configuration is not its velocity "
                         f"(nq = {model.nq}, nv = {model.nv}); use type=\"revolute\", not \"continuous\"")
     try:
         with native_stderr_silenced():
-            visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL)
+            visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=[str(folder)])
     except (RuntimeError, ValueError) as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip().startswith(("message:", "Could not"))]
         first = next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
         detail = lines[0].removeprefix("message:").strip() if lines else first[:200]
-        raise UserError(f"{path}: cannot load the {what} URDF's visual geometry: {detail}") from None
+        raise UserError(f"{where}: cannot load the {what} URDF's visual geometry: {detail}") from None
+    check_geometry(visual, roots, where)
     return zero_gravity(model), visual
-
-
-def _root_link(root: ET.Element) -> str:
-    children = {j.find("child").get("link") for j in root.iter("joint") if j.find("child") is not None}
-    roots = [link.get("name") for link in root.iter("link") if link.get("name") not in children]
-    return roots[0] if roots else "root_joint"
 
 
 def frame_id(model: pin.Model, name: str, urdf, scenario: Path | None, key: str) -> int:
