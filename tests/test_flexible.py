@@ -15,6 +15,7 @@ from conftest import SCENARIOS, assert_one_line_error
 import vmscap
 from vmscap.cli import main
 from vmscap.config import parse_control
+from vmscap.control import error_response
 from vmscap.simulate import integrate
 
 FLEX = SCENARIOS / "thesis_sim1_flexible.toml"
@@ -92,7 +93,10 @@ def test_controlled_flexible_arm_holds_the_joints_while_the_links_ring_at_the_li
     names = dyn.coordinate_names
     r = [names.index("q1"), names.index("q2")]
     error = Q[:, r] - sc.p0[[sc.vms.coordinate_names.index("q1"), sc.vms.coordinate_names.index("q2")]]
-    assert np.abs(error[-1]).max() < 1e-8 and np.abs(error).max() < 1e-3
+    # computed torque with the exact model: each joint's error obeys e'' + 2 e' + e = 0 (4.31) from
+    # the impact's rates, whatever the links do
+    expected = np.column_stack([error_response(0.0, rate, 1.0, 2.0, t) for rate in hit.vms_velocity[r]])
+    assert np.abs(error - expected).max() < 1e-9 * np.abs(expected).max()
     w = Q[:, names.index("w1_1")]
     assert np.ptp(w) > 1e-3
     # dominant frequency, by the peak of a windowed spectrum refined by a parabola through it
@@ -125,7 +129,7 @@ def test_simulate_and_modes_commands_on_a_flexible_scenario(tmp_path, capsys):
     text = (tmp_path / "flex.urdf").read_text()
     root = ET.fromstring(text)  # a plain URDF: any parser reads it, Pinocchio builds it
     assert root.tag == "robot" and len(root.findall(".//spring")) == 2
-    assert pin.buildModelFromXML(text).nv == 7
+    assert pin.buildModelFromXML(text, mimic=True).nv == 7  # the modal joints, the chain mimicking them
 
 
 def test_bad_flexible_scenario_in_simulate(tmp_path, capsys):

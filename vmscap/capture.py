@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from .control import reduced_dynamics
-from .engine import Multibody, PlanarVMS, Satellite, yaw
+from .engine import PlanarVMS, Satellite, yaw
 from .impact import ImpactResult
-from .models import captured_tree
+from .reduced import captured_multibody
 
 
 def _pinv_rate(A: np.ndarray, A_dot: np.ndarray) -> np.ndarray:
@@ -115,10 +115,10 @@ class TreeCapture:
     """``weld`` or ``hinge``: the captured satellite as a body of one Pinocchio tree."""
 
     def __init__(self, vms: PlanarVMS, satellite: Satellite, p0, psi0, capture: str):
-        model, frame = captured_tree(vms.built, satellite.built, np.asarray(p0, float), np.asarray(psi0, float), capture)
+        # the tree in the VMS's coordinates: reduced ones if it has them (flexible links, `vmscap.reduced`)
+        self.tree, frame = captured_multibody(vms, satellite, p0, psi0, capture)
         self.capture = capture
         self.vms = vms
-        self.tree = Multibody(model, vms.built.springs)
         self._frame = frame
         self._n = vms.nv
         self.coordinate_names = self.tree.coordinate_names

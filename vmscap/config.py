@@ -55,6 +55,7 @@ class SimulationSpec:
     output_step: float = 0.01
     rtol: float = 1e-10
     atol: float = 1e-12
+    integrator: str = "auto"  # `stiff.INTEGRATORS`: auto takes the implicit one for stiff models
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,7 @@ class ControlSpec:
 class FlexibleSpec:
     """Euler-Bernoulli links (thesis §4.2): EI and rho per link (one value serves both)."""
 
-    model: str = "assumed-modes"  # or "segments"
+    model: str = "assumed-modes"  # or "tip-lumped", "segments"
     modes: int = 1
     segments: int = 20
     flexural_rigidity: tuple[float, ...] = (1.14e7,)  # EI, N m^2 (Table 4.4)
@@ -170,6 +171,10 @@ def check_simulation_value(path, key: str, value, label: str | None = None):
         return as_float(path, full, value, low=0.0, high=1.0)
     if key in ("duration", "output_step", "rtol", "atol"):
         return as_float(path, full, value, positive=True)
+    if key == "integrator":
+        from .stiff import INTEGRATORS
+
+        return as_choice(path, full, value, INTEGRATORS)
     raise ScenarioError(path, full, "unknown key")
 
 
@@ -225,11 +230,11 @@ _SECTIONS = {
     "vms": {"urdf", "ee_frame"},
     "satellite": {"urdf", "mass", "radius", "contact_angle"},
     "initial": {"vms_position", "vms_velocity", "satellite_velocity", "satellite_position"},
-    "simulation": {"capture", "restitution", "duration", "output_step", "rtol", "atol"},
+    "simulation": {"capture", "restitution", "duration", "output_step", "rtol", "atol", "integrator"},
     "control": _CONTROL_KEYS,
     "flexible": {"model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio"},
 }
-FLEXIBLE_MODELS = ("assumed-modes", "segments")
+FLEXIBLE_MODELS = ("assumed-modes", "tip-lumped", "segments")
 _REQUIRED = {
     "vms": {"urdf"},
     "satellite": {"urdf"},

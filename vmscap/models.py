@@ -126,6 +126,7 @@ class VmsModel:
     springs: dict = field(default_factory=dict)  # joint name -> (stiffness, damping): flexible links
     elastic: tuple[str, ...] = ()  # the elastic coordinates' names
     urdf_text: str | None = None  # the generated URDF of a flexible VMS
+    reduction: object | None = None  # a `reduced.Reduction` (assumed modes: q = T r), else None
 
 
 @dataclass(frozen=True)
@@ -147,17 +148,20 @@ def build_vms(urdf: Path, ee_frame: str, scenario: Path | None = None) -> VmsMod
 
 
 def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None = None) -> VmsModel:
-    """The VMS with flexible arm links (`vmscap.flexible`): its URDF rewritten, loaded from memory."""
-    from .flexible import flexible_urdf
-    from .segments import springs
+    """The VMS with flexible arm links (`vmscap.flexible`): its URDF rewritten, loaded from memory;
+    for assumed modes, the chain and the map from the modal coordinates to its angles."""
+    from .flexible import flexible_urdf, modal_reduction
 
     ee_name = rigid.model.frames[rigid.ee_frame].name
-    text, elastic = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
+    flex = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
     with _native_stderr_silenced():
-        model = pin.buildModelFromXML(text)
-        visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
-    return VmsModel(_zero_gravity(model), visual, model.getFrameId(ee_name), rigid.urdf, springs(text), tuple(elastic),
-                    text)
+        model = pin.buildModelFromXML(flex.text)
+        visual = pin.buildGeomFromUrdfString(model, flex.text, pin.GeometryType.VISUAL)
+    reduction = None
+    if flex.entries is not None:
+        reduction = modal_reduction([model.names[j] for j in range(1, model.njoints)], flex.entries)
+    return VmsModel(_zero_gravity(model), visual, model.getFrameId(ee_name), rigid.urdf, flex.springs,
+                    tuple(flex.elastic), flex.urdf, reduction)
 
 
 def _disk_radius(visual: pin.GeometryModel, joint: int) -> float | None:

@@ -19,6 +19,7 @@ from .engine import PlanarVMS, Satellite, System
 from .errors import ScenarioError
 from .impact import ImpactResult, impact
 from .models import build_satellite, build_vms, default_scenario, with_mass
+from .reduced import system_for
 from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory
 
@@ -80,7 +81,7 @@ class Scenario:
                 raise ScenarioError(path, "initial.satellite_position",
                                     f"the contact point is {gap:.3g} m from the end-effector; it must touch it",
                                     list(ini.satellite_position))
-        return cls(spec, vms, satellite, System(vms, satellite), p0, pdot0, psi0, psidot0)
+        return cls(spec, vms, satellite, system_for(vms, satellite), p0, pdot0, psi0, psidot0)
 
     SATELLITE_VELOCITY = ("x_O", "y_O", "theta_O")
 
@@ -154,7 +155,7 @@ class Scenario:
             built = self._variants.get(mass)
             if built is None:  # cached: a fit asks for the same masses again and again
                 satellite = Satellite(with_mass(self.satellite.built, spec.satellite.mass))
-                built = (satellite, System(self.vms, satellite))
+                built = (satellite, system_for(self.vms, satellite))
                 if len(self._variants) > 64:
                     self._variants.clear()
                 self._variants[mass] = built
@@ -183,7 +184,8 @@ class Scenario:
         loop = self.controller(dynamics, control, desired) if control else None
         q0, v0 = dynamics.initial_state(hit)
         times = time_grid(sim.duration, sim.output_step) if times is None else times
-        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress)
+        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress,
+                            integrator=sim.integrator)
         return hit, dynamics, loop, t, Q, V
 
     def simulate(self, capture: str | None = None, duration: float | None = None,
@@ -222,11 +224,14 @@ def _vector(path, key, values, vms: PlanarVMS, rigid_names) -> np.ndarray:
 
 
 def flexible_vms(rigid: PlanarVMS, satellite: Satellite, flexible, path) -> PlanarVMS:
-    """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data."""
+    """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data;
+    assumed modes in the reduced coordinates of their chain (`vmscap.reduced`)."""
     from .models import build_flexible_vms
     from .modes import link_beams, modes
+    from .reduced import ReducedVMS
 
     mode_sets = None
-    if flexible.model == "assumed-modes":
+    if flexible.model in ("assumed-modes", "tip-lumped"):
         mode_sets = [modes(beam, flexible.modes) for beam in link_beams(rigid, satellite, flexible)]
-    return PlanarVMS(build_flexible_vms(rigid.built, flexible, mode_sets, path))
+    built = build_flexible_vms(rigid.built, flexible, mode_sets, path)
+    return PlanarVMS(built) if built.reduction is None else ReducedVMS(built)

@@ -2,7 +2,7 @@
 
 The right-hand side is the post-capture model's forward dynamics q-ddot = M^-1 (tau - C); the
 integrator is the error-controlled DOP853 of `rk` (8th order: smooth motion, and tight tolerances make
-the conservation checks meaningful).
+the conservation checks meaningful), or for stiff models (flexible links) an implicit one (`stiff`).
 """
 
 from __future__ import annotations
@@ -29,8 +29,13 @@ MAX_EVALUATIONS = 200_000
 MAX_EVALUATIONS_PER_SECOND = 20_000
 
 
-def evaluation_budget(duration: float) -> int:
-    return int(max(MAX_EVALUATIONS, MAX_EVALUATIONS_PER_SECOND * duration))
+def evaluation_budget(duration: float, fastest: float = 0.0) -> int:
+    """Right-hand sides an integration may evaluate over `duration` seconds of a model whose fastest
+    linearised mode has `fastest` rad/s (flexible links; 0 if unknown)."""
+    from .stiff import EVALUATIONS_PER_RADIAN, MAX_EVALUATIONS as CEILING
+
+    by_mode = min(EVALUATIONS_PER_RADIAN * fastest * duration, CEILING)
+    return int(max(MAX_EVALUATIONS, MAX_EVALUATIONS_PER_SECOND * duration, by_mode))
 
 
 class _RunAway(Exception):
@@ -44,15 +49,32 @@ def time_grid(duration: float, output_step: float) -> np.ndarray:
 
 
 def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueLaw | None = None,
-              progress=None, rate=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              progress=None, rate=None, integrator: str = "dop853") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate M v-dot + C = tau from (q0, v0) at t = times[0]; sample at `times` (increasing).
     progress(t), if given, hears how far the integration has come. rate(q, v) is q-dot where it
-    is not v (quaternions: `space.motion.configuration_rate`)."""
+    is not v (quaternions: `space.motion.configuration_rate`). integrator: "dop853", "radau",
+    "bdf" (implicit, `vmscap.stiff`), or "auto" (implicit only for a stiff model: fast modes that
+    decay)."""
+    from . import stiff
+
     n = len(q0)
     times = np.asarray(times, float)
     zero = np.zeros(len(v0))
     calls = [0]
-    budget = evaluation_budget(times[-1] - times[0])
+    duration = times[-1] - times[0]
+    spectrum = None  # the fastest linearised mode, for flexible links (springs)
+    if rate is None and (integrator not in ("dop853", "auto") or stiff.has_springs(dynamics)):
+        spectrum = stiff.stiffness(dynamics, torque, times[0], q0, v0)
+    budget = evaluation_budget(duration, 0.0 if spectrum is None else spectrum.fastest)
+    method = stiff.choose(spectrum, duration, budget) if integrator == "auto" else integrator
+    if method != "dop853" and rate is not None:
+        raise ValueError("the implicit integrators take planar models only (q-dot = v)")
+    if method == "dop853" and stiff.explicit_evaluations(spectrum, duration) > stiff.MAX_EVALUATIONS:
+        raise SimulationError(
+            f"the model's fastest mode ({spectrum.fastest:.3g} rad/s at the start) makes an explicit integrator "
+            f"step below {0.3 / spectrum.fastest:.2g} s: ~{stiff.explicit_evaluations(spectrum, duration):.2g} "
+            f"evaluations for {duration:g} s: the model is stiff; {stiff.advice(spectrum, method)}")
+    steps = []  # the last accepted steps, to tell stiffness from a runaway
 
     def rhs(t, x):
         calls[0] += 1
@@ -62,19 +84,34 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
         tau = zero if torque is None else torque(t, q, v)
         return np.concatenate([v if rate is None else rate(q, v), dynamics.forward_dynamics(q, v, tau)])
 
-    def on_step(t, x):
+    def on_step(t, x, h=None):
         if not np.all(np.isfinite(x)):
             raise _RunAway(t, x)
+        steps.append(t if h is None else h)
+        del steps[:-21]
         if progress is not None:
             progress(t)
 
     try:
-        X = dop853(rhs, np.concatenate([q0, v0]), times, rtol, atol, on_step)
+        x0 = np.concatenate([q0, v0])
+        if method == "dop853":
+            X = dop853(rhs, x0, times, rtol, atol, on_step)
+        else:
+            jac = lambda t, x: stiff.jacobian(dynamics, torque, t, x[:n], x[n:])  # noqa: E731
+            X = stiff.implicit(rhs, jac, x0, times, rtol, atol, method, on_step)
     except _RunAway as stop:
-        why = "non-finite state" if not np.all(np.isfinite(stop.x)) else f"{budget} evaluations"
         state = np.array2string(stop.x, precision=4, max_line_width=10_000)
-        raise SimulationError(f"integration stopped at t = {stop.t:.6g} s ({why}: the motion runs away, e.g. an "
-                              f"unstable closed loop); state = {state}") from None
+        if not np.all(np.isfinite(stop.x)):
+            raise SimulationError(f"integration stopped at t = {stop.t:.6g} s (non-finite state: the motion runs "
+                                  f"away, e.g. an unstable closed loop); state = {state}") from None
+        h = float(np.median(np.diff(steps) if method == "dop853" else steps)) if len(steps) > 1 else np.nan
+        if spectrum is not None and h * spectrum.fastest > 0.01:
+            raise SimulationError(f"integration stopped at t = {stop.t:.6g} s after {budget} evaluations: steps below "
+                                  f"{h:.2g} s, bounded by the model's fastest mode ({spectrum.fastest:.3g} rad/s at "
+                                  f"the start): the model is stiff, not running away; "
+                                  f"{stiff.advice(spectrum, method)}") from None
+        raise SimulationError(f"integration stopped at t = {stop.t:.6g} s ({budget} evaluations, steps of {h:.2g} s: "
+                              f"the motion runs away, e.g. an unstable closed loop); state = {state}") from None
     except StepFailure as stop:
         state = np.array2string(stop.x, precision=6, max_line_width=10_000)
         raise SimulationError(f"integration failed at t = {stop.t:.6g} s (the step size fell to round-off); "

@@ -1,0 +1,245 @@
+"""A multibody constrained to a linear subspace of its coordinates: q = T r, v = T r-dot, T constant.
+
+The flexible links' full-coupling assumed-modes model (`vmscap.flexible`) is a fine segments chain
+(N rigid pieces per link, `vmscap.segments`) whose pieces' relative angles follow the links' mode
+shapes: the rigid coordinates pass through T, each link's piece angles are linear in its modal
+coordinates. A constant T is an ideal holonomic constraint, so the reduced system is exactly
+Lagrangian (d'Alembert: the constraint forces do no work on admissible motions):
+
+    M_r(r) = T^T M(T r) T,   h_r(r, r-dot) = T^T C(T r, T r-dot) + K_r r + D_r r-dot,
+
+with M and C from Pinocchio's CRBA and RNEA of the full chain, and the springs K_r, D_r acting on
+the reduced coordinates (the modal stiffness (4.61) per mode). Jacobians are J T, velocities,
+energies and momenta those of the full chain at (T r, T r-dot). Pinocchio cannot apply T inside
+ABA, its M^-1 or `impulseDynamics` (its mimic joints express a single coordinate per joint, cost
+O((N n)^2) in CRBA and are refused by ABA), so forward dynamics and impulses solve the small
+projected systems in numpy: a Cholesky factorisation of M_r, the KKT system of an impact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dposv
+
+from .control import reduced_dynamics
+from .engine import Multibody, PlanarVMS, System
+
+WORLD = pin.Convention.WORLD
+
+
+@dataclass(frozen=True, eq=False)
+class Reduction:
+    """q = T r: T (nv_full, nv_reduced) and the reduced coordinates' names, in order."""
+
+    T: np.ndarray
+    names: tuple[str, ...]
+
+    @classmethod
+    def from_entries(cls, full_names, names, entries: dict) -> "Reduction":
+        """T from {(full coordinate, reduced coordinate): coefficient}; a full coordinate that is also
+        a reduced one and has no entry passes through (coefficient 1)."""
+        full, names = list(full_names), tuple(names)
+        T = np.zeros((len(full), len(names)))
+        for (row, col), value in entries.items():
+            T[full.index(row), names.index(col)] = value
+        for i, name in enumerate(full):
+            if name in names and not any(r == name for r, _ in entries):
+                T[i, names.index(name)] = 1.0
+        if np.any(~T.any(axis=1)):
+            missing = [full[i] for i in np.flatnonzero(~T.any(axis=1))]
+            raise ValueError(f"coordinates {missing} follow no reduced coordinate")
+        return cls(T, names)
+
+    def extended(self, full_names) -> "Reduction":
+        """The same map on a larger model whose extra coordinates (appended after these: a satellite,
+        a hinge) pass through unchanged."""
+        extra = list(full_names)[self.T.shape[0]:]
+        T = np.zeros((self.T.shape[0] + len(extra), self.T.shape[1] + len(extra)))
+        T[: self.T.shape[0], : self.T.shape[1]] = self.T
+        T[self.T.shape[0]:, self.T.shape[1]:] = np.eye(len(extra))
+        return Reduction(T, self.names + tuple(extra))
+
+
+class Reduced(Multibody):
+    """A `Multibody` in the reduced coordinates r of a `Reduction` (the module's docstring).
+
+    The springs {reduced coordinate: (stiffness, damping)} act on r. Every method of `Multibody`
+    answers in r; the full chain's coordinates never leave this class."""
+
+    def __init__(self, model: pin.Model, reduction: Reduction, springs: dict | None = None):
+        super().__init__(model)
+        self._reduce(reduction, springs)
+
+    def _reduce(self, reduction: Reduction, springs: dict | None) -> None:
+        full_names = super().coordinate_names
+        if reduction.T.shape[0] != super().nv:
+            reduction = reduction.extended(full_names)
+        self.reduction = reduction
+        self._T = np.ascontiguousarray(reduction.T)
+        self._Tt = np.ascontiguousarray(reduction.T.T)
+        self._Kr, self._Dr = np.zeros(len(reduction.names)), np.zeros(len(reduction.names))
+        for name, (k, d) in (springs or {}).items():
+            if name in reduction.names:
+                i = reduction.names.index(name)
+                self._Kr[i], self._Dr[i] = k, d
+        self.has_springs = bool(np.any(self._Kr) or np.any(self._Dr))
+
+    # --- the map --------------------------------------------------------------------------------
+
+    def full(self, r) -> np.ndarray:
+        """T r: the full chain's coordinates (or velocities) of reduced ones; rows of states too."""
+        return np.asarray(r, float) @ self._T.T
+
+    @property
+    def nq(self) -> int:
+        return self._T.shape[1]
+
+    @property
+    def nv(self) -> int:
+        return self._T.shape[1]
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return self.reduction.names
+
+    # --- dynamics -------------------------------------------------------------------------------
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M_r = T^T M(T r) T, M by the CRBA of the full chain (its WORLD variant: the same M,
+        fewer operations on a long chain)."""
+        return self._Tt @ pin.crba(self._model, self._data, self._T @ np.asarray(q, float), WORLD) @ self._T
+
+    def bias(self, q, v) -> np.ndarray:
+        """h_r = T^T C(T r, T r-dot) + K_r r + D_r r-dot (C by RNEA; eq. 4.65 in reduced coordinates)."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        C = pin.nonLinearEffects(self._model, self._data, self._T @ q, self._T @ v)
+        return self._Tt @ C + self._Kr * q + self._Dr * v
+
+    def spring_force(self, q, v) -> np.ndarray:
+        return -(self._Kr * np.asarray(q, float) + self._Dr * np.asarray(v, float))
+
+    def elastic_energy(self, q) -> float:
+        """1/2 r^T K_r r (eq. 4.61 for the modal stiffness)."""
+        q = np.asarray(q, float)
+        return float(0.5 * np.sum(self._Kr * q * q))
+
+    def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """(M_r, h_r) from one CRBA and one RNEA."""
+        return self.mass_matrix(q), self.bias(q, v)
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """r-ddot = M_r^-1 (tau - h_r), by Cholesky."""
+        M, h = self.dynamics(q, v)
+        _, a, info = dposv(M, np.asarray(tau, float) - h)
+        if info != 0:
+            raise np.linalg.LinAlgError("the reduced mass matrix is not positive definite")
+        return a
+
+    def actuated_inverse_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
+        """u = M~ qdd_r + C~ of eqs. (4.24)-(4.25) (with the springs in C~: (4.73)-(4.75))."""
+        M_t, C_t = reduced_dynamics(*self.dynamics(q, v), list(actuated))
+        return M_t @ np.asarray(qdd_r, float) + C_t
+
+    def forward_dynamics_many(self, Q, V, TAU, out=None, springs: bool = True) -> np.ndarray:
+        """`forward_dynamics` row by row (Pinocchio's parallel ABA cannot take the map T)."""
+        out = np.empty((len(Q), self.nv)) if out is None else out
+        for i, (q, v, tau) in enumerate(zip(Q, V, TAU)):
+            if not springs:
+                tau = tau - self.spring_force(q, v)  # cancel the springs that forward_dynamics adds
+            out[i] = self.forward_dynamics(q, v, tau)
+        return out
+
+    def actuated_inverse_dynamics_many(self, Q, V, actuated: tuple[int, ...], QDD_r) -> np.ndarray:
+        return np.array([self.actuated_inverse_dynamics(q, v, actuated, a) for q, v, a in zip(Q, V, QDD_r)])
+
+    def forward_dynamics_derivatives(self, q, v, tau):
+        """(r-ddot, d r-ddot/d r, d r-ddot/d r-dot, M_r^-1) at fixed tau. From M_r a + h_r = tau,
+        d a/d r = -M_r^-1 (T^T dID/dq T + K_r) and d a/d r-dot = -M_r^-1 (T^T dID/dv T + D_r), the
+        full chain's inverse-dynamics derivatives at (T r, T r-dot, T a) by Pinocchio's
+        `computeRNEADerivatives` (T is constant: no term from it)."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        M, h = self.dynamics(q, v)
+        factor = cho_factor(M)
+        a = cho_solve(factor, np.asarray(tau, float) - h)
+        T, Tt = self._T, self._Tt
+        dq, dv, _ = pin.computeRNEADerivatives(self._model, self._data, T @ q, T @ v, T @ a)
+        da_dq = -cho_solve(factor, Tt @ dq @ T + np.diag(self._Kr))
+        da_dv = -cho_solve(factor, Tt @ dv @ T + np.diag(self._Dr))
+        return a, da_dq, da_dv, cho_solve(factor, np.eye(self.nv))
+
+    def kinetic_energy(self, q, v) -> float:
+        return super().kinetic_energy(self.full(q), self.full(v))
+
+    def momentum(self, q, v):
+        return super().momentum(self.full(q), self.full(v))
+
+    def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float):
+        """v+ and the impulse lambda of M_r (v+ - v-) = J^T lambda, J v+ = -e J v- (J in reduced
+        coordinates, `frame_jacobian`), the KKT system solved in numpy (Pinocchio's impulseDynamics
+        cannot take the map T); the impulse's sign is Pinocchio's."""
+        M = self.mass_matrix(q)
+        J = np.atleast_2d(np.asarray(constraint_jacobian, float))
+        v = np.asarray(v, float)
+        k = len(J)
+        kkt = np.block([[M, -J.T], [J, np.zeros((k, k))]])
+        solution = np.linalg.solve(kkt, np.concatenate([M @ v, -restitution * (J @ v)]))
+        return solution[: self.nv], solution[self.nv:]
+
+    def generalized_jacobian(self, q, frame: int, base: slice, rows=(0, 1, 2, 3, 4, 5)) -> np.ndarray:
+        raise NotImplementedError("the generalized Jacobian of a VMS with flexible links is not implemented")
+
+    # --- kinematics -----------------------------------------------------------------------------
+
+    def frame_placement(self, frame: int, q):
+        return super().frame_placement(frame, self.full(q))
+
+    def frame_jacobian(self, frame: int, q, rows=(0, 1, 5)) -> np.ndarray:
+        return super().frame_jacobian(frame, self.full(q), rows) @ self._T
+
+    def frame_velocity(self, frame: int, q, v) -> np.ndarray:
+        return super().frame_velocity(frame, self.full(q), self.full(v))
+
+    def frame_drift(self, frame: int, q, v) -> np.ndarray:
+        return super().frame_drift(frame, self.full(q), self.full(v))
+
+    def frame_jacobian_rate(self, frame: int, q, v, rows=(0, 1, 5)) -> np.ndarray:
+        return super().frame_jacobian_rate(frame, self.full(q), self.full(v), rows) @ self._T
+
+
+class ReducedVMS(Reduced, PlanarVMS):
+    """The planar VMS in reduced coordinates (flexible links with the full coupling)."""
+
+    def __init__(self, built):
+        PlanarVMS.__init__(self, built)
+        self._reduce(built.reduction, built.springs)
+
+
+class ReducedSystem(Reduced, System):
+    """VMS (reduced) and satellite side by side: the impact's model."""
+
+    def __init__(self, vms: ReducedVMS, satellite):
+        System.__init__(self, vms, satellite)
+        self._reduce(vms.reduction, vms.built.springs)
+
+
+def captured_multibody(vms, satellite, p0, psi0, capture: str) -> tuple[Multibody, int]:
+    """The post-capture tree (`models.captured_tree`) as a `Multibody` in the VMS's coordinates:
+    reduced if the VMS is, with its springs' derivatives if it has springs; and the id of its
+    satellite frame."""
+    from .derivatives import ElasticMultibody
+    from .models import captured_tree
+
+    p0 = vms.full(p0) if isinstance(vms, Reduced) else np.asarray(p0, float)
+    model, frame = captured_tree(vms.built, satellite.built, p0, np.asarray(psi0, float), capture)
+    if isinstance(vms, Reduced):
+        return Reduced(model, vms.reduction, vms.built.springs), frame
+    return (ElasticMultibody if vms.has_springs else Multibody)(model, vms.built.springs), frame
+
+
+def system_for(vms, satellite) -> System:
+    """The VMS and satellite side by side (`engine.System`), reduced if the VMS is."""
+    return ReducedSystem(vms, satellite) if isinstance(vms, Reduced) else System(vms, satellite)
