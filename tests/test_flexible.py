@@ -1,5 +1,6 @@
-"""Flexible links in motion (§4.2.1, §4.3): the assumed-modes VMS built on Pinocchio, conservation
-over 100 s, the rigid limit EI -> infinity, control with the elastic coordinates free."""
+"""Flexible links in motion (§4.2.1, §4.3): the assumed-modes VMS (a segments chain constrained to the
+clamped-mass modes), conservation over 60 s, the rigid limit EI -> infinity, control with the
+elastic coordinates free, the captured system's frequencies against the simulated motion's."""
 
 from __future__ import annotations
 
@@ -30,6 +31,24 @@ def with_rigidity(sc, EI):
     return vmscap.Scenario.from_spec(replace(sc.spec, flexible=replace(sc.spec.flexible, flexural_rigidity=(EI,))))
 
 
+def flexible(sc, **changes):
+    """The scenario with [flexible] settings changed."""
+    return vmscap.Scenario.from_spec(replace(sc.spec, flexible=replace(sc.spec.flexible, **changes)))
+
+
+def energy_and_momenta(body, Q, V):
+    """Kinetic + elastic energy (N,), linear and angular momentum (N, 3) along a motion."""
+    energy = np.array([body.kinetic_energy(q, v) + body.elastic_energy(q) for q, v in zip(Q, V)])
+    momenta = [body.momentum(q, v) for q, v in zip(Q, V)]
+    return energy, np.array([m[0] for m in momenta]), np.array([m[1] for m in momenta])
+
+
+def relative_spread(x) -> float:
+    """Largest peak-to-peak change of a conserved quantity's components, relative to its size."""
+    x = np.atleast_2d(np.asarray(x).T).T
+    return float(np.ptp(x, axis=0).max() / np.abs(x).max())
+
+
 def test_elastic_coordinates_and_springs_are_the_modes(flex):
     """w_i = W_i(l) Q_i at each link's tip; the spring K_ii / W_i(l)^2 makes 1/2 k w^2 = (4.61)."""
     from vmscap.modes import link_beams, modes
@@ -49,19 +68,20 @@ def test_elastic_coordinates_and_springs_are_the_modes(flex):
     assert np.allclose(M[np.ix_(rigid_rows, rigid_rows)], rigid.mass_matrix(flex.p0[rigid_rows]), rtol=1e-12, atol=1e-9)
 
 
-@pytest.mark.parametrize("capture", ["weld", "hinge"])
-def test_free_flexible_motion_conserves_energy_and_momentum_over_100_s(flex, capture):
-    sc = flex.with_simulation(duration=100.0, rtol=1e-10, atol=1e-12)
-    hit, dyn, _, t, Q, V = sc.run(capture=capture, control=False)
-    energy = np.array([dyn.tree.kinetic_energy(q, v) + dyn.tree.elastic_energy(q) for q, v in zip(Q, V)])
+@pytest.mark.parametrize("sim, modes, capture, duration", [(1, 1, "weld", 60.0), (2, 2, "hinge", 5.0),
+                                                         (1, 3, "hinge", 2.0), (2, 4, "weld", 1.0)])
+def test_free_flexible_motion_conserves_energy_and_momentum(sim, modes, capture, duration):
+    """Free and undamped, the assumed modes (any number) keep kinetic + elastic energy (4.61) to 1e-8
+    and momentum to 1e-10 (60 s for one mode; the higher modes' faster vibration: shorter windows
+    here, 60 s each in scripts/flexible_study.py)."""
+    sc = flexible(vmscap.Scenario.load(SCENARIOS / f"thesis_sim{sim}_flexible.toml"), modes=modes)
+    hit, dyn, _, t, Q, V = sc.with_simulation(duration=duration).run(capture=capture, control=False)
+    energy, linear, angular = energy_and_momenta(dyn.tree, Q, V)
     elastic = np.array([dyn.tree.elastic_energy(q) for q in Q])
-    assert elastic.max() > 1e-3 * energy[0]  # the links do vibrate
-    assert np.ptp(energy) <= 1e-8 * energy[0]
-    momenta = [dyn.tree.momentum(q, v) for q, v in zip(Q, V)]
-    for part in (0, 1):
-        m = np.array([mm[part] for mm in momenta])
-        assert np.ptp(m, axis=0).max() <= 1e-8 * np.abs(m[0]).max()
-    assert np.allclose(momenta[0][0], hit.linear_momentum.after, rtol=1e-10, atol=1e-9)
+    assert elastic.max() > 1e-4 * energy[0]  # the links do vibrate
+    assert relative_spread(energy) <= 1e-8
+    assert relative_spread(linear) <= 1e-10 and relative_spread(angular) <= 1e-10
+    assert np.allclose(linear[0], hit.linear_momentum.after, rtol=1e-12, atol=1e-9)
 
 
 def test_stiff_links_follow_the_rigid_model(flex):
@@ -97,6 +117,8 @@ def test_controlled_flexible_arm_holds_the_joints_while_the_links_ring_at_the_li
     # the impact's rates, whatever the links do
     expected = np.column_stack([error_response(0.0, rate, 1.0, 2.0, t) for rate in hit.vms_velocity[r]])
     assert np.abs(error - expected).max() < 1e-9 * np.abs(expected).max()
+    _, linear, angular = energy_and_momenta(dyn.tree, Q, V)  # the joint torques are internal
+    assert relative_spread(linear) <= 1e-10 and relative_spread(angular) <= 1e-10
     w = Q[:, names.index("w1_1")]
     assert np.ptp(w) > 1e-3
     # dominant frequency, by the peak of a windowed spectrum refined by a parabola through it
@@ -119,10 +141,49 @@ def test_controlled_flexible_arm_holds_the_joints_while_the_links_ring_at_the_li
     assert np.min(np.abs(frequencies[frequencies > 1e-3] - omega)) < 5e-3 * omega
 
 
+def test_captured_elastic_frequencies_are_the_simulated_motion_s(flex):
+    """The captured system linearised about the capture configuration (eigenvalues of M_r^-1 K_r):
+    joints free against the free motion's spectrum (2 s: the arm swings slowly meanwhile), q1, q2
+    held against the spectrum once computed torque has brought them back (10-30 s); every strong
+    peak within 1 % of a linearised frequency, and the strongest of each within 1e-3."""
+    from vmscap.elastic import dominant_frequencies, elastic_frequencies
+
+    control = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, flex.spec.path)
+    for sc, run, window, held in ((flexible(flex, modes=2), False, (0.0, 2.0), ()),
+                                  (flex, control, (10.0, 30.0), ("q1", "q2"))):
+        hit, dyn, _, t, Q, V = sc.with_simulation(duration=window[1], output_step=1e-3).run(capture="weld", control=run)
+        linear = elastic_frequencies(dyn.tree, dyn.initial_state(hit)[0], held=held)
+        elastic = [i for i, n in enumerate(dyn.coordinate_names) if n in sc.vms.built.elastic]
+        k = t >= window[0]
+        peaks = dominant_frequencies(t[k], Q[k][:, elastic], count=len(linear), floor=1e-2)
+        assert len(peaks) >= 2
+        errors = [np.min(np.abs(linear - w)) / w for w in peaks]
+        assert max(errors) < 1e-2 and errors[0] < 1e-3
+
+
+def test_more_modes_converge_to_the_segments_chain_s_frequencies(flex):
+    """The full-coupling model's captured frequencies (joints free, then held) approach the segments
+    chain's of the same pieces (N = 20) from above as modes are added (Rayleigh-Ritz: the modes'
+    span grows inside the chain's)."""
+    from vmscap.elastic import elastic_frequencies
+
+    def lowest(sc, held=()):
+        dyn = sc.captured("weld")
+        return elastic_frequencies(dyn.tree, dyn.initial_state(sc.impact("weld"))[0], held=held)[:2]
+
+    for held in ((), ("q1", "q2")):
+        chain = lowest(flexible(flex, model="segments", segments=20), held)
+        errors = np.array([lowest(flexible(flex, modes=n), held) / chain - 1 for n in (1, 2, 3, 4)])
+        assert np.all(errors > -1e-9) and np.all(np.diff(errors, axis=0) <= 1e-9)
+        assert errors[-1].max() < 2e-3
+
+
 def test_simulate_and_modes_commands_on_a_flexible_scenario(tmp_path, capsys):
     assert main(["simulate", str(FLEX), "--json", "--duration", "2"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert len(out["final_vms_position"]) == 7
+    assert out["coordinates"] == ["x_b", "y_b", "theta0", "q1", "w1_1", "q2", "w2_1"]
+    assert out["elastic_coordinates"] == ["w1_1", "w2_1"]
     assert main(["modes", str(FLEX), "--urdf", str(tmp_path / "flex.urdf"), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["elastic_coordinates"] == ["w1_1", "w2_1"]
@@ -130,6 +191,32 @@ def test_simulate_and_modes_commands_on_a_flexible_scenario(tmp_path, capsys):
     root = ET.fromstring(text)  # a plain URDF: any parser reads it, Pinocchio builds it
     assert root.tag == "robot" and len(root.findall(".//spring")) == 2
     assert pin.buildModelFromXML(text, mimic=True).nv == 7  # the modal joints, the chain mimicking them
+
+
+def test_modes_option_is_the_files_modes(tmp_path, capsys):
+    """`vmscap modes --modes 3` and [flexible] modes = 3 are the same model: coordinates, URDF, frequencies."""
+    assert main(["modes", str(FLEX), "--modes", "3", "--json", "--urdf", str(tmp_path / "a.urdf")]) == 0
+    by_option = json.loads(capsys.readouterr().out)
+    text = FLEX.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace("modes = 1  ", "modes = 3  ")
+    path = tmp_path / "three.toml"
+    path.write_text(text)
+    assert main(["modes", str(path), "--json", "--urdf", str(tmp_path / "b.urdf")]) == 0
+    by_file = json.loads(capsys.readouterr().out)
+    assert by_option["elastic_coordinates"] == by_file["elastic_coordinates"] == [
+        "w1_1", "w1_2", "w1_3", "w2_1", "w2_2", "w2_3"]
+    assert by_option["captured_frequencies"] == by_file["captured_frequencies"]
+    assert (tmp_path / "a.urdf").read_text() == (tmp_path / "b.urdf").read_text()
+    assert main(["simulate", str(path), "--json", "--duration", "0.2"]) == 0
+    assert json.loads(capsys.readouterr().out)["elastic_coordinates"] == by_file["elastic_coordinates"]
+
+
+def test_tip_lumped_model_refuses_modes_heavier_than_the_link(tmp_path, capsys):
+    text = FLEX.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace(
+        'model = "assumed-modes"', 'model = "tip-lumped"').replace("modes = 1  ", "modes = 3  ")
+    path = tmp_path / "lumped.toml"
+    path.write_text(text)
+    code = main(["simulate", str(path)])
+    assert_one_line_error(code, *capsys.readouterr(), ["'link1' is lighter (300 kg)", 'model = "assumed-modes"'])
 
 
 def test_bad_flexible_scenario_in_simulate(tmp_path, capsys):

@@ -356,7 +356,9 @@ def cmd_simulate(args) -> int:
     if args.replay is not None:
         written.append(str(first.replay(args.replay, sc.system, title=_title(sc, first))))
     if args.json:
-        result = {"capture": first.capture, **_run_summary(first), "impact": first.impact.to_dict()}
+        result = {"capture": first.capture, "coordinates": list(first.coordinate_names),
+                  "elastic_coordinates": list(sc.vms.built.elastic), **_run_summary(first),
+                  "impact": first.impact.to_dict()}
         if controlled:
             c = sc.spec.control
             result["control"] = {"actuated": list(c.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
@@ -532,9 +534,13 @@ def cmd_modes(args) -> int:
     if sc.spec.flexible is None:
         raise UserError(f"{args.scenario}: no [flexible] table: give the links' flexural_rigidity and linear_density")
     flexible = sc.spec.flexible
-    if args.modes is not None:
+    if args.modes is not None:  # the same model as flexible.modes = N in the file
+        from dataclasses import replace
+
         overrides = {**flexible.__dict__, "modes": args.modes}
         flexible = parse_flexible(overrides, sc.spec.path, {"modes": "--modes"})
+        sc = Scenario.from_spec(replace(sc.spec, flexible=flexible))
+    from .elastic import elastic_frequencies
     from .engine import PlanarVMS
     from .models import build_vms
 
@@ -552,12 +558,24 @@ def cmd_modes(args) -> int:
         from .safeio import atomic_write
 
         written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text)))
+    # the captured system linearised about the capture configuration: its elastic frequencies
+    tree = sc.captured().tree
+    q0 = np.zeros(tree.nv)
+    q0[: sc.vms.nv] = sc.p0
+    arm = [n for n in rigid.coordinate_names[3:]]
+    captured = {"capture": sc.spec.simulation.capture, "joints_free": elastic_frequencies(tree, q0).tolist(),
+                "joints_held": elastic_frequencies(tree, q0, held=arm).tolist()}
     if args.json:
         print(json.dumps({"links": links, "modes": flexible.modes, "model": flexible.model,
-                          "elastic_coordinates": list(sc.vms.built.elastic), "files": written}))
+                          "coordinates": list(sc.vms.coordinate_names), "elastic_coordinates": list(sc.vms.built.elastic),
+                          "captured_frequencies": captured, "files": written}))
         return 0
     for path in written:
         print(f"wrote {path}")
+    print(f"model {flexible.model}: coordinates {', '.join(sc.vms.coordinate_names)}")
+    for key, label in (("joints_free", "joints free"), ("joints_held", f"{', '.join(arm)} held")):
+        print(f"captured ({captured['capture']}), {label}: elastic frequencies "
+              + ", ".join(f"{w:.6g}" for w in captured[key]) + " rad/s")
     for link in links:
         print(f"link {link['link']}: l = {link['length']:g} m, tip mass {link['tip_mass']:g} kg, tip inertia "
               f"{link['tip_inertia']:.6g} kg m^2 (M = {link['M']:.4g}, J = {link['J']:.4g})")
