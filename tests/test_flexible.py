@@ -255,3 +255,11 @@ def test_segments_vms_keeps_the_rigid_mass_and_momentum(flex):
     _, dyn, _, t, Q, V = sc.with_simulation(duration=0.5, output_step=0.005).run(capture="weld", control=False)
     energy = np.array([dyn.tree.kinetic_energy(q, v) + dyn.tree.elastic_energy(q) for q, v in zip(Q, V)])
     assert np.ptp(energy) <= 1e-8 * energy[0]
+
+
+def test_replay_draws_the_chain_of_an_assumed_modes_trajectory(flex, tmp_path):
+    """replay shows an assumed-modes trajectory: its reduced coordinates mapped to the chain that
+    Pinocchio's model (and the meshcat scene) has."""
+    traj = flex.with_simulation(duration=0.2).simulate(control=False)
+    path = traj.replay(tmp_path / "flex.html", flex.system)
+    assert path.stat().st_size > 500_000  # the scene: every piece's cylinder, the animation

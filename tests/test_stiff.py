@@ -48,7 +48,7 @@ def test_auto_takes_the_implicit_method_only_for_decaying_fast_modes():
         q0, v0 = dyn.initial_state(sc.impact("weld"))
         s = stiff.stiffness(dyn, None, 0.0, q0, v0)
         assert s.fastest > 1e4  # the chain's N^2 band
-        assert stiff.choose(s, 10.0, 200_000) == expected
+        assert stiff.choose(s, 10.0) == expected
     rigid = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
     assert not stiff.has_springs(rigid.captured("weld"))
 

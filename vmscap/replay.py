@@ -99,10 +99,12 @@ def _scene(vis, system, motion: Motion):
     vis["impact"].set_transform(tf.translation_matrix(contact))
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
+    # the Pinocchio model's configurations: a reduced system's (assumed-modes links) mapped to its chain
+    shown = system.full(q) if hasattr(system, "full") else q
     if not motion.planar:  # a 3D scene: centred on the grasp, seen from the side and above
         vis.set_transform(tf.translation_matrix(-contact))
         vis["/Cameras/default/rotated/<object>"].set_property("position", [2.5, 1.5, 2.5])
-        return viz, q
+        return viz, shown
     # Look down on the plane of motion from above its centre.
     lo, hi = ee.min(axis=0), ee.max(axis=0)
     base = q[0, :2]
@@ -111,7 +113,7 @@ def _scene(vis, system, motion: Motion):
     # meshcat's camera orbits the world origin: move the scene so that its centre sits there.
     vis.set_transform(tf.translation_matrix([-centre[0], -centre[1], 0.0]))
     vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 1.3 * span, 0.001 * span])
-    return viz, q
+    return viz, shown
 
 
 def _animate(vis, system, traj, max_frames: int) -> None:

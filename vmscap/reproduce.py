@@ -252,29 +252,40 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
 
 
 def _flexible_figures(out_dir: Path, add, fig) -> None:
-    """Figs 4.8-4.13: the assumed-modes VMS (Table 4.4, one mode per link) after a weld capture,
-    free and with q1, q2 controlled; the elastic coordinates over a 60 s window (Figs 4.10, 4.13)."""
+    """Figs 4.8-4.13: the assumed-modes VMS with the beam's distributed coupling (Table 4.4, the
+    scenario files' one mode per link) after a weld capture, free and with q1, q2 controlled; over a
+    60 s window (Figs 4.10, 4.13) the links' tip deflections beside the thesis's tip-lumped model's."""
+    from dataclasses import replace
+
+    import numpy as np
+
     from .config import parse_control
+    from .elastic import tip_deflections
     from .models import models_dir
     from .scenario import Scenario
 
     flex = {n: Scenario.load(models_dir() / "scenarios" / f"thesis_sim{n}_flexible.toml") for n in (1, 2)}
+    lumped = Scenario.from_spec(replace(flex[1].spec, flexible=replace(flex[1].spec.flexible, model="tip-lumped")))
     arm = parse_control({"actuated": ["q1", "q2"], "kp": 1.0, "damping_ratio": 1.0}, flex[1].spec.path)
     for control, numbers, how in ((False, ("4.8", "4.9", "4.10"), "no control"),
                                   (arm, ("4.11", "4.12", "4.13"), "q1, q2 controlled")):
+        kind = "free" if control is False else "control"
         for n in (1, 2):
             traj = flex[n].simulate(control=control)
-            add(numbers[n - 1], f"flexible_{'free' if control is False else 'control'}_sim{n}.png",
+            add(numbers[n - 1], f"flexible_{kind}_sim{n}.png",
                 f"flexible links, coordinates after the capture, {how}, Simulation {n}",
-                fig.plot_coordinates(traj, out_dir / f"flexible_{'free' if control is False else 'control'}_sim{n}.png",
+                fig.plot_coordinates(traj, out_dir / f"flexible_{kind}_sim{n}.png",
                                      [f"Simulation {n}, {how}"], title=f"Flexible links, {how}, Simulation {n}"))
-        long = flex[1].simulate(control=control, duration=60.0)
-        names = [k for k in long.coordinate_names if k in flex[1].vms.built.elastic]
-        panels = {name: {name: long.p[:, long.coordinate_names.index(name)]} for name in names}
-        name = f"flexible_window_{'free' if control is False else 'control'}_sim1.png"
-        add(numbers[2], name, f"elastic coordinates over 60 s, {how}, Simulation 1",
-            fig.plot_curves(long.t, panels, out_dir / name, "tip deflection [m]",
-                            f"Elastic coordinates, {how}, Simulation 1 (60 s)"))
+        panels = {"link 1": {}, "link 2": {}}
+        for label, sc in (("distributed coupling", flex[1]), ("tip-lumped (the thesis's)", lumped)):
+            _, dyn, _, t, Q, _ = sc.with_simulation(duration=60.0).run(control=control)
+            tips = np.array([tip_deflections(dyn.tree, q) for q in Q])
+            panels["link 1"][label], panels["link 2"][label] = tips[:, 0], tips[:, 1]
+        name = f"flexible_window_{kind}_sim1.png"
+        add(numbers[2], name, f"tip deflections over 60 s, {how}, Simulation 1, against the tip-lumped model",
+            fig.plot_curves(t, panels, out_dir / name, "tip deflection [m]",
+                            f"Tip deflections, {how}, Simulation 1 (60 s)",
+                            styles={label: {"lw": 0.5} for label in panels["link 1"]}))
 
 
 #: Progress ticks of `figures`: one per figure (31) and one per configuration swept for Figs 6.4-6.12.

@@ -22,9 +22,9 @@ from .trajectory import Trajectory
 TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 #: Right-hand sides one integration may evaluate, at least, and per simulated second: a smooth 10 s
-#: rigid capture needs a few hundred, flexible links vibrating at ~80 rad/s a few thousand a
-#: second; far more means the motion runs away (an unstable closed loop, a satellite whirling
-#: ever faster).
+#: rigid capture needs a few hundred; flexible links need ~40 per radian of their fastest mode
+#: (`evaluation_budget`); far more means the motion runs away (an unstable closed loop, a satellite
+#: whirling ever faster).
 MAX_EVALUATIONS = 200_000
 MAX_EVALUATIONS_PER_SECOND = 20_000
 
@@ -32,9 +32,9 @@ MAX_EVALUATIONS_PER_SECOND = 20_000
 def evaluation_budget(duration: float, fastest: float = 0.0) -> int:
     """Right-hand sides an integration may evaluate over `duration` seconds of a model whose fastest
     linearised mode has `fastest` rad/s (flexible links; 0 if unknown)."""
-    from .stiff import EVALUATIONS_PER_RADIAN, MAX_EVALUATIONS as CEILING
+    from .stiff import EVALUATIONS_PER_RADIAN
 
-    by_mode = min(EVALUATIONS_PER_RADIAN * fastest * duration, CEILING)
+    by_mode = 1.5 * EVALUATIONS_PER_RADIAN * fastest * duration  # what DOP853 takes, with a margin
     return int(max(MAX_EVALUATIONS, MAX_EVALUATIONS_PER_SECOND * duration, by_mode))
 
 
@@ -66,7 +66,7 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
     if rate is None and (integrator not in ("dop853", "auto") or stiff.has_springs(dynamics)):
         spectrum = stiff.stiffness(dynamics, torque, times[0], q0, v0)
     budget = evaluation_budget(duration, 0.0 if spectrum is None else spectrum.fastest)
-    method = stiff.choose(spectrum, duration, budget) if integrator == "auto" else integrator
+    method = stiff.choose(spectrum, duration) if integrator == "auto" else integrator
     if method != "dop853" and rate is not None:
         raise ValueError("the implicit integrators take planar models only (q-dot = v)")
     if method == "dop853" and stiff.explicit_evaluations(spectrum, duration) > stiff.MAX_EVALUATIONS:

@@ -34,10 +34,12 @@ INTEGRATORS = ("auto", "dop853", "radau", "bdf")
 #: Damping ratio of the fastest modes above which they count as decaying (an implicit method pays).
 DAMPED = 0.05
 #: Right-hand sides per radian of the fastest mode that DOP853 takes at tight tolerances when that
-#: mode is excited (measured: ~40 at rtol 1e-10 on the assumed-modes links).
-EVALUATIONS_PER_RADIAN = 60
+#: mode is excited (measured: 38-40 at rtol 1e-10 on the assumed-modes links and the segments chain).
+EVALUATIONS_PER_RADIAN = 40
 #: Beyond this many right-hand sides an integration is not worth starting (~10 min here).
 MAX_EVALUATIONS = 20_000_000
+#: An explicit integration this cheap is taken whatever the model.
+CHEAP = 200_000
 
 
 class Stiffness(NamedTuple):
@@ -112,9 +114,10 @@ def explicit_evaluations(stiff: Stiffness | None, duration: float) -> float:
     return 0.0 if stiff is None else EVALUATIONS_PER_RADIAN * stiff.fastest * duration
 
 
-def choose(stiff: Stiffness | None, duration: float, budget: int) -> str:
-    """`auto`: DOP853 unless the explicit steps would be bounded by fast motions that decay."""
-    if stiff is None or explicit_evaluations(stiff, duration) <= budget or not stiff.damped:
+def choose(stiff: Stiffness | None, duration: float) -> str:
+    """`auto`: DOP853 unless its steps would be bounded by fast motions that decay (and it would
+    need more than CHEAP right-hand sides)."""
+    if stiff is None or explicit_evaluations(stiff, duration) <= CHEAP or not stiff.damped:
         return "dop853"
     return "radau"
 
