@@ -2,6 +2,7 @@
 
     python scripts/flexible_study.py --part convergence    # Sim 1, free, t = 10 s: ~25 min (the chains)
     python scripts/flexible_study.py --part conservation   # modes 1-4 x Sim 1, 2 x free, q1, q2 held: 60 s each, ~1 h
+    python scripts/flexible_study.py --part conservation --modes 3 4
     python scripts/flexible_study.py --part stiff          # damped segments chains, 60 s, implicit: ~1 min
     python scripts/flexible_study.py --part all --out study/
 
@@ -204,10 +205,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=(*PARTS, "all"), default="all")
     parser.add_argument("--out", type=Path, help="write <part>.md and <part>.json here")
+    parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3, 4], help="modes of the conservation part")
     args = parser.parse_args()
     for name in PARTS if args.part == "all" else (args.part,):
         compute, markdown = PARTS[name]
-        result = compute()
+        result = compute(modes=args.modes) if name == "conservation" else compute()
         text = markdown(result)
         print(text)
         if args.out is not None:

@@ -25,7 +25,7 @@ import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dposv
 
-from .control import reduced_dynamics
+from .control import Partition
 from .engine import Multibody, PlanarVMS, System
 
 WORLD = pin.Convention.WORLD
@@ -87,6 +87,8 @@ class Reduced(Multibody):
                 i = reduction.names.index(name)
                 self._Kr[i], self._Dr[i] = k, d
         self.has_springs = bool(np.any(self._Kr) or np.any(self._Dr))
+        self._last = None  # (q, v, M_r, h_r) of the last state asked
+        self._partitions: dict = {}  # actuated set -> control.Partition
 
     # --- the map --------------------------------------------------------------------------------
 
@@ -128,8 +130,15 @@ class Reduced(Multibody):
         return float(0.5 * np.sum(self._Kr * q * q))
 
     def dynamics(self, q, v) -> tuple[np.ndarray, np.ndarray]:
-        """(M_r, h_r) from one CRBA and one RNEA."""
-        return self.mass_matrix(q), self.bias(q, v)
+        """(M_r, h_r) from one CRBA and one RNEA; the last state's kept, since a controlled right-hand
+        side asks twice at one state (the control law's inverse dynamics, then the forward dynamics)."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        last = self._last
+        if last is not None and np.array_equal(last[0], q) and np.array_equal(last[1], v):
+            return last[2], last[3]
+        M, h = self.mass_matrix(q), self.bias(q, v)
+        self._last = (q.copy(), v.copy(), M, h)
+        return M, h
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """r-ddot = M_r^-1 (tau - h_r), by Cholesky."""
@@ -141,7 +150,10 @@ class Reduced(Multibody):
 
     def actuated_inverse_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
         """u = M~ qdd_r + C~ of eqs. (4.24)-(4.25) (with the springs in C~: (4.73)-(4.75))."""
-        M_t, C_t = reduced_dynamics(*self.dynamics(q, v), list(actuated))
+        partition = self._partitions.get(actuated)
+        if partition is None:
+            partition = self._partitions[actuated] = Partition(self.nv, actuated)
+        M_t, C_t = partition.reduce(*self.dynamics(q, v))
         return M_t @ np.asarray(qdd_r, float) + C_t
 
     def forward_dynamics_many(self, Q, V, TAU, out=None, springs: bool = True) -> np.ndarray:
