@@ -118,6 +118,21 @@ def matched(peaks, linear):
              float(np.min(np.abs(linear - w)) / w)) for w in peaks]
 
 
+def describe(peak: float, linear) -> str:
+    """A peak as its distance to the nearest linearised frequency, or, beyond 1 %, as the
+    combination tone (2 w_i, w_i + w_j, |w_i - w_j|) of the large vibration's nonlinearity it is."""
+    linear = np.asarray(linear)
+    error = np.min(np.abs(linear - peak)) / peak
+    if error <= 1e-2:
+        return f"{peak:.2f} ({100 * error:.2f} %)"
+    tones = {(f"2 × {linear[i]:.2f}" if i == j else f"{linear[i]:.2f} + {linear[j]:.2f}"): linear[i] + linear[j]
+             for i in range(len(linear)) for j in range(i, len(linear))}
+    tones.update({f"{linear[j]:.2f} - {linear[i]:.2f}": linear[j] - linear[i]
+                  for i in range(len(linear)) for j in range(i + 1, len(linear))})
+    name, tone = min(tones.items(), key=lambda item: abs(item[1] - peak))
+    return f"{peak:.2f} (= {name}, {100 * abs(tone - peak) / peak:.2f} %)"
+
+
 def conservation(modes=(1, 2, 3, 4), sims=(1, 2), duration: float = 60.0) -> dict:
     """60 s of each: kinetic + elastic energy (free), momenta (free and q1, q2 held); the spectra of the
     elastic coordinates (free: the first 2 s, the arm swinging slowly; held: from 10 s, once the
@@ -150,13 +165,13 @@ def conservation(modes=(1, 2, 3, 4), sims=(1, 2), duration: float = 60.0) -> dic
 def conservation_markdown(result) -> str:
     out = [f"{result['duration']:g} s after a weld capture, rtol 1e-10, atol 1e-12; spreads are peak-to-peak over the "
            "run relative to the largest value; frequencies in rad/s, the spectrum's peaks (≥ 1 % of the strongest) "
-           "with the relative distance to the nearest linearised frequency.", "",
+           "with the relative distance to the nearest linearised frequency (or the combination tone they are).", "",
            "| modes | Sim | motion | energy | linear momentum | angular momentum | wall (s) | linearised | spectrum's peaks |",
            "| ---: | ---: | --- | ---: | ---: | ---: | ---: | --- | --- |"]
     for r in result["rows"]:
         energy = "—" if r["energy_spread"] is None else f"{r['energy_spread']:.1e}"
         lin = ", ".join(f"{w:.2f}" for w in r["linearised"])
-        peaks = ", ".join(f"{w:.2f} ({100 * e:.2f} %)" for w, _, e in sorted(r["peaks"]))
+        peaks = ", ".join(describe(w, r["linearised"]) for w, _, _ in sorted(r["peaks"]))
         out.append(f"| {r['modes']} | {r['sim']} | {r['motion']} | {energy} | {r['linear_momentum_spread']:.1e} | "
                    f"{r['angular_momentum_spread']:.1e} | {r['wall_s']:.0f} | {lin} | {peaks} |")
     return "\n".join(out)

@@ -88,10 +88,11 @@ def test_modes_command_json(capsys):
     ("linear_density = 53.67", ["flexible.linear_density = 0.0", "expected a number > 0"]),
     ("modes = 1  ", ["flexible.modes = 0", "expected an integer >= 1"]),
     ("segments = 20", ["flexible.segments = 1", "expected an integer >= 2"]),
+    ("modes = 1  ", ["flexible.segments = 20", "at least 4 pieces per mode", ">= 24"]),
 ])
 def test_bad_flexible_input(tmp_path, capsys, line, words):
     bad = {"flexural_rigidity = 1.14e7": "flexural_rigidity = -1.0", "linear_density = 53.67": "linear_density = 0.0",
-           "modes = 1  ": "modes = 0  ", "segments = 20": "segments = 1"}[line]
+           "modes = 1  ": "modes = 0  " if "modes" in words[0] else "modes = 6  ", "segments = 20": "segments = 1"}[line]
     text = FLEX.read_text().replace('"../', f'"{SCENARIOS.parent}/')
     assert line in text
     path = tmp_path / "flex.toml"

@@ -74,9 +74,9 @@ class ControlSpec:
 class FlexibleSpec:
     """Euler-Bernoulli links (thesis §4.2): EI and rho per link (one value serves both)."""
 
-    model: str = "assumed-modes"  # or "tip-lumped", "segments"
+    model: str = "assumed-modes"  # or "tip-lumped", "segments" (`vmscap.flexible`)
     modes: int = 1
-    segments: int = 20
+    segments: int = 20  # pieces per link: the segments model's, and the chain the assumed modes constrain
     flexural_rigidity: tuple[float, ...] = (1.14e7,)  # EI, N m^2 (Table 4.4)
     linear_density: tuple[float, ...] = (53.67,)  # rho, kg/m (Table 4.4)
     damping_ratio: float = 0.0
@@ -235,6 +235,8 @@ _SECTIONS = {
     "flexible": {"model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio"},
 }
 FLEXIBLE_MODELS = ("assumed-modes", "tip-lumped", "segments")
+#: The assumed modes' chain must resolve its mode shapes (mode j has j - 1 nodes).
+PIECES_PER_MODE = 4
 _REQUIRED = {
     "vms": {"urdf"},
     "satellite": {"urdf"},
@@ -351,7 +353,7 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
         per_link[k] = value if isinstance(value, tuple) else (value,)
         if len(per_link[k]) not in (1, 2):
             _fail(path, key(k), list(per_link[k]), "expected one value, or one per link (2)")
-    return FlexibleSpec(
+    spec = FlexibleSpec(
         model=as_choice(path, key("model"), table.get("model", default.model), FLEXIBLE_MODELS),
         modes=as_count(path, key("modes"), table.get("modes", default.modes), 1),
         segments=as_count(path, key("segments"), table.get("segments", default.segments), 2),
@@ -359,6 +361,10 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
                                nonnegative=True),
         **per_link,
     )
+    if spec.model == "assumed-modes" and spec.segments < PIECES_PER_MODE * spec.modes:
+        _fail(path, key("segments"), spec.segments, f"the chain under {spec.modes} modes needs at least "
+              f"{PIECES_PER_MODE} pieces per mode: expected >= {PIECES_PER_MODE * spec.modes}")
+    return spec
 
 
 def load_spec(path: str | Path) -> ScenarioSpec:
