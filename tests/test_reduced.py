@@ -143,3 +143,26 @@ def test_chain_stiffness_of_the_modal_angles_converges_to_the_modal_stiffness():
         errors.append(np.abs(K - target).max() / np.abs(target).max())
     assert errors[-1] < 5e-3
     assert 1.9 <= observed_order(errors, counts) <= 2.1
+
+
+def test_drift_and_jacobian_rate_are_the_jacobian_s_time_derivative(flex3):
+    """J-dot along (r, r-dot), and J-dot r-dot, against central differences of J(r + s r-dot) in s."""
+    vms = flex3.vms
+    rng = np.random.default_rng(4)
+    r = flex3.p0 + 1e-2 * rng.normal(size=vms.nv)
+    rdot = rng.normal(size=vms.nv)
+    J = lambda s: vms.frame_jacobian(vms.ee_frame, r + s * rdot)  # noqa: E731
+    numeric = (J(1e-6) - J(-1e-6)) / 2e-6
+    assert np.allclose(vms.frame_jacobian_rate(vms.ee_frame, r, rdot), numeric, rtol=1e-6, atol=1e-6 * np.abs(numeric).max())
+    assert np.allclose(vms.ee_drift(r, rdot), (numeric @ rdot)[:2], rtol=1e-6, atol=1e-6 * np.abs(numeric).max())
+
+
+def test_pinv_capture_runs_on_the_reduced_model(flex3):
+    """The thesis's pinv post-capture model (its satellite tied to the end-effector) on full-coupling
+    links: the motion runs, and its M' is the VMS's plus the tied satellite's, symmetric positive."""
+    dyn = flex3.captured("pinv")
+    q0, v0 = dyn.initial_state(flex3.impact("pinv"))
+    M = dyn.mass_matrix(q0)
+    assert np.allclose(M, M.T, atol=1e-9 * np.abs(M).max()) and np.all(np.linalg.eigvalsh(M) > 0)
+    _, _, _, t, Q, V = flex3.with_simulation(duration=0.05, capture="pinv").run(control=False)
+    assert np.all(np.isfinite(Q))

@@ -26,7 +26,7 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.linalg.lapack import dposv
 
 from .control import Partition
-from .engine import Multibody, PlanarVMS, System
+from .engine import LWA, Multibody, PlanarVMS, System
 
 WORLD = pin.Convention.WORLD
 
@@ -216,7 +216,9 @@ class Reduced(Multibody):
         return super().frame_velocity(frame, self.full(q), self.full(v))
 
     def frame_drift(self, frame: int, q, v) -> np.ndarray:
-        return super().frame_drift(frame, self.full(q), self.full(v))
+        """J-dot r-dot: the frame's classical acceleration at zero acceleration (T is constant)."""
+        pin.forwardKinematics(self._model, self._data, self.full(q), self.full(v), np.zeros(self._model.nv))
+        return pin.getFrameClassicalAcceleration(self._model, self._data, frame, LWA).vector.copy()
 
     def frame_jacobian_rate(self, frame: int, q, v, rows=(0, 1, 5)) -> np.ndarray:
         return super().frame_jacobian_rate(frame, self.full(q), self.full(v), rows) @ self._T
