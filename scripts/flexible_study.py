@@ -118,19 +118,27 @@ def matched(peaks, linear):
              float(np.min(np.abs(linear - w)) / w)) for w in peaks]
 
 
-def describe(peak: float, linear) -> str:
-    """A peak as its distance to the nearest linearised frequency, or, beyond 1 %, as the
-    combination tone (2 w_i, w_i + w_j, |w_i - w_j|) of the large vibration's nonlinearity it is."""
+def describe(peak: float, linear, peaks, output_step: float = 1e-3) -> str:
+    """A spectral peak as its distance to the nearest linearised frequency; beyond 1 %, as what it is:
+    a linearised frequency above the samples' Nyquist frequency folded back (aliased), a harmonic
+    k w or combination w_i + w_j of stronger measured peaks (the large vibration's nonlinearity)."""
     linear = np.asarray(linear)
-    error = np.min(np.abs(linear - peak)) / peak
+    error = float(np.min(np.abs(linear - peak)) / peak)
     if error <= 1e-2:
         return f"{peak:.2f} ({100 * error:.2f} %)"
-    tones = {(f"2 × {linear[i]:.2f}" if i == j else f"{linear[i]:.2f} + {linear[j]:.2f}"): linear[i] + linear[j]
-             for i in range(len(linear)) for j in range(i, len(linear))}
-    tones.update({f"{linear[j]:.2f} - {linear[i]:.2f}": linear[j] - linear[i]
-                  for i in range(len(linear)) for j in range(i + 1, len(linear))})
-    name, tone = min(tones.items(), key=lambda item: abs(item[1] - peak))
-    return f"{peak:.2f} (= {name}, {100 * abs(tone - peak) / peak:.2f} %)"
+    nyquist = np.pi / output_step
+    for w in linear[linear > nyquist]:
+        folded = abs((w + nyquist) % (2 * nyquist) - nyquist)
+        if abs(folded - peak) <= 1e-2 * peak:
+            return f"{peak:.2f} (= {w:.2f} aliased by the {1 / output_step:g} Hz samples)"
+    stronger = list(peaks[: list(peaks).index(peak)])
+    tones = {f"{k} × {w:.2f}": k * w for w in stronger for k in (2, 3, 4)}
+    tones.update({f"{a:.2f} + {b:.2f}": a + b for i, a in enumerate(stronger) for b in stronger[i:]})
+    if tones:
+        name, tone = min(tones.items(), key=lambda item: abs(item[1] - peak))
+        if abs(tone - peak) <= 1e-2 * peak:
+            return f"{peak:.2f} (= {name})"
+    return f"{peak:.2f} ({100 * error:.2f} %: unexplained)"
 
 
 def conservation(modes=(1, 2, 3, 4), sims=(1, 2), duration: float = 60.0) -> dict:
@@ -165,13 +173,14 @@ def conservation(modes=(1, 2, 3, 4), sims=(1, 2), duration: float = 60.0) -> dic
 def conservation_markdown(result) -> str:
     out = [f"{result['duration']:g} s after a weld capture, rtol 1e-10, atol 1e-12; spreads are peak-to-peak over the "
            "run relative to the largest value; frequencies in rad/s, the spectrum's peaks (≥ 1 % of the strongest) "
-           "with the relative distance to the nearest linearised frequency (or the combination tone they are).", "",
+           "with the relative distance to the nearest linearised frequency (or what they are: an alias, a harmonic).", "",
            "| modes | Sim | motion | energy | linear momentum | angular momentum | wall (s) | linearised | spectrum's peaks |",
            "| ---: | ---: | --- | ---: | ---: | ---: | ---: | --- | --- |"]
     for r in result["rows"]:
         energy = "—" if r["energy_spread"] is None else f"{r['energy_spread']:.1e}"
         lin = ", ".join(f"{w:.2f}" for w in r["linearised"])
-        peaks = ", ".join(describe(w, r["linearised"]) for w, _, _ in sorted(r["peaks"]))
+        found = [w for w, _, _ in r["peaks"]]  # strongest first
+        peaks = ", ".join(describe(w, r["linearised"], found) for w in sorted(found))
         out.append(f"| {r['modes']} | {r['sim']} | {r['motion']} | {energy} | {r['linear_momentum_spread']:.1e} | "
                    f"{r['angular_momentum_spread']:.1e} | {r['wall_s']:.0f} | {lin} | {peaks} |")
     return "\n".join(out)
