@@ -210,6 +210,14 @@ def test_modes_option_is_the_files_modes(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["elastic_coordinates"] == by_file["elastic_coordinates"]
 
 
+def test_modes_command_on_a_pinv_scenario_gives_the_welded_frequencies(tmp_path, capsys):
+    text = FLEX.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace('capture = "weld"', 'capture = "pinv"')
+    path = tmp_path / "pinv.toml"
+    path.write_text(text)
+    assert main(["modes", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["captured_frequencies"]["capture"] == "weld"
+
+
 def test_tip_lumped_model_refuses_modes_heavier_than_the_link(tmp_path, capsys):
     text = FLEX.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace(
         'model = "assumed-modes"', 'model = "tip-lumped"').replace("modes = 1  ", "modes = 3  ")

@@ -558,12 +558,14 @@ def cmd_modes(args) -> int:
         from .safeio import atomic_write
 
         written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text)))
-    # the captured system linearised about the capture configuration: its elastic frequencies
-    tree = sc.captured().tree
+    # the captured system linearised about the capture configuration: its elastic frequencies (the
+    # pinv model is no tree: its satellite welded instead)
+    capture = "weld" if sc.spec.simulation.capture == "pinv" else sc.spec.simulation.capture
+    tree = sc.captured(capture).tree
     q0 = np.zeros(tree.nv)
     q0[: sc.vms.nv] = sc.p0
     arm = [n for n in rigid.coordinate_names[3:]]
-    captured = {"capture": sc.spec.simulation.capture, "joints_free": elastic_frequencies(tree, q0).tolist(),
+    captured = {"capture": capture, "joints_free": elastic_frequencies(tree, q0).tolist(),
                 "joints_held": elastic_frequencies(tree, q0, held=arm).tolist()}
     if args.json:
         print(json.dumps({"links": links, "modes": flexible.modes, "model": flexible.model,
