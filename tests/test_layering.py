@@ -13,7 +13,7 @@ PACKAGE = ROOT / "vmscap"
 #: The modules that may hold Pinocchio objects: the engine layer, and the consumers of Pinocchio's
 #: own tools (meshcat's visualizer, the URDF check's mesh paths, the sensitivities' derivatives).
 PINOCCHIO = {"vmscap.engine", "vmscap.model.build", "vmscap.model.robots", "vmscap.model.urdf", "vmscap.replay",
-             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.stiff", "vmscap.flexible"}
+             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives"}
 
 
 def _modules() -> dict[str, Path]:

@@ -140,11 +140,19 @@ def _gone(process, timeout=30.0) -> bool:
     return False
 
 
-def _refused(port: int) -> bool:
+def _refused(port: int, pid: int) -> bool:
+    """Nothing answers on the port, or what listens there now is another process (a server a
+    parallel test started may take a port as soon as it is free): the dead server holds none."""
     import socket
 
+    import psutil
+
     with socket.socket() as s:
-        return s.connect_ex(("127.0.0.1", port)) != 0
+        if s.connect_ex(("127.0.0.1", port)) != 0:
+            return True
+    owners = {c.pid for c in psutil.net_connections(kind="inet")
+              if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+    return pid not in owners
 
 
 def _other_addresses() -> list[str]:
@@ -188,7 +196,7 @@ def test_live_server_listens_on_loopback_only_and_dies_with_vmscap(how, tmp_path
             assert proc.returncode == 0, proc.stderr.read()
             assert "stopped" in proc.stdout.read()
         assert _gone(server), f"meshcat's server outlived vmscap ({how})"
-        assert all(_refused(a.port) for a in addresses)
+        assert all(_refused(a.port, server.pid) for a in addresses)
     finally:
         for p in (proc, server):
             with __import__("contextlib").suppress(Exception):

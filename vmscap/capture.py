@@ -18,10 +18,10 @@ from typing import Protocol
 
 import numpy as np
 
-from .engine import VMS, Multibody, Partition, Satellite
+from .engine import VMS, Partition, Satellite
 from .impact import ImpactResult
 from .kinematics import quaternion_of
-from .model import captured_tree
+from .reduced import captured_multibody
 
 
 class PostCapture(Protocol):
@@ -59,12 +59,11 @@ class TreeCapture:
     """``weld`` or ``hinge``: the captured satellite as a body of one Pinocchio tree."""
 
     def __init__(self, vms: VMS, satellite: Satellite, q_vms0, q_sat0, capture: str):
-        model, frame = captured_tree(vms.built, satellite.built, np.asarray(q_vms0, float),
-                                     np.asarray(q_sat0, float), capture, vms.kinematics)
+        # the tree in the VMS's coordinates: reduced ones if it has them (flexible links, `vmscap.reduced`)
+        self.tree, frame = captured_multibody(vms, satellite, q_vms0, q_sat0, capture)
         self.capture = capture
         self.vms, self.satellite = vms, satellite
         self.kinematics = vms.kinematics
-        self.tree = Multibody(model, vms.built.springs)
         self._frame = frame
         self._nq, self._nv = vms.nq, vms.nv
         self.nq, self.nv = self.tree.nq, self.tree.nv

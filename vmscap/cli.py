@@ -296,7 +296,8 @@ def cmd_simulate(args) -> int:
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))
             written.append(str(args.replay))
-    result = {"capture": first.capture, **first.to_dict(), "impact": first.impact.to_dict()}
+    result = {"capture": first.capture, **first.to_dict(), "elastic_coordinates": list(sc.vms.built.elastic),
+              "impact": first.impact.to_dict()}
     if controlled:
         c = sc.spec.control
         result["control"] = {"actuated": list(first.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
@@ -442,7 +443,12 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_modes(args) -> int:
+    from dataclasses import replace
+
+    import numpy as np
+
     from .config import parse_flexible
+    from .elastic import elastic_frequencies
     from .engine import VMS
     from .kinematics import PLANE
     from .model import build_vms
@@ -456,9 +462,10 @@ def cmd_modes(args) -> int:
     if sc.spec.flexible is None:
         raise UserError(f"{args.scenario}: no [flexible] table: give the links' flexural_rigidity and linear_density")
     flexible = sc.spec.flexible
-    if args.modes is not None:
+    if args.modes is not None:  # the same model as flexible.modes = N in the file
         overrides = {**flexible.__dict__, "modes": args.modes}
         flexible = parse_flexible(overrides, sc.spec.path, {"modes": "--modes"})
+        sc = Scenario.from_spec(replace(sc.spec, flexible=flexible))
     rigid = VMS(build_vms(sc.spec.vms, PLANE, sc.spec.path), PLANE)
     links = []
     for i, beam in enumerate(link_beams(rigid, sc.satellite, flexible), start=1):
@@ -471,12 +478,26 @@ def cmd_modes(args) -> int:
     if args.urdf is not None:
         _check_file(args.urdf, ".urdf", args.force)
         written.append(str(atomic_write(args.urdf, sc.vms.built.urdf_text or "")))
+    # the captured system linearised about the capture configuration: its elastic frequencies (the
+    # pinv model is no tree: its satellite welded instead)
+    capture = "weld" if sc.spec.simulation.capture == "pinv" else sc.spec.simulation.capture
+    tree = sc.captured(capture).tree  # type: ignore[attr-defined]  # weld, hinge: a TreeCapture
+    q0 = np.zeros(tree.nv)
+    q0[: sc.vms.nv] = sc.p0
+    arm = list(rigid.arm_joints)
+    captured = {"capture": capture, "joints_free": elastic_frequencies(tree, q0).tolist(),
+                "joints_held": elastic_frequencies(tree, q0, held=arm).tolist()}
     if args.json:
         print_json({"links": links, "modes": flexible.modes, "model": flexible.model,
-                    "elastic_coordinates": list(sc.vms.built.elastic), "files": written})
+                    "coordinates": list(sc.vms.coordinate_names), "elastic_coordinates": list(sc.vms.built.elastic),
+                    "captured_frequencies": captured, "files": written})
         return 0
     for path in written:
         print(f"wrote {path}")
+    print(f"model {flexible.model}: coordinates {', '.join(sc.vms.coordinate_names)}")
+    for key, label in (("joints_free", "joints free"), ("joints_held", f"{', '.join(arm)} held")):
+        print(f"captured ({captured['capture']}), {label}: elastic frequencies "
+              + ", ".join(f"{w:.6g}" for w in captured[key]) + " rad/s")
     for link in links:
         print(f"link {link['link']}: l = {link['length']:g} m, tip mass {link['tip_mass']:g} kg, tip inertia "
               f"{link['tip_inertia']:.6g} kg m^2 (M = {link['M']:.4g}, J = {link['J']:.4g})")

@@ -349,18 +349,19 @@ class Multibody:
         """Everything the thesis's pinv model (4.19) asks of a body at one state, in one pass of
         Pinocchio: M, C, and the frame's placement, world-aligned Jacobian, its time derivative,
         twist and drift (the classical acceleration at zero q-ddot, J-dot q-dot)."""
+        position, rotation, J, dJ = self._frame_kinematics(frame, q, v)
+        return FrameTerms(self.mass_matrix(q), self.bias(q, v), position, rotation, J, dJ, J @ v, dJ @ v)
+
+    def _frame_kinematics(self, frame: int, q, v):
+        """The frame's position, rotation, world-aligned Jacobian and its time derivative, in one
+        pass of Pinocchio over this model's own coordinates."""
         model, data = self._model, self._data
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
         pin.updateFramePlacements(model, data)
         J = pin.getFrameJacobian(model, data, frame, LWA)
         dJ = pin.getFrameJacobianTimeVariation(model, data, frame, LWA)
         oMf = data.oMf[frame]
-        twist = J @ v
-        M = pin.crba(model, data, q).copy()
-        C = pin.nonLinearEffects(model, data, q, v).copy()
-        if self.has_springs:
-            C -= self.spring_force(q, v)
-        return FrameTerms(M, C, oMf.translation.copy(), oMf.rotation.copy(), J, dJ, twist, dJ @ v)
+        return oMf.translation.copy(), oMf.rotation.copy(), J, dJ
 
     def kinetic_energy(self, q, v) -> float:
         return float(pin.computeKineticEnergy(self._model, self._data, np.asarray(q, float), np.asarray(v, float)))

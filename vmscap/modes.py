@@ -19,6 +19,7 @@ which the tests check.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.optimize import brentq
@@ -101,8 +102,10 @@ class Modes:
         b = self.beta[:, None]
         bx = b * x[None, :]
         # derivatives of cos, cosh, sin, sinh cycle with period 4 (cosh, sinh with period 2)
-        cos_d = [np.cos, lambda z: -np.sin(z), lambda z: -np.cos(z), np.sin][derivative % 4](bx)
-        sin_d = [np.sin, np.cos, lambda z: -np.sin(z), lambda z: -np.cos(z)][derivative % 4](bx)
+        cos_cycle: list[Callable] = [np.cos, lambda z: -np.sin(z), lambda z: -np.cos(z), np.sin]
+        sin_cycle: list[Callable] = [np.sin, np.cos, lambda z: -np.sin(z), lambda z: -np.cos(z)]
+        cos_d = cos_cycle[derivative % 4](bx)
+        sin_d = sin_cycle[derivative % 4](bx)
         cosh_d = (np.cosh if derivative % 2 == 0 else np.sinh)(bx)
         sinh_d = (np.sinh if derivative % 2 == 0 else np.cosh)(bx)
         nu = self.nu[:, None]

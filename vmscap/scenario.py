@@ -27,6 +27,7 @@ from .kinematics import PLANE, SPACE, Kinematics
 from .model import build_flexible_vms, build_satellite, build_vms, with_inertia
 from .modes import link_beams, modes
 from .paths import default_scenario
+from .reduced import ReducedVMS, system_for
 from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory
 
@@ -96,7 +97,7 @@ class Scenario:
                                     f"the contact point is {gap:.3g} m from the end-effector; it must touch it",
                                     list(ini.satellite_position))
         v_sat = satellite.local_velocity(q_sat, np.array(ini.satellite_velocity, float))
-        return cls(spec, kin, vms, satellite, System(vms, satellite), np.concatenate([q_vms, q_sat]),
+        return cls(spec, kin, vms, satellite, system_for(vms, satellite), np.concatenate([q_vms, q_sat]),
                    np.concatenate([v_vms, v_sat]), satellite.inertia)
 
     # --- the state before the impact ---
@@ -171,7 +172,7 @@ class Scenario:
             built = self._variants.get(key)
             if built is None:
                 satellite = Satellite(with_inertia(self.satellite.built, inertia), self.kinematics)
-                built = (satellite, System(self.vms, satellite))
+                built = (satellite, system_for(self.vms, satellite))
                 if len(self._variants) > VARIANTS:
                     self._variants.clear()
                 self._variants[key] = built
@@ -250,7 +251,8 @@ class Scenario:
         loop = self.controller(dynamics, None if control is True else control, desired) if control else None
         q0, v0 = dynamics.initial_state(hit)
         times = time_grid(sim.duration, sim.output_step) if times is None else times
-        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress)
+        t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress,
+                            integrator=sim.integrator)
         return Run(hit, dynamics, loop, t, Q, V)
 
     def simulate(self, capture: str | None = None, duration: float | None = None,
@@ -328,8 +330,10 @@ def _vector(path, key, values, names, rigid_names) -> np.ndarray:
 
 
 def flexible_vms(rigid: VMS, satellite: Satellite, flexible, path) -> VMS:
-    """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data."""
+    """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data;
+    assumed modes in the reduced coordinates of their chain (`vmscap.reduced`)."""
     mode_sets = None
-    if flexible.model == "assumed-modes":
+    if flexible.model in ("assumed-modes", "tip-lumped"):
         mode_sets = [modes(beam, flexible.modes) for beam in link_beams(rigid, satellite, flexible)]
-    return VMS(build_flexible_vms(rigid.built, flexible, mode_sets, path), rigid.kinematics)
+    built = build_flexible_vms(rigid.built, flexible, mode_sets, path)
+    return VMS(built, rigid.kinematics) if built.reduction is None else ReducedVMS(built, rigid.kinematics)

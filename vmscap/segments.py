@@ -73,7 +73,7 @@ def springs(urdf_text: str) -> dict[str, tuple[float, float]]:
     for joint in ET.fromstring(urdf_text).iter("joint"):
         spring = joint.find("spring")
         if spring is not None:
-            out[joint.get("name")] = (float(spring.get("stiffness")), float(spring.get("damping", 0.0)))
+            out[str(joint.get("name"))] = (float(spring.get("stiffness", 0.0)), float(spring.get("damping", 0.0)))
     return out
 
 

@@ -44,7 +44,9 @@ from .values import (
 )
 
 ROBOT_PREFIX = "example-robot-data:"
-FLEXIBLE_MODELS = ("assumed-modes", "segments")
+FLEXIBLE_MODELS = ("assumed-modes", "tip-lumped", "segments")
+#: The assumed modes' chain must resolve its mode shapes (mode j has j - 1 nodes).
+PIECES_PER_MODE = 4
 FLEXIBLE_KEYS = ("model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio")
 #: Bounds that keep a user's number from exhausting the machine (the message gives the bound).
 MAX_MODES, MAX_SEGMENTS = 12, 200
@@ -219,7 +221,7 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
         per_link[k] = value if isinstance(value, tuple) else (value,)
         if len(per_link[k]) not in (1, 2):
             fail(path, key(k), list(per_link[k]), "expected one value, or one per link (2)")
-    return FlexibleSpec(
+    spec = FlexibleSpec(
         model=as_choice(path, key("model"), table.get("model", default.model), FLEXIBLE_MODELS),
         modes=as_count(path, key("modes"), table.get("modes", default.modes), 1, MAX_MODES),
         segments=as_count(path, key("segments"), table.get("segments", default.segments), 2, MAX_SEGMENTS),
@@ -227,3 +229,7 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
                                nonnegative=True),
         **per_link,
     )
+    if spec.model == "assumed-modes" and spec.segments < PIECES_PER_MODE * spec.modes:
+        fail(path, key("segments"), spec.segments, f"the chain under {spec.modes} modes needs at least "
+             f"{PIECES_PER_MODE} pieces per mode: expected >= {PIECES_PER_MODE * spec.modes}")
+    return spec

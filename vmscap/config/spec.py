@@ -15,7 +15,10 @@ from .values import as_choice, as_float, as_names, as_vector, fail, scalar_or_ve
 
 CAPTURE_MODELS = ("pinv", "weld", "hinge")
 #: The [simulation] keys and what each accepts.
-SIMULATION_KEYS = ("capture", "restitution", "duration", "output_step", "rtol", "atol")
+SIMULATION_KEYS = ("capture", "restitution", "duration", "output_step", "rtol", "atol", "integrator")
+#: The integrators `[simulation] integrator` names (`vmscap.stiff`): auto takes the implicit one for
+#: stiff models.
+INTEGRATORS = ("auto", "dop853", "radau", "bdf")
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,7 @@ class SimulationSpec:
     output_step: float = 0.01
     rtol: float = 1e-10
     atol: float = 1e-12
+    integrator: str = "auto"  # INTEGRATORS: auto takes the implicit one for stiff models
 
 
 @dataclass(frozen=True)
@@ -95,9 +99,9 @@ class ControlSpec:
 class FlexibleSpec:
     """Euler-Bernoulli links (thesis §4.2): EI and rho per link (one value serves both)."""
 
-    model: str = "assumed-modes"  # or "segments"
+    model: str = "assumed-modes"  # or "tip-lumped", "segments" (`vmscap.flexible`)
     modes: int = 1
-    segments: int = 20
+    segments: int = 20  # pieces per link: the segments model's, and the chain the assumed modes constrain
     flexural_rigidity: tuple[float, ...] = (1.14e7,)  # EI, N m^2 (Table 4.4)
     linear_density: tuple[float, ...] = (53.67,)  # rho, kg/m (Table 4.4)
     damping_ratio: float = 0.0
@@ -161,6 +165,8 @@ def check_simulation_value(path, key: str, value, label: str | None = None, plan
         return as_float(path, full, value, low=0.0, high=1.0)
     if key in ("duration", "output_step", "rtol", "atol"):
         return as_float(path, full, value, positive=True)
+    if key == "integrator":
+        return as_choice(path, full, value, INTEGRATORS)
     raise ScenarioError(path, full, "unknown key")
 
 

@@ -36,7 +36,8 @@ class VmsModel:
     reference: np.ndarray | None = None  # q of the arm's reference configuration (3D arms), None: neutral
     springs: dict = field(default_factory=dict)  # joint name -> (stiffness, damping): flexible links
     elastic: tuple[str, ...] = ()  # the elastic coordinates' names
-    urdf_text: str | None = None  # the generated URDF of a flexible VMS
+    urdf_text: str | None = None  # the flexible VMS as a plain URDF (`vmscap modes --urdf`)
+    reduction: object | None = None  # a `reduced.Reduction` (assumed modes: q = T r), else None
 
 
 @dataclass(frozen=True)
@@ -68,19 +69,23 @@ def build_vms(spec, kinematics: Kinematics, scenario: Path | None = None) -> Vms
 
 
 def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None = None) -> VmsModel:
-    """The VMS with flexible arm links (`vmscap.flexible`): its URDF rewritten, loaded from memory."""
-    from ..flexible import flexible_urdf
-    from ..segments import springs
+    """The VMS with flexible arm links (`vmscap.flexible`): its URDF rewritten, loaded from memory;
+    for assumed modes, the chain and the map from the modal coordinates to its angles."""
+    from ..flexible import flexible_urdf, modal_reduction
 
     if rigid.urdf is None:
         raise UserError("flexible links rewrite the VMS's URDF: this VMS has none")
     ee_name = rigid.model.frames[rigid.ee_frame].name
-    text, elastic = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
+    flex = flexible_urdf(rigid.urdf, ee_name, spec, mode_sets)
     detail = f"flexible.segments = {spec.segments}" if spec.model == "segments" else f"flexible.modes = {spec.modes}"
     # the rewrite may be too large for the C++ parser: the check says which key sized it
-    model, visual = load_urdf(rigid.urdf, "flexible VMS", text=text,
+    model, visual = load_urdf(rigid.urdf, "flexible VMS", text=flex.text,
                               label=f"{rigid.urdf}: the flexible VMS ({spec.model}, {detail})")
-    return VmsModel(model, visual, model.getFrameId(ee_name), rigid.urdf, None, springs(text), tuple(elastic), text)
+    reduction = None
+    if flex.entries is not None:
+        reduction = modal_reduction([model.names[j] for j in range(1, model.njoints)], flex.entries)
+    return VmsModel(model, visual, model.getFrameId(ee_name), rigid.urdf, None, flex.springs, tuple(flex.elastic),
+                    flex.urdf, reduction)
 
 
 def _disk_radius(visual: pin.GeometryModel, joint: int) -> float | None:
