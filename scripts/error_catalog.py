@@ -117,6 +117,16 @@ CASES = [
     ("sweep on a folder another sweep holds", SWEEP, None, ["sweep", "--out", "{dir}/out"], sweep_running),
     ("sweep with --workers 0", SWEEP, None, ["sweep", "--out", "{dir}/out", "--workers", "0"]),
     ("sweep with a scheduler address of another scheme", SWEEP, None, ["sweep", "--out", "{dir}/out", "--scheduler", "http://localhost:8786"]),
+    ("satellite mass beyond floating point", SIM1.replace("mass = 3000.0", "mass = 1e308"), None, ["impact"]),
+    ("satellite velocity of 1e300", SIM1.replace("satellite_velocity = [1.0, 0.0, 0.01]", "satellite_velocity = [1e300, 0.0, 0.01]"), None, ["impact"]),
+    ("tolerance looser than 1e-3", SIM1.replace("duration = 10.0", "duration = 10.0\nrtol = 1e300"), None, ["simulate"]),
+    ("a time grid of 1e11 samples", SIM1.replace("duration = 10.0", "duration = 10.0\noutput_step = 1e-10"), None, ["simulate"]),
+    ("end-effector frame on the world", SIM1.replace('ee_frame = "ee"', 'ee_frame = "world"'), None, ["impact"]),
+    ("guessed mass of 1e-300 kg", None, None, ["identify", "--guess-mass", "1e-300"]),
+    ("pinv on a 3D scenario", None, None, ["impact", f"{MODELS}/scenarios/panda_capture.toml", "--capture", "pinv"]),
+    ("K_p zero on a 3D scenario", None, None, ["simulate", f"{MODELS}/scenarios/panda_capture.toml", "--kp", "0"]),
+    ("a 3D scenario with a planar key", (MODELS / "scenarios" / "panda_capture.toml").read_text().replace('"../', f'"{MODELS}/').replace(
+        "[initial]", "[initial]\nvms_position = [0.0]"), None, ["impact"]),
     ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
 ]
 

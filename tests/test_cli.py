@@ -180,3 +180,18 @@ def test_satellite_urdf_of_the_wrong_shape(tmp_path, capsys):
     path.write_text(_variant(BASE).replace(str(URDF_DIR / "satellite_disk.urdf"), str(URDF_DIR / "vms_planar.urdf")))
     code, _, err = run(capsys, "impact", str(path))
     assert code == 2 and "3 joints" in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_integration_is_bounded_in_wall_time(monkeypatch, capsys, tmp_path):
+    """Whatever the duration, an integration stops after MAX_WALL_S of wall time, in one line that
+    says where it got to (here a 2 s bound on 1e5 s of free motion)."""
+    import vmscap.simulate as simulate
+
+    monkeypatch.setattr(simulate, "MAX_WALL_S", 2.0)
+    code = main(["simulate", "--no-control", "--duration", "1e5", "--quiet"])
+    assert_one_line_error(code, *capsys.readouterr(), ["--duration = 100000.0", "1e+07 samples", "at most 1000000"])
+    path = tmp_path / "long.toml"
+    path.write_text((SCENARIOS / "thesis_sim1.toml").read_text().replace('"../', f'"{ROOT / "models"}/').replace(
+        "duration = 10.0", "duration = 1e5\noutput_step = 1.0"))
+    code = main(["simulate", str(path), "--quiet"])
+    assert_one_line_error(code, *capsys.readouterr(), ["integration stopped at t =", "of 100000 s", "wall time"])

@@ -247,21 +247,38 @@ def _cli_json(argv, capsys) -> str:
     return capsys.readouterr().out
 
 
-def test_a_case_that_raises_anything_is_its_own_failed_row(tmp_path, capsys):
-    """guess_mass = 1e-300 makes numpy's SVD fail (LinAlgError, not a vmscap error): that case's
-    row, with the worker processes, and the other cases all run."""
+def test_a_case_that_raises_anything_is_its_own_failed_row(tmp_path, capsys, monkeypatch):
+    """In the worker processes, a case whose code raises something that is no vmscap error (here a
+    ZeroDivisionError planted in the workers at their start, through a sitecustomize on their
+    PYTHONPATH) is that case's row; a guess far outside the physics (1e-300 kg) is refused for its
+    case alone; the other cases all run."""
+    hooks = tmp_path / "hooks"
+    hooks.mkdir()
+    (hooks / "sitecustomize.py").write_text(
+        "import vmscap.sweep as sweep\n"
+        "real = sweep._measure_case\n"
+        "import warnings\n"
+        "def planted(base, case, index, *args):\n"
+        "    if index in (2, 3):\n"
+        "        warnings.warn('planted warning\\nof two lines', RuntimeWarning)\n"
+        "    if index == 3:\n"
+        "        raise ZeroDivisionError('planted\\nover two lines')\n"
+        "    return real(base, case, index, *args)\n"
+        "sweep._measure_case = planted\n")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hooks), *filter(None, [os.environ.get("PYTHONPATH")])]))
     spec = write_spec(tmp_path, "[grid]\nmass = [2500.0, 3000.0]\nguess_mass = [1e-300, 2000.0]\n")
     code = main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"])
     out, err = capsys.readouterr()
     assert code == 0, err
     rows = read_table(tmp_path / "out" / TABLE)
     status = {(r["mass"], r["guess_mass"]): r["status"] for r in rows}
-    assert status[("2500.0", "1e-300")].startswith("LinAlgError: ") and status[("3000.0", "2000.0")] == "ok"
-    assert len(rows) == 4 and "2 failed" in out
-    # the workers' numpy warnings: summarised on stderr, one line each, never raw
+    assert status[("2500.0", "1e-300")].startswith("ScenarioError: guess_mass = 1e-300")
+    assert status[("3000.0", "2000.0")] == "ZeroDivisionError: planted\\nover two lines"  # case 3, one line
+    assert status[("2500.0", "2000.0")] == "ok"
+    assert len(rows) == 4 and "3 failed" in out
+    # the workers' warnings: summarised on stderr by the parent, one line each, never raw
     assert all(line.startswith("vmscap: warning: ") for line in err.strip().splitlines()), err
-    assert "case(s) (0, 2): RuntimeWarning" in err
-    assert all("RuntimeWarning" in r["warnings"] for r in rows if r["guess_mass"] == "1e-300")
+    assert "case(s) (2, 3): RuntimeWarning: planted warning\\nof two lines" in err
 
 
 def test_an_exception_of_any_kind_in_process(tmp_path, capsys, monkeypatch):

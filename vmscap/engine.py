@@ -408,6 +408,10 @@ class VMS(Multibody):
         self.base_q = slice(0, last.idx_q + last.nq)
 
     @property
+    def total_mass(self) -> float:
+        return float(sum(self._model.inertias[j].mass for j in range(self._model.njoints)))
+
+    @property
     def base_names(self) -> tuple[str, ...]:
         return self.velocity_names[self.base_v]
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from .capture import PostCapture, captured_dynamics
 from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
+from .config.spec import CLI_LABELS
 from .control import ControlLoop, Gains, hold
 from .engine import VMS, Satellite, System
 from .errors import ScenarioError
@@ -33,6 +34,16 @@ from .trajectory import Trajectory
 
 #: How far the satellite's given contact point may be from the end-effector at capture (m).
 CONTACT_TOLERANCE = 1e-6
+#: The satellite's mass (and a controller's guess of it) within this factor of the VMS's: beyond,
+#: the impact's and the dynamics' sums lose every digit of the lighter body (a satellite of
+#: 1e308 kg or 1e-308 kg gives NaN, not a capture).
+MASS_RATIO = 1e18
+
+
+def check_mass(path, key: str, mass: float, vms_mass: float) -> None:
+    if not vms_mass / MASS_RATIO <= mass <= vms_mass * MASS_RATIO:
+        raise ScenarioError(path, key, f"expected a mass within {MASS_RATIO:g} times the VMS's ({vms_mass:.6g} kg) "
+                            "either way: beyond, the dynamics leave floating point", mass)
 #: Satellite variants (masses, inertias) a scenario keeps built: a fit asks for the same ones
 #: again and again.
 VARIANTS = 64
@@ -82,6 +93,9 @@ class Scenario:
         vms = VMS(build_vms(spec.vms, kin, path), kin)
         satellite = Satellite(build_satellite(spec.satellite, kin, path), kin)
         _check_ee_frame(vms, spec)
+        check_mass(path, "satellite.mass", satellite.mass, vms.total_mass)
+        if spec.control is not None and spec.control.guess_mass is not None:
+            check_mass(path, "control.guess_mass", spec.control.guess_mass, vms.total_mass)
         if spec.flexible is not None:
             vms = flexible_vms(vms, satellite, spec.flexible, path)
         q_vms, v_vms = _vms_state(vms, spec)
@@ -140,7 +154,11 @@ class Scenario:
 
     def with_control(self, labels: dict | None = None, **changes) -> "Scenario":
         """The same case with control settings changed (actuated, kp, damping_ratio, guess_mass, ...)."""
-        return replace(self, spec=self.spec.with_control(labels, **changes))
+        spec = self.spec.with_control(labels, **changes)
+        if changes.get("guess_mass") is not None:
+            key = {**CLI_LABELS, **(labels or {})}.get("guess_mass", "control.guess_mass")
+            check_mass(self.spec.path, key, float(changes["guess_mass"]), self.vms.total_mass)
+        return replace(self, spec=spec)
 
     def at_configuration(self, vms_position) -> "Scenario":
         """The same case captured in another VMS configuration (the satellite placed by eq. 4.20,
@@ -164,6 +182,7 @@ class Scenario:
         sc = self
         if mass is not None and inertia is None and mass != self.satellite.mass:
             checked = self.spec.with_satellite_mass(mass).satellite.mass  # validates the mass
+            check_mass(self.spec.path, "satellite.mass", float(mass), self.vms.total_mass)
             inertia = self.satellite.inertia.scaled_to(float(mass if checked is None else checked))
         if inertia is not None:
             if not (inertia.mass > 0 and np.all(np.isfinite(inertia.rotational)) and np.all(np.isfinite(inertia.com))):

@@ -10,6 +10,7 @@ implicit one (`stiff`). Quaternions are normalised when sampled.
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 import numpy as np
@@ -30,6 +31,9 @@ TorqueLaw = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 #: whirling ever faster).
 MAX_EVALUATIONS = 200_000
 MAX_EVALUATIONS_PER_SECOND = 20_000
+#: Wall time one integration may take (s), whatever the duration asked: a 10 s capture takes
+#: milliseconds; minutes mean a duration or a model beyond what the machine does in a session.
+MAX_WALL_S = 300.0
 
 
 def evaluation_budget(duration: float, fastest: float = 0.0) -> int:
@@ -40,8 +44,8 @@ def evaluation_budget(duration: float, fastest: float = 0.0) -> int:
 
 
 class _RunAway(Exception):
-    def __init__(self, t, x):
-        self.t, self.x = t, x
+    def __init__(self, t, x, slow: bool = False):
+        self.t, self.x, self.slow = t, x, slow
 
 
 def time_grid(duration: float, output_step: float) -> np.ndarray:
@@ -78,10 +82,14 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
     steps: list[float] = []  # the last accepted steps, to tell stiffness from a runaway
     rate = dynamics.configuration_rate
 
+    started = time.monotonic()
+
     def rhs(t, x):
         calls[0] += 1
         if calls[0] > budget:
             raise _RunAway(t, x)
+        if calls[0] % 1000 == 0 and time.monotonic() - started > MAX_WALL_S:
+            raise _RunAway(t, x, slow=True)
         q, v = x[:n], x[n:]
         tau = zero if torque is None else torque(t, q, v)
         return np.concatenate([rate(q, v), dynamics.forward_dynamics(q, v, tau)])
@@ -107,6 +115,10 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
             raise SimulationError(f"integration stopped at t = {stop.t:.6g} s (non-finite state: the motion runs "
                                   f"away, e.g. an unstable closed loop); state = {state}") from None
         h = float(np.median(np.diff(steps) if method == "dop853" else steps)) if len(steps) > 1 else np.nan
+        if stop.slow:
+            raise SimulationError(f"integration stopped at t = {stop.t:.6g} s of {duration:g} s after {MAX_WALL_S:g} s of "
+                                  f"wall time ({calls[0]} evaluations, steps of {h:.2g} s): a run longer than a session "
+                                  "takes; ask for a shorter duration") from None
         if spectrum is not None and h * spectrum.fastest > 0.01:
             raise SimulationError(f"integration stopped at t = {stop.t:.6g} s after {budget} evaluations: steps below "
                                   f"{h:.2g} s, bounded by the model's fastest mode ({spectrum.fastest:.3g} rad/s at "

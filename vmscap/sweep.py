@@ -343,7 +343,7 @@ def _warning_text(w) -> str:
 def _measure_case(base, case, index, method, noise, fit, values) -> None:
     sc = case_scenario(base, case)
     guess = case.get("guess_mass") or (sc.spec.control and sc.spec.control.guess_mass) or sc.satellite.mass
-    control = controller_with_guess(sc, guess)
+    control = controller_with_guess(sc, guess, key="guess_mass")
     hit, dynamics, loop, t, Q, V = sc.run(control=control)
     values.update(energy_loss=hit.energy_loss, impulse=float(np.linalg.norm(hit.impulse)))
     r = [dynamics.joint_index(a)[0] for a in loop.actuated]

@@ -50,6 +50,18 @@ PIECES_PER_MODE = 4
 FLEXIBLE_KEYS = ("model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio")
 #: Bounds that keep a user's number from exhausting the machine (the message gives the bound).
 MAX_MODES, MAX_SEGMENTS = 12, 200
+#: The largest speed (m/s) or spin (rad/s) a scenario may give a body: far above a capture's (a few
+#: m/s, the thesis's 1 m/s), far below what leaves floating point in the energies.
+MAX_SPEED = 1e4
+
+
+def velocity(path, key, value, length: int | None = None, what: str = "") -> tuple[float, ...]:
+    """A vector of speeds and spins, each within MAX_SPEED."""
+    out = as_vector(path, key, value, length, what)
+    for i, x in enumerate(out):
+        if abs(x) > MAX_SPEED:
+            fail(path, f"{key}[{i}]", x, f"expected |value| <= {MAX_SPEED:g} (m/s, rad/s)")
+    return out
 
 PLANAR = {
     "vms": {"urdf", "ee_frame"},
@@ -111,9 +123,11 @@ def _parse_plane(data: dict, path: Path) -> ScenarioSpec:
             mass=opt(sat_t, "mass", "satellite.mass", positive=True),
             radius=opt(sat_t, "radius", "satellite.radius", positive=True),
             contact_angle=as_float(path, "satellite.contact_angle", sat_t.get("contact_angle", 0.0))),
-        initial=InitialSpec(satellite_velocity=as_vector(path, "initial.satellite_velocity", ini_t["satellite_velocity"], 3),
+        initial=InitialSpec(satellite_velocity=velocity(path, "initial.satellite_velocity", ini_t["satellite_velocity"], 3),
                             vms_position=vec("vms_position"),
-                            vms_velocity=vec("vms_velocity"), satellite_position=vec("satellite_position", 3)),
+                            vms_velocity=None if "vms_velocity" not in ini_t else
+                            velocity(path, "initial.vms_velocity", ini_t["vms_velocity"]),
+                            satellite_position=vec("satellite_position", 3)),
         simulation=_simulation(path, data.get("simulation", {}), True),
         control=None if "control" not in data else parse_control(data["control"], path),
         flexible=None if "flexible" not in data else parse_flexible(data["flexible"], path),
@@ -196,12 +210,13 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
             mass=None if "mass" not in sat_t else as_float(path, "satellite.mass", sat_t["mass"], positive=True),
             inertia=None if "inertia" not in sat_t else inertia_matrix(path, "satellite.inertia", sat_t["inertia"])),
         initial=InitialSpec(
-            satellite_velocity=as_vector(path, "initial.satellite_twist", ini_t.get("satellite_twist", [0.0] * 6), 6,
-                                         " (v, omega: world axes)"),
+            satellite_velocity=velocity(path, "initial.satellite_twist", ini_t.get("satellite_twist", [0.0] * 6), 6,
+                                        " (v, omega: world axes)"),
             base_pose=quaternion_pose(path, "initial.base_pose", ini_t.get("base_pose", [0, 0, 0, 0, 0, 0, 1])),
-            base_twist=as_vector(path, "initial.base_twist", ini_t.get("base_twist", [0.0] * 6), 6,
-                                 " (v, omega: world axes)"),
-            arm_position=opt_vec("arm_position"), arm_velocity=opt_vec("arm_velocity")),
+            base_twist=velocity(path, "initial.base_twist", ini_t.get("base_twist", [0.0] * 6), 6,
+                                " (v, omega: world axes)"),
+            arm_position=opt_vec("arm_position"),
+            arm_velocity=None if "arm_velocity" not in ini_t else velocity(path, "initial.arm_velocity", ini_t["arm_velocity"])),
         simulation=_simulation(path, data.get("simulation", {}), False),
         control=None if "control" not in data else parse_control(data["control"], path, planar=False),
     )

@@ -16,6 +16,13 @@ from .values import as_choice, as_float, as_names, as_vector, fail, scalar_or_ve
 CAPTURE_MODELS = ("pinv", "weld", "hinge")
 #: The [simulation] keys and what each accepts.
 SIMULATION_KEYS = ("capture", "restitution", "duration", "output_step", "rtol", "atol", "integrator")
+#: Bounds where the physics (or floating point) has them; every message gives the bound.
+#: Tolerances: looser than 1e-3 is no simulation (the motion's digits are gone), tighter than
+#: 1e-14 below round-off. Samples: a 10 s run at 0.01 s holds 1001; a million is 80 MB of states.
+RTOL = (1e-14, 1e-3)
+ATOL_MAX = 1e-3
+MAX_DURATION = 1e5  # s
+MAX_SAMPLES = 1_000_000
 #: The integrators `[simulation] integrator` names (`vmscap.stiff`): auto takes the implicit one for
 #: stiff models.
 INTEGRATORS = ("auto", "dop853", "radau", "bdf")
@@ -133,7 +140,7 @@ class ScenarioSpec:
         checked = {k: check_simulation_value(self.path, k, v, labels.get(k), self.planar)
                    for k, v in changes.items() if v is not None}
         simulation = replace(self.simulation, **checked)
-        check_simulation(self.path, simulation, labels)
+        check_simulation(self.path, simulation, {k: v for k, v in labels.items() if k in checked})
         return replace(self, simulation=simulation)
 
     def with_control(self, labels: dict | None = None, **changes: Any) -> "ScenarioSpec":
@@ -163,7 +170,15 @@ def check_simulation_value(path, key: str, value, label: str | None = None, plan
                          why=" (pinv, the thesis's pseudo-inverse map, is planar only)")
     if key == "restitution":
         return as_float(path, full, value, low=0.0, high=1.0)
-    if key in ("duration", "output_step", "rtol", "atol"):
+    if key == "rtol":
+        return as_float(path, full, value, low=RTOL[0], high=RTOL[1])
+    if key == "atol":
+        value = as_float(path, full, value, positive=True)
+        return as_float(path, full, value, high=ATOL_MAX)
+    if key == "duration":
+        value = as_float(path, full, value, positive=True)
+        return as_float(path, full, value, high=MAX_DURATION)
+    if key == "output_step":
         return as_float(path, full, value, positive=True)
     if key == "integrator":
         return as_choice(path, full, value, INTEGRATORS)
@@ -173,6 +188,13 @@ def check_simulation_value(path, key: str, value, label: str | None = None, plan
 def check_simulation(path, simulation: SimulationSpec, labels: dict | None = None) -> None:
     """Checks across keys of [simulation]."""
     labels = labels or {}
+    samples = simulation.duration / simulation.output_step
+    if samples > MAX_SAMPLES:
+        key, value = (("duration", simulation.duration) if "duration" in labels else
+                      ("output_step", simulation.output_step))
+        raise ScenarioError(path, labels.get(key, f"simulation.{key}"),
+                            f"{samples:.3g} samples ({simulation.duration:g} s every {simulation.output_step:g} s); "
+                            f"expected at most {MAX_SAMPLES} (a coarser output_step or a shorter duration)", value)
     if simulation.capture == "pinv" and simulation.restitution != 0.0:
         raise ScenarioError(path, labels.get("restitution", "simulation.restitution"),
                             "the thesis's pinv map is plastic: expected 0", simulation.restitution)

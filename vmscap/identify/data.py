@@ -15,6 +15,7 @@ import numpy as np
 from ..config import ControlSpec, as_float
 from ..errors import ScenarioError, UserError
 from ..safeio import atomic_write, read_input
+from ..scenario import check_mass
 from ..trajectory import velocity_columns
 
 #: The fewest samples a file may hold: enough for a rate at t = 0 and a fit.
@@ -68,12 +69,16 @@ def measure(scenario, dynamics, t, Q, V, names, noise: float = 0.0, seed: int | 
     return Measurements(t, tuple(names), values, "simulated", noise, truth)
 
 
-def controller_with_guess(scenario, guess_mass: float, control: ControlSpec | None = None) -> ControlSpec:
-    """The controller that ran (default: the scenario's [control]) holding the guessed mass."""
+def controller_with_guess(scenario, guess_mass: float, control: ControlSpec | None = None,
+                          key: str = "--guess-mass") -> ControlSpec:
+    """The controller that ran (default: the scenario's [control]) holding the guessed mass (`key`
+    names it in messages)."""
     control = control or scenario.spec.control
     if control is None:
         raise UserError(f"{scenario.spec.path}: identification needs the controller that ran: add a [control] table")
-    return replace(control, guess_mass=check_guess(guess_mass))
+    guess = check_guess(guess_mass, key)
+    check_mass(None, key, guess, scenario.vms.total_mass)
+    return replace(control, guess_mass=guess)
 
 
 def default_channels(scenario, control: ControlSpec) -> tuple[str, ...]:
