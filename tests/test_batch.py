@@ -90,3 +90,31 @@ def test_batched_cases_broadcast_and_refuse_pinv(sim1):
     assert cases.velocity.shape == (2, 3) and np.all(cases.mass == 2000.0) and np.all(cases.guess_mass == 3000.0)
     with pytest.raises(UserError, match="pinv"):
         run_cases(sim1, cases, capture="pinv", control=False)
+
+
+def test_the_dop853_table_is_scipy_s():
+    """vmscap holds DOP853's coefficients (so that integrating imports no scipy.integrate): they
+    are scipy's, entry by entry, and its error estimators sum to zero (consistency)."""
+    from scipy.integrate._ivp import dop853_coefficients as scipy_table
+
+    from vmscap import dop853_table as ours
+
+    for name in ("C", "A", "B", "E3", "E5", "D"):
+        assert np.array_equal(getattr(ours, name), getattr(scipy_table, name)), name
+    assert (ours.N_STAGES, ours.N_STAGES_EXTENDED) == (scipy_table.N_STAGES, scipy_table.N_STAGES_EXTENDED)
+    assert abs(ours.B.sum() - 1.0) < 1e-15 and abs(ours.E5.sum()) < 1e-15
+
+
+def test_vmscap_imports_no_scipy_integrate_or_matplotlib():
+    """`vmscap impact` imports what it uses: not scipy's integrators, interpolators or
+    optimisers, not matplotlib, meshcat or dask (a fresh interpreter, the modules listed)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, vmscap, vmscap.cli; vmscap.Scenario.load().impact(); "
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('scipy', 'matplotlib', 'meshcat', 'distributed', 'dask'))))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    heavy = [m for m in loaded if m.startswith(("scipy.integrate", "scipy.interpolate", "scipy.optimize", "matplotlib",
+                                                "meshcat", "distributed", "dask"))]
+    assert not heavy, heavy

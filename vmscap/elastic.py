@@ -10,7 +10,6 @@ coordinates.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import eigh
 
 
 def tip_deflections(body, q, joints=("q1", "q2"), end: str = "ee") -> np.ndarray:
@@ -36,6 +35,8 @@ def elastic_frequencies(body, q, held=()) -> np.ndarray:
     """The natural frequencies (rad/s) of the motion linearised about q at rest: the positive
     eigenvalues of M^-1 K, square-rooted, with the coordinates `held` (names) fixed. The rigid
     motions (zero eigenvalues) are left out."""
+    from scipy.linalg import eigh
+
     keep = [i for i, name in enumerate(body.coordinate_names) if name not in held]
     M = body.mass_matrix(q)[np.ix_(keep, keep)]
     K = stiffness_matrix(body)[np.ix_(keep, keep)]

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 import os
+from functools import cache
 from typing import NamedTuple, Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
 
 from .errors import UserError
 from .inertia import BodyInertia
@@ -26,6 +26,15 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
 #: The in-plane rows (v_x, v_y, omega_z) of a 6D twist or Jacobian.
 PLANAR_ROWS = PLANE.twist_rows
+
+
+@cache
+def _lapack():
+    """scipy's LAPACK, imported on the first solve (scipy.linalg alone costs vmscap's start-up a
+    fifth of a second that `vmscap impact` never needs)."""
+    from scipy.linalg import lapack
+
+    return lapack
 
 
 def default_threads() -> int:
@@ -259,7 +268,7 @@ class Multibody:
         Minv = pin.computeMinverse(self._model, self._data, q)
         at_rest_force = self.spring_force(q, v) if self.has_springs else self._zero
         free = pin.aba(self._model, self._data, q, v, at_rest_force)[block.rows]
-        _, u, info = dposv(Minv[block.square], block.sort(qdd_r) - free)
+        _, u, info = _lapack().dposv(Minv[block.square], block.sort(qdd_r) - free)
         if info != 0:
             raise np.linalg.LinAlgError("the actuated block of M^-1 is not positive definite")
         return block.unsort(u)

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import brentq
 
 #: Grid points per pi of x on which sign changes bracket the roots (roots are ~pi apart or more).
 GRID_PER_PI = 64
@@ -60,6 +59,8 @@ def frequency_function(x, M: float, J: float):
 
 def roots(M: float, J: float, n: int) -> np.ndarray:
     """The first n positive roots x = beta l of (4.56), in increasing order."""
+    from scipy.optimize import brentq
+
     found: list[float] = []
     hi = np.pi
     while len(found) < n:

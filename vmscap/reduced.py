@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import cho_factor, cho_solve
-from scipy.linalg.lapack import dposv
 
 from .derivatives import ElasticMultibody
 from .engine import LWA, VMS, FrameTerms, Multibody, Partition, System
@@ -123,6 +121,8 @@ class Reduced(Multibody):
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
         """r-ddot = M_r^-1 (tau - h_r), by Cholesky."""
+        from scipy.linalg.lapack import dposv
+
         M, h = self.dynamics(q, v)
         _, a, info = dposv(M, np.asarray(tau, float) - h)
         if info != 0:
@@ -154,6 +154,8 @@ class Reduced(Multibody):
         d a/d r = -M_r^-1 (T^T dID/dq T + K_r) and d a/d r-dot = -M_r^-1 (T^T dID/dv T + D_r), the
         full chain's inverse-dynamics derivatives at (T r, T r-dot, T a) by Pinocchio's
         `computeRNEADerivatives` (T is constant: no term from it)."""
+        from scipy.linalg import cho_factor, cho_solve
+
         q, v = np.asarray(q, float), np.asarray(v, float)
         M, h = self.dynamics(q, v)
         factor = cho_factor(M)

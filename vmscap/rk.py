@@ -2,9 +2,9 @@
 
 The post-capture motion is smooth, the tolerances tight and the state small: an 8th-order
 explicit method takes a few large steps, and what costs is the Python around each step. scipy's
-`solve_ivp` spends more there than the dynamics do, so this is the same method (the coefficients
-are scipy's table of Hairer's DOP853) in a short loop: a batch of N states (N, d) advances with
-one step size, chosen for the least accurate of them. Stepping N cases together makes each
+`solve_ivp` spends more there than the dynamics do, so this is the same method (Hairer's DOP853,
+the coefficients scipy uses, held in `dop853_table`) in a short loop: a batch of N states (N, d)
+advances with one step size, chosen for the least accurate of them. Stepping N cases together makes each
 right-hand side one vectorised call, and the finite-difference sensitivities of a fit smooth:
 all perturbed trajectories see the same step sequence.
 
@@ -14,7 +14,8 @@ Hairer, Norsett, Wanner, Solving Ordinary Differential Equations I, Â§II.5 and Â
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _tab
+
+from . import dop853_table as _tab
 
 _STAGES = _tab.N_STAGES  # 12, plus the first-same-as-last evaluation at t + h
 _A, _B, _C = _tab.A, _tab.B, _tab.C

@@ -26,7 +26,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import BDF, Radau
 
 from .rk import StepFailure
 
@@ -134,6 +133,8 @@ def implicit(f, jac, x0, times, rtol: float, atol: float, method: str = "radau",
     """Integrate x' = f(t, x) with scipy's Radau (or BDF), stepped here: the states at `times`
     (from the solver's dense output), on_step(t, x, h) after each accepted step. Raises
     StepFailure when the solver cannot go on."""
+    from scipy.integrate import BDF, Radau
+
     times = np.asarray(times, float)
     x = np.array(x0, float)
     out = np.empty((len(times), len(x)))

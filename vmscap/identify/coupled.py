@@ -18,8 +18,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import simpson
-from scipy.interpolate import CubicSpline
 
 from .decoupled import grid_then_bounded
 from .linearised import LinearModel
@@ -55,6 +53,8 @@ def fitted_rates(model: LinearModel, t, y: dict, m: float) -> dict[str, float]:
 def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool = False) -> tuple[float, Callable]:
     """(5.21)-(5.22). rates=None fits the initial rates (variable projection). rough: a coarser
     search, to 1e-3 (a starting point for the nonlinear fit)."""
+    from scipy.integrate import simpson
+
     data = _data(model, y)
     predict = _predictor(model, t, data, rates)
 
@@ -71,6 +71,8 @@ def continuous(model: LinearModel, t, y: dict, rates: dict | None, rough: bool =
 
 def discrete(model: LinearModel, t, y: dict, rates: dict | None, points: int = 5) -> tuple[float, Callable]:
     """(5.23) on N_p + 1 instants. rates=None fits the initial rates (variable projection)."""
+    from scipy.interpolate import CubicSpline
+
     data = _data(model, y)
     tk = np.linspace(0.0, t[-1], points + 1)
     dk = CubicSpline(t, data, axis=0)(tk)

@@ -9,7 +9,6 @@ their mean (§6.1), a joint that does not move being left out.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq, least_squares, minimize_scalar
 
 from ..trajectory import find_peak
 from .linearised import LinearModel
@@ -20,6 +19,8 @@ SPAN = 100.0
 
 def _roots(f, guess: float) -> float | None:
     """The root of f(m) nearest to the guess (in log m), by sign changes on a log grid and Brent."""
+    from scipy.optimize import brentq
+
     grid = guess * np.logspace(-np.log10(SPAN), np.log10(SPAN), 241)
     values = np.array([f(m) for m in grid])
     roots = []
@@ -34,6 +35,8 @@ def _roots(f, guess: float) -> float | None:
 def grid_then_bounded(cost, guess: float, points: int = 81, xatol: float = 1e-10) -> float:
     """Minimise a cost over m > 0: a log grid of `points`, then a bounded search around its best
     point to `xatol` in log m."""
+    from scipy.optimize import minimize_scalar
+
     grid = guess * np.logspace(-np.log10(SPAN), np.log10(SPAN), points)
     k = int(np.argmin([cost(m) for m in grid]))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
@@ -104,6 +107,8 @@ def derivative_roots(model: LinearModel, t, y: dict, rates: dict) -> dict:
 
 def damping_fit(model: LinearModel, t, y: dict, rates: dict) -> dict:
     """§5.1.2.2: fit xi' and omega_n' of (5.18) freely, then m from both by (5.13)."""
+    from scipy.optimize import least_squares
+
     from ..control import error_response
 
     def solve(i, name):

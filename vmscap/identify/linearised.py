@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..config import ControlSpec
 from ..control import Gains, error_response
@@ -112,6 +111,8 @@ def _propagate(F: np.ndarray, x0: np.ndarray, t: np.ndarray) -> np.ndarray:
     """x(t) = exp(F t) x0 at every t: by the eigendecomposition when F is well diagonalisable,
     otherwise (repeated eigenvalues: critical damping with the exact mass) by exponentials of the
     time steps."""
+    from scipy.linalg import expm
+
     lam, V = np.linalg.eig(F)
     if np.linalg.cond(V) < 1e6:
         c = np.linalg.solve(V, x0)
