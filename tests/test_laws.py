@@ -91,3 +91,21 @@ def test_a_batch_of_cases_is_the_cases_one_by_one(sc, capture):
                       rtol=1e-12, atol=1e-14)
         assert np.abs(batch.q[:, i] - run.q).max() <= 1e-10 * max(1.0, np.abs(run.q).max())
         assert np.abs(batch.v[:, i] - run.v).max() <= 1e-10 * max(1.0, np.abs(run.v).max())
+
+
+def test_results_are_values(sc):
+    """Results are frozen and compare by identity where they hold arrays (== never raises), their
+    arrays are read-only, and each says itself as a plain dict."""
+    import dataclasses
+    import json
+
+    hit = sc.impact()
+    traj = sc.simulate(duration=0.2, control=False)
+    for result in (hit, traj, sc.satellite.inertia):
+        assert result == result and not (result == dataclasses.replace(result))
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(result, dataclasses.fields(result)[0].name, None)
+        json.dumps(result.to_dict(), allow_nan=False)
+    for array in (hit.vms_velocity, hit.velocity, hit.linear_momentum.after, traj.q, traj.p, traj.kinetic_energy):
+        with pytest.raises(ValueError):
+            array[0] = 0.0

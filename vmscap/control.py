@@ -23,17 +23,24 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .engine import compact_index
+from .results import frozen_arrays
 
 #: desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates
 Desired = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Gains:
     """Diagonal gains on the actuated coordinates."""
 
     kp: np.ndarray
     kd: np.ndarray
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        return {"kp": self.kp.tolist(), "kd": self.kd.tolist(), "damping_ratio": self.damping_ratio.tolist()}
 
     @classmethod
     def from_damping(cls, kp, damping_ratio, n: int) -> "Gains":

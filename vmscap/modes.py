@@ -23,6 +23,8 @@ from typing import Callable
 
 import numpy as np
 
+from .results import frozen_arrays
+
 #: Grid points per pi of x on which sign changes bracket the roots (roots are ~pi apart or more).
 GRID_PER_PI = 64
 #: Gauss-Legendre nodes of the integrals over the beam.
@@ -75,7 +77,7 @@ def roots(M: float, J: float, n: int) -> np.ndarray:
     return np.array(sorted(found)[:n])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Modes:
     """The first n modes of a beam: roots beta l, omega (rad/s), shape coefficients."""
 
@@ -83,6 +85,13 @@ class Modes:
     beta_l: np.ndarray
     nu: np.ndarray  # (4.54)
     scale: np.ndarray  # C of (4.53), from (4.57)
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        return {"beta_l": self.beta_l.tolist(), "omega": self.omega.tolist(), "frequency_hz": self.frequency_hz.tolist(),
+                "modal_stiffness": self.stiffness().tolist(), "tip_amplitude": self.tip_amplitude.tolist()}
 
     @property
     def beta(self) -> np.ndarray:

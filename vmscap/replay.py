@@ -36,7 +36,7 @@ setInterval(function () {
 """
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Motion:
     """What a replay shows: times and configurations of the system's combined model (VMS, then
     satellite); `planar` asks for the top-down view of the plane of motion."""

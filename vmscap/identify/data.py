@@ -14,6 +14,7 @@ import numpy as np
 
 from ..config import ControlSpec, as_float
 from ..errors import ScenarioError, UserError
+from ..results import frozen_arrays
 from ..safeio import atomic_write, read_input
 from ..scenario import check_mass
 from ..trajectory import velocity_columns
@@ -32,6 +33,13 @@ class Measurements:
     source: str = "simulated"
     noise: float | None = None  # the standard deviation that was added, when simulated
     truth: dict | None = None  # true mass and velocity, when simulated
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        return {"t": self.t.tolist(), "names": list(self.names), "values": self.values.tolist(), "source": self.source,
+                "noise": self.noise, "truth": self.truth}
 
     def channel(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]

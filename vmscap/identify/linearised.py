@@ -21,6 +21,7 @@ from ..config import ControlSpec
 from ..control import Gains, error_response
 from ..engine import Partition
 from ..errors import VmscapError
+from ..results import frozen_arrays
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +33,13 @@ class LinearModel:
     kp: np.ndarray
     kd: np.ndarray
     q_d: np.ndarray  # the capture configuration, which the controller holds
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        return {"names": list(self.names), "A": self.A.tolist(), "B": self.B.tolist(), "guess_mass": self.guess_mass,
+                "kp": self.kp.tolist(), "kd": self.kd.tolist(), "q_d": self.q_d.tolist()}
 
     def mass_matrix(self, m: float) -> np.ndarray:
         return self.A + m * self.B
