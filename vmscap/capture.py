@@ -87,6 +87,11 @@ class TreeCapture:
     def velocity_names(self) -> tuple[str, ...]:
         return self.tree.velocity_names
 
+    @property
+    def satellite_frame(self) -> int:
+        """The tree's frame at the satellite body (its placement on the joint that carries it)."""
+        return self._frame
+
     def joint_index(self, name: str) -> tuple[int, int]:
         return self.tree.joint_index(name)
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..batch import run_cases
 from ..errors import NotIdentifiable, VmscapError
+from ..variational import ClosedLoopSensitivities, supported
 from .velocity import VelocityEstimate, carriers
 
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
@@ -43,7 +44,12 @@ class Residual(Protocol):
 
 
 class OutputError:
-    """q_model(theta) - q_data on the measured channels (configuration coordinates of the VMS)."""
+    """q_model(theta) - q_data on the measured channels (configuration coordinates of the VMS).
+
+    `analytic`: a rigid weld or hinge capture, whose residual and Jacobian come from one integration
+    of the motion and its forward sensitivities (`jacobian`, `vmscap.variational`), and whose
+    batches of thetas share one Pinocchio model per role whatever their satellites. Otherwise (pinv,
+    flexible links) Jacobians are differences of runs."""
 
     def __init__(self, scenario, meas, control, capture: str, parameters):
         self.scenario, self.meas, self.control, self.capture = scenario, meas, control, capture
@@ -51,17 +57,49 @@ class OutputError:
         self.index = [scenario.vms.coordinate_names.index(n) for n in meas.names]
         self.data = meas.values.ravel()
         self.calls = 0
+        self.analytic = supported(scenario, capture, control)
+        self._loop: ClosedLoopSensitivities | None = None
+
+    def _sensitivities(self) -> ClosedLoopSensitivities:
+        if self._loop is None:
+            self._loop = ClosedLoopSensitivities(self.scenario, self.capture, self.control)
+        return self._loop
+
+    def _run(self, thetas: np.ndarray, sensitivities: bool):
+        """The motion of the thetas (K, n) (and its derivatives) by `variational`."""
+        cases = self.parameters.cases(self.scenario, thetas, self.control.guess_mass)
+        inertial = np.array([self.parameters.inertia_jacobian(self.scenario, th) for th in thetas])
+        scale = self.parameters.scale(self.scenario, thetas[0])
+        return self._sensitivities().run(cases, self.meas.t, inertial=inertial, sensitivities=sensitivities,
+                                         scale=scale, **self.parameters.tolerances)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         if not self.parameters.valid(theta):
             return np.full(self.meas.values.shape, np.inf)
         self.calls += 1
         try:
+            if self.analytic:  # no model to build for this theta (in space, building one costs seconds)
+                return self._run(np.asarray(theta, float)[None], False).q[:, 0, self.index]
             sc = self.parameters.scenario(self.scenario, theta)
             Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, **self.parameters.tolerances).q
         except (VmscapError, np.linalg.LinAlgError):
             return np.full(self.meas.values.shape, np.inf)
         return Q[:, self.index]
+
+    def jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """r(theta) and dr/dtheta (len(data), n) from one integration with forward sensitivities
+        (`analytic` models only); an invalid theta or a failed run gives r = inf, J = NaN."""
+        theta = np.asarray(theta, float)
+        failed = np.full(self.data.size, np.inf), np.full((self.data.size, len(theta)), np.nan)
+        if not self.parameters.valid(theta):
+            return failed
+        self.calls += 1
+        try:
+            run = self._run(theta[None], True)
+        except (VmscapError, np.linalg.LinAlgError):
+            return failed
+        assert run.dq is not None
+        return run.q[:, 0, self.index].ravel() - self.data, run.dq[:, 0, self.index].reshape(self.data.size, -1)
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         return self.predict(theta).ravel() - self.data
@@ -74,10 +112,13 @@ class OutputError:
         if self.capture == "pinv" or not all(self.parameters.valid(th) for th in thetas):
             return np.array([self(th) for th in thetas])
         self.calls += len(thetas)
-        cases = self.parameters.cases(self.scenario, thetas, self.control.guess_mass)
         try:
-            Q = run_cases(self.scenario, cases, times=self.meas.t, capture=self.capture, control=self.control,
-                          **self.parameters.tolerances).q
+            if self.analytic:  # one shared model whatever the satellites
+                Q = self._run(thetas, False).q
+            else:
+                cases = self.parameters.cases(self.scenario, thetas, self.control.guess_mass)
+                Q = run_cases(self.scenario, cases, times=self.meas.t, capture=self.capture, control=self.control,
+                              **self.parameters.tolerances).q
         except (VmscapError, np.linalg.LinAlgError):
             return np.full((len(thetas), self.data.size), np.inf)
         return Q[:, :, self.index].transpose(1, 0, 2).reshape(len(thetas), -1) - self.data
@@ -167,8 +208,13 @@ def _step(U, s, Vt, keep, g, lam) -> np.ndarray:
 
 
 def free_jacobian(f: Residual, theta, free, steps) -> tuple[np.ndarray, np.ndarray]:
-    """The residual at theta and its forward-difference Jacobian in the `free` components, all
-    from one batch (one step sequence: smooth differences)."""
+    """The residual at theta and its Jacobian in the `free` components: from the residual's own
+    sensitivities when it has them (`OutputError.analytic`), else forward differences, all from one
+    batch (one step sequence: smooth differences)."""
+    analytic = getattr(f, "jacobian", None) if getattr(f, "analytic", False) else None
+    if analytic is not None:
+        r, J = analytic(np.asarray(theta, float))
+        return r, J[:, np.asarray(free, int)]
     full = np.zeros(len(theta))
     full[free] = steps
     thetas = np.array([theta] + [theta + h * e for h, e in zip(full, np.eye(len(theta))) if h])

@@ -87,6 +87,10 @@ class MassAndTwist:
     def inertia(self, base, theta) -> BodyInertia:
         return base.satellite.inertia.scaled_to(float(theta[0]))
 
+    def inertia_jacobian(self, base, theta) -> np.ndarray:
+        """d pi / d m (10, 1): the dynamic parameters of the scaled shape are linear in the mass."""
+        return (base.satellite.inertia.scaled_to(float(theta[0])).dynamic_parameters() / theta[0])[:, None]
+
 
 @dataclass(frozen=True)
 class InertiaAndTwist:
@@ -135,6 +139,10 @@ class InertiaAndTwist:
 
     def inertia(self, base, theta) -> BodyInertia:
         return BodyInertia.from_dynamic_parameters(theta[:10])
+
+    def inertia_jacobian(self, base, theta) -> np.ndarray:
+        """d pi / d theta_inertial (10, 10): theta holds the dynamic parameters themselves."""
+        return np.eye(10)
 
 
 PARAMETRISATIONS: dict[str, type[MassAndTwist] | type[InertiaAndTwist]] = {"mass": MassAndTwist,
