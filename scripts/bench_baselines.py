@@ -21,8 +21,6 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import oracles  # noqa: E402
 
-from vmscap.engine import reduced_dynamics  # noqa: E402
-
 
 def params(sc, mass: float | None = None) -> oracles.Params:
     """The oracles' parameters of the thesis's VMS with this scenario's satellite."""
@@ -31,6 +29,14 @@ def params(sc, mass: float | None = None) -> oracles.Params:
 
 
 # --- (a) numpy ------------------------------------------------------------------------------------
+
+
+def reduced_dynamics(M, C, r):
+    """M~ and C~ of (4.25) as one writes them by hand, with numpy only (vmscap's own is not timed here)."""
+    t = [i for i in range(len(C)) if i not in r]
+    X = np.linalg.solve(M[np.ix_(t, t)], np.column_stack([M[np.ix_(t, r)], C[t]]))
+    M_rt = M[np.ix_(r, t)]
+    return M[np.ix_(r, r)] - M_rt @ X[:, :-1], C[r] - M_rt @ X[:, -1]
 
 
 def numpy_impact(sc, capture: str) -> np.ndarray:

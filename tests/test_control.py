@@ -230,3 +230,44 @@ def test_a_runaway_closed_loop_is_reported_with_time_and_state(write_scenario, c
                           extra='[control]\nactuated = ["theta0", "q1", "q2"]\nguess_mass = 2000.0\n')
     code = main(["simulate", str(path)])
     assert_one_line_error(code, *capsys.readouterr(), ["integration stopped at t =", "runs away", "state ="])
+
+
+@pytest.mark.parametrize("scenario, capture", [("thesis_sim1_control.toml", "weld"), ("thesis_sim1_control.toml", "hinge"),
+                                               ("thesis_sim1_control.toml", "pinv"), ("ur5_capture.toml", "hinge"),
+                                               ("thesis_sim1_flexible_control.toml", "weld")])
+def test_the_exact_closed_loop_in_one_pass_is_the_plant_under_the_laws_torques(scenario, capture):
+    """With the exact model, the loop's accelerations come from the pass that gives u (M^-1's actuated
+    columns, or the Schur complement's q-ddot_t): they equal the plant's forward dynamics under the
+    law's torques to round-off (64 eps cond(M), relative: the base outweighs the hinged disk 1e4
+    times), and the actuated ones are the commanded accelerations (4.31)."""
+    sc = vmscap.Scenario.load(SCENARIOS / scenario)
+    run = sc.run(capture=capture, duration=2.0, control=ControlSpec(kp=1.0, damping_ratio=0.7))  # no guess
+    loop = run.loop
+    assert loop is not None and loop.plant is loop.model
+    for k in (0, len(run.t) // 2, -1):
+        q, v = run.q[k], run.v[k] * 1.7  # off the path too: any state
+        fused = loop.accelerations(0.3, q, v)
+        separate = loop.plant.forward_dynamics(q, v, loop(0.3, q, v))
+        round_off = 64 * np.finfo(float).eps * np.linalg.cond(loop.plant.mass_matrix(q))
+        assert np.abs(fused - separate).max() <= round_off * max(1.0, np.abs(separate).max())
+        actuated = [loop.plant.joint_index(n)[1] for n in loop.actuated]
+        assert np.allclose(fused[actuated], loop.law.command(0.3, q, v), rtol=1e-10, atol=1e-12)
+
+
+def test_a_guessed_pinv_controller_shares_the_plants_pass_and_its_numbers(sim1, write_scenario):
+    """The pinv plant and a controller that differs in the satellite's mass only share (4.19)'s
+    geometry per state: the same accelerations as the plant's forward dynamics under the guessed
+    model's u, to round-off; a guessed satellite of another shape does not pair."""
+    sc = sim1.with_control(guess_mass=2000.0)
+    run = sc.run(capture="pinv", duration=2.0)
+    loop = run.loop
+    assert loop._paired and loop.model is not loop.plant
+    for k in (0, -1):
+        q, v = run.q[k], run.v[k] * 1.3
+        separate = loop.plant.forward_dynamics(q, v, loop(0.2, q, v))
+        round_off = 64 * np.finfo(float).eps * np.linalg.cond(loop.plant.mass_matrix(q))
+        assert np.abs(loop.accelerations(0.2, q, v) - separate).max() <= round_off * max(1.0, np.abs(separate).max())
+    from vmscap.capture import captured_dynamics
+
+    wider = vmscap.Scenario.load(write_scenario(radius=0.2))
+    assert not loop.plant.pairs_with(captured_dynamics(sim1.vms, wider.satellite, sim1.p0, wider.psi0, "pinv"))

@@ -14,11 +14,11 @@ satellite's (its pose and generalized velocity) for output: the `PostCapture` pr
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from .engine import VMS, Partition, Satellite
+from .engine import VMS, FrameTerms, Partition, Satellite, spd_solve
 from .impact import ImpactResult
 from .kinematics import quaternion_of
 from .reduced import captured_multibody
@@ -43,6 +43,8 @@ class PostCapture(Protocol):
     def forward_dynamics(self, q, v, tau) -> np.ndarray: ...
 
     def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray: ...
+
+    def actuated_forward_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray: ...
 
     def configuration_rate(self, q, v) -> np.ndarray: ...
 
@@ -136,6 +138,9 @@ class TreeCapture:
     def actuated_inverse_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray:
         return self.tree.actuated_inverse_dynamics(q, v, actuated, qdd_r)
 
+    def actuated_forward_dynamics(self, q, v, actuated, qdd_r) -> np.ndarray:
+        return self.tree.actuated_forward_dynamics(q, v, actuated, qdd_r)
+
     def actuated_inverse_dynamics_many(self, Q, V, actuated, QDD_r) -> np.ndarray:
         return self.tree.actuated_inverse_dynamics_many(Q, V, actuated, QDD_r)
 
@@ -157,15 +162,37 @@ class TreeCapture:
         return psi, self.satellite.local_velocity(psi, twist)
 
 
-def _pinv_and_rate(A: np.ndarray, A_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A^+ = A^T (A A^T)^-1 and its time derivative, for A (2, n) of full row rank: the 2 x 2
-    inverse written out (no general inverse on the hot path)."""
+def _pinv(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A^+ = A^T G^-1 and G^-1, G = A A^T, for A (2, n) of full row rank: the 2 x 2 inverse
+    written out (no general inverse on the hot path)."""
     G = A @ A.T
     det = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
     G_inv = np.array([[G[1, 1], -G[0, 1]], [-G[1, 0], G[0, 0]]]) / det
-    A_pinv = A.T @ G_inv
-    rate = -A_pinv @ A_dot @ A_pinv + (np.eye(A.shape[1]) - A_pinv @ A) @ A_dot.T @ G_inv
-    return A_pinv, rate
+    return A.T @ G_inv, G_inv
+
+
+def _projection_and_drift(A, A_dot, J, w, d) -> tuple[np.ndarray, np.ndarray]:
+    """P = A^+ J and d/dt(A^+) w + A^+ d for A = J_O (2, n) of full row rank, w = J p-dot and d the
+    end-effector's drift, by matrix-vector products only: with G = A A^T and A A^+ = 1,
+    d/dt(A^+) = -A^+ A-dot A^+ + (1 - A^+ A) A-dot^T G^-1, so for y = G^-1 w and s = A-dot^T y,
+    d/dt(A^+) w + A^+ d = s + A^T G^-1 (d - A-dot A^T y - A s)."""
+    A_pinv, G_inv = _pinv(A)
+    y = G_inv @ w
+    s = A_dot.T @ y
+    return A_pinv @ J, s + A_pinv @ (d - A_dot @ (A.T @ y) - A @ s)
+
+
+class _Ties(NamedTuple):
+    """(4.19)'s terms of one state that do not depend on the satellite's inertia: the VMS's frame
+    terms, the satellite's (its geometry at the tied pose psi, psi-dot), P = J_O^+ J, and the drift
+    d/dt(J_O^+) J p-dot + J_O^+ J-dot p-dot."""
+
+    vms: FrameTerms
+    sat: FrameTerms
+    psi: np.ndarray
+    psidot: np.ndarray
+    P: np.ndarray
+    drift: np.ndarray
 
 
 class PinvCapture:
@@ -207,7 +234,7 @@ class PinvCapture:
         psi = self.satellite_pose(p)
         J = self.vms.ee_jacobian(p)
         J_O = self.satellite.contact_jacobian(psi)
-        J_O_pinv = _pinv_and_rate(J_O, np.zeros_like(J_O))[0]  # J_O has full row rank: its rows are [I | s]
+        J_O_pinv = _pinv(J_O)[0]  # J_O has full row rank: its rows are [I | s]
         return psi, J, J_O, J_O_pinv, J_O_pinv @ J
 
     def dynamics(self, p, pdot) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +243,11 @@ class PinvCapture:
 
         One pass of Pinocchio per body (`Multibody.frame_terms`), and 2 x 2 inverses written out:
         the terms of (4.19) are a dozen small products."""
+        ties = self._ties(p, pdot)
+        return self._with_satellite(ties, ties.sat.M, ties.sat.C)
+
+    def _ties(self, p, pdot) -> "_Ties":
+        """What (4.19) takes of the VMS and of the satellite's geometry at a state."""
         p, pdot = np.asarray(p, float), np.asarray(pdot, float)
         vms = self.vms.frame_terms(self.vms.ee_frame, p, pdot)
         psi = self.satellite.pose_at(vms.position, vms.rotation @ self._offset)
@@ -225,13 +257,34 @@ class PinvCapture:
         rel = psi[:2] - vms.position[:2]
         psidot = np.array([vms.twist[0] - omega * rel[1], vms.twist[1] + omega * rel[0], omega])
         sat = self.satellite.frame_terms(self.satellite.contact_frame, psi, psidot)
-        J, J_O, J_O_dot = vms.jacobian[:2], sat.jacobian[:2], sat.jacobian_rate[:2]
-        J_O_pinv, J_O_pinv_rate = _pinv_and_rate(J_O, J_O_dot)
-        P = J_O_pinv @ J
-        drift = J_O_pinv_rate @ (J @ pdot) + J_O_pinv @ vms.drift[:2]
-        M = vms.M + P.T @ sat.M @ P
-        C = vms.C + P.T @ (sat.M @ drift + sat.C)
-        return M, C
+        J = vms.jacobian[:2]
+        P, drift = _projection_and_drift(sat.jacobian[:2], sat.jacobian_rate[:2], J, vms.twist[:2], vms.drift[:2])
+        return _Ties(vms, sat, psi, psidot, P, drift)
+
+    @staticmethod
+    def _with_satellite(ties: "_Ties", M_O, C_O) -> tuple[np.ndarray, np.ndarray]:
+        """M' and C' of (4.19) for a satellite whose M_O, C_O are given (the plant's or a guess)."""
+        P = ties.P
+        return ties.vms.M + P.T @ M_O @ P, ties.vms.C + P.T @ (M_O @ ties.drift + C_O)
+
+    def pairs_with(self, other) -> bool:
+        """Whether `other` is this model with another satellite inertia (a controller's guess):
+        then one pass of (4.19)'s geometry serves both (`accelerations_under`)."""
+        return (isinstance(other, PinvCapture) and other.vms is self.vms and np.array_equal(other._offset, self._offset)
+                and self.satellite.same_shape(other.satellite))
+
+    def accelerations_under(self, controller: "PinvCapture", p, pdot, actuated, qdd_r) -> np.ndarray:
+        """q-ddot of this model under the forces u that `controller` (a model it `pairs_with`)
+        computes for the actuated accelerations qdd_r (4.24): the ties computed once, each
+        satellite's inertia on them."""
+        ties = self._ties(p, pdot)
+        guess = controller.satellite
+        M_c, C_c = self._with_satellite(ties, guess.mass_matrix(ties.psi), guess.bias(ties.psi, ties.psidot))
+        u = self._partition(actuated).accelerations(M_c, C_c, qdd_r)[1]
+        M, C = self._with_satellite(ties, ties.sat.M, ties.sat.C)
+        tau = -C
+        tau[list(actuated)] += u
+        return spd_solve(M, tau)
 
     def mass_matrix(self, p) -> np.ndarray:
         psi, *_, P = self._projection(p)
@@ -242,15 +295,21 @@ class PinvCapture:
 
     def forward_dynamics(self, p, pdot, tau) -> np.ndarray:
         M, C = self.dynamics(p, pdot)
-        return np.linalg.solve(M, tau - C)
+        return spd_solve(M, tau - C)
 
     def actuated_inverse_dynamics(self, p, pdot, actuated, qdd_r) -> np.ndarray:
         """u = M~ qdd_r + C~ on the actuated coordinates, the others force-free (4.24)-(4.25)."""
+        return self._partition(actuated).accelerations(*self.dynamics(p, pdot), qdd_r)[1]
+
+    def actuated_forward_dynamics(self, p, pdot, actuated, qdd_r) -> np.ndarray:
+        """q-ddot when the actuated coordinates get qdd_r and the others stay force-free (4.23)."""
+        return self._partition(actuated).accelerations(*self.dynamics(p, pdot), qdd_r)[0]
+
+    def _partition(self, actuated) -> Partition:
         partition = self._partitions.get(actuated)
         if partition is None:
             partition = self._partitions[actuated] = Partition(self.nv, actuated)
-        M_r, C_r = partition.reduce(*self.dynamics(p, pdot))
-        return M_r @ qdd_r + C_r
+        return partition
 
     def configuration_rate(self, q, v) -> np.ndarray:
         return v

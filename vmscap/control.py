@@ -58,11 +58,22 @@ class Gains:
         return self.kd / (2.0 * np.sqrt(self.kp))
 
 
-def hold(q_d: np.ndarray) -> Desired:
+class Hold:
+    """The desired motion of the thesis: stay at q_d, at rest (a `Desired`)."""
+
+    def __init__(self, q_d):
+        self.q_d = np.asarray(q_d, float).copy()
+        self.q_d.setflags(write=False)
+        self._zero = np.zeros_like(self.q_d)
+        self._zero.setflags(write=False)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.q_d, self._zero, self._zero
+
+
+def hold(q_d: np.ndarray) -> Hold:
     """The desired motion of the thesis: stay at q_d, at rest."""
-    q_d = np.asarray(q_d, float).copy()
-    zero = np.zeros_like(q_d)
-    return lambda t: (q_d, zero, zero)
+    return Hold(q_d)
 
 
 class ComputedTorque:
@@ -85,12 +96,22 @@ class ComputedTorque:
         self.q_index = self.v_index if configuration is None else compact_index(configuration)
         self.gains = gains
         self.desired = desired
+        # holding still, (4.30) is K_p q_d - K_p q - K_d q-dot: its constant term once
+        self._held = gains.kp * desired.q_d if isinstance(desired, Hold) else None
 
     def command(self, t: float, q, v) -> np.ndarray:
         """The commanded accelerations q_d-ddot + K_d (q_d-dot - q-dot) + K_p (q_d - q) of (4.30);
         q, v one state (n,) or a batch (N, n)."""
+        if self._held is not None:
+            return self._held - self.gains.kp * q[..., self.q_index] - self.gains.kd * v[..., self.v_index]
         q_d, qd_d, qdd_d = self.desired(t)
         return qdd_d + self.gains.kd * (qd_d - v[..., self.v_index]) + self.gains.kp * (q_d - q[..., self.q_index])
+
+    def desired_positions(self, times) -> np.ndarray:
+        """q_d at each of the times, (N, k)."""
+        if isinstance(self.desired, Hold):
+            return np.broadcast_to(self.desired.q_d, (len(times), len(self.desired.q_d))).copy()
+        return np.array([self.desired(t)[0] for t in times])
 
     def __call__(self, t: float, q, v) -> np.ndarray:
         return self.model.actuated_inverse_dynamics(q, v, self.key, self.command(t, q, v))
@@ -132,6 +153,10 @@ class ControlLoop:
         at = [index(model, n) for n in actuated]
         self.law = ComputedTorque(model, [iv for _, iv in at], gains, desired, configuration=[iq for iq, _ in at])
         self._same = plant is model or (plant.capture == model.capture and plant.coordinate_names == model.coordinate_names)
+        self._exact = plant is model  # the controller's model is the plant: one pass per state (`accelerations`)
+        # the same model but for the satellite's inertia, where the plant can share the pass (pinv)
+        self._paired = (not self._exact and self._same and tuple(self._plant_idx) == self.law.key
+                        and getattr(plant, "pairs_with", lambda other: False)(model))
 
     def control(self, t: float, q, v) -> np.ndarray:
         """u (k,) on the actuated coordinates, from the plant's state."""
@@ -146,10 +171,24 @@ class ControlLoop:
         if not self._same or batched is None:
             return np.array([self.control(t, q, v) for t, q, v in zip(times, Q, V)])
         law = self.law
-        wanted = [law.desired(t) for t in times]
-        q_d, qd_d, qdd_d = (np.array([w[i] for w in wanted]) for i in range(3))
-        command = qdd_d + law.gains.kd * (qd_d - V[:, law.v_index]) + law.gains.kp * (q_d - Q[:, law.q_index])
+        if isinstance(law.desired, Hold):
+            command = law.command(times[0], Q, V)
+        else:
+            wanted = [law.desired(t) for t in times]
+            q_d, qd_d, qdd_d = (np.array([w[i] for w in wanted]) for i in range(3))
+            command = qdd_d + law.gains.kd * (qd_d - V[:, law.v_index]) + law.gains.kp * (q_d - Q[:, law.q_index])
         return batched(np.ascontiguousarray(Q), np.ascontiguousarray(V), law.key, command)
+
+    def accelerations(self, t: float, q, v) -> np.ndarray:
+        """The plant's q-ddot under the law. With the exact model the closed loop is the plant
+        driven to the commanded accelerations (4.31), from the pass that gives u; with a model that
+        differs in the satellite's inertia only, from one pass shared where the plant offers it;
+        otherwise the plant's forward dynamics under the controller's u."""
+        if self._exact:
+            return self.plant.actuated_forward_dynamics(q, v, self.law.key, self.law.command(t, q, v))
+        if self._paired:
+            return self.plant.accelerations_under(self.model, q, v, self.law.key, self.law.command(t, q, v))
+        return self.plant.forward_dynamics(q, v, self(t, q, v))
 
     def __call__(self, t: float, q, v) -> np.ndarray:
         """Generalized forces on every plant coordinate: u on the actuated ones, zero elsewhere."""

@@ -29,12 +29,12 @@ PLANAR_ROWS = PLANE.twist_rows
 
 
 @cache
-def _lapack():
-    """scipy's LAPACK, imported on the first solve (scipy.linalg alone costs vmscap's start-up a
-    fifth of a second that `vmscap impact` never needs)."""
-    from scipy.linalg import lapack
+def _dposv():
+    """LAPACK's Cholesky solve from scipy, imported on the first solve (scipy.linalg alone costs
+    vmscap's start-up a fifth of a second that `vmscap impact` never needs)."""
+    from scipy.linalg.lapack import dposv
 
-    return lapack
+    return dposv
 
 
 def default_threads() -> int:
@@ -83,21 +83,53 @@ def compact_index(indices) -> slice | np.ndarray:
 
 
 class Partition:
-    """Actuated (r) and unactuated (t) index sets of n coordinates, with their block indexers."""
+    """Actuated (r) and unactuated (t) index sets of n coordinates, with their block indexers
+    (slices where the indices are contiguous: views, not copies)."""
 
     def __init__(self, n: int, actuated: Sequence[int]):
+        self.n = n
         self.r = np.asarray(actuated, int)
         self.t = np.setdiff1d(np.arange(n), self.r)
-        self.rr, self.rt = np.ix_(self.r, self.r), np.ix_(self.r, self.t)
-        self.tt, self.tr = np.ix_(self.t, self.t), np.ix_(self.t, self.r)
+        r, t = compact_index(self.r), compact_index(self.t)
+        self._r, self._t = r, t
+        self.rr, self.rt, self.tt, self.tr = (_block(a, b) for a, b in ((r, r), (r, t), (t, t), (t, r)))
 
     def reduce(self, M: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M~ and C~ of eq. (4.25)."""
         if self.t.size == 0:
-            return M[self.rr], C[self.r]
+            return M[self.rr], C[self._r]
         M_rt = M[self.rt]
-        X = np.linalg.solve(M[self.tt], np.column_stack([M[self.tr], C[self.t]]))  # M_tt^-1 [M_tr, C_t]
-        return M[self.rr] - M_rt @ X[:, :-1], C[self.r] - M_rt @ X[:, -1]
+        X = spd_solve(M[self.tt], np.column_stack([M[self.tr], C[self._t]]))  # M_tt^-1 [M_tr, C_t]
+        return M[self.rr] - M_rt @ X[:, :-1], C[self._r] - M_rt @ X[:, -1]
+
+    def accelerations(self, M: np.ndarray, C: np.ndarray, qdd_r) -> tuple[np.ndarray, np.ndarray]:
+        """q-ddot of every coordinate and the actuated forces u when the actuated coordinates get the
+        accelerations qdd_r and the others stay force-free: q-ddot_t = -M_tt^-1 (M_tr qdd_r + C_t)
+        (4.23), u = M_rr qdd_r + M_rt q-ddot_t + C_r (= M~ qdd_r + C~, eq. 4.24)."""
+        qdd = np.empty(self.n)
+        qdd[self._r] = qdd_r
+        if self.t.size == 0:
+            return qdd, M[self.rr] @ qdd_r + C[self._r]
+        qdd_t = -spd_solve(M[self.tt], M[self.tr] @ qdd_r + C[self._t])
+        qdd[self._t] = qdd_t
+        return qdd, M[self.rr] @ qdd_r + M[self.rt] @ qdd_t + C[self._r]
+
+
+def _block(rows, cols):
+    """An indexer of the block (rows, cols): a pair of slices, or np.ix_ of index arrays."""
+    if isinstance(rows, slice) and isinstance(cols, slice):
+        return rows, cols
+    as_array = [np.arange(i.start, i.stop) if isinstance(i, slice) else i for i in (rows, cols)]
+    return np.ix_(*as_array)
+
+
+def spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x of A x = b for a small symmetric positive definite A (its upper triangle read), by LAPACK's
+    Cholesky without numpy.linalg's per-call overhead (a few times the solve itself at this size)."""
+    _, x, info = _dposv()(A, b)
+    if info != 0:
+        raise np.linalg.LinAlgError("the matrix is not positive definite")
+    return x
 
 
 def reduced_dynamics(M: np.ndarray, C: np.ndarray, actuated: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -261,17 +293,31 @@ class Multibody:
         (M^-1)_rr u = qdd_r - q-ddot_r(u = 0), solved by Cholesky. Pinocchio's M^-1 and ABA
         replace the Schur complement's block solves (the same numbers, fewer Python calls).
         """
+        u, _, _, block = self._actuated(q, v, actuated, qdd_r)
+        return block.unsort(u)
+
+    def actuated_forward_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
+        """q-ddot of every coordinate when the actuated ones get the accelerations qdd_r and the
+        others stay force-free (an exact computed-torque law's closed loop, eq. 4.31): the force-free
+        accelerations plus M^-1's actuated columns times the u of `actuated_inverse_dynamics`."""
+        u, Minv, free, block = self._actuated(q, v, actuated, qdd_r)
+        return free + Minv[:, block.rows] @ u
+
+    def _actuated(self, q, v, actuated: tuple[int, ...], qdd_r):
+        """u (in the block's sorted order), M^-1, the force-free accelerations and the block."""
         block = self._blocks.get(actuated)
         if block is None:
             block = self._blocks[actuated] = _Block(actuated)
         q, v = np.asarray(q, float), np.asarray(v, float)
+        # Pinocchio's Python M^-1 is the whole symmetric matrix (the C++ fills the upper triangle)
         Minv = pin.computeMinverse(self._model, self._data, q)
         at_rest_force = self.spring_force(q, v) if self.has_springs else self._zero
-        free = pin.aba(self._model, self._data, q, v, at_rest_force)[block.rows]
-        _, u, info = _lapack().dposv(Minv[block.square], block.sort(qdd_r) - free)
-        if info != 0:
-            raise np.linalg.LinAlgError("the actuated block of M^-1 is not positive definite")
-        return block.unsort(u)
+        free = pin.aba(self._model, self._data, q, v, at_rest_force)
+        try:
+            u = spd_solve(Minv[block.square], block.sort(qdd_r) - free[block.rows])
+        except np.linalg.LinAlgError:
+            raise np.linalg.LinAlgError("the actuated block of M^-1 is not positive definite") from None
+        return u, Minv, free, block
 
     # Many states at once: one call of Pinocchio's parallel ABA for a batch (N, nv), rows = states.
 
@@ -494,6 +540,15 @@ class Satellite(Multibody):
     def inertia_z(self) -> float:
         """The satellite's moment of inertia about z at its centre of mass."""
         return float(self.inertia.rotational[2, 2])
+
+    def same_shape(self, other: "Satellite") -> bool:
+        """Whether `other` is this satellite but for its inertia (a controller's guess): the same
+        joints, frames and contact frame, placed alike."""
+        a, b = self._model, other._model
+        return (a.nq == b.nq and a.njoints == b.njoints and a.nframes == b.nframes
+                and self.contact_frame == other.contact_frame and self.kinematics == other.kinematics
+                and all(x.isApprox(y) for x, y in zip(a.jointPlacements, b.jointPlacements))
+                and all(f.placement.isApprox(g.placement) for f, g in zip(a.frames, b.frames)))
 
     def contact_jacobian(self, psi) -> np.ndarray:
         """J_O: the contact point's velocity per coordinate rate, (2, 3) in the plane, eq. (2.33)."""

@@ -131,11 +131,17 @@ class Reduced(Multibody):
 
     def actuated_inverse_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
         """u = M~ qdd_r + C~ of eqs. (4.24)-(4.25) (with the springs in C~: (4.73)-(4.75))."""
+        return self._partition(actuated).accelerations(*self.dynamics(q, v), np.asarray(qdd_r, float))[1]
+
+    def actuated_forward_dynamics(self, q, v, actuated: tuple[int, ...], qdd_r) -> np.ndarray:
+        """q-ddot when the actuated coordinates get qdd_r and the others stay force-free (4.23)."""
+        return self._partition(actuated).accelerations(*self.dynamics(q, v), np.asarray(qdd_r, float))[0]
+
+    def _partition(self, actuated) -> Partition:
         partition = self._partitions.get(actuated)
         if partition is None:
             partition = self._partitions[actuated] = Partition(self.nv, actuated)
-        M_t, C_t = partition.reduce(*self.dynamics(q, v))
-        return M_t @ np.asarray(qdd_r, float) + C_t
+        return partition
 
     def forward_dynamics_many(self, Q, V, TAU, out=None, springs: bool = True) -> np.ndarray:
         """`forward_dynamics` row by row (Pinocchio's parallel ABA cannot take the map T)."""

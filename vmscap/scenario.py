@@ -288,7 +288,7 @@ class Scenario:
                                                 control=control, progress=progress, desired=desired, **settings)
         if loop is None:
             return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
-        desired_q = np.array([loop.law.desired(ti)[0] for ti in t])
+        desired_q = loop.law.desired_positions(t)
         return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
                       actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q)
 

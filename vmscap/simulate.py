@@ -84,6 +84,14 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
 
     started = time.monotonic()
 
+    # the closed loop's accelerations in one call where the torque law offers it (`ControlLoop`)
+    accelerations = getattr(torque, "accelerations", None)
+    if accelerations is None:
+        forward = dynamics.forward_dynamics
+        accelerations = ((lambda t, q, v: forward(q, v, zero)) if torque is None
+                         else (lambda t, q, v: forward(q, v, torque(t, q, v))))
+    out = np.empty(n + len(v0))
+
     def rhs(t, x):
         calls[0] += 1
         if calls[0] > budget:
@@ -91,8 +99,9 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
         if calls[0] % 1000 == 0 and time.monotonic() - started > MAX_WALL_S:
             raise _RunAway(t, x, slow=True)
         q, v = x[:n], x[n:]
-        tau = zero if torque is None else torque(t, q, v)
-        return np.concatenate([rate(q, v), dynamics.forward_dynamics(q, v, tau)])
+        out[:n] = v if euclidean else rate(q, v)
+        out[n:] = accelerations(t, q, v)
+        return out.copy()
 
     def on_step(t, x, h=None):
         if not np.all(np.isfinite(x)):
