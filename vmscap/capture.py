@@ -54,6 +54,8 @@ class PostCapture(Protocol):
 
     def satellite_state(self, q, v) -> tuple[np.ndarray, np.ndarray]: ...
 
+    def satellite_states(self, Q, V) -> tuple[np.ndarray, np.ndarray]: ...
+
     def state_from(self, q_vms, v_vms, q_sat, v_sat) -> tuple[np.ndarray, np.ndarray]: ...
 
 
@@ -156,10 +158,14 @@ class TreeCapture:
     def satellite_state(self, q, v):
         """The satellite's configuration and generalized velocity (the plane's psi, psi-dot; a
         free-flyer's pose and LOCAL velocity)."""
-        pos, rot = self.tree.frame_placement(self._frame, q)
-        twist = self.tree.frame_velocity(self._frame, q, v)[list(self.kinematics.twist_rows)]
-        psi = self.kinematics.pose(pos, rot)
-        return psi, self.satellite.local_velocity(psi, twist)
+        psi, psidot = self.satellite_states(np.asarray(q, float)[None], np.asarray(v, float)[None])
+        return psi[0], psidot[0]
+
+    def satellite_states(self, Q, V) -> tuple[np.ndarray, np.ndarray]:
+        """`satellite_state` of each row of (Q, V)."""
+        pos, rot, twist = self.tree.frame_motion_many(self._frame, Q, V)
+        psi = self.kinematics.poses(pos, rot)
+        return psi, self.satellite.local_velocity(psi, twist[:, list(self.kinematics.twist_rows)])
 
 
 def _pinv(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -328,6 +334,11 @@ class PinvCapture:
         """psi(p) and the thesis's psi-dot = J_O^+ J p-dot, eq. (4.14)."""
         psi, *_, P = self._projection(q)
         return psi, P @ np.asarray(v, float)
+
+    def satellite_states(self, Q, V) -> tuple[np.ndarray, np.ndarray]:
+        """`satellite_state` of each row of (Q, V)."""
+        rows = [self.satellite_state(q, v) for q, v in zip(Q, V)]
+        return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
 
 
 def captured_dynamics(vms: VMS, satellite: Satellite, q_vms0, q_sat0, capture: str) -> PostCapture:

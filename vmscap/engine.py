@@ -427,6 +427,33 @@ class Multibody:
         linear = h.linear.copy()
         return linear, h.angular + np.cross(self._data.com[0], linear)
 
+    def energy_and_momenta_many(self, Q, V) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kinetic energy (N,), linear momentum (N, 3) and angular momentum about the world origin
+        (N, 3) of each row of (Q, V): one forward pass per state serves all three."""
+        model, data = self._model, self._data
+        Q, V = np.asarray(Q, float), np.asarray(V, float)
+        n = len(Q)
+        energy, linear, angular, com = np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        for i in range(n):
+            h = pin.computeCentroidalMomentum(model, data, Q[i], V[i])  # forward kinematics, com, h_G
+            energy[i] = pin.computeKineticEnergy(model, data)  # from that pass's velocities
+            linear[i], angular[i], com[i] = h.linear, h.angular, data.com[0]
+        return energy, linear, angular + np.cross(com, linear)
+
+    def frame_motion_many(self, frame: int, Q, V) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A frame's world position (N, 3), rotation (N, 3, 3) and twist (v, omega) of its origin in
+        world axes (N, 6) at each row of (Q, V), from one forward pass per state."""
+        model, data = self._model, self._data
+        Q, V = np.asarray(Q, float), np.asarray(V, float)
+        n = len(Q)
+        position, rotation, twist = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 6))
+        for i in range(n):
+            pin.forwardKinematics(model, data, Q[i], V[i])
+            oMf = pin.updateFramePlacement(model, data, frame)
+            position[i], rotation[i] = oMf.translation, oMf.rotation
+            twist[i] = pin.getFrameVelocity(model, data, frame, LWA).vector
+        return position, rotation, twist
+
     def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float) -> tuple[np.ndarray, np.ndarray]:
         """Velocity after an impulsive constraint J v+ = -e J v-, and the impulse, by Pinocchio."""
         v_after = pin.impulseDynamics(

@@ -57,6 +57,13 @@ class Kinematics:
             return np.array([translation[0], translation[1], math.atan2(rotation[1, 0], rotation[0, 0])])
         return np.concatenate([translation, quaternion_of(rotation)])
 
+    def poses(self, translations: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """`pose` of each row: translations (N, 3), rotations (N, 3, 3) -> (N, 3) or (N, 7)."""
+        if self.planar:
+            return np.column_stack([translations[:, 0], translations[:, 1],
+                                    np.arctan2(rotations[:, 1, 0], rotations[:, 0, 0])])
+        return np.column_stack([translations, [quaternion_of(R) for R in rotations]])
+
     def rotation(self, pose: np.ndarray) -> np.ndarray:
         """The rotation of a pose (planar: about z by theta)."""
         if self.planar:

@@ -186,6 +186,12 @@ class Reduced(Multibody):
     def momentum(self, q, v):
         return super().momentum(self.full(q), self.full(v))
 
+    def energy_and_momenta_many(self, Q, V):
+        return super().energy_and_momenta_many(self.full(Q), self.full(V))
+
+    def frame_motion_many(self, frame: int, Q, V):
+        return super().frame_motion_many(frame, self.full(Q), self.full(V))
+
     def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float):
         """v+ and the impulse lambda of M_r (v+ - v-) = J^T lambda, J v+ = -e J v- (J in reduced
         coordinates, `frame_jacobian`), the KKT system solved in numpy (Pinocchio's impulseDynamics

@@ -122,9 +122,11 @@ def _dense(f, t, h, xf, x_new, K, when) -> np.ndarray:
     F[1] = h * K[0] - dx
     F[2] = 2 * dx - h * (K[12] + K[0])
     F[3:] = h * (_D @ K)
-    s = ((when - t) / h)[:, None]
-    y = np.zeros((len(when), xf.size))
-    for i, Fi in enumerate(F[::-1]):  # nested product, alternating s and (1 - s)
-        y += Fi
-        y *= s if i % 2 == 0 else 1 - s
-    return (y + xf).reshape(len(when), *shape)
+    # Hairer's nested form s (F0 + (1 - s)(F1 + s (F2 + (1 - s)(F3 + ...)))) as weights: the
+    # products s, s(1 - s), s^2 (1 - s), ... of each output time, then one product with F
+    s = (when - t) / h
+    W = np.empty((len(when), 7))
+    W[:, 0] = s
+    for i in range(1, 7):
+        W[:, i] = W[:, i - 1] * ((1 - s) if i % 2 else s)
+    return (W @ F + xf).reshape(len(when), *shape)

@@ -153,8 +153,7 @@ class Sampled:
         return self.dynamics.vms_state(self.Q, self.V)
 
     def satellite(self):
-        rows = [self.dynamics.satellite_state(q, v) for q, v in zip(self.Q, self.V)]
-        psi, psidot = (np.array(col) for col in zip(*rows))
+        psi, psidot = self.dynamics.satellite_states(self.Q, self.V)
         if self.system.kinematics.planar:
             psi[:, 2] = np.unwrap(psi[:, 2])
             if self.psi0 is not None:  # keep the satellite's angle on the branch the scenario gave (eq. 4.20)

@@ -238,9 +238,7 @@ class Columns:
 def energy_and_momenta(system, X, Xdot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Kinetic energy (N,), linear and angular momentum about the world origin (N, 3) of rows of
     the combined model's states."""
-    energy = np.array([system.kinetic_energy(x, xd) for x, xd in zip(X, Xdot)])
-    momenta = [system.momentum(x, xd) for x, xd in zip(X, Xdot)]
-    return energy, np.array([m[0] for m in momenta]), np.array([m[1] for m in momenta])
+    return system.energy_and_momenta_many(X, Xdot)
 
 
 def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
