@@ -85,7 +85,7 @@ def test_sensitivities_equal_central_differences(scenes, name, capture):
     model = ClosedLoopSensitivities(sc, capture, control)
     times = np.linspace(0.0, 10.0, 51)
     run = model.run(param.cases(sc, rows, guess), times, rtol=1e-8, atol=1e-10, inertial=inertial,
-                    scale=param.scale(sc, theta))
+                    scale=param.scale(sc, theta), shared_steps=True)
     q = run.q
     errors = []
     for j in range(p):

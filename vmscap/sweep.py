@@ -47,7 +47,9 @@ import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -67,6 +69,10 @@ TABLE, JOURNAL, META, LOCK = "sweep.csv", "cases.jsonl", "sweep.json", ".lock"
 GENERATOR = 2
 #: A status or warning longer than this is cut (one line of the table stays readable).
 TEXT_LIMIT = 300
+#: Cases a worker runs together (their fits' simulations batched, `identify.together`): enough
+#: for a batch to pay Python's overhead once for many, few enough that a killed worker loses
+#: little and the journal keeps pace.
+CHUNK = 16
 
 
 def parameters(scenario) -> tuple[str, ...]:
@@ -318,21 +324,88 @@ def run_case(scenario_path: str, index: int, case: dict, method: str, noise: flo
     Any exception is the case's result (its `status`), not the sweep's end; the warnings it
     raised ride along in `warnings` (the parent summarises them, nothing is printed here).
     `roots`: the folders the user allowed (`--allow-path`), for a worker that did not inherit them."""
-    start = time.perf_counter()
-    row = {"case": index, **case}
+    return next(run_cases_together(scenario_path, [(index, case)], method, noise, fit, roots))
+
+
+def run_chunk(scenario_path: str, items, method: str, noise: float, fit: str = "mass", roots=()) -> list[dict]:
+    """`run_cases_together`'s rows as one list (a Dask task returns once)."""
+    return list(run_cases_together(scenario_path, items, method, noise, fit, roots))
+
+
+def run_cases_together(scenario_path: str, items, method: str, noise: float, fit: str = "mass", roots=()):
+    """`run_case` of each (index, case), their identifications run together: each fit in a thread
+    of its own, their simulations gathered into batches (`identify.together`); yields each row as
+    its case ends. A row's `wall_s` is its own simulation's time plus the identifications' wall
+    time until it ended, shared among the cases identified together."""
+    from .identify.together import together
+
     with using_roots(roots):
         base = _scenario(scenario_path)
-        values = dict.fromkeys(metrics(base))
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("default")
-            try:
-                _measure_case(base, case, index, method, noise, fit, values)
-            except Exception as exc:  # noqa: BLE001 - a case that fails is a result too: the table says why
-                values["status"] = failure(exc)
-    texts = [_warning_text(w) for w in caught]
-    values["warnings"] = list(dict.fromkeys(texts))[:10] or None
-    values["wall_s"] = time.perf_counter() - start
+        cases = []
+        for index, case in items:  # the measured motion of each case, case by case
+            start = time.perf_counter()
+            row, values = {"case": index, **case}, dict.fromkeys(metrics(base))
+            with _warnings_of({0}) as heard:
+                try:
+                    fitting = _measure_case(base, case, index, noise, values)
+                except Exception as exc:  # noqa: BLE001 - a case that fails is a result too: the table says why
+                    values["status"], fitting = failure(exc), None
+            cases.append((row, values, fitting, heard[0], time.perf_counter() - start))
+        for row, values, fitting, caught, wall in cases:
+            if fitting is None:
+                yield _row(row, values, caught, wall)
+        tasks = [(i, fitting) for i, (_, _, fitting, _, _) in enumerate(cases) if fitting is not None]
+        start = time.perf_counter()
+        with _warnings_of(range(len(tasks))) as heard:
+            for k, ok, value in together([_heard_as(k, partial(_identify_case, *fitting, method, fit))
+                                          for k, (_, fitting) in enumerate(tasks)]):
+                row, values, _, caught, wall = cases[tasks[k][0]]
+                if ok:
+                    values.update(value)
+                else:
+                    values["status"] = failure(value)
+                yield _row(row, values, caught + heard[k], wall + (time.perf_counter() - start) / len(tasks))
+
+
+def _row(row: dict, values: dict, caught, wall: float) -> dict:
+    values["warnings"] = list(dict.fromkeys(_warning_text(w) for w in caught))[:10] or None
+    values["wall_s"] = wall
     return {**row, **values}
+
+
+_thread_slot: dict[int, int] = {}  # thread -> the warnings list it records into (`_warnings_of`)
+
+
+def _heard_as(slot: int, task):
+    """The task, its thread's warnings recorded in `slot` of the enclosing `_warnings_of`."""
+    import threading
+
+    def run():
+        _thread_slot[threading.get_ident()] = slot
+        try:
+            return task()
+        finally:
+            _thread_slot.pop(threading.get_ident(), None)
+
+    return run
+
+
+@contextlib.contextmanager
+def _warnings_of(slots):
+    """Record warnings per slot, by the thread that raised them (`warnings.catch_warnings`
+    alone is one list for every thread); this thread's go to slot 0."""
+    import threading
+
+    heard: dict[int, list] = {k: [] for k in slots}
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+
+        def record(message, category, filename, lineno, file=None, line=None):
+            slot = _thread_slot.get(threading.get_ident(), 0)
+            heard.setdefault(slot, []).append(warnings.WarningMessage(message, category, filename, lineno, file, line))
+
+        warnings.showwarning = record
+        yield heard
 
 
 def _warning_text(w) -> str:
@@ -340,7 +413,8 @@ def _warning_text(w) -> str:
     return text if len(text) <= TEXT_LIMIT else text[:TEXT_LIMIT - 3] + "..."
 
 
-def _measure_case(base, case, index, method, noise, fit, values) -> None:
+def _measure_case(base, case, index, noise, values) -> tuple[Scenario, Scenario, Any, float]:
+    """The case's impact, response and measurements (in `values`); what its identification takes."""
     sc = case_scenario(base, case)
     guess = case.get("guess_mass") or (sc.spec.control and sc.spec.control.guess_mass) or sc.satellite.mass
     control = controller_with_guess(sc, guess, key="guess_mass")
@@ -351,14 +425,19 @@ def _measure_case(base, case, index, method, noise, fit, values) -> None:
     values.update(peak_deviation=float(np.max(np.abs(error))), final_error=float(np.linalg.norm(error[-1])))
     meas = measure(sc, dynamics, t, Q, V, default_channels(sc, control), case.get("noise", noise),
                    case.get("seed", index))
+    return base, sc, meas, guess
+
+
+def _identify_case(base, sc, meas, guess, method, fit) -> dict:
     est = identify(sc, meas, guess, method, parameters=fit)
-    values.update(status="ok", mass_estimate=float(est.mass),
+    values = dict(status="ok", mass_estimate=float(est.mass),
                   mass_std=None if est.mass_std is None else float(est.mass_std),
                   mass_error=float((est.mass - sc.satellite.mass) / sc.satellite.mass))
     for name, value, std in zip(base.satellite_velocity_names, est.velocity.values, est.velocity.std):
         values[f"{name}_estimate"] = None if value is None else float(value)
         values[f"{name}_std"] = None if std is None else float(std)
         values[f"{name}_observable"] = bool(est.velocity.observable.get(name, value is not None))
+    return values
 
 
 # --- the folder: lock, journal, table ------------------------------------------------------------
@@ -559,17 +638,49 @@ def _execute(sweep: Sweep, done, workers: int, client, roots):
     roots = tuple(map(str, roots))
     todo = _todo(sweep, done)
     if client is not None:
-        yield from _dask(client, sweep, todo, args, roots)
+        yield from _dask(client, sweep, todo, args, roots, done)
     elif workers <= 1:
-        for i, case in todo:
-            yield run_case(args[0], i, case, *args[1:], roots)
+        for chunk in _chunks(todo, _chunk_size(sweep, done, 1)):
+            yield from run_cases_together(args[0], chunk, *args[1:], roots)
     else:
         from .workers import Pool
 
-        tasks = ((i, run_case, (args[0], i, case, *args[1:], roots)) for i, case in todo)
+        chunks: dict = {}
+        seen: set = set()  # a chunk run again after its worker died repeats the cases it had finished
+
+        def tasks():
+            for k, chunk in enumerate(_chunks(todo, _chunk_size(sweep, done, workers))):
+                chunks[k] = chunk
+                yield k, run_cases_together, (args[0], chunk, *args[1:], roots)
+
         with Pool(workers, initializer=single_threaded) as pool:
-            for i, ok, value in pool.run(tasks):
-                yield value if ok else _failed_row(sweep, i, value)
+            for k, ok, value in pool.run(tasks()):
+                if ok is None:  # one case of the chunk, as it ends
+                    if value["case"] not in seen:
+                        seen.add(value["case"])
+                        yield value
+                    continue
+                chunk = chunks.pop(k)
+                if not ok:
+                    yield from (_failed_row(sweep, i, value) for i, _ in chunk if i not in seen)
+                seen.difference_update(i for i, _ in chunk)
+
+
+def _chunk_size(sweep: Sweep, done, workers: int) -> int:
+    """Cases per chunk: up to CHUNK, and at least two chunks per worker (none idles on a short sweep)."""
+    return max(1, min(CHUNK, math.ceil((sweep.count - len(done)) / (2 * workers))))
+
+
+def _chunks(items, size: int):
+    """Lists of up to `size` consecutive items, drawn as they are needed."""
+    chunk = []
+    for item in items:
+        chunk.append(item)
+        if len(chunk) == size:
+            yield chunk
+            chunk = []
+    if chunk:
+        yield chunk
 
 
 def connect(address: str):
@@ -612,32 +723,34 @@ async def _probe(address: str) -> None:
         raise ValueError(f"not a Dask scheduler (it answers {str(reply)[:60]!r})")
 
 
-def _dask(client, sweep: Sweep, todo, args, roots):
+def _dask(client, sweep: Sweep, todo, args, roots, done):
+    """Chunks of cases (`run_chunk`) on a Dask cluster, a bounded window of them in flight; a
+    chunk's rows come when it ends."""
     from distributed import as_completed
 
     nthreads = max(1, sum(client.nthreads().values()))
     futures = as_completed(loop=client.loop)
     keys: dict = {}
+    chunks = _chunks(todo, _chunk_size(sweep, done, nthreads))
 
     def submit():
-        item = next(todo, None)
-        if item is None:
+        chunk = next(chunks, None)
+        if chunk is None:
             return
-        i, case = item
-        future = client.submit(run_case, args[0], i, case, *args[1:], roots, pure=False)
-        keys[future] = i
+        future = client.submit(run_chunk, args[0], chunk, *args[1:], roots, pure=False)
+        keys[future] = chunk
         futures.add(future)
 
-    for _ in range(2 * nthreads):  # a bounded window of cases in flight, not the whole sweep
+    for _ in range(2 * nthreads):  # a bounded window in flight, not the whole sweep
         submit()
     try:
         for future in futures:
-            i = keys.pop(future)
+            chunk = keys.pop(future)
             try:
-                row = future.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the case's row says so
-                row = _failed_row(sweep, i, exc)
-            yield row
+                rows = future.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the cases' rows say so
+                rows = [_failed_row(sweep, i, exc) for i, _ in chunk]
+            yield from rows
             submit()
     finally:
         for future in keys:

@@ -44,9 +44,10 @@ from typing import NamedTuple
 import numpy as np
 
 from .batch import Cases
+from .control import Hold
 from .engine import Partition, compact_index
 from .errors import SimulationError, UserError
-from .rk import StepFailure, dop853
+from .rk import StepFailure, dop853, dop853_rows
 from .sensitivity import ImpactSensitivity, TreeSensitivity
 from .simulate import evaluation_budget
 
@@ -97,6 +98,8 @@ class ClosedLoopSensitivities:
         self.plant = TreeSensitivity(plant.tree, plant.satellite_frame, built)
         self.controller = TreeSensitivity(plant.tree, plant.satellite_frame, built)
         self.law = scenario.controller(plant, control).law
+        # the rows of a batch are at times of their own: the law's target must not move
+        assert isinstance(self.law.desired, Hold), "the sensitivities take a controller holding its target"
         self.partition = Partition(plant.nv, self.law.actuated)
         self.layout = plant.tree.layout
         self.nq, self.nv = plant.nq, plant.nv
@@ -150,30 +153,37 @@ class ClosedLoopSensitivities:
         return x0, self.tree_map @ d_plus
 
     def run(self, cases: Cases, times, rtol: float, atol: float, inertial: np.ndarray | None = None,
-            sensitivities: bool = True, scale=None) -> SensitivityRun:
+            sensitivities: bool = True, scale=None, max_evaluations: int | None = None,
+            shared_steps: bool = False) -> SensitivityRun:
         """Integrate every case (and, if `sensitivities`, its derivatives in its parameters: the
         inertial ones through `inertial` (N, 10, n_i) = d pi / d theta_i, then the twist's).
 
-        scale (p,): the parameters' units. The sensitivities are integrated per unit (the motion's
-        change for a change of one unit), error-controlled with the motion by the same tolerances:
-        a step the motion alone would allow can be far too long for them (a satellite at rest,
-        nothing moving, yet its twist's sensitivities do)."""
+        scale (p,) or per case (N, p): the parameters' units. The sensitivities are integrated per
+        unit (the motion's change for a change of one unit), error-controlled with the motion by the
+        same tolerances: a step the motion alone would allow can be far too long for them (a
+        satellite at rest, nothing moving, yet its twist's sensitivities do). max_evaluations: fewer
+        right-hand sides than the duration's budget (a batch that gives up early, `together`).
+        Each case keeps step sizes of its own (`rk.dop853_rows`): a batch gives each case the numbers
+        its run alone gives. shared_steps: one step sequence for all, chosen for the least accurate
+        (`rk.dop853`), so that differences between the cases see the integrator's map, not its error."""
         times = np.asarray(times, float)
         x0, dv0 = self.initial(cases, inertial, sensitivities)
         N, nq, nv = len(cases), self.nq, self.nv
         p = dv0.shape[2] if dv0 is not None else 0
-        units = np.ones(p) if scale is None else np.asarray(scale, float)
+        units = np.ones((N, p)) if scale is None or not p else np.broadcast_to(np.asarray(scale, float), (N, p))
         if p:
-            dv0 = dv0 * units
+            dv0 = dv0 * units[:, None, :]
             if inertial is not None:
-                inertial = inertial * units[: inertial.shape[2]]
+                inertial = inertial * units[:, None, : inertial.shape[2]]
         X0 = np.zeros((N, nq + nv + 2 * nv * p))
         X0[:, : nq + nv] = x0
         if p:
             X0[:, nq + nv + nv * p:] = dv0.reshape(N, -1)
-        rhs = _Augmented(self, cases, inertial, p, evaluation_budget(times[-1] - times[0]))
+        budget = evaluation_budget(times[-1] - times[0])
+        rhs = _Augmented(self, cases, inertial, p, budget if max_evaluations is None else min(budget, max_evaluations))
         try:
-            X = dop853(rhs, X0, times, rtol, atol, _finite)
+            # one case: its own steps either way, and the plain loop costs less
+            X = (dop853 if shared_steps or N == 1 else dop853_rows)(rhs, X0, times, rtol, atol, _finite)
         except (StepFailure, _NonFinite) as stop:
             raise SimulationError(f"integration with sensitivities failed at t = {stop.t:.6g} s: a case's motion "
                                   "runs away") from None
@@ -185,7 +195,7 @@ class ClosedLoopSensitivities:
         Sq = X[:, :, nq + nv: nq + nv + nv * p].reshape(T, N, nv, p).swapaxes(-1, -2)  # (T, N, p, nv)
         dq = self.layout.configuration_rate(np.broadcast_to(Q[:, :, None, :], (T, N, p, nq)), Sq)
         dq = np.swapaxes(dq, -1, -2)
-        return SensitivityRun(times, Q, V, dq / units)
+        return SensitivityRun(times, Q, V, dq / units[None, :, None, :])
 
 
 class _Augmented:
@@ -266,7 +276,7 @@ class _Augmented:
 
 class _NonFinite(Exception):
     def __init__(self, t):
-        self.t = t
+        self.t = float(np.min(t))  # the batch's rows may each be at a time of their own
 
 
 def _finite(t, X):

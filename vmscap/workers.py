@@ -12,6 +12,7 @@ Ctrl-C and hang-up (their parent stops them), and die with their parent (`procs.
 
 from __future__ import annotations
 
+import inspect
 import multiprocessing
 import os
 import signal
@@ -39,7 +40,12 @@ def _worker(conn, parent: int, initializer, initargs) -> None:
             return
         key, fn, args = task
         try:
-            outcome = (True, fn(*args))
+            value = fn(*args)
+            if inspect.isgenerator(value):  # parts of the task's result, sent as they come
+                for part in value:
+                    conn.send((key, (None, part)))
+                value = None
+            outcome = (True, value)
         except BaseException as exc:  # noqa: BLE001 - reported to the parent, which decides
             outcome = (False, exc if _picklable(exc) else RuntimeError(f"{type(exc).__name__}: {exc}"))
         conn.send((key, outcome))
@@ -64,7 +70,8 @@ class Pool:
 
     tasks: an iterable of (key, fn, args), consumed lazily (one per idle worker); fn and args
     picklable. Yields each task's key, whether it returned, and its result or exception, in the
-    order they finish."""
+    order they finish. A task whose fn returns a generator has each item yielded as it comes,
+    as (key, None, item), before its (key, True, None)."""
 
     def __init__(self, workers: int, initializer=None, initargs=()):
         self.size = max(1, int(workers))
@@ -123,7 +130,8 @@ class Pool:
                     if ready is conn or conn.poll():
                         key, (ok, value) = conn.recv()
                         yield key, ok, value
-                        give(conn)
+                        if ok is not None:  # the task's end, not one of its parts
+                            give(conn)
                         continue
                 except (EOFError, OSError):
                     pass

@@ -66,8 +66,8 @@ class LinearModel:
         """Phi (N, k, k): q(t) - q_d = Phi(t) q-dot(0) from the capture configuration; (5.7) is linear
         in the initial rates, so they can be fitted by linear least squares for each m."""
         k = len(self.names)
-        cols = [self.response(m, t, e) - self.q_d for e in np.eye(k)]
-        return np.stack(cols, axis=2)
+        X0 = np.vstack([np.zeros((k, k)), np.eye(k)])  # one initial state per unit rate, propagated together
+        return _propagate(self.state_matrix(m), X0, np.asarray(t, float))[:, :k]
 
     def decoupled_masses(self, m: float) -> np.ndarray:
         """m~_i of (5.11): the diagonal of M(m), other joints' accelerations set to zero."""
@@ -116,16 +116,19 @@ def linearise(scenario, guess_mass: float, control: ControlSpec, capture: str | 
 
 
 def _propagate(F: np.ndarray, x0: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """x(t) = exp(F t) x0 at every t: by the eigendecomposition when F is well diagonalisable,
-    otherwise (repeated eigenvalues: critical damping with the exact mass) by exponentials of the
-    time steps."""
+    """x(t) = exp(F t) x0 at every t, (N, n), or for initial states as columns x0 (n, k), (N, n, k):
+    by the eigendecomposition when F is well diagonalisable, otherwise (repeated eigenvalues:
+    critical damping with the exact mass) by exponentials of the time steps."""
     from scipy.linalg import expm
 
     lam, V = np.linalg.eig(F)
     if np.linalg.cond(V) < 1e6:
         c = np.linalg.solve(V, x0)
-        return np.real((np.exp(np.outer(t, lam)) * c) @ V.T)
-    out = np.empty((len(t), len(x0)))
+        modes = np.exp(np.outer(t, lam))  # (N, n)
+        if x0.ndim == 1:
+            return np.real((modes * c) @ V.T)
+        return np.real(np.einsum("ij,tj,jk->tik", V, modes, c))
+    out = np.empty((len(t), *x0.shape))
     out[0] = expm(F * t[0]) @ x0 if t[0] != 0.0 else x0
     steps = np.diff(t)
     uniform = len(steps) and np.allclose(steps, steps[0], rtol=1e-9, atol=0)

@@ -25,6 +25,7 @@ import numpy as np
 from ..batch import run_cases
 from ..errors import NotIdentifiable, VmscapError
 from ..variational import ClosedLoopSensitivities, supported
+from . import together
 from .velocity import VelocityEstimate, carriers
 
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
@@ -70,8 +71,22 @@ class OutputError:
         cases = self.parameters.cases(self.scenario, thetas, self.control.guess_mass)
         inertial = np.array([self.parameters.inertia_jacobian(self.scenario, th) for th in thetas])
         scale = self.parameters.scale(self.scenario, thetas[0])
+        gathering = together.current()
+        if gathering is not None:  # many fits at once: this run joins the others' batch
+            return gathering.ask(self._batch_key(), self._sensitivities, cases, self.meas.t, inertial, scale,
+                                 sensitivities, self.parameters.tolerances)
         return self._sensitivities().run(cases, self.meas.t, inertial=inertial, sensitivities=sensitivities,
                                          scale=scale, **self.parameters.tolerances)
+
+    def _batch_key(self) -> tuple:
+        """What runs of other fits must share with this one's to ride in one batch: everything
+        `ClosedLoopSensitivities` holds but the satellite's inertia, twist and the guess."""
+        sc, control = self.scenario, self.control
+        sim = sc.spec.simulation
+        return (str(sc.spec.path), self.capture, sim.restitution, sc.p0.tobytes(), sc.pdot0.tobytes(),
+                sc.psi0.tobytes(), control.actuated, np.asarray(control.kp, float).tobytes(),
+                np.asarray(control.damping_ratio, float).tobytes(), control.desired_position, control.model,
+                self.meas.t.tobytes(), tuple(sorted(self.parameters.tolerances.items())), self.parameters.names)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         if not self.parameters.valid(theta):
