@@ -231,8 +231,8 @@ def markdown(rows) -> str:
     lines = [f"Machine: {machine()}", "", "| task | engine | median (ms) | min | max | ratio to vmscap | note |",
              "| --- | --- | ---: | ---: | ---: | ---: | --- |"]
     for r in rows:
-        mine = next(x for x in rows if x["task"] == r["task"] and x["engine"] == "vmscap")
-        ratio = "" if r["engine"] == "vmscap" else f"{r['median'] / mine['median']:.1f}"
+        mine = next((x for x in rows if x["task"] == r["task"] and x["engine"] == "vmscap"), None)
+        ratio = "" if r["engine"] == "vmscap" or mine is None else f"{r['median'] / mine['median']:.1f}"
         lines.append(f"| {r['task']} | {r['engine']} | {1e3 * r['median']:.3f} | {1e3 * r['min']:.3f} | "
                      f"{1e3 * r['max']:.3f} | {ratio} | {r.get('note', '')} |")
     return "\n".join(lines) + "\n"
