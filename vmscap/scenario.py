@@ -259,9 +259,10 @@ class Scenario:
         return ControlLoop(plant, model, names, gains, desired or hold(target))
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
-            control: ControlSpec | bool | None = None, progress=None, desired=None, **settings) -> Run:
+            control: ControlSpec | bool | None = None, progress=None, desired=None, budget: int | None = None,
+            **settings) -> Run:
         """Impact and post-capture integration without post-processing (`simulate` makes a
-        Trajectory of it). times: default every output_step up to duration."""
+        Trajectory of it). times: default every output_step up to duration. budget: as `integrate`'s."""
         sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
         if control is None:
             control = self.spec.control
@@ -271,7 +272,7 @@ class Scenario:
         q0, v0 = dynamics.initial_state(hit)
         times = time_grid(sim.duration, sim.output_step) if times is None else times
         t, Q, V = integrate(dynamics, q0, v0, times, sim.rtol, sim.atol, torque=loop, progress=progress,
-                            integrator=sim.integrator)
+                            integrator=sim.integrator, budget=budget)
         return Run(hit, dynamics, loop, t, Q, V)
 
     def simulate(self, capture: str | None = None, duration: float | None = None,

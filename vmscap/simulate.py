@@ -54,12 +54,14 @@ def time_grid(duration: float, output_step: float) -> np.ndarray:
 
 
 def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueLaw | None = None,
-              progress=None, integrator: str = "dop853") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              progress=None, integrator: str = "dop853", budget: int | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate M v-dot + C = tau, q-dot = T(q) v from (q0, v0) at t = times[0]; sample at `times`
     (increasing). `dynamics` answers forward_dynamics and configuration_rate (a `Multibody` or a
     post-capture model). progress(t), if given, hears how far the integration has come.
     integrator: "dop853", "radau", "bdf" (implicit, `vmscap.stiff`), or "auto" (implicit only for a
-    stiff model: fast modes that decay)."""
+    stiff model: fast modes that decay). budget: the right-hand sides allowed before the motion is
+    declared a runaway (default `evaluation_budget`; a fit asks for fewer, `nonlinear.FIT_EVALUATIONS`)."""
     n = len(q0)
     times = np.asarray(times, float)
     zero = np.zeros(len(v0))
@@ -69,7 +71,8 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
     spectrum = None  # the fastest linearised mode, for flexible links (springs)
     if euclidean and (integrator not in ("dop853", "auto") or stiff.has_springs(dynamics)):
         spectrum = stiff.stiffness(dynamics, torque, times[0], q0, v0)
-    budget = evaluation_budget(duration, 0.0 if spectrum is None else spectrum.fastest)
+    if budget is None:
+        budget = evaluation_budget(duration, 0.0 if spectrum is None else spectrum.fastest)
     method = stiff.choose(spectrum, duration) if integrator == "auto" else integrator
     if method != "dop853" and not euclidean:
         raise SimulationError(f'[simulation] integrator = "{method}": the implicit integrators take models without '

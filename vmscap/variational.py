@@ -150,14 +150,15 @@ class ClosedLoopSensitivities:
         return x0, self.tree_map @ d_plus
 
     def run(self, cases: Cases, times, rtol: float, atol: float, inertial: np.ndarray | None = None,
-            sensitivities: bool = True, scale=None) -> SensitivityRun:
+            sensitivities: bool = True, scale=None, budget: int | None = None) -> SensitivityRun:
         """Integrate every case (and, if `sensitivities`, its derivatives in its parameters: the
         inertial ones through `inertial` (N, 10, n_i) = d pi / d theta_i, then the twist's).
 
         scale (p,): the parameters' units. The sensitivities are integrated per unit (the motion's
         change for a change of one unit), error-controlled with the motion by the same tolerances:
         a step the motion alone would allow can be far too long for them (a satellite at rest,
-        nothing moving, yet its twist's sensitivities do)."""
+        nothing moving, yet its twist's sensitivities do). budget: the right-hand sides allowed
+        before a case is declared a runaway (default `evaluation_budget`)."""
         times = np.asarray(times, float)
         x0, dv0 = self.initial(cases, inertial, sensitivities)
         N, nq, nv = len(cases), self.nq, self.nv
@@ -171,7 +172,8 @@ class ClosedLoopSensitivities:
         X0[:, : nq + nv] = x0
         if p:
             X0[:, nq + nv + nv * p:] = dv0.reshape(N, -1)
-        rhs = _Augmented(self, cases, inertial, p, evaluation_budget(times[-1] - times[0]))
+        rhs = _Augmented(self, cases, inertial, p,
+                         evaluation_budget(times[-1] - times[0]) if budget is None else budget)
         try:
             X = dop853(rhs, X0, times, rtol, atol, _finite)
         except (StepFailure, _NonFinite) as stop:

@@ -33,6 +33,13 @@ RANK_TOLERANCE = 1e-7
 STATISTICAL_TOL = 1e-2
 #: A Jacobian is refreshed when a step is more than this fraction of the one before it.
 REFRESH_RATE = 0.1
+#: Right-hand sides a fit's run of a rigid model may take per sample of the data (at least
+#: FIT_MIN_EVALUATIONS) before it counts as running away: a run near the data's motion takes well
+#: under one per sample (140-650 for 1001 samples in the plane, at most ~2300 in space), while a
+#: trial theta whose closed loop is unstable (a hinged satellite whirling up under a wrong guess)
+#: would spend the general budget, 200 000, and 6-20 s, to say so.
+FIT_EVALUATIONS_PER_SAMPLE = 20
+FIT_MIN_EVALUATIONS = 20_000
 
 
 class Residual(Protocol):
@@ -58,6 +65,8 @@ class OutputError:
         self.data = meas.values.ravel()
         self.calls = 0
         self.analytic = supported(scenario, capture, control)
+        rigid = self.analytic or capture == "pinv"  # no springs, whose fast modes take their own steps
+        self.budget = max(FIT_EVALUATIONS_PER_SAMPLE * len(meas.t), FIT_MIN_EVALUATIONS) if rigid else None
         self._loop: ClosedLoopSensitivities | None = None
 
     def _sensitivities(self) -> ClosedLoopSensitivities:
@@ -71,7 +80,7 @@ class OutputError:
         inertial = np.array([self.parameters.inertia_jacobian(self.scenario, th) for th in thetas])
         scale = self.parameters.scale(self.scenario, thetas[0])
         return self._sensitivities().run(cases, self.meas.t, inertial=inertial, sensitivities=sensitivities,
-                                         scale=scale, **self.parameters.tolerances)
+                                         scale=scale, budget=self.budget, **self.parameters.tolerances)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         if not self.parameters.valid(theta):
@@ -81,7 +90,8 @@ class OutputError:
             if self.analytic:  # no model to build for this theta (in space, building one costs seconds)
                 return self._run(np.asarray(theta, float)[None], False).q[:, 0, self.index]
             sc = self.parameters.scenario(self.scenario, theta)
-            Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, **self.parameters.tolerances).q
+            Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, budget=self.budget,
+                       **self.parameters.tolerances).q
         except (VmscapError, np.linalg.LinAlgError):
             return np.full(self.meas.values.shape, np.inf)
         return Q[:, self.index]
