@@ -6,13 +6,20 @@ that made the data: the Pinocchio plant, the impact of the chosen capture model,
 computed-torque controller with its known guessed satellite. The parameters theta (a
 `parameters.MassAndTwist` or `InertiaAndTwist`) minimise the output error
 sum |q_model(t_k; theta) - q_data(t_k)|^2 over the measured channels, by Levenberg-Marquardt with
-finite-difference sensitivities, in scaled units and through an SVD, so that a direction the data
+analytic or finite-difference sensitivities, in scaled units and through an SVD, so that a direction the data
 do not determine is found rather than followed.
 
 Uncertainty: sigma^2 (J^T J)^-1 at the solution, sigma^2 from the residual (the data's own noise).
 A parameter along a (numerically) null direction of J is not identifiable: for every inertial
 parameter at once that is `NotIdentifiable`; otherwise it is reported without a number, the others
 fitted with it held (a velocity component at zero, an inertial parameter at its start).
+
+Finite differences (pinv, flexible links) would blur an exact null direction into the runs'
+round-off (the thesis's pinv spin, exactly unseen by the joints, came out at 3e-5 of the largest
+at a guess of 8000 kg: "identifiable", at -1225 rad/s). Every impact map is linear in the
+velocities and the motion depends on the pre-impact twist only through the state just after the
+impact, so the twist is differenced only along the directions the impact map does not annul
+(`OutputError.difference_basis`), and an annulled one is exactly null.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import numpy as np
 from ..batch import run_cases
 from ..errors import NotIdentifiable, VmscapError
 from ..variational import ClosedLoopSensitivities, supported
+from .velocity import RANK_TOLERANCE as VELOCITY_RANK_TOLERANCE
 from .velocity import VelocityEstimate, carriers
 
 #: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
@@ -110,6 +118,40 @@ class OutputError:
             return failed
         assert run.dq is not None
         return run.q[:, 0, self.index].ravel() - self.data, run.dq[:, 0, self.index].reshape(self.data.size, -1)
+
+    def impact_map(self, theta: np.ndarray) -> np.ndarray:
+        """d v+ / d twist (n_v, n_twist): the system's velocity just after the impact per unit of
+        each component of the pre-impact twist, at theta's inertia (the map is linear)."""
+        twist = np.arange(len(theta))[self.parameters.twist]
+
+        def after(values) -> np.ndarray:
+            th = np.array(theta, float)
+            th[twist] = values
+            return self.parameters.scenario(self.scenario, th).impact(self.capture).velocity
+
+        rest = after(np.zeros(len(twist)))
+        return np.column_stack([after(e) - rest for e in np.eye(len(twist))])
+
+    def difference_basis(self, theta: np.ndarray, free, steps) -> np.ndarray:
+        """Displacements (columns, in units of each free component's step) to difference the motion
+        along: one per free component, except the twist's, which are the directions of the free
+        twist components that the impact maps onto some post-impact velocity. The motion depends on
+        the pre-impact twist only through that velocity, so a twist direction the map annuls changes
+        nothing: it is left out, and the Jacobian is exactly null along it instead of round-off
+        (`free_jacobian`)."""
+        free, steps = np.asarray(free, int), np.asarray(steps, float)
+        twist = np.arange(len(theta))[self.parameters.twist]
+        cols = [j for j, i in enumerate(free) if i in twist]
+        others = [j for j in range(len(free)) if j not in cols]
+        basis = np.eye(len(free))[:, others]
+        if not cols:
+            return basis
+        T = self.impact_map(theta)[:, free[cols] - twist[0]] * steps[cols]
+        _, s, Vt = np.linalg.svd(T, full_matrices=True)
+        rank = int(np.sum(s > VELOCITY_RANK_TOLERANCE * s[0])) if s.size and s[0] > 0 else 0
+        seen = np.zeros((len(free), rank))
+        seen[cols] = Vt[:rank].T
+        return np.hstack([basis, seen])
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         return self.predict(theta).ravel() - self.data
@@ -220,16 +262,20 @@ def _step(U, s, Vt, keep, g, lam) -> np.ndarray:
 def free_jacobian(f: Residual, theta, free, steps) -> tuple[np.ndarray, np.ndarray]:
     """The residual at theta and its Jacobian in the `free` components: from the residual's own
     sensitivities when it has them (`OutputError.analytic`), else forward differences, all from one
-    batch (one step sequence: smooth differences)."""
+    batch (one step sequence: smooth differences), along the residual's `difference_basis` when it
+    has one (the twist only where the impact sees it) and the components' axes otherwise."""
     analytic = getattr(f, "jacobian", None) if getattr(f, "analytic", False) else None
     if analytic is not None:
         r, J = analytic(np.asarray(theta, float))
         return r, J[:, np.asarray(free, int)]
-    full = np.zeros(len(theta))
-    full[free] = steps
-    thetas = np.array([theta] + [theta + h * e for h, e in zip(full, np.eye(len(theta))) if h])
+    theta = np.asarray(theta, float)
+    free, steps = np.asarray(free, int), np.asarray(steps, float)
+    along = getattr(f, "difference_basis", None)
+    basis = np.eye(len(free)) if along is None else along(theta, free, steps)
+    thetas = np.array([theta] + [_put(theta, free, theta[free] + steps * b) for b in basis.T])
     R = f.residuals_many(thetas)
-    return R[0], ((R[1:] - R[0]) / np.asarray(steps)[:, None]).T
+    D = (R[1:] - R[0]).T  # per unit step along each displacement
+    return R[0], (D @ basis.T) / steps
 
 
 def _put(theta, free, values):
