@@ -24,8 +24,9 @@ def test_identify_json_keys(capsys):
                          "--capture", "pinv", "--json")
     assert code == 0, err
     data = json.loads(out)
-    for key in ("method", "mass", "mass_std", "satellite_velocity", "observable", "wall_s"):
+    for key in ("method", "mass", "mass_std", "satellite_velocity", "observable", "marginal", "wall_s"):
         assert key in data
+    assert data["marginal"] == []
     assert data["method"] == "coupled-continuous"
     assert data["mass"] == pytest.approx(2970.11, rel=1e-3)  # Table 6.1, guess 2000 kg
     assert data["observable"] == {"x_O_dot": True, "y_O_dot": True, "theta_O_dot": False}
@@ -66,6 +67,25 @@ def test_identify_reads_a_simulate_trajectory_and_the_shipped_measurements(capsy
     assert code == 0, err
     shipped = json.loads(out)
     assert abs(shipped["mass"] - 3000.0) < 3 * shipped["mass_std"] and shipped["mass_std"] < 100.0
+
+
+def test_a_marginal_direction_is_reported_as_such(capsys):
+    """Hinge capture, the controller's guess a gram above the true 3000 kg: the joints see the spin
+    only through the controller's error, and its direction of the sensitivities sits inside the
+    margin band. JSON: named in "marginal", a number, not observable; text: "(marginal)" on its
+    line and a line that says what it means."""
+    args = ("identify", SIM1, "--guess-mass", "3000.001", "--capture", "hinge")
+    code, out, err = run(capsys, *args, "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["marginal"] == ["theta_O_dot"] and data["observable"]["theta_O_dot"] is False
+    assert data["satellite_velocity"][2] is not None and data["details"]["verdict"]["theta_O_dot"] == "marginal"
+    assert abs(data["mass"] - 3000.0) <= 1e-6 * 3000.0
+    code, out, err = run(capsys, *args)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert any(line.startswith("theta_O_dot") and line.endswith("(marginal)") for line in lines), out
+    assert any(line.startswith("marginal    theta_O_dot:") for line in lines), out
 
 
 def test_a_data_column_that_is_no_coordinate_is_named(capsys, tmp_path):

@@ -366,18 +366,22 @@ def cmd_identify(args) -> int:
     print(f"method      {est.method} ({est.details.get('capture', sc.spec.simulation.capture)} capture, guess {guess:g} kg)")
     truth = "" if meas.truth is None else \
         f"   (true {meas.truth['mass']:g} kg, error {100 * result['mass_error']:+.4f} %)"
-    print(f"mass        {est.mass:.6g}{std} kg{truth}")
+    weak = " (marginal)" if "mass" in est.marginal else ""
+    print(f"mass        {est.mass:.6g}{std} kg{weak}{truth}")
     if est.inertia is not None:
         print(f"centre      {_vec(est.inertia.com)} m")
         print(f"inertia     {_vec(est.inertia.rotational.ravel())} kg m^2 (row by row, about the centre)")
-    for name, value, s_, ok in zip(est.velocity.observable, est.velocity.values, est.velocity.std,
-                                   est.velocity.observable.values()):
-        text = "not observable" if not ok else f"{value: .6g}" + ("" if s_ is None else f" +- {s_:.3g}")
+    for name, value, s_ in zip(est.velocity.observable, est.velocity.values, est.velocity.std):
+        text = "not observable" if value is None else f"{value: .6g}" + ("" if s_ is None else f" +- {s_:.3g}")
+        text += " (marginal)" if name in est.marginal else ""
         print(f"{name:11s} {text}")
     if est.inertial_parameters is not None:
         hidden = [k for k, (v, _) in est.inertial_parameters.items() if v is None]
         if hidden:
             print(f"not identifiable: {', '.join(hidden)}")
+    if est.marginal:
+        print(f"marginal    {', '.join(est.marginal)}: barely determined by the data (a direction of the "
+              "sensitivities near the rank tolerance); a number, but no firm verdict")
     if est.velocity.note:
         print(f"note        {est.velocity.note}")
     print(f"wall time   {est.wall_s * 1000:.1f} ms")

@@ -96,17 +96,17 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     if len(fits) > 1:
         details["starts"] = [{"start": theta.tolist(), "mass": float(fit.theta[0]), "cost": fit.details["cost"]}
                              for theta, fit in zip(candidates, fits)]
-    ok = result.identifiable
-    std = [None if not ok[i] else float(result.std[i]) for i in range(len(result.theta))]
+    std = [float(result.std[i]) if result.reported(i) else None for i in range(len(result.theta))]
+    marginal = tuple(name for i, name in enumerate(param.names) if result.reported(i) and not result.identifiable[i])
     inertial = None
     inertia = None
     if parameters == "inertia":
-        inertial = {name: (float(result.theta[i]) if ok[i] else None, std[i])
+        inertial = {name: (float(result.theta[i]) if result.reported(i) else None, std[i])
                     for i, name in enumerate(param.names[:10])}
-        inertia = param.inertia(scenario, result.theta) if all(ok[:10]) else None
+        inertia = param.inertia(scenario, result.theta) if all(result.reported(i) for i in range(10)) else None
         details["physical"] = bool(inertia is not None and inertia.is_physical())
     return Estimate("nonlinear", float(result.theta[0]), std[0], velocity_estimate(result, param, meas.names),
-                    time.perf_counter() - start, details, inertia, inertial)
+                    time.perf_counter() - start, details, inertia, inertial, marginal)
 
 
 def _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, points) -> np.ndarray:

@@ -25,7 +25,9 @@ MOTION_FACTOR = 6.0
 class Estimate:
     """What an identification found: the satellite's mass (and its standard deviation, None where
     the method gives none), its pre-impact velocity (world-axis twist components, None where not
-    observable), and, when the whole inertia was sought, each inertial parameter."""
+    observable), and, when the whole inertia was sought, each inertial parameter. `marginal` names
+    the parameters the data barely determine (`nonlinear`'s verdict): they have numbers, and are
+    neither identifiable nor observable."""
 
     method: str
     mass: float
@@ -35,6 +37,7 @@ class Estimate:
     details: dict = field(default_factory=dict)
     inertia: BodyInertia | None = None  # the fitted inertia (InertiaAndTwist)
     inertial_parameters: dict | None = None  # name -> (value or None, std or None)
+    marginal: tuple[str, ...] = ()
 
     @property
     def satellite_velocity(self):
@@ -47,10 +50,11 @@ class Estimate:
             params = self.inertial_parameters
             out["inertial_parameters"] = [v for v, _ in params.values()]
             out["inertial_parameters_std"] = [s for _, s in params.values()]
-            out["identifiable"] = {k: v is not None for k, (v, _) in params.items()}
+            out["identifiable"] = {k: v is not None and k not in self.marginal for k, (v, _) in params.items()}
             if self.inertia is not None:
                 out["center_of_mass"] = self.inertia.com.tolist()
                 out["inertia"] = self.inertia.rotational.tolist()
+        out["marginal"] = list(self.marginal)
         out["wall_s"] = self.wall_s
         out["details"] = plain(self.details)
         return out

@@ -6,13 +6,29 @@ that made the data: the Pinocchio plant, the impact of the chosen capture model,
 computed-torque controller with its known guessed satellite. The parameters theta (a
 `parameters.MassAndTwist` or `InertiaAndTwist`) minimise the output error
 sum |q_model(t_k; theta) - q_data(t_k)|^2 over the measured channels, by Levenberg-Marquardt with
-analytic or finite-difference sensitivities, in scaled units and through an SVD, so that a direction the data
-do not determine is found rather than followed.
+analytic or finite-difference sensitivities, in scaled units and through an SVD, so that a
+direction the data do not determine is found rather than followed.
 
-Uncertainty: sigma^2 (J^T J)^-1 at the solution, sigma^2 from the residual (the data's own noise).
-A parameter along a (numerically) null direction of J is not identifiable: for every inertial
-parameter at once that is `NotIdentifiable`; otherwise it is reported without a number, the others
-fitted with it held (a velocity component at zero, an inertial parameter at its start).
+Uncertainty: sigma^2 (J^T J)^-1 with J at the solution, sigma^2 from the residual (the data's own
+noise) over its N - p degrees of freedom.
+
+Identifiability, decided at the solution, not at the start. The singular values s_k of the scaled
+Jacobian, relative to the largest, sort its directions: below RANK_TOLERANCE / MARGIN a direction
+is null (the parameter that carries it most is not identifiable: no number; a velocity component
+held at zero, an inertial parameter at its start, the others fitted with it held); above
+RANK_TOLERANCE * MARGIN it is determined; in between it is marginal: fitted with the others and
+reported with its standard deviation (huge under any noise), named in `marginal`. The data barely
+tell it, a verdict on it would turn on round-off, and the fit's steps, damped at 1e-12 of the
+largest curvature, barely move along it: its number is little more than where the start put it. A
+start is no place to judge from: where the model's mass is the controller's guess, the controller
+is exact and the joints' motion depends on the twist through the measured rates alone, so the spin
+looks null there (at a start at the guessed mass; and at the solution too when the guess was right,
+where it is so). The start's structure only chooses what the first pass holds; the structure at the
+solution decides, and a parameter held at the start but not null at the solution is freed and
+fitted again (and the reverse). Each point is judged in its own units (`parameters.scale` there: a
+start at rest has a twist unit of 1 mm/s, which would make every twist direction look a thousand
+times weaker than at the solution). So every start that reaches the same minimum gets the same
+verdict.
 
 Finite differences (pinv, flexible links) would blur an exact null direction into the runs'
 round-off (the thesis's pinv spin, exactly unseen by the joints, came out at 3e-5 of the largest
@@ -20,6 +36,10 @@ at a guess of 8000 kg: "identifiable", at -1225 rad/s). Every impact map is line
 velocities and the motion depends on the pre-impact twist only through the state just after the
 impact, so the twist is differenced only along the directions the impact map does not annul
 (`OutputError.difference_basis`), and an annulled one is exactly null.
+
+A start from which the model itself runs away raises SimulationError (an unstable closed loop: a
+hinged satellite whirling up under a wrong guess); a fit's runs of a rigid model stop at
+FIT_EVALUATIONS_PER_SAMPLE.
 """
 
 from __future__ import annotations
@@ -30,13 +50,20 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from ..batch import run_cases
-from ..errors import NotIdentifiable, VmscapError
+from ..errors import NotIdentifiable, SimulationError, VmscapError
 from ..variational import ClosedLoopSensitivities, supported
 from .velocity import RANK_TOLERANCE as VELOCITY_RANK_TOLERANCE
 from .velocity import VelocityEstimate, carriers
 
-#: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
+#: Singular values of the scaled Jacobian below this fraction of the largest are null directions
+#: (the steps of the fit leave them); with MARGIN, what the verdict on a parameter takes.
 RANK_TOLERANCE = 1e-7
+#: A direction within this factor of RANK_TOLERANCE (either side) is marginal, neither null nor
+#: determined. Analytic sensitivities resolve ~1e-9 of the largest (the hinge's spin under a
+#: controller 1e-9 off the fitted mass), differences of runs ~1e-8 (the pinv spin at most guesses
+#: before `OutputError.difference_basis` made it exact). The hinge's spin sits in the band for a
+#: guess within ~1e-6 of the true mass (its singular value ~ 1.3 x the guess's relative error).
+MARGIN = 10.0
 #: A step smaller than this fraction of the parameter's standard deviation changes no conclusion.
 STATISTICAL_TOL = 1e-2
 #: A Jacobian is refreshed when a step is more than this fraction of the one before it.
@@ -76,6 +103,7 @@ class OutputError:
         rigid = self.analytic or capture == "pinv"  # no springs, whose fast modes take their own steps
         self.budget = max(FIT_EVALUATIONS_PER_SAMPLE * len(meas.t), FIT_MIN_EVALUATIONS) if rigid else None
         self._loop: ClosedLoopSensitivities | None = None
+        self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None  # the last jacobian's theta, r, J
 
     def _sensitivities(self) -> ClosedLoopSensitivities:
         if self._loop is None:
@@ -106,8 +134,11 @@ class OutputError:
 
     def jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """r(theta) and dr/dtheta (len(data), n) from one integration with forward sensitivities
-        (`analytic` models only); an invalid theta or a failed run gives r = inf, J = NaN."""
+        (`analytic` models only); an invalid theta or a failed run gives r = inf, J = NaN. The last
+        theta's are kept: the fit's verdict asks again for its last step's."""
         theta = np.asarray(theta, float)
+        if self._last is not None and self._last[0] == theta.tobytes():
+            return self._last[1].copy(), self._last[2].copy()
         failed = np.full(self.data.size, np.inf), np.full((self.data.size, len(theta)), np.nan)
         if not self.parameters.valid(theta):
             return failed
@@ -117,7 +148,9 @@ class OutputError:
         except (VmscapError, np.linalg.LinAlgError):
             return failed
         assert run.dq is not None
-        return run.q[:, 0, self.index].ravel() - self.data, run.dq[:, 0, self.index].reshape(self.data.size, -1)
+        r, J = run.q[:, 0, self.index].ravel() - self.data, run.dq[:, 0, self.index].reshape(self.data.size, -1)
+        self._last = (theta.tobytes(), r, J)
+        return r.copy(), J.copy()
 
     def impact_map(self, theta: np.ndarray) -> np.ndarray:
         """d v+ / d twist (n_v, n_twist): the system's velocity just after the impact per unit of
@@ -178,12 +211,14 @@ class OutputError:
 
 class Fit(NamedTuple):
     """A Levenberg-Marquardt result: theta, the residual there, the last Jacobian of the free
-    components (at most one step old), the iterations taken."""
+    components (at most one step old), the iterations taken, and whether it converged (not: out
+    of iterations, or a start the model runs away from)."""
 
     theta: np.ndarray
     residual: np.ndarray
     jacobian: np.ndarray
     iterations: int
+    converged: bool = False
 
 
 def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8,
@@ -196,13 +231,18 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
     near the minimum is little) and refreshed when a step fails or shrinks by less than
     REFRESH_RATE. first = (r, J) at theta0, if known. geodesic: add the geodesic acceleration
     (Transtrum and Sethna, 2012), one more run per step, which follows curved valleys where plain
-    steps crawl.
+    steps crawl. A theta0 whose model fails (runs away) is returned as it is, its residual
+    infinite; a Jacobian that fails where its residual did not (a longer run with the
+    sensitivities) leaves the last one in use.
     """
     theta = np.array(theta0, float)
     free = np.asarray(free, int)
     steps = 1e-6 * scale[free]
     r, J = first if first is not None else free_jacobian(f, theta, free, steps)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+        return Fit(theta, r, J, 0)
     cost, fresh, last, lam, it = float(r @ r), True, np.inf, 1e-6, 0
+    converged = False
     for it in range(1, max_iter + 1):
         U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
         keep = s > RANK_TOLERANCE * s[0]
@@ -211,6 +251,7 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
         # converged: the step is below tol, or below STATISTICAL_TOL of a standard deviation
         std = np.sqrt(cost / max(r.size - len(free), 1) * np.sum((Vt[keep].T / s[keep]) ** 2, axis=1))
         if np.max(np.abs(delta) / np.maximum(tol, STATISTICAL_TOL * std)) < 1.0:
+            converged = True
             break
         for _ in range(12):
             if geodesic:
@@ -221,7 +262,7 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
             if np.isfinite(cost_new) and cost_new <= cost:
                 break
             if not fresh:  # a stale Jacobian first, damping after
-                r, J = free_jacobian(f, theta, free, steps)
+                r, J = _refreshed(f, theta, free, steps, r, J)
                 U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
                 keep = s > RANK_TOLERANCE * s[0]
                 g, fresh = U[:, keep].T @ r, True
@@ -229,17 +270,26 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
                 lam *= 10.0
             delta = _step(U, s, Vt, keep, g, lam)
         else:
+            converged = True
             break  # no step lowers the cost: at the minimum to round-off
         size = float(np.max(np.abs(delta)))
         theta, r, cost = trial, r_new, cost_new
         lam = max(lam / 10.0, 1e-12)
-        if size > REFRESH_RATE * last:
-            r, J = free_jacobian(f, theta, free, steps)
-            fresh = True
-        else:
-            fresh = False
+        fresh = size > REFRESH_RATE * last
+        if fresh:
+            r_J = _refreshed(f, theta, free, steps, r, J)
+            fresh = r_J[1] is not J
+            r, J = r_J
         last = size
-    return Fit(theta, r, J, it)
+    return Fit(theta, r, J, it, converged)
+
+
+def _refreshed(f, theta, free, steps, r, J) -> tuple[np.ndarray, np.ndarray]:
+    """(r, J) at theta anew, or the given ones if the new Jacobian is not finite."""
+    r_new, J_new = free_jacobian(f, theta, free, steps)
+    if np.all(np.isfinite(r_new)) and np.all(np.isfinite(J_new)):
+        return r_new, J_new
+    return r, J
 
 
 def _accelerated(f, theta, free, scale, r, J, svd, lam, delta, h: float = 0.1, ratio: float = 0.75) -> np.ndarray:
@@ -286,47 +336,79 @@ def _put(theta, free, values):
 
 @dataclass(frozen=True, eq=False)
 class ParameterFit:
-    """theta and its standard deviations (NaN where not identifiable), which are identifiable, how
-    the reported velocity components shift per unit of a hidden one, and the fit's details."""
+    """theta and its standard deviations (NaN where not identifiable), the verdict on each
+    parameter (`identifiable`: determined; `marginal`: fitted, but barely determined; neither: not
+    identifiable, no number), how the reported velocity components shift per unit of a hidden
+    one, and the fit's details."""
 
     theta: np.ndarray
     std: np.ndarray
     identifiable: tuple[bool, ...]
     coupling: dict
     details: dict
+    marginal: tuple[bool, ...] = ()
+
+    def reported(self, i: int) -> bool:
+        """Whether parameter i gets a number: determined or marginal."""
+        return self.identifiable[i] or bool(self.marginal and self.marginal[i])
+
+
+#: Passes of the fit, each holding what the structure at the last solution found null.
+PASSES = 3
 
 
 def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterFit:
     """The nonlinear output-error fit of `parameters` from theta0, with identifiability.
 
     The null directions of the sensitivities decide which parameters the data determine (they
-    depend on the capture model and on the measured channels, not on the noise); the fit runs over
-    the others, the hidden ones held. A start whose twist is zero (a satellite "at rest", nothing
-    known) fits the twist first, the inertia held: until the satellite moves relative to the arm,
-    nothing tells its inertia.
+    depend on the capture model and on the measured channels, not on the noise), at the solution
+    (the module's docstring): the first pass holds what is null at the start, a pass from the
+    solution follows if the solution's null set differs, and the last solution's structure is the
+    verdict. A start whose twist is zero (a satellite "at rest", nothing known) fits the twist
+    first, the inertia held: until the satellite moves relative to the arm, nothing tells its
+    inertia. Raises SimulationError when the model runs away from the start itself.
     """
     f = OutputError(scenario, meas, control, capture, parameters)
     theta0 = np.array(theta0, float)
     n = len(theta0)
-    twist = np.arange(n)[parameters.twist]
+    everything = np.arange(n)
+    twist = everything[parameters.twist]
     scale = parameters.scale(scenario, theta0)
+    steps = 1e-6 * scale
     if not np.any(theta0[twist]):
         theta0 = levenberg_marquardt(f, theta0, scale, twist, max_iter=8, tol=1e-4).theta
-    r0, J_all = free_jacobian(f, theta0, np.arange(n), 1e-6 * scale)
-    hidden = hidden_parameters(J_all * scale, list(range(n)))
-    if set(parameters.inertial) <= set(hidden):
-        raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass or inertia "
-                              "(a null direction of the sensitivities)")
-    free = [i for i in range(n) if i not in hidden]
-    first: tuple[np.ndarray, np.ndarray] | None = (r0, J_all[:, free])
-    held_twist = [i for i in hidden if i in twist]
-    if held_twist and np.any(theta0[held_twist] != 0):
-        theta0[held_twist] = 0.0
-        first = None
-    result = levenberg_marquardt(f, theta0, scale, free, first=first, geodesic=not scenario.kinematics.planar)
-    theta, r, J = result.theta, result.residual, result.jacobian
+    r, J_all = free_jacobian(f, theta0, everything, steps)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J_all))):
+        raise SimulationError(f"nonlinear: the model runs away from the start theta = "
+                              f"{np.array2string(theta0, precision=6)} (an unstable closed loop there)")
+    held = structure(J_all * parameters.scale(scenario, theta0))[0]  # in the units of the point judged
+    _not_identifiable(held, parameters)
+    theta, iterations, passes = theta0, 0, 0
+    while True:
+        passes += 1
+        free = [i for i in everything if i not in held]
+        start = theta.copy()
+        start[[i for i in held if i in twist]] = 0.0  # the thesis's assumption for a hidden component
+        first = (r, J_all[:, free]) if np.array_equal(start, theta) else None
+        result = levenberg_marquardt(f, start, scale, free, first=first, geodesic=not scenario.kinematics.planar)
+        theta, iterations, converged = result.theta, iterations + result.iterations, result.converged
+        r, J_all = free_jacobian(f, theta, everything, steps)  # the verdict's sensitivities, at the solution
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J_all))):
+            raise SimulationError("nonlinear: the sensitivities cannot be integrated at the solution theta = "
+                                  f"{np.array2string(theta, precision=6)}")
+        null, weak = structure(J_all * parameters.scale(scenario, theta))
+        if sorted(null) == sorted(held) or passes == PASSES:
+            break
+        held = null
+        _not_identifiable(held, parameters)
+    hidden = sorted(held)
+    unsettled = set(null) ^ set(held)  # the passes ran out with the null set still moving: no firm verdict
+    marginal = [i for i in everything if (i in weak or i in unsettled) and i not in hidden]
+    free = [i for i in everything if i not in hidden]
     names = parameters.names
     coupling = {}
+    held_twist = [i for i in hidden if i in twist]
+    J = J_all[:, free]
     if held_twist:  # how the reported components would move per unit of a hidden one
         shift = -np.linalg.lstsq(J, J_all[:, held_twist], rcond=None)[0]
         for j, i in enumerate(free):
@@ -334,32 +416,59 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
                 if i in twist and abs(shift[j, k]) > 0:
                     coupling[f"{names[i]} per {names[h]}"] = float(shift[j, k])
     sigma2 = float(r @ r) / max(r.size - len(free), 1)
+    _, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
     std = np.full(n, np.nan)
-    std[free] = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.pinv(J.T @ J)), 0.0, None))
-    details = {"iterations": result.iterations, "model_runs": f.calls, "residual_rms": float(np.sqrt(np.mean(r**2))),
-               "cost": float(r @ r),
-               "capture": capture, "channels": list(meas.names), "parameters": list(names)}
-    return ParameterFit(theta, std, tuple(i not in hidden for i in range(n)), coupling, details)
+    with np.errstate(divide="ignore"):
+        std[free] = scale[free] * np.sqrt(sigma2 * np.sum((Vt.T / s) ** 2, axis=1))
+    s_all = np.linalg.svd(J_all * parameters.scale(scenario, theta), compute_uv=False)
+    verdict = {names[i]: "not identifiable" if i in hidden else "marginal" if i in marginal else "identifiable"
+               for i in everything}
+    details = {"iterations": iterations, "passes": passes, "converged": converged, "model_runs": f.calls,
+               "residual_rms": float(np.sqrt(np.mean(r**2))), "cost": float(r @ r),
+               "capture": capture, "channels": list(meas.names), "parameters": list(names), "verdict": verdict,
+               "singular_values": (s_all / s_all[0]).tolist()}
+    return ParameterFit(theta, std, tuple(verdict[names[i]] == "identifiable" for i in everything), coupling, details,
+                        tuple(i in marginal for i in everything))
+
+
+def _not_identifiable(hidden, parameters) -> None:
+    if set(parameters.inertial) <= set(hidden):
+        raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass or inertia "
+                              "(a null direction of the sensitivities)")
 
 
 def velocity_estimate(result: ParameterFit, parameters, channels) -> VelocityEstimate:
-    """The twist part of a fit as the velocity every method reports."""
+    """The twist part of a fit as the velocity every method reports: a number for a determined or
+    marginal component, observable only for a determined one."""
     idx = np.arange(len(result.theta))[parameters.twist]
     names = parameters.names
-    values = tuple(float(result.theta[i]) if result.identifiable[i] else None for i in idx)
-    stds = tuple(float(result.std[i]) if result.identifiable[i] else None for i in idx)
+    values = tuple(float(result.theta[i]) if result.reported(i) else None for i in idx)
+    stds = tuple(float(result.std[i]) if result.reported(i) else None for i in idx)
     observable = {names[i]: result.identifiable[i] for i in idx}
-    hidden = [names[i] for i in idx if not result.identifiable[i]]
-    note = ""
+    hidden = [names[i] for i in idx if not result.reported(i)]
+    weak = [names[i] for i in idx if result.reported(i) and not result.identifiable[i]]
+    notes = []
     if hidden:
         listed = ", ".join(hidden)
-        note = (f"{listed} not observable: the measured channels ({', '.join(channels)}) do not depend on it; "
-                f"the other components assume {listed} = 0 and shift by velocity_coupling per unit of it")
-    return VelocityEstimate(values, stds, observable, note, dict(result.coupling))
+        notes.append(f"{listed} not observable: the measured channels ({', '.join(channels)}) do not depend on it; "
+                     f"the other components assume {listed} = 0 and shift by velocity_coupling per unit of it")
+    if weak:
+        notes.append(f"{', '.join(weak)} marginal: the measured channels barely depend on it (a direction of the "
+                     "sensitivities within a factor of the rank tolerance); its number is little more than the "
+                     "start's, and the verdict on it is not firm")
+    return VelocityEstimate(values, stds, observable, "; ".join(notes), dict(result.coupling))
 
 
-def hidden_parameters(Js: np.ndarray, free) -> list[int]:
-    """Parameters that carry the null directions of the scaled Jacobian."""
-    _, s, Vt = np.linalg.svd(Js, full_matrices=False)  # Vt holds every right singular vector
-    rank = int(np.sum(s > RANK_TOLERANCE * s[0]))
-    return [free[i] for i in carriers(Vt[rank:].T)]
+def structure(Js: np.ndarray) -> tuple[list[int], list[int]]:
+    """The parameters that carry the null directions of the scaled Jacobian Js (relative singular
+    value below RANK_TOLERANCE / MARGIN), and those that carry its marginal ones (below
+    RANK_TOLERANCE * MARGIN): each direction's largest component, the smallest directions first
+    and a component taken once (`velocity.carriers`)."""
+    _, s, Vt = np.linalg.svd(Js, full_matrices=False)  # Js has more rows than columns: every direction
+    relative = s / s[0] if s.size and s[0] > 0 else np.zeros_like(s)
+    order = np.argsort(relative, kind="stable")
+    n_null = int(np.sum(relative < RANK_TOLERANCE / MARGIN))
+    n_weak = int(np.sum(relative < RANK_TOLERANCE * MARGIN))
+    carried = carriers(Vt[order[:n_weak]].T)
+    return carried[:n_null], carried[n_null:]
+

@@ -24,6 +24,8 @@ from ..kinematics import PLANE
 COMPONENTS = PLANE.satellite_twist_names
 #: Singular values below this fraction of the largest count as zero.
 RANK_TOLERANCE = 1e-8
+#: A null direction's weights within this fraction of its largest tie for carrying it (`carriers`).
+TIE = 0.9
 
 
 @dataclass(frozen=True)
@@ -61,12 +63,17 @@ def hidden_directions(T: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 def carriers(null: np.ndarray) -> list[int]:
     """For each null direction (a column), the component that carries it most (its largest weight,
-    the components already taken left out): the ones to report as not observable."""
+    the components already taken left out): the ones to report as not observable. Weights within
+    TIE of the largest tie, and a tie goes to the last component (the spin before a translation,
+    the twist before the inertia): a hinge held by an exact controller hides y_O-dot + r
+    theta_O-dot, equal weights, and round-off is no way to choose; the thesis assumes the spin
+    zero (§5.3)."""
     hidden: list[int] = []
     for k in range(null.shape[1]):
         v = np.abs(null[:, k])
         v[hidden] = 0.0
-        hidden.append(int(np.argmax(v)))
+        top = float(np.max(v))
+        hidden.append(int(np.flatnonzero(v >= TIE * top)[-1]) if top > 0 else int(np.argmax(v)))
     return hidden
 
 
