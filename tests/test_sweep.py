@@ -491,15 +491,20 @@ def test_the_table_has_every_estimate_s_deviation_and_observability(tmp_path, ca
 
 def test_the_random_captures_case_that_raised(tmp_path, capsys):
     """Case 61 of models/sweeps/random_captures.toml (the sample generator of the time): the fit
-    starts where the model's hinge spins away and every residual is infinite (numpy's SVD used to
-    give up on them). The sweep records that the model runs away from the start, and goes on."""
+    starts where the model's hinge spins away, and every residual there is infinite (numpy's SVD
+    used to give up on them, the case's status an error). Now that start is recorded as running
+    away and the continuation in time fits; no start brings the residual down to the noise (the
+    whirl makes the cost many-valleyed here: 2.2 x the noise, the mass 10 % off), and the row's
+    warnings say that its standard deviations do not hold."""
     spec = write_spec(tmp_path, "[grid]\nmass = 1794.0521780370213\nguess_mass = 2289.146898959327\n"
                                 "x_O_dot = 0.5482655950018953\ny_O_dot = -0.4285914029465172\ncapture = \"hinge\"\n"
                                 "seed = 61\n[identify]\nnoise = 0.005\n")
     assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
     capsys.readouterr()
     (row,) = read_table(tmp_path / "out" / TABLE)
-    assert row["status"].startswith("SimulationError: nonlinear: the model runs away from the start")
+    assert row["status"] == "ok"
+    assert "PoorFitWarning" in row["warnings"] and "standard deviations do not hold" in row["warnings"]
+    assert abs(float(row["mass_error"])) > 1.96 * float(row["mass_std"]) / 1794.0521780370213  # what it warns of
 
 
 def test_a_3d_sweep_writes_one_row_per_case(tmp_path, capsys):

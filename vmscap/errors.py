@@ -86,5 +86,10 @@ class NotIdentifiable(VmscapError):
     exit_code = 3
 
 
+class PoorFitWarning(UserWarning):
+    """A fit whose residual stays well above the data's noise from every start: a worse minimum, or a
+    model that did not make the data. Its numbers are the fit's; its standard deviations do not hold."""
+
+
 class NearSingularWarning(UserWarning):
     """A configuration close to a singularity: results hold, but small errors move them a lot."""

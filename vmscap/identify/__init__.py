@@ -11,18 +11,19 @@ damping-fit) and coupled ones (§5.2: coupled-continuous, coupled-discrete) on t
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import replace
 
 import numpy as np
 
 from ..config import ControlSpec
-from ..errors import UserError, VmscapError
+from ..errors import NotIdentifiable, PoorFitWarning, SimulationError, UserError, VmscapError
 from . import coupled, decoupled
 from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
-from .estimate import RESOLUTION, Estimate, fit_std, rates_at_impact, require_motion
+from .estimate import NOISE_FACTOR, RESOLUTION, Estimate, fit_std, noise_floor, rates_at_impact, require_motion
 from .linearised import LinearModel, linearise
+from .nonlinear import continued_fit, velocity_estimate
 from .nonlinear import fit as nonlinear_fit
-from .nonlinear import velocity_estimate
 from .parameters import PARAMETRISATIONS, InertiaAndTwist, MassAndTwist
 from .velocity import retrieve_velocity
 
@@ -49,6 +50,15 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     "inertia" (the 10 inertial parameters and the twist; the default in space). starts: more
     `BodyInertia` for the 3D fit to start from besides the controller's model (the satellite's shape
     at the guessed mass); the lowest minimum wins and `details["starts"]` lists each one's.
+
+    `nonlinear` starts in the plane from the linear estimate (`_linear_start`), in space from the
+    controller's model. A fit whose residual is not down to the data's noise (`noise_floor`, by
+    NOISE_FACTOR) has found a worse minimum, or started where the model runs away: the same start
+    then goes by continuation in time (`nonlinear.continued_fit`), and the lower minimum wins; if
+    that one too stays above the noise, a PoorFitWarning says so (`details["residual_over_noise"]`).
+    Not a start at the guessed mass: there the controller is exact and the twist's sensitivities
+    degenerate, and from the hinge's guess 500 kg it lands in the same worse minimum.
+    `details["starts"]` lists every start with its cost and which won.
     """
     planar = scenario.kinematics.planar
     if method not in METHODS:
@@ -85,17 +95,38 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     theta0 = param.start(scenario, guess_mass)
     if planar:
         theta0 = _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, points)
-    candidates = [theta0]
+    candidates = [("linear estimate" if planar else "guess", theta0)]
     for inertia in starts:  # a start far from the truth can end in another minimum: the lowest wins
         extra = theta0.copy()
         extra[:10] = inertia.dynamic_parameters()
-        candidates.append(extra)
-    fits = [nonlinear_fit(scenario, meas, control, capture, theta, param) for theta in candidates]
-    result = min(fits, key=lambda fit: fit.details["cost"])
-    details.update(result.details, start=theta0)
-    if len(fits) > 1:
-        details["starts"] = [{"start": theta.tolist(), "mass": float(fit.theta[0]), "cost": fit.details["cost"]}
-                             for theta, fit in zip(candidates, fits)]
+        candidates.append(("given", extra))
+    attempts = [_attempt(name, theta, lambda theta=theta: nonlinear_fit(scenario, meas, control, capture, theta, param))
+                for name, theta in candidates]
+    floor = noise_floor(meas, resolution)
+    best = _best(attempts)
+    if best is None or best.details["residual_rms"] > NOISE_FACTOR * floor:
+        # not down to the noise: a worse minimum (or a start the model runs away from); the same
+        # start by continuation in time, which keeps out of the valleys a long record has
+        attempts.append(_attempt("continuation", theta0, lambda: continued_fit(scenario, meas, control, capture,
+                                                                               theta0, param),
+                                 (SimulationError, NotIdentifiable)))
+        best = _best(attempts)
+    if best is None:
+        raise next(a["failure"] for a in attempts if a["failure"] is not None)
+    result = best
+    ratio = result.details["residual_rms"] / floor
+    details.update(result.details, start=next(a["theta0"] for a in attempts if a["fit"] is best), noise_floor=floor,
+                   residual_over_noise=ratio)
+    if ratio > NOISE_FACTOR:
+        warnings.warn(f"nonlinear: the residual, {result.details['residual_rms']:.3g} rad rms, stays at {ratio:.3g} x "
+                      f"the data's noise ({floor:.3g} rad) from every start: a worse minimum, or a model that did not "
+                      "make the data; the standard deviations do not hold", PoorFitWarning, stacklevel=2)
+    details["starts"] = [{"start": a["name"], "theta0": a["theta0"].tolist(),
+                          "mass": None if a["fit"] is None else float(a["fit"].theta[0]),
+                          "cost": None if a["fit"] is None else a["fit"].details["cost"],
+                          "residual_rms": None if a["fit"] is None else a["fit"].details["residual_rms"],
+                          "chosen": a["fit"] is best, **({} if a["failure"] is None else {"error": str(a["failure"])})}
+                         for a in attempts]
     std = [float(result.std[i]) if result.reported(i) else None for i in range(len(result.theta))]
     marginal = tuple(name for i, name in enumerate(param.names) if result.reported(i) and not result.identifiable[i])
     inertial = None
@@ -107,6 +138,21 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
         details["physical"] = bool(inertia is not None and inertia.is_physical())
     return Estimate("nonlinear", float(result.theta[0]), std[0], velocity_estimate(result, param, meas.names),
                     time.perf_counter() - start, details, inertia, inertial, marginal)
+
+
+def _attempt(name: str, theta0, run, failures=(SimulationError,)) -> dict:
+    """One start of the nonlinear fit: its result, or the failure (a model that runs away there;
+    for a second try, also one whose own start judges the mass not identifiable)."""
+    try:
+        return {"name": name, "theta0": np.asarray(theta0, float), "fit": run(), "failure": None}
+    except failures as failure:
+        return {"name": name, "theta0": np.asarray(theta0, float), "fit": None, "failure": failure}
+
+
+def _best(attempts):
+    """The fit of the lowest cost among the attempts that gave one (None if none did)."""
+    fits = [a["fit"] for a in attempts if a["fit"] is not None]
+    return min(fits, key=lambda fit: fit.details["cost"]) if fits else None
 
 
 def _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, points) -> np.ndarray:

@@ -1,5 +1,6 @@
 """The result of an identification, and what every method shares: which joints moved, the rates
-at t = 0, the residual-based uncertainty of a least-squares fit."""
+at t = 0, the residual-based uncertainty of a least-squares fit, the noise a fit's residual should
+come down to."""
 
 from __future__ import annotations
 
@@ -19,6 +20,10 @@ RESOLUTION = 1e-5
 #: A joint moved if its largest excursion exceeds this many times max(noise level, resolution):
 #: noise alone, over a thousand samples, reaches about 4.6 sigma from the first one.
 MOTION_FACTOR = 6.0
+#: A fit whose residual's rms exceeds this many times the noise floor has not explained the data:
+#: a worse minimum (or a model that did not make them). The floor's own estimate is good to a few
+#: per cent over a thousand samples, and at the right minimum the rms is the noise's to ~3 %.
+NOISE_FACTOR = 1.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +63,13 @@ class Estimate:
         out["wall_s"] = self.wall_s
         out["details"] = plain(self.details)
         return out
+
+
+def noise_floor(meas: Measurements, resolution: float = RESOLUTION) -> float:
+    """The rms residual the right model at the right parameters leaves: the data's white noise
+    (`noise_level`, all channels pooled) or the sensor's quantisation, resolution / sqrt(12),
+    whichever is larger."""
+    return max(noise_level(meas.values), resolution / np.sqrt(12.0))
 
 
 def motion_floor(y: np.ndarray, resolution: float = RESOLUTION) -> float:

@@ -39,12 +39,13 @@ impact, so the twist is differenced only along the directions the impact map doe
 
 A start from which the model itself runs away raises SimulationError (an unstable closed loop: a
 hinged satellite whirling up under a wrong guess); a fit's runs of a rigid model stop at
-FIT_EVALUATIONS_PER_SAMPLE.
+FIT_EVALUATIONS_PER_SAMPLE. `continued_fit` reaches a minimum from a start by continuation in time,
+which `identify` runs when a fit's residual stays above the data's noise (a worse minimum).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -472,3 +473,29 @@ def structure(Js: np.ndarray) -> tuple[list[int], list[int]]:
     carried = carriers(Vt[order[:n_weak]].T)
     return carried[:n_null], carried[n_null:]
 
+
+#: The continuation start's window: this fraction of the record, at least MIN_WINDOW samples.
+WINDOW = 0.3
+MIN_WINDOW = 20
+
+
+def continued_fit(scenario, meas, control, capture: str, theta0, parameters, fraction: float = WINDOW) -> ParameterFit:
+    """The fit from theta0 by continuation in time: the twist (the inertia held), then every
+    parameter, on the first `fraction` of the record, then the whole record from there. Early on,
+    the motion is nearly linear in the parameters and a start some way off still lies in the
+    right basin; later, a hinged satellite's whirl, which grows with the errors in mass and spin,
+    makes the cost many-valleyed (a start that a fit of the whole record takes to a worse minimum)."""
+    theta = np.array(theta0, float)
+    k = meas.t <= meas.t[0] + fraction * (meas.t[-1] - meas.t[0])
+    if np.sum(k) >= MIN_WINDOW:
+        short = replace(meas, t=meas.t[k], values=meas.values[k])
+        f = OutputError(scenario, short, control, capture, parameters)
+        twist = np.arange(len(theta))[parameters.twist]
+        prefit = levenberg_marquardt(f, theta, parameters.scale(scenario, theta), twist, max_iter=8, tol=1e-4)
+        if np.all(np.isfinite(prefit.residual)):
+            theta = prefit.theta
+        try:
+            theta = fit(scenario, short, control, capture, theta, parameters).theta
+        except (NotIdentifiable, SimulationError):
+            pass  # the window alone tells too little, or runs away from there: the whole record from theta
+    return fit(scenario, meas, control, capture, theta, parameters)
