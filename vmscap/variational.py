@@ -153,7 +153,7 @@ class ClosedLoopSensitivities:
         return x0, self.tree_map @ d_plus
 
     def run(self, cases: Cases, times, rtol: float, atol: float, inertial: np.ndarray | None = None,
-            sensitivities: bool = True, scale=None, max_evaluations: int | None = None,
+            sensitivities: bool = True, scale=None, budget: int | None = None,
             shared_steps: bool = False) -> SensitivityRun:
         """Integrate every case (and, if `sensitivities`, its derivatives in its parameters: the
         inertial ones through `inertial` (N, 10, n_i) = d pi / d theta_i, then the twist's).
@@ -161,11 +161,12 @@ class ClosedLoopSensitivities:
         scale (p,) or per case (N, p): the parameters' units. The sensitivities are integrated per
         unit (the motion's change for a change of one unit), error-controlled with the motion by the
         same tolerances: a step the motion alone would allow can be far too long for them (a
-        satellite at rest, nothing moving, yet its twist's sensitivities do). max_evaluations: fewer
-        right-hand sides than the duration's budget (a batch that gives up early, `together`).
-        Each case keeps step sizes of its own (`rk.dop853_rows`): a batch gives each case the numbers
-        its run alone gives. shared_steps: one step sequence for all, chosen for the least accurate
-        (`rk.dop853`), so that differences between the cases see the integrator's map, not its error."""
+        satellite at rest, nothing moving, yet its twist's sensitivities do). budget: the right-hand
+        sides allowed before a case is declared a runaway (default `evaluation_budget`; a batch
+        that gives up early, `together`, sets fewer). Each case keeps step sizes of its own
+        (`rk.dop853_rows`): a batch gives each case the numbers its run alone gives. shared_steps:
+        one step sequence for all, chosen for the least accurate (`rk.dop853`), so that differences
+        between the cases see the integrator's map, not its error."""
         times = np.asarray(times, float)
         x0, dv0 = self.initial(cases, inertial, sensitivities)
         N, nq, nv = len(cases), self.nq, self.nv
@@ -179,8 +180,8 @@ class ClosedLoopSensitivities:
         X0[:, : nq + nv] = x0
         if p:
             X0[:, nq + nv + nv * p:] = dv0.reshape(N, -1)
-        budget = evaluation_budget(times[-1] - times[0])
-        rhs = _Augmented(self, cases, inertial, p, budget if max_evaluations is None else min(budget, max_evaluations))
+        rhs = _Augmented(self, cases, inertial, p,
+                         evaluation_budget(times[-1] - times[0]) if budget is None else budget)
         try:
             # one case: its own steps either way, and the plain loop costs less
             X = (dop853 if shared_steps or N == 1 else dop853_rows)(rhs, X0, times, rtol, atol, _finite)

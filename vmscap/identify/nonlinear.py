@@ -6,34 +6,77 @@ that made the data: the Pinocchio plant, the impact of the chosen capture model,
 computed-torque controller with its known guessed satellite. The parameters theta (a
 `parameters.MassAndTwist` or `InertiaAndTwist`) minimise the output error
 sum |q_model(t_k; theta) - q_data(t_k)|^2 over the measured channels, by Levenberg-Marquardt with
-finite-difference sensitivities, in scaled units and through an SVD, so that a direction the data
-do not determine is found rather than followed.
+analytic or finite-difference sensitivities, in scaled units and through an SVD, so that a
+direction the data do not determine is found rather than followed.
 
-Uncertainty: sigma^2 (J^T J)^-1 at the solution, sigma^2 from the residual (the data's own noise).
-A parameter along a (numerically) null direction of J is not identifiable: for every inertial
-parameter at once that is `NotIdentifiable`; otherwise it is reported without a number, the others
-fitted with it held (a velocity component at zero, an inertial parameter at its start).
+Uncertainty: sigma^2 (J^T J)^-1 with J at the solution, sigma^2 from the residual (the data's own
+noise) over its N - p degrees of freedom.
+
+Identifiability, decided at the solution, not at the start. The singular values s_k of the scaled
+Jacobian, relative to the largest, sort its directions: below RANK_TOLERANCE / MARGIN a direction
+is null (the parameter that carries it most is not identifiable: no number; a velocity component
+held at zero, an inertial parameter at its start, the others fitted with it held); above
+RANK_TOLERANCE * MARGIN it is determined; in between it is marginal: fitted with the others and
+reported with its standard deviation (huge under any noise), named in `marginal`. The data barely
+tell it, a verdict on it would turn on round-off, and the fit's steps, damped at 1e-12 of the
+largest curvature, barely move along it: its number is little more than where the start put it. A
+start is no place to judge from: where the model's mass is the controller's guess, the controller
+is exact and the joints' motion depends on the twist through the measured rates alone, so the spin
+looks null there (at a start at the guessed mass; and at the solution too when the guess was right,
+where it is so). The start's structure only chooses what the first pass holds; the structure at the
+solution decides, and a parameter held at the start but not null at the solution is freed and
+fitted again (and the reverse). Each point is judged in its own units (`parameters.scale` there: a
+start at rest has a twist unit of 1 mm/s, which would make every twist direction look a thousand
+times weaker than at the solution). So every start that reaches the same minimum gets the same
+verdict.
+
+Finite differences (pinv, flexible links) would blur an exact null direction into the runs'
+round-off (the thesis's pinv spin, exactly unseen by the joints, came out at 3e-5 of the largest
+at a guess of 8000 kg: "identifiable", at -1225 rad/s). Every impact map is linear in the
+velocities and the motion depends on the pre-impact twist only through the state just after the
+impact, so the twist is differenced only along the directions the impact map does not annul
+(`OutputError.difference_basis`), and an annulled one is exactly null.
+
+A start from which the model itself runs away raises SimulationError (an unstable closed loop: a
+hinged satellite whirling up under a wrong guess); a fit's runs of a rigid model stop at
+FIT_EVALUATIONS_PER_SAMPLE. `continued_fit` reaches a minimum from a start by continuation in time,
+which `identify` runs when a fit's residual stays above the data's noise (a worse minimum).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from ..batch import run_cases
-from ..errors import NotIdentifiable, VmscapError
+from ..errors import NotIdentifiable, SimulationError, VmscapError
 from ..variational import ClosedLoopSensitivities, supported
 from . import together
+from .velocity import RANK_TOLERANCE as VELOCITY_RANK_TOLERANCE
 from .velocity import VelocityEstimate, carriers
 
-#: Singular values of the scaled Jacobian below this fraction of the largest are null directions.
+#: Singular values of the scaled Jacobian below this fraction of the largest are null directions
+#: (the steps of the fit leave them); with MARGIN, what the verdict on a parameter takes.
 RANK_TOLERANCE = 1e-7
+#: A direction within this factor of RANK_TOLERANCE (either side) is marginal, neither null nor
+#: determined. Analytic sensitivities resolve ~1e-9 of the largest (the hinge's spin under a
+#: controller 1e-9 off the fitted mass), differences of runs ~1e-8 (the pinv spin at most guesses
+#: before `OutputError.difference_basis` made it exact). The hinge's spin sits in the band for a
+#: guess within ~1e-6 of the true mass (its singular value ~ 1.3 x the guess's relative error).
+MARGIN = 10.0
 #: A step smaller than this fraction of the parameter's standard deviation changes no conclusion.
 STATISTICAL_TOL = 1e-2
 #: A Jacobian is refreshed when a step is more than this fraction of the one before it.
 REFRESH_RATE = 0.1
+#: Right-hand sides a fit's run of a rigid model may take per sample of the data (at least
+#: FIT_MIN_EVALUATIONS) before it counts as running away: a run near the data's motion takes well
+#: under one per sample (140-650 for 1001 samples in the plane, at most ~2300 in space), while a
+#: trial theta whose closed loop is unstable (a hinged satellite whirling up under a wrong guess)
+#: would spend the general budget, 200 000, and 6-20 s, to say so.
+FIT_EVALUATIONS_PER_SAMPLE = 20
+FIT_MIN_EVALUATIONS = 20_000
 
 
 class Residual(Protocol):
@@ -59,7 +102,10 @@ class OutputError:
         self.data = meas.values.ravel()
         self.calls = 0
         self.analytic = supported(scenario, capture, control)
+        rigid = self.analytic or capture == "pinv"  # no springs, whose fast modes take their own steps
+        self.budget = max(FIT_EVALUATIONS_PER_SAMPLE * len(meas.t), FIT_MIN_EVALUATIONS) if rigid else None
         self._loop: ClosedLoopSensitivities | None = None
+        self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None  # the last jacobian's theta, r, J
 
     def _sensitivities(self) -> ClosedLoopSensitivities:
         if self._loop is None:
@@ -74,9 +120,9 @@ class OutputError:
         gathering = together.current()
         if gathering is not None:  # many fits at once: this run joins the others' batch
             return gathering.ask(self._batch_key(), self._sensitivities, cases, self.meas.t, inertial, scale,
-                                 sensitivities, self.parameters.tolerances)
+                                 sensitivities, self.parameters.tolerances, self.budget)
         return self._sensitivities().run(cases, self.meas.t, inertial=inertial, sensitivities=sensitivities,
-                                         scale=scale, **self.parameters.tolerances)
+                                         scale=scale, budget=self.budget, **self.parameters.tolerances)
 
     def _batch_key(self) -> tuple:
         """What runs of other fits must share with this one's to ride in one batch: everything
@@ -96,15 +142,19 @@ class OutputError:
             if self.analytic:  # no model to build for this theta (in space, building one costs seconds)
                 return self._run(np.asarray(theta, float)[None], False).q[:, 0, self.index]
             sc = self.parameters.scenario(self.scenario, theta)
-            Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, **self.parameters.tolerances).q
+            Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, budget=self.budget,
+                       **self.parameters.tolerances).q
         except (VmscapError, np.linalg.LinAlgError):
             return np.full(self.meas.values.shape, np.inf)
         return Q[:, self.index]
 
     def jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """r(theta) and dr/dtheta (len(data), n) from one integration with forward sensitivities
-        (`analytic` models only); an invalid theta or a failed run gives r = inf, J = NaN."""
+        (`analytic` models only); an invalid theta or a failed run gives r = inf, J = NaN. The last
+        theta's are kept: the fit's verdict asks again for its last step's."""
         theta = np.asarray(theta, float)
+        if self._last is not None and self._last[0] == theta.tobytes():
+            return self._last[1].copy(), self._last[2].copy()
         failed = np.full(self.data.size, np.inf), np.full((self.data.size, len(theta)), np.nan)
         if not self.parameters.valid(theta):
             return failed
@@ -114,7 +164,43 @@ class OutputError:
         except (VmscapError, np.linalg.LinAlgError):
             return failed
         assert run.dq is not None
-        return run.q[:, 0, self.index].ravel() - self.data, run.dq[:, 0, self.index].reshape(self.data.size, -1)
+        r, J = run.q[:, 0, self.index].ravel() - self.data, run.dq[:, 0, self.index].reshape(self.data.size, -1)
+        self._last = (theta.tobytes(), r, J)
+        return r.copy(), J.copy()
+
+    def impact_map(self, theta: np.ndarray) -> np.ndarray:
+        """d v+ / d twist (n_v, n_twist): the system's velocity just after the impact per unit of
+        each component of the pre-impact twist, at theta's inertia (the map is linear)."""
+        twist = np.arange(len(theta))[self.parameters.twist]
+
+        def after(values) -> np.ndarray:
+            th = np.array(theta, float)
+            th[twist] = values
+            return self.parameters.scenario(self.scenario, th).impact(self.capture).velocity
+
+        rest = after(np.zeros(len(twist)))
+        return np.column_stack([after(e) - rest for e in np.eye(len(twist))])
+
+    def difference_basis(self, theta: np.ndarray, free, steps) -> np.ndarray:
+        """Displacements (columns, in units of each free component's step) to difference the motion
+        along: one per free component, except the twist's, which are the directions of the free
+        twist components that the impact maps onto some post-impact velocity. The motion depends on
+        the pre-impact twist only through that velocity, so a twist direction the map annuls changes
+        nothing: it is left out, and the Jacobian is exactly null along it instead of round-off
+        (`free_jacobian`)."""
+        free, steps = np.asarray(free, int), np.asarray(steps, float)
+        twist = np.arange(len(theta))[self.parameters.twist]
+        cols = [j for j, i in enumerate(free) if i in twist]
+        others = [j for j in range(len(free)) if j not in cols]
+        basis = np.eye(len(free))[:, others]
+        if not cols:
+            return basis
+        T = self.impact_map(theta)[:, free[cols] - twist[0]] * steps[cols]
+        _, s, Vt = np.linalg.svd(T, full_matrices=True)
+        rank = int(np.sum(s > VELOCITY_RANK_TOLERANCE * s[0])) if s.size and s[0] > 0 else 0
+        seen = np.zeros((len(free), rank))
+        seen[cols] = Vt[:rank].T
+        return np.hstack([basis, seen])
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         return self.predict(theta).ravel() - self.data
@@ -141,12 +227,14 @@ class OutputError:
 
 class Fit(NamedTuple):
     """A Levenberg-Marquardt result: theta, the residual there, the last Jacobian of the free
-    components (at most one step old), the iterations taken."""
+    components (at most one step old), the iterations taken, and whether it converged (not: out
+    of iterations, or a start the model runs away from)."""
 
     theta: np.ndarray
     residual: np.ndarray
     jacobian: np.ndarray
     iterations: int
+    converged: bool = False
 
 
 def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: int = 30, tol: float = 1e-8,
@@ -159,13 +247,18 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
     near the minimum is little) and refreshed when a step fails or shrinks by less than
     REFRESH_RATE. first = (r, J) at theta0, if known. geodesic: add the geodesic acceleration
     (Transtrum and Sethna, 2012), one more run per step, which follows curved valleys where plain
-    steps crawl.
+    steps crawl. A theta0 whose model fails (runs away) is returned as it is, its residual
+    infinite; a Jacobian that fails where its residual did not (a longer run with the
+    sensitivities) leaves the last one in use.
     """
     theta = np.array(theta0, float)
     free = np.asarray(free, int)
     steps = 1e-6 * scale[free]
     r, J = first if first is not None else free_jacobian(f, theta, free, steps)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+        return Fit(theta, r, J, 0)
     cost, fresh, last, lam, it = float(r @ r), True, np.inf, 1e-6, 0
+    converged = False
     for it in range(1, max_iter + 1):
         U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
         keep = s > RANK_TOLERANCE * s[0]
@@ -174,6 +267,7 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
         # converged: the step is below tol, or below STATISTICAL_TOL of a standard deviation
         std = np.sqrt(cost / max(r.size - len(free), 1) * np.sum((Vt[keep].T / s[keep]) ** 2, axis=1))
         if np.max(np.abs(delta) / np.maximum(tol, STATISTICAL_TOL * std)) < 1.0:
+            converged = True
             break
         for _ in range(12):
             if geodesic:
@@ -184,7 +278,7 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
             if np.isfinite(cost_new) and cost_new <= cost:
                 break
             if not fresh:  # a stale Jacobian first, damping after
-                r, J = free_jacobian(f, theta, free, steps)
+                r, J = _refreshed(f, theta, free, steps, r, J)
                 U, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
                 keep = s > RANK_TOLERANCE * s[0]
                 g, fresh = U[:, keep].T @ r, True
@@ -192,17 +286,26 @@ def levenberg_marquardt(f: Residual, theta0, scale, free, first=None, max_iter: 
                 lam *= 10.0
             delta = _step(U, s, Vt, keep, g, lam)
         else:
+            converged = True
             break  # no step lowers the cost: at the minimum to round-off
         size = float(np.max(np.abs(delta)))
         theta, r, cost = trial, r_new, cost_new
         lam = max(lam / 10.0, 1e-12)
-        if size > REFRESH_RATE * last:
-            r, J = free_jacobian(f, theta, free, steps)
-            fresh = True
-        else:
-            fresh = False
+        fresh = size > REFRESH_RATE * last
+        if fresh:
+            r_J = _refreshed(f, theta, free, steps, r, J)
+            fresh = r_J[1] is not J
+            r, J = r_J
         last = size
-    return Fit(theta, r, J, it)
+    return Fit(theta, r, J, it, converged)
+
+
+def _refreshed(f, theta, free, steps, r, J) -> tuple[np.ndarray, np.ndarray]:
+    """(r, J) at theta anew, or the given ones if the new Jacobian is not finite."""
+    r_new, J_new = free_jacobian(f, theta, free, steps)
+    if np.all(np.isfinite(r_new)) and np.all(np.isfinite(J_new)):
+        return r_new, J_new
+    return r, J
 
 
 def _accelerated(f, theta, free, scale, r, J, svd, lam, delta, h: float = 0.1, ratio: float = 0.75) -> np.ndarray:
@@ -225,16 +328,20 @@ def _step(U, s, Vt, keep, g, lam) -> np.ndarray:
 def free_jacobian(f: Residual, theta, free, steps) -> tuple[np.ndarray, np.ndarray]:
     """The residual at theta and its Jacobian in the `free` components: from the residual's own
     sensitivities when it has them (`OutputError.analytic`), else forward differences, all from one
-    batch (one step sequence: smooth differences)."""
+    batch (one step sequence: smooth differences), along the residual's `difference_basis` when it
+    has one (the twist only where the impact sees it) and the components' axes otherwise."""
     analytic = getattr(f, "jacobian", None) if getattr(f, "analytic", False) else None
     if analytic is not None:
         r, J = analytic(np.asarray(theta, float))
         return r, J[:, np.asarray(free, int)]
-    full = np.zeros(len(theta))
-    full[free] = steps
-    thetas = np.array([theta] + [theta + h * e for h, e in zip(full, np.eye(len(theta))) if h])
+    theta = np.asarray(theta, float)
+    free, steps = np.asarray(free, int), np.asarray(steps, float)
+    along = getattr(f, "difference_basis", None)
+    basis = np.eye(len(free)) if along is None else along(theta, free, steps)
+    thetas = np.array([theta] + [_put(theta, free, theta[free] + steps * b) for b in basis.T])
     R = f.residuals_many(thetas)
-    return R[0], ((R[1:] - R[0]) / np.asarray(steps)[:, None]).T
+    D = (R[1:] - R[0]).T  # per unit step along each displacement
+    return R[0], (D @ basis.T) / steps
 
 
 def _put(theta, free, values):
@@ -245,47 +352,79 @@ def _put(theta, free, values):
 
 @dataclass(frozen=True, eq=False)
 class ParameterFit:
-    """theta and its standard deviations (NaN where not identifiable), which are identifiable, how
-    the reported velocity components shift per unit of a hidden one, and the fit's details."""
+    """theta and its standard deviations (NaN where not identifiable), the verdict on each
+    parameter (`identifiable`: determined; `marginal`: fitted, but barely determined; neither: not
+    identifiable, no number), how the reported velocity components shift per unit of a hidden
+    one, and the fit's details."""
 
     theta: np.ndarray
     std: np.ndarray
     identifiable: tuple[bool, ...]
     coupling: dict
     details: dict
+    marginal: tuple[bool, ...] = ()
+
+    def reported(self, i: int) -> bool:
+        """Whether parameter i gets a number: determined or marginal."""
+        return self.identifiable[i] or bool(self.marginal and self.marginal[i])
+
+
+#: Passes of the fit, each holding what the structure at the last solution found null.
+PASSES = 3
 
 
 def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterFit:
     """The nonlinear output-error fit of `parameters` from theta0, with identifiability.
 
     The null directions of the sensitivities decide which parameters the data determine (they
-    depend on the capture model and on the measured channels, not on the noise); the fit runs over
-    the others, the hidden ones held. A start whose twist is zero (a satellite "at rest", nothing
-    known) fits the twist first, the inertia held: until the satellite moves relative to the arm,
-    nothing tells its inertia.
+    depend on the capture model and on the measured channels, not on the noise), at the solution
+    (the module's docstring): the first pass holds what is null at the start, a pass from the
+    solution follows if the solution's null set differs, and the last solution's structure is the
+    verdict. A start whose twist is zero (a satellite "at rest", nothing known) fits the twist
+    first, the inertia held: until the satellite moves relative to the arm, nothing tells its
+    inertia. Raises SimulationError when the model runs away from the start itself.
     """
     f = OutputError(scenario, meas, control, capture, parameters)
     theta0 = np.array(theta0, float)
     n = len(theta0)
-    twist = np.arange(n)[parameters.twist]
+    everything = np.arange(n)
+    twist = everything[parameters.twist]
     scale = parameters.scale(scenario, theta0)
+    steps = 1e-6 * scale
     if not np.any(theta0[twist]):
         theta0 = levenberg_marquardt(f, theta0, scale, twist, max_iter=8, tol=1e-4).theta
-    r0, J_all = free_jacobian(f, theta0, np.arange(n), 1e-6 * scale)
-    hidden = hidden_parameters(J_all * scale, list(range(n)))
-    if set(parameters.inertial) <= set(hidden):
-        raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass or inertia "
-                              "(a null direction of the sensitivities)")
-    free = [i for i in range(n) if i not in hidden]
-    first: tuple[np.ndarray, np.ndarray] | None = (r0, J_all[:, free])
-    held_twist = [i for i in hidden if i in twist]
-    if held_twist and np.any(theta0[held_twist] != 0):
-        theta0[held_twist] = 0.0
-        first = None
-    result = levenberg_marquardt(f, theta0, scale, free, first=first, geodesic=not scenario.kinematics.planar)
-    theta, r, J = result.theta, result.residual, result.jacobian
+    r, J_all = free_jacobian(f, theta0, everything, steps)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J_all))):
+        raise SimulationError(f"nonlinear: the model runs away from the start theta = "
+                              f"{np.array2string(theta0, precision=6)} (an unstable closed loop there)")
+    held = structure(J_all * parameters.scale(scenario, theta0))[0]  # in the units of the point judged
+    _not_identifiable(held, parameters)
+    theta, iterations, passes = theta0, 0, 0
+    while True:
+        passes += 1
+        free = [i for i in everything if i not in held]
+        start = theta.copy()
+        start[[i for i in held if i in twist]] = 0.0  # the thesis's assumption for a hidden component
+        first = (r, J_all[:, free]) if np.array_equal(start, theta) else None
+        result = levenberg_marquardt(f, start, scale, free, first=first, geodesic=not scenario.kinematics.planar)
+        theta, iterations, converged = result.theta, iterations + result.iterations, result.converged
+        r, J_all = free_jacobian(f, theta, everything, steps)  # the verdict's sensitivities, at the solution
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J_all))):
+            raise SimulationError("nonlinear: the sensitivities cannot be integrated at the solution theta = "
+                                  f"{np.array2string(theta, precision=6)}")
+        null, weak = structure(J_all * parameters.scale(scenario, theta))
+        if sorted(null) == sorted(held) or passes == PASSES:
+            break
+        held = null
+        _not_identifiable(held, parameters)
+    hidden = sorted(held)
+    unsettled = set(null) ^ set(held)  # the passes ran out with the null set still moving: no firm verdict
+    marginal = [i for i in everything if (i in weak or i in unsettled) and i not in hidden]
+    free = [i for i in everything if i not in hidden]
     names = parameters.names
     coupling = {}
+    held_twist = [i for i in hidden if i in twist]
+    J = J_all[:, free]
     if held_twist:  # how the reported components would move per unit of a hidden one
         shift = -np.linalg.lstsq(J, J_all[:, held_twist], rcond=None)[0]
         for j, i in enumerate(free):
@@ -293,32 +432,85 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
                 if i in twist and abs(shift[j, k]) > 0:
                     coupling[f"{names[i]} per {names[h]}"] = float(shift[j, k])
     sigma2 = float(r @ r) / max(r.size - len(free), 1)
+    _, s, Vt = np.linalg.svd(J * scale[free], full_matrices=False)
     std = np.full(n, np.nan)
-    std[free] = np.sqrt(np.clip(np.diag(sigma2 * np.linalg.pinv(J.T @ J)), 0.0, None))
-    details = {"iterations": result.iterations, "model_runs": f.calls, "residual_rms": float(np.sqrt(np.mean(r**2))),
-               "cost": float(r @ r),
-               "capture": capture, "channels": list(meas.names), "parameters": list(names)}
-    return ParameterFit(theta, std, tuple(i not in hidden for i in range(n)), coupling, details)
+    with np.errstate(divide="ignore"):
+        std[free] = scale[free] * np.sqrt(sigma2 * np.sum((Vt.T / s) ** 2, axis=1))
+    s_all = np.linalg.svd(J_all * parameters.scale(scenario, theta), compute_uv=False)
+    verdict = {names[i]: "not identifiable" if i in hidden else "marginal" if i in marginal else "identifiable"
+               for i in everything}
+    details = {"iterations": iterations, "passes": passes, "converged": converged, "model_runs": f.calls,
+               "residual_rms": float(np.sqrt(np.mean(r**2))), "cost": float(r @ r),
+               "capture": capture, "channels": list(meas.names), "parameters": list(names), "verdict": verdict,
+               "singular_values": (s_all / s_all[0]).tolist()}
+    return ParameterFit(theta, std, tuple(verdict[names[i]] == "identifiable" for i in everything), coupling, details,
+                        tuple(i in marginal for i in everything))
+
+
+def _not_identifiable(hidden, parameters) -> None:
+    if set(parameters.inertial) <= set(hidden):
+        raise NotIdentifiable("nonlinear: the measured motion does not determine the satellite's mass or inertia "
+                              "(a null direction of the sensitivities)")
 
 
 def velocity_estimate(result: ParameterFit, parameters, channels) -> VelocityEstimate:
-    """The twist part of a fit as the velocity every method reports."""
+    """The twist part of a fit as the velocity every method reports: a number for a determined or
+    marginal component, observable only for a determined one."""
     idx = np.arange(len(result.theta))[parameters.twist]
     names = parameters.names
-    values = tuple(float(result.theta[i]) if result.identifiable[i] else None for i in idx)
-    stds = tuple(float(result.std[i]) if result.identifiable[i] else None for i in idx)
+    values = tuple(float(result.theta[i]) if result.reported(i) else None for i in idx)
+    stds = tuple(float(result.std[i]) if result.reported(i) else None for i in idx)
     observable = {names[i]: result.identifiable[i] for i in idx}
-    hidden = [names[i] for i in idx if not result.identifiable[i]]
-    note = ""
+    hidden = [names[i] for i in idx if not result.reported(i)]
+    weak = [names[i] for i in idx if result.reported(i) and not result.identifiable[i]]
+    notes = []
     if hidden:
         listed = ", ".join(hidden)
-        note = (f"{listed} not observable: the measured channels ({', '.join(channels)}) do not depend on it; "
-                f"the other components assume {listed} = 0 and shift by velocity_coupling per unit of it")
-    return VelocityEstimate(values, stds, observable, note, dict(result.coupling))
+        notes.append(f"{listed} not observable: the measured channels ({', '.join(channels)}) do not depend on it; "
+                     f"the other components assume {listed} = 0 and shift by velocity_coupling per unit of it")
+    if weak:
+        notes.append(f"{', '.join(weak)} marginal: the measured channels barely depend on it (a direction of the "
+                     "sensitivities within a factor of the rank tolerance); its number is little more than the "
+                     "start's, and the verdict on it is not firm")
+    return VelocityEstimate(values, stds, observable, "; ".join(notes), dict(result.coupling))
 
 
-def hidden_parameters(Js: np.ndarray, free) -> list[int]:
-    """Parameters that carry the null directions of the scaled Jacobian."""
-    _, s, Vt = np.linalg.svd(Js, full_matrices=False)  # Vt holds every right singular vector
-    rank = int(np.sum(s > RANK_TOLERANCE * s[0]))
-    return [free[i] for i in carriers(Vt[rank:].T)]
+def structure(Js: np.ndarray) -> tuple[list[int], list[int]]:
+    """The parameters that carry the null directions of the scaled Jacobian Js (relative singular
+    value below RANK_TOLERANCE / MARGIN), and those that carry its marginal ones (below
+    RANK_TOLERANCE * MARGIN): each direction's largest component, the smallest directions first
+    and a component taken once (`velocity.carriers`)."""
+    _, s, Vt = np.linalg.svd(Js, full_matrices=False)  # Js has more rows than columns: every direction
+    relative = s / s[0] if s.size and s[0] > 0 else np.zeros_like(s)
+    order = np.argsort(relative, kind="stable")
+    n_null = int(np.sum(relative < RANK_TOLERANCE / MARGIN))
+    n_weak = int(np.sum(relative < RANK_TOLERANCE * MARGIN))
+    carried = carriers(Vt[order[:n_weak]].T)
+    return carried[:n_null], carried[n_null:]
+
+
+#: The continuation start's window: this fraction of the record, at least MIN_WINDOW samples.
+WINDOW = 0.3
+MIN_WINDOW = 20
+
+
+def continued_fit(scenario, meas, control, capture: str, theta0, parameters, fraction: float = WINDOW) -> ParameterFit:
+    """The fit from theta0 by continuation in time: the twist (the inertia held), then every
+    parameter, on the first `fraction` of the record, then the whole record from there. Early on,
+    the motion is nearly linear in the parameters and a start some way off still lies in the
+    right basin; later, a hinged satellite's whirl, which grows with the errors in mass and spin,
+    makes the cost many-valleyed (a start that a fit of the whole record takes to a worse minimum)."""
+    theta = np.array(theta0, float)
+    k = meas.t <= meas.t[0] + fraction * (meas.t[-1] - meas.t[0])
+    if np.sum(k) >= MIN_WINDOW:
+        short = replace(meas, t=meas.t[k], values=meas.values[k])
+        f = OutputError(scenario, short, control, capture, parameters)
+        twist = np.arange(len(theta))[parameters.twist]
+        prefit = levenberg_marquardt(f, theta, parameters.scale(scenario, theta), twist, max_iter=8, tol=1e-4)
+        if np.all(np.isfinite(prefit.residual)):
+            theta = prefit.theta
+        try:
+            theta = fit(scenario, short, control, capture, theta, parameters).theta
+        except (NotIdentifiable, SimulationError):
+            pass  # the window alone tells too little, or runs away from there: the whole record from theta
+    return fit(scenario, meas, control, capture, theta, parameters)

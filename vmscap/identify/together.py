@@ -40,8 +40,9 @@ def current() -> "Gathering | None":
 
 
 class _Request:
-    def __init__(self, key, cases: Cases, times, inertial, scale, sensitivities: bool, tolerances: dict):
-        self.key, self.cases, self.times = key, cases, times
+    def __init__(self, key, cases: Cases, times, inertial, scale, sensitivities: bool, tolerances: dict,
+                 budget: int | None):
+        self.key, self.cases, self.times, self.budget = key, cases, times, budget
         self.inertial, self.scale, self.sensitivities, self.tolerances = inertial, scale, sensitivities, tolerances
         self.thread = threading.get_ident()
         self.result = None
@@ -61,12 +62,12 @@ class Gathering:
         self.batches = 0
 
     def ask(self, key, make_model: Callable, cases: Cases, times, inertial, scale, sensitivities: bool,
-            tolerances: dict):
+            tolerances: dict, budget: int | None = None):
         """`model.run(cases, times, ...)` of the `ClosedLoopSensitivities` that make_model() builds
         (one per key), in a batch with the other threads' requests of the same key; raises what the
-        run of these cases alone would raise."""
+        run of these cases alone (within `budget` right-hand sides) would raise."""
         request = _Request(key, cases, np.asarray(times, float), inertial, np.asarray(scale, float), sensitivities,
-                           tolerances)
+                           tolerances, budget)
         with self._lock:
             if key not in self._models:
                 self._models[key] = make_model()
@@ -93,7 +94,8 @@ class Gathering:
         groups: dict = {}
         for request in pending:
             alone = request.thread in self._alone
-            key = (request.key, request.sensitivities, request.inertial is None, request.thread if alone else None)
+            key = (request.key, request.sensitivities, request.inertial is None, request.budget,
+                   request.thread if alone else None)
             groups.setdefault(key, []).append(request)
         try:
             for requests in groups.values():
@@ -120,7 +122,7 @@ class Gathering:
             scale = np.concatenate([np.broadcast_to(r.scale, (n, len(r.scale))) for r, n in zip(requests, sizes)])
             try:
                 run = model.run(cases, first.times, inertial=inertial, sensitivities=first.sensitivities, scale=scale,
-                                max_evaluations=BATCH_EVALUATIONS, **first.tolerances)
+                                budget=_capped(first.budget), **first.tolerances)
             except (SimulationError, np.linalg.LinAlgError):
                 pass  # someone's case fails or outruns the batch: each alone says whose
             else:
@@ -136,19 +138,24 @@ class Gathering:
             r.done = True
 
     def _alone_run(self, model, r: _Request):
-        def run(**cap):
+        def run(budget):
             return model.run(r.cases, r.times, inertial=r.inertial, sensitivities=r.sensitivities, scale=r.scale,
-                             **cap, **r.tolerances)
+                             budget=budget, **r.tolerances)
 
         if r.thread not in self._alone:
             try:
-                return run(max_evaluations=BATCH_EVALUATIONS), None
+                return run(_capped(r.budget)), None
             except (SimulationError, np.linalg.LinAlgError):
                 self._alone.add(r.thread)
         try:
-            return run(), None
+            return run(r.budget), None
         except (SimulationError, np.linalg.LinAlgError) as exc:
             return None, exc
+
+
+def _capped(budget: int | None) -> int:
+    """A batch's budget: the cap, or the fit's own budget if that is smaller."""
+    return BATCH_EVALUATIONS if budget is None else min(budget, BATCH_EVALUATIONS)
 
 
 def together(tasks: Sequence[Callable[[], object]]):
