@@ -106,15 +106,19 @@ def test_the_dop853_table_is_scipy_s():
 
 
 def test_vmscap_imports_no_scipy_integrate_or_matplotlib():
-    """`vmscap impact` imports what it uses: not scipy's integrators, interpolators or
-    optimisers, not matplotlib, meshcat or dask (a fresh interpreter, the modules listed)."""
+    """`vmscap impact --json` imports what it uses: not scipy's linear algebra, integrators,
+    interpolators or optimisers, not matplotlib, meshcat or dask (the command's own main in a fresh
+    interpreter, the modules listed)."""
     import subprocess
     import sys
 
-    code = ("import sys, vmscap, vmscap.cli; vmscap.Scenario.load().impact(); "
+    code = ("import sys, io, contextlib, vmscap.cli; out = io.StringIO(); "
+            "contextlib.redirect_stdout(out).__enter__(); vmscap.cli.main(['impact', '--json']); "
+            "sys.stdout = sys.__stdout__; "
             "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
             "('scipy', 'matplotlib', 'meshcat', 'distributed', 'dask'))))")
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    heavy = [m for m in loaded if m.startswith(("scipy.integrate", "scipy.interpolate", "scipy.optimize", "matplotlib",
+    heavy = [m for m in loaded if m.startswith(("scipy.linalg", "scipy.integrate", "scipy.interpolate", "scipy.optimize",
+                                                "matplotlib",
                                                 "meshcat", "distributed", "dask"))]
     assert not heavy, heavy

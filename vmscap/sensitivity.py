@@ -21,9 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
 
-from .engine import Multibody, System
+from .engine import Multibody, System, spd_solve
 
 #: Pinocchio's order of a rotational inertia's upper triangle in the dynamic parameters.
 _UPPER = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
@@ -120,9 +119,7 @@ class TreeSensitivity:
             M[i] = pin.crba(model, data, Q[i])  # the Python binding returns the whole symmetric matrix
             h[i] = pin.nonLinearEffects(model, data, Q[i], V[i])
             if inv is not None:
-                _, inv[i], info = dposv(M[i][square], unit)
-                if info != 0:
-                    raise np.linalg.LinAlgError("the mass matrix is not positive definite")
+                inv[i] = spd_solve(M[i][square], unit)
         return M, h, inv
 
     def forward_many(self, inertias, Q, V, TAU):
