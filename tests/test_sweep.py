@@ -525,3 +525,20 @@ def test_a_3d_sweep_writes_one_row_per_case(tmp_path, capsys):
         row = dict(zip(header, line.split(",")))
         assert row["status"] == "ok" and abs(float(row["mass_error"])) < 1e-6
         assert abs(float(row["vx_O_estimate"]) - 0.05) < 1e-6
+
+
+def test_a_measured_motion_that_runs_away_is_told_within_the_fit_s_budget(tmp_path, capsys):
+    """Case 19 of models/sweeps/random_captures.toml: a hinged satellite under a guess above its mass
+    whirls up after the capture, and the case's own motion runs away. Its row says so after the
+    fit's budget of right-hand sides (20 per sample: 20 020 for 1001), not the general 200 000, so
+    a sweep that meets dozens of them does not spend seconds on each."""
+    from conftest import ROOT
+
+    case = load_sweep(ROOT / "models" / "sweeps" / "random_captures.toml").case(19)
+    grid = "".join(f"{k} = {v!r}\n" if not isinstance(v, str) else f'{k} = "{v}"\n' for k, v in case.items())
+    spec = write_spec(tmp_path, "[grid]\n" + grid + "seed = 19\n[identify]\nnoise = 0.005\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    (row,) = read_table(tmp_path / "out" / TABLE)
+    assert row["status"].startswith("SimulationError: integration stopped at t = ")
+    assert "(20020 evaluations" in row["status"] and "runs away" in row["status"]

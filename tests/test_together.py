@@ -100,3 +100,11 @@ def test_a_pool_task_that_yields_reports_each_part_then_its_end():
     with Pool(1) as pool:
         seen = list(pool.run([("a", _parts, (3,))]))
     assert seen == [("a", None, 0), ("a", None, 1), ("a", None, 2), ("a", True, None)]
+
+
+def test_a_chunk_run_twice_writes_the_same_numbers_to_the_bit(alone):
+    """The batches list their rows in the tasks' order, whichever thread asks first: the same rows."""
+    items = alone[0][:4]
+    first, second = _rows(items), _rows(items)
+    differ = [(a["case"], k, a[k], b[k]) for a, b in zip(first, second) for k in a if k != "wall_s" and a[k] != b[k]]
+    assert not differ

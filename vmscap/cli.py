@@ -529,10 +529,10 @@ def cmd_sweep(args) -> int:
     workers = min(workers, spec.count)
     with progress_bar(spec.count, args.quiet, "sweep") as bar:
         summary = sweep.run(spec, args.out, workers, args.scheduler, args.force, progress=bar.update)
-    for text, cases in summary["warnings"].items():  # the workers' warnings, once each
-        cases = sorted(cases)
+    for text, cases, variants in _warning_kinds(summary["warnings"]):  # the workers' warnings, once per kind
         listed = ", ".join(map(str, cases[:8])) + (f" and {len(cases) - 8} more" if len(cases) > 8 else "")
-        _say(f"vmscap: warning: {len(cases)} case(s) ({listed}): {text}")
+        alike = f" (and {variants - 1} more like it with other numbers)" if variants > 1 else ""
+        _say(f"vmscap: warning: {len(cases)} case(s) ({listed}): {text}{alike}")
     if args.json:
         print_json(summary)
     else:
@@ -552,6 +552,17 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def _say(text: str) -> None:
     with contextlib.suppress(OSError):  # no terminal left to tell (a hang-up), or a full one
         print(one_line(text), file=sys.stderr)
+
+
+def _warning_kinds(heard: dict) -> list[tuple[str, list[int], int]]:
+    """Warnings text -> cases, grouped by kind (the text with its numbers left out): per kind the
+    first text, every case that raised one, and how many texts it gathers."""
+    import re
+
+    kinds: dict[str, list] = {}
+    for text, cases in heard.items():
+        kinds.setdefault(re.sub(r"\d+(\.\d*)?([eE][-+]?\d+)?", "#", text), []).append((text, cases))
+    return [(group[0][0], sorted(c for _, cs in group for c in cs), len(group)) for group in kinds.values()]
 
 
 def main(argv=None) -> int:

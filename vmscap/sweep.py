@@ -57,9 +57,11 @@ from .config import as_choice, as_float, check_simulation_value, read_toml, reso
 from .errors import ScenarioError, UserError, one_line
 from .identify import METHODS, identify
 from .identify.data import controller_with_guess, default_channels, measure
+from .identify.nonlinear import run_budget
 from .paths import user_roots, using_roots
 from .safeio import atomic_path, atomic_write, make_folder, read_input, shown
 from .scenario import Scenario
+from .simulate import time_grid
 
 #: What every sweep may vary; the scenario adds its velocity components and its joints (`parameters`).
 COMMON = ("mass", "guess_mass", "capture", "noise", "seed")
@@ -418,7 +420,11 @@ def _measure_case(base, case, index, noise, values) -> tuple[Scenario, Scenario,
     sc = case_scenario(base, case)
     guess = case.get("guess_mass") or (sc.spec.control and sc.spec.control.guess_mass) or sc.satellite.mass
     control = controller_with_guess(sc, guess, key="guess_mass")
-    hit, dynamics, loop, t, Q, V = sc.run(control=control)
+    sim = sc.spec.simulation
+    samples = len(time_grid(sim.duration, sim.output_step))
+    # a closed loop that runs away (a hinged satellite whirling up under a guess above the truth)
+    # is told within the fit's budget, not the general one: a sweep meets such cases by the dozen
+    hit, dynamics, loop, t, Q, V = sc.run(control=control, budget=run_budget(samples, sc.spec.flexible is None))
     values.update(energy_loss=hit.energy_loss, impulse=float(np.linalg.norm(hit.impulse)))
     r = [dynamics.joint_index(a)[0] for a in loop.actuated]
     error = Q[:, r] - loop.law.desired(0.0)[0]

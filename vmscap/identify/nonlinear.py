@@ -79,6 +79,12 @@ FIT_EVALUATIONS_PER_SAMPLE = 20
 FIT_MIN_EVALUATIONS = 20_000
 
 
+def run_budget(samples: int, rigid: bool) -> int | None:
+    """The right-hand sides a run of a rigid model over `samples` samples of data may take before it
+    counts as running away (None: the general budget, for models with springs)."""
+    return max(FIT_EVALUATIONS_PER_SAMPLE * samples, FIT_MIN_EVALUATIONS) if rigid else None
+
+
 class Residual(Protocol):
     """r(theta): what a least-squares fit minimises, one or many thetas at a time."""
 
@@ -103,7 +109,7 @@ class OutputError:
         self.calls = 0
         self.analytic = supported(scenario, capture, control)
         rigid = self.analytic or capture == "pinv"  # no springs, whose fast modes take their own steps
-        self.budget = max(FIT_EVALUATIONS_PER_SAMPLE * len(meas.t), FIT_MIN_EVALUATIONS) if rigid else None
+        self.budget = run_budget(len(meas.t), rigid)
         self._loop: ClosedLoopSensitivities | None = None
         self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None  # the last jacobian's theta, r, J
 

@@ -4,8 +4,9 @@ and the simulations they ask for are gathered into batches, one integration for 
 A fit alternates a little numpy (its Levenberg-Marquardt step) with a simulation of its closed
 loop and sensitivities (`variational`), and a batch of K cases costs far less than K runs of one:
 Python's overhead per right-hand side is paid once per batch, not per case. So the fits run in
-threads (the GIL lets one compute at a time: the numpy is small), each simulation request waits,
-and when every live fit waits the last one to arrive runs the batch for all (`Gathering.ask`).
+threads, one computing at a time (a fit gives its turn up only when it waits: the fits share the
+scenario's models and Pinocchio's workspaces), each simulation request waits, and when every live
+fit waits the last one to arrive runs the batch for all (`Gathering.ask`).
 The fits' code is the one a single fit runs: each case's numbers are its own, up to the shared
 step sequence of the batch (the motion at its tolerance).
 
@@ -32,6 +33,10 @@ from ..errors import SimulationError
 BATCH_EVALUATIONS = 4000
 
 _current: contextvars.ContextVar["Gathering | None"] = contextvars.ContextVar("vmscap_gathering", default=None)
+#: The index of the task a thread runs: a batch's rows in the tasks' order, not the threads' arrival
+#: (a row's last bits may depend on its place in the batch's arrays: a sweep run twice writes the
+#: same table to the bit)
+_task: contextvars.ContextVar[int] = contextvars.ContextVar("vmscap_task", default=0)
 
 
 def current() -> "Gathering | None":
@@ -45,6 +50,7 @@ class _Request:
         self.key, self.cases, self.times, self.budget = key, cases, times, budget
         self.inertial, self.scale, self.sensitivities, self.tolerances = inertial, scale, sensitivities, tolerances
         self.thread = threading.get_ident()
+        self.order = _task.get()  # the task's place: batches list their rows in it, whoever asked first
         self.result = None
         self.error: BaseException | None = None
         self.done = False
@@ -59,7 +65,17 @@ class Gathering:
         self._lock = threading.Condition()
         self._models: dict = {}  # key -> the ClosedLoopSensitivities its batches run on
         self._alone: set = set()  # threads whose case outruns a batch: their requests run alone
+        # one fit computes at a time, and gives its turn up only while it waits for a batch: the
+        # fits share the scenario's models (Pinocchio's workspaces among them), which must not see
+        # two fits' calls interleaved as the GIL's switches would interleave them
+        self._turn = threading.Lock()
         self.batches = 0
+
+    def take_turn(self) -> None:
+        self._turn.acquire()
+
+    def end_turn(self) -> None:
+        self._turn.release()
 
     def ask(self, key, make_model: Callable, cases: Cases, times, inertial, scale, sensitivities: bool,
             tolerances: dict, budget: int | None = None):
@@ -74,8 +90,13 @@ class Gathering:
             self._pending.append(request)
             if len(self._pending) >= self._live:
                 self._flush()
+            waiting = not request.done
+            if waiting:  # another fit may compute until it too waits
+                self._turn.release()
             while not request.done:
                 self._lock.wait()
+        if waiting:  # the turn back, the condition's lock released first (the other order deadlocks)
+            self._turn.acquire()
         if request.error is not None:
             raise request.error
         return request.result
@@ -90,7 +111,7 @@ class Gathering:
     def _flush(self) -> None:
         """Run every pending request (the lock held: every other live thread waits anyway); every
         request leaves done, with its result or its error, whatever happens."""
-        pending, self._pending = self._pending, []
+        pending, self._pending = sorted(self._pending, key=lambda r: r.order), []
         groups: dict = {}
         for request in pending:
             alone = request.thread in self._alone
@@ -169,11 +190,14 @@ def together(tasks: Sequence[Callable[[], object]]):
 
     def work(i: int, task) -> None:
         _current.set(gathering)
+        _task.set(i)
+        gathering.take_turn()
         try:
             outcome = (i, True, task())
         except BaseException as exc:  # noqa: BLE001 - the task's failure is its result
             outcome = (i, False, exc)
         finally:
+            gathering.end_turn()
             gathering.leave()
         finished.put(outcome)
 
