@@ -259,9 +259,8 @@ class PinvCapture:
         psi = self.satellite.pose_at(vms.position, vms.rotation @ self._offset)
         # the satellite moves rigidly with the end-effector frame (the tie 4.21): what J_O's time
         # derivative needs (it differs from 4.14's psi-dot)
-        omega = vms.twist[5]
-        rel = psi[:2] - vms.position[:2]
-        psidot = np.array([vms.twist[0] - omega * rel[1], vms.twist[1] + omega * rel[0], omega])
+        (vx, vy, _, _, _, omega), (x, y, _) = vms.twist.tolist(), vms.position.tolist()  # floats: cheaper here
+        psidot = np.array([vx - omega * (float(psi[1]) - y), vy + omega * (float(psi[0]) - x), omega])
         sat = self.satellite.frame_terms(self.satellite.contact_frame, psi, psidot)
         J = vms.jacobian[:2]
         P, drift = _projection_and_drift(sat.jacobian[:2], sat.jacobian_rate[:2], J, vms.twist[:2], vms.drift[:2])
@@ -286,10 +285,11 @@ class PinvCapture:
         ties = self._ties(p, pdot)
         guess = controller.satellite
         M_c, C_c = self._with_satellite(ties, guess.mass_matrix(ties.psi), guess.bias(ties.psi, ties.psidot))
-        u = self._partition(actuated).accelerations(M_c, C_c, qdd_r)[1]
+        partition = self._partition(actuated)
+        u = partition.accelerations(M_c, C_c, qdd_r)[1]
         M, C = self._with_satellite(ties, ties.sat.M, ties.sat.C)
         tau = -C
-        tau[list(actuated)] += u
+        tau[partition.r] += u
         return spd_solve(M, tau)
 
     def mass_matrix(self, p) -> np.ndarray:
