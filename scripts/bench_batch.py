@@ -10,10 +10,9 @@ velocities drawn like the shipped random sweep's. Medians of `repeat` runs, per 
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
+from bench import timed
 
 import vmscap
 from vmscap import sweep
@@ -23,12 +22,7 @@ from vmscap.variational import ClosedLoopSensitivities
 
 
 def median_time(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return timed(fn, repeat)["median"]
 
 
 def main() -> None:
