@@ -62,19 +62,20 @@ def weld_dynamics(p, pdot, psi0, p0, k: oracles.Params):
     return M, C
 
 
-def numpy_loop(sc, guess: float, actuated=(2, 3, 4), kp=1.0, kd=2.0):
-    """The closed loop's right-hand side, for solve_ivp: plant with the true mass, controller with the guess."""
+def numpy_loop(sc, guess: float, actuated=(2, 3, 4), kp=1.0, kd=2.0, dynamics=None):
+    """The closed loop's right-hand side, for solve_ivp: plant with the true mass, controller with
+    the guess; dynamics(p, p-dot, params) -> (M, C), default the welded satellite's."""
     plant, model = params(sc), params(sc, guess)
+    dynamics = dynamics or (lambda p, pdot, k: weld_dynamics(p, pdot, sc.psi0, sc.p0, k))
     r = list(actuated)
     q_d = sc.p0[r]
 
     def rhs(t, x):
         p, pdot = x[:5], x[5:]
-        Mh, Ch = weld_dynamics(p, pdot, sc.psi0, sc.p0, model)
-        Mr, Cr = reduced_dynamics(Mh, Ch, r)
+        Mr, Cr = reduced_dynamics(*dynamics(p, pdot, model), r)
         tau = np.zeros(5)
         tau[r] = Mr @ (kd * -pdot[r] + kp * (q_d - p[r])) + Cr
-        M, C = weld_dynamics(p, pdot, sc.psi0, sc.p0, plant)
+        M, C = dynamics(p, pdot, plant)
         return np.concatenate([pdot, np.linalg.solve(M, tau - C)])
 
     return rhs
@@ -104,19 +105,7 @@ def pinv_dynamics(p, pdot, k: oracles.Params):
 
 def numpy_pinv_loop(sc, guess: float, actuated=(2, 3, 4), kp=1.0, kd=2.0):
     """The thesis's own model (4.19) in a closed loop, by hand, for solve_ivp."""
-    plant, model = params(sc), params(sc, guess)
-    r = list(actuated)
-    q_d = sc.p0[r]
-
-    def rhs(t, x):
-        p, pdot = x[:5], x[5:]
-        Mr, Cr = reduced_dynamics(*pinv_dynamics(p, pdot, model), r)
-        tau = np.zeros(5)
-        tau[r] = Mr @ (kd * -pdot[r] + kp * (q_d - p[r])) + Cr
-        M, C = pinv_dynamics(p, pdot, plant)
-        return np.concatenate([pdot, np.linalg.solve(M, tau - C)])
-
-    return rhs
+    return numpy_loop(sc, guess, actuated, kp, kd, dynamics=pinv_dynamics)
 
 
 def numpy_simulate(sc, guess: float, times, rtol: float, velocity=None, mass=None):

@@ -92,7 +92,7 @@ class Partition:
         self.t = np.setdiff1d(np.arange(n), self.r)
         r, t = compact_index(self.r), compact_index(self.t)
         self._r, self._t = r, t
-        self.rr, self.rt, self.tt, self.tr = (_block(a, b) for a, b in ((r, r), (r, t), (t, t), (t, r)))
+        self.rr, self.rt, self.tt, self.tr = (block_index(a, b) for a, b in ((r, r), (r, t), (t, t), (t, r)))
 
     def reduce(self, M: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M~ and C~ of eq. (4.25)."""
@@ -115,8 +115,9 @@ class Partition:
         return qdd, M[self.rr] @ qdd_r + M[self.rt] @ qdd_t + C[self._r]
 
 
-def _block(rows, cols):
-    """An indexer of the block (rows, cols): a pair of slices, or np.ix_ of index arrays."""
+def block_index(rows, cols) -> tuple:
+    """An indexer of the block (rows, cols) of a matrix: a pair of slices, or np.ix_ of index
+    arrays; put `slice(None)` before it for every matrix of a stack (N, n, n)."""
     if isinstance(rows, slice) and isinstance(cols, slice):
         return rows, cols
     as_array = [np.arange(i.start, i.stop) if isinstance(i, slice) else i for i in (rows, cols)]

@@ -45,7 +45,7 @@ import numpy as np
 
 from .batch import Cases
 from .control import Hold
-from .engine import Partition, compact_index
+from .engine import Partition, block_index, compact_index
 from .errors import SimulationError, UserError
 from .rk import StepFailure, dop853, dop853_rows
 from .sensitivity import ImpactSensitivity, TreeSensitivity
@@ -69,14 +69,6 @@ class SensitivityRun(NamedTuple):
     q: np.ndarray
     v: np.ndarray
     dq: np.ndarray | None
-
-
-def _block(rows, cols) -> tuple:
-    """The index of the (rows, cols) block of every matrix of a stack (N, n, n); slices stay slices."""
-    if isinstance(rows, slice) and isinstance(cols, slice):
-        return (slice(None), rows, cols)
-    as_array = lambda x: np.arange(x.start, x.stop) if isinstance(x, slice) else np.asarray(x)  # noqa: E731
-    return (slice(None), as_array(rows)[:, None], as_array(cols)[None, :])
 
 
 def _cross(w: np.ndarray, S: np.ndarray) -> np.ndarray:
@@ -213,7 +205,8 @@ class _Augmented:
         self.calls, self.budget = 0, budget
         r, tt = compact_index(model.partition.r), compact_index(model.partition.t)
         self.r, self.t = r, tt
-        self.rr, self.rt, self.tr, self.tt = _block(r, r), _block(r, tt), _block(tt, r), _block(tt, tt)
+        # the blocks of every matrix of the batch's stack (N, nv, nv)
+        self.rr, self.rt, self.tr, self.tt = ((slice(None), *block_index(a, b)) for a, b in ((r, r), (r, tt), (tt, r), (tt, tt)))
         self.unactuated = model.partition.t.size > 0
         self.ad = [(iv, iv + 3) for _, iv in model.layout.free_flyers]  # (linear, angular) rows
         self.balls = [iv for _, iv in model.layout.spherical]
