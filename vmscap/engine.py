@@ -21,6 +21,7 @@ from .errors import UserError
 from .inertia import BodyInertia
 from .kinematics import PLANE, JointLayout, Kinematics
 from .model import SatelliteModel, VmsModel, combined_model
+from .model.limits import JointLimits, joint_limits
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
@@ -541,6 +542,10 @@ class VMS(Multibody):
     def generalized_jacobian_at(self, q) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector, the kinematics' rows."""
         return self.generalized_jacobian(q, self.ee_frame, self.base_v, self.kinematics.twist_rows)
+
+    def joint_limits(self) -> JointLimits:
+        """The arm joints' position, velocity and effort limits (`model.limits`; inf where none)."""
+        return joint_limits(self._model, self.arm_joints)
 
 
 class Satellite(Multibody):
