@@ -14,8 +14,10 @@ PACKAGE = ROOT / "vmscap"
 #: own tools (meshcat's visualizer, the URDF check's mesh paths, the sensitivities' derivatives: the
 #: implicit integrator's and the fit's, `vmscap.sensitivity`, whose satellite inertia is set in a
 #: model copy per state).
-PINOCCHIO = {"vmscap.engine", "vmscap.model.build", "vmscap.model.robots", "vmscap.model.urdf", "vmscap.replay",
+PINOCCHIO = {"vmscap.engine", "vmscap.replay",
              "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity"}
+#: Packages whose every module is engine layer: URDF and robot-data -> Pinocchio models, limits, registry.
+PINOCCHIO_PACKAGES = ("vmscap.model",)
 
 
 def _modules() -> dict[str, Path]:
@@ -112,6 +114,7 @@ def test_pinocchio_stays_in_the_engine_layer():
         for node in ast.walk(ast.parse(path.read_text())):
             imported = ([a.name for a in node.names] if isinstance(node, ast.Import)
                         else [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
-            if any(m.split(".")[0] == "pinocchio" for m in imported) and name not in PINOCCHIO:
+            if any(m.split(".")[0] == "pinocchio" for m in imported) and name not in PINOCCHIO \
+                    and not name.startswith(PINOCCHIO_PACKAGES):
                 outside.append(name)
     assert not outside, f"Pinocchio imported outside the engine layer: {sorted(set(outside))}"
