@@ -82,3 +82,124 @@ def test_reproduce_writes_every_indexed_file(tmp_path, capsys):
         assert f"Fig. {number} |" in index
     assert data["max_deviation"] <= 1e-3
     assert all(p in data["files"] for p in (str(out / "index.md"), str(out / "table_6_1.csv")))
+
+
+# --- 3D results in physical units ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def space_run():
+    sc = vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
+    return sc, sc.simulate(duration=3.0, output_step=0.05)
+
+
+def _panel(fig, words):
+    """The one visible axes whose y label holds `words`."""
+    (ax,) = [ax for ax in fig.axes if ax.get_visible() and words in ax.get_ylabel()]
+    return ax
+
+
+def _ydata(ax):
+    return np.column_stack([line.get_ydata() for line in ax.get_lines()])
+
+
+def _same_angle(a, b):
+    """Angles equal up to whole turns (an unwrapped line may start on another branch)."""
+    return np.abs(np.angle(np.exp(1j * (np.asarray(a) - np.asarray(b))))).max()
+
+
+def test_space_coordinates_are_three_panels_in_units(space_run):
+    from scipy.spatial.transform import Rotation
+
+    _, traj = space_run
+    fig = figures.plot_coordinates(traj)
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(axes) == 3  # base position, base attitude, joints: not 14 stacked panels
+    width, height = fig.get_size_inches() * 120
+    assert height < 1000 and width < 1100
+    labels = [ax.get_ylabel() for ax in axes]
+    assert all("[-]" not in label and "q" not in label for label in labels)
+    assert ["[m]" in labels[0], "[deg]" in labels[1], "[deg]" in labels[2]] == [True] * 3
+    # the attitude panel: roll, pitch, yaw of R(0)^T R(t), computed here by scipy from the quaternions
+    quats = traj.vms_position[:, 3:7]  # x, y, z, w: scipy's order too
+    relative = Rotation.from_quat(quats[0]).inv() * Rotation.from_quat(quats)
+    yaw_pitch_roll = relative.as_euler("ZYX")
+    drawn = np.radians(_ydata(_panel(fig, "attitude")))
+    assert drawn.shape == (len(traj.t), 3)
+    assert _same_angle(drawn, yaw_pitch_roll[:, ::-1]) < 1e-9
+    assert np.ptp(drawn, axis=0).max() > np.radians(1)  # it moves: the test compares something
+    joints = np.radians(_ydata(_panel(fig, "joint")))
+    assert joints == pytest.approx(traj.vms_position[:, 7:] - traj.vms_position[0, 7:], abs=1e-12)
+    position = _ydata(_panel(fig, "position"))
+    assert position == pytest.approx(traj.vms_position[:, :3] - traj.vms_position[0, :3], abs=1e-12)
+
+
+def test_roll_pitch_yaw_unwraps_a_tumble():
+    from scipy.spatial.transform import Rotation
+
+    t = np.linspace(0, 10, 400)
+    angles = np.column_stack([0.9 * t, 0.3 * np.sin(t), -0.7 * t])  # roll and yaw past several turns
+    R = Rotation.from_euler("ZYX", angles[:, ::-1]).as_matrix()
+    got = figures.roll_pitch_yaw(R)
+    assert got == pytest.approx(angles, abs=1e-9)  # continuous lines, the very angles
+
+
+def test_satellite_figure_shows_its_attitude_and_rates(space_run):
+    from scipy.spatial.transform import Rotation
+
+    _, traj = space_run
+    fig = figures.plot_satellite(traj)
+    assert len([ax for ax in fig.axes if ax.get_visible()]) == 4
+    attitude = np.radians(_ydata(_panel(fig, "attitude [deg]")))
+    truth = Rotation.from_quat(traj.satellite_position[:, 3:7]).as_euler("ZYX")[:, ::-1]
+    assert _same_angle(attitude, truth) < 1e-9
+    rates = np.radians(_ydata(_panel(fig, "angular velocity")))
+    assert rates == pytest.approx(traj.satellite_twist[:, 3:6], abs=1e-12)
+    assert _ydata(_panel(fig, "velocity [m/s]")) == pytest.approx(traj.satellite_twist[:, :3], abs=1e-15)
+    assert _ydata(_panel(fig, "position [m]")) == pytest.approx(traj.satellite_position[:, :3], abs=1e-15)
+
+
+def test_energy_and_momenta_figure(space_run):
+    _, traj = space_run
+    fig = figures.plot_energy_momentum(traj)
+    assert _ydata(_panel(fig, "kinetic energy [J]"))[:, 0] == pytest.approx(traj.kinetic_energy, rel=1e-15)
+    linear = _ydata(_panel(fig, "linear momentum"))
+    angular = _ydata(_panel(fig, "angular momentum"))
+    assert linear == pytest.approx(traj.linear_momentum - traj.linear_momentum[0], abs=1e-15)
+    assert angular == pytest.approx(traj.angular_momentum - traj.angular_momentum[0], abs=1e-15)
+    # free-floating: the arm's torques are internal, so the drawn changes are the integrator's error
+    assert np.abs(angular).max() < 1e-6 * np.abs(traj.angular_momentum[0]).max()
+    assert "[N s]" in _panel(fig, "linear momentum").get_ylabel()
+    assert "[N m s]" in _panel(fig, "angular momentum").get_ylabel()
+
+
+def test_end_effector_path_is_the_frame_pinocchio_places(space_run):
+    import pinocchio as pin
+
+    sc, traj = space_run
+    fig = figures.plot_end_effector_path(traj)
+    ax3d = [ax for ax in fig.axes if ax.name == "3d"][0]
+    line = ax3d.get_lines()[0]
+    xs, ys, zs = line.get_data_3d()
+    model = sc.system.pinocchio_model
+    data = model.createData()
+    frame = model.getFrameId(sc.vms.pinocchio_model.frames[sc.vms.ee_frame].name)
+    truth = []
+    for q in np.hstack([traj.vms_position, traj.satellite_position]):
+        pin.framesForwardKinematics(model, data, q)
+        truth.append(data.oMf[frame].translation.copy())
+    truth = np.array(truth)
+    assert np.column_stack([xs, ys, zs]) == pytest.approx(truth, abs=1e-12)
+    assert np.ptp(truth, axis=0).max() > 0.01  # the grasp moves: not a point
+    (ax_t,) = [ax for ax in fig.axes if ax.name != "3d"]
+    assert "[m]" in ax_t.get_ylabel() and "[s]" in ax_t.get_xlabel()
+    assert _ydata(ax_t) == pytest.approx(truth - truth[0], abs=1e-12)
+    assert [ax3d.get_xlabel(), ax3d.get_ylabel(), ax3d.get_zlabel()] == ["x [m]", "y [m]", "z [m]"]
+
+
+def test_space_torques_in_one_panel(space_run):
+    _, traj = space_run
+    fig = figures.plot_torques(traj)
+    (ax,) = [ax for ax in fig.axes if ax.get_visible()]
+    assert ax.get_ylabel() == "joint torque [N m]"
+    assert _ydata(ax) == pytest.approx(traj.torque, abs=0)

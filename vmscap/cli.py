@@ -173,10 +173,10 @@ def _load(args, default: str = "thesis_sim1.toml"):
 
 def _default_note(args, sc) -> None:
     """Without a scenario the commands run the thesis's Simulation 1: say so, and how to get the
-    thesis's own numbers."""
+    thesis's own numbers, on stderr (stdout is the result, which a user may pipe)."""
     if args.scenario is None and not args.json:
-        print(f"scenario: the thesis's Simulation 1 ({sc.spec.path.name}, shipped with vmscap), "
-              f"{sc.spec.simulation.capture} capture; `--capture pinv` gives the thesis's own numbers (§4.1.1)")
+        _say(f"scenario: the thesis's Simulation 1 ({sc.spec.path.name}, shipped with vmscap), "
+             f"{sc.spec.simulation.capture} capture; `--capture pinv` gives the thesis's own numbers (§4.1.1)")
 
 
 def print_json(result: dict) -> None:
@@ -254,7 +254,17 @@ def _title(sc, traj) -> str:
     return f"{name}: {traj.capture} capture, {traj.t[-1]:g} s" + (", controlled" if traj.torques is not None else "")
 
 
+def _control_summary(sc, traj) -> dict:
+    """The controller's settings, as `simulate --json` and the trajectory's sidecar give them."""
+    c = sc.spec.control
+    return {"actuated": list(traj.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
+            "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
+            "model": c.model or traj.capture}
+
+
 def cmd_simulate(args) -> int:
+    from . import figures, provenance
+
     ratios = args.damping_ratio or [None]
     several = len(ratios) > 1
     changes = {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass,
@@ -269,8 +279,10 @@ def cmd_simulate(args) -> int:
         raise UserError("--damping-ratio with several values needs a controller: add [control] or --actuated")
     tags = [f"_xi{xi:g}" if several else "" for xi in ratios]
     csvs = [f"trajectory{tag}.csv" for tag in tags]
-    plots = ["damping.png" if several else "coordinates.png"] + (["torques.png"] if controlled else [])
-    _check_outputs(args.out, csvs + plots, args.force)
+    sidecars = [provenance.sidecar_path(name).name for name in csvs]
+    plots = ["damping.png" if several else "coordinates.png", *figures.SIMULATION_FIGURES] + \
+        (["torques.png"] if controlled else [])
+    _check_outputs(args.out, csvs + sidecars + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
     duration = sc.spec.simulation.duration
@@ -283,26 +295,25 @@ def cmd_simulate(args) -> int:
     written = []
     with output_set() as files:  # the CSVs, the figures and the replay appear together or not at all
         if args.out is not None:
-            from .figures import plot_coordinates, plot_torques
-
             labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
             title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
-            for traj, name in zip(runs, csvs):
+            for xi, traj, name, sidecar in zip(ratios, runs, csvs, sidecars):
                 traj.to_csv(files.path(args.out / name))
-            plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
+                control = _control_summary(sc.with_control(damping_ratio=xi), traj) if controlled else None
+                provenance.write_sidecar(files.path(args.out / sidecar), traj, traj.columns()[0], control,
+                                         table=args.out / name)
+            figures.plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
+            figures.write_simulation_figures(runs, lambda name: files.path(args.out / name), labels)
             if controlled:
-                plot_torques(runs, files.path(args.out / "torques.png"), labels)
-            written += [str(args.out / name) for name in csvs + plots]
+                figures.plot_torques(runs, files.path(args.out / "torques.png"), labels)
+            written += [str(args.out / name) for name in csvs + sidecars + plots]
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))
             written.append(str(args.replay))
     result = {"capture": first.capture, **first.to_dict(), "elastic_coordinates": list(sc.vms.built.elastic),
               "impact": first.impact.to_dict()}
     if controlled:
-        c = sc.spec.control
-        result["control"] = {"actuated": list(first.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
-                             "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
-                             "model": c.model or first.capture}
+        result["control"] = _control_summary(sc, first)
     if several:
         result["runs"] = [{"damping_ratio": xi, **t.to_dict()} for xi, t in zip(ratios, runs)]
     result["files"] = written
@@ -388,16 +399,35 @@ def cmd_identify(args) -> int:
     return 0
 
 
-def cmd_replay(args) -> int:
-    from .trajectory import read_csv
+def _replayed(args):
+    """The scenario and the trajectory of `replay`: the scenario named, else the one the table's
+    sidecar names, else the default; a table that is not the default's says what to pass."""
+    from . import provenance
+    from .trajectory import needed_columns, read_csv, read_header
 
+    defaulted = args.scenario is None
+    if defaulted:
+        found = provenance.scenario_of(args.trajectory)
+        if found is not None:
+            args.scenario, defaulted = str(found), False
+    sc = _load(args)
+    if defaulted:
+        missing = [n for n in needed_columns(sc) if n not in read_header(args.trajectory)]
+        if missing:
+            raise UserError(f"{args.trajectory}: no scenario given, no {provenance.sidecar_path(args.trajectory).name} "
+                            f"beside it, and it is not the default scenario's ({sc.spec.path.name}: no column "
+                            f"{missing[0]!r}): pass the scenario that wrote it: vmscap replay {args.trajectory} "
+                            "SCENARIO.toml")
+    return sc, read_csv(args.trajectory, sc)
+
+
+def cmd_replay(args) -> int:
     if args.out is None and not args.serve:
         raise UserError("replay: give --out FILE.html or --serve")
     if args.out is not None and args.serve:
         raise UserError("replay: --out and --serve exclude each other")
     _check_file(args.out, ".html", args.force)
-    sc = _load(args)
-    traj = read_csv(args.trajectory, sc)
+    sc, traj = _replayed(args)
     if args.serve:
         from .replay import serve
 

@@ -8,10 +8,21 @@ notebook and saves anywhere, with or without a screen.
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
+import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from .kinematics import rotation_of
 from .safeio import atomic_path
+
+#: Degrees per radian: 3D attitudes, joint angles and rates are drawn in degrees, which people
+#: read at a glance; the plane keeps the thesis's radians (Figs 4.2, 4.3).
+DEG = 180.0 / math.pi
+#: Line styles that tell runs apart where colour already tells the components apart.
+RUN_STYLES = ("-", "--", ":", "-.")
 
 #: Unit of each known coordinate, for axis labels.
 UNITS = {"x_b": "m", "y_b": "m", "theta0": "rad", "q1": "rad", "q2": "rad", "phi": "rad",
@@ -53,6 +64,8 @@ def plot_coordinates(trajs, path=None, labels=None, title="Displacement from the
     panel per coordinate, one line per run: Figs 4.2, 4.3 (one free run) and Figs 4.5, 4.6 (one
     controlled run per damping ratio)."""
     trajs, labels = _runs(trajs, labels)
+    if not trajs[0].kinematics.planar:
+        return _plot_space_coordinates(trajs, path, labels, title)
     names = trajs[0].coordinate_names
     fig, axes = _figure(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True, squeeze=False)
     axes = axes[:, 0]
@@ -78,6 +91,11 @@ def plot_torques(trajs, path=None, labels=None) -> Figure:
     """Controller torques (generalized forces) on each actuated coordinate against time."""
     trajs, labels = _runs(trajs, labels)
     names = trajs[0].actuated
+    if not trajs[0].kinematics.planar:  # a 7-DoF arm's torques in one panel, not seven
+        fig, ax = _figure(figsize=(7, 3.6))
+        _grouped(ax, trajs, labels, names, lambda traj: traj.torque)
+        _finish(fig, [ax], "joint torque [N m]", "Computed-torque control, eq. (4.30)")
+        return _save(fig, path)
     fig, axes = _figure(len(names), 1, figsize=(7, 2.0 * len(names)), sharex=True, squeeze=False)
     for ax, j in zip(axes[:, 0], range(len(names))):
         for traj, label in zip(trajs, labels):
@@ -159,3 +177,187 @@ def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, refe
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     return _save(fig, path)
+
+
+# --- 3D results in physical units -----------------------------------------------------------------
+
+
+def roll_pitch_yaw(rotations: np.ndarray) -> np.ndarray:
+    """(N, 3) roll, pitch, yaw (rad) of rotation matrices (N, 3, 3), R = Rz(yaw) Ry(pitch) Rx(roll)
+    (the Z-Y-X convention of aerospace attitude), each unwrapped over the rows so that a body that
+    tumbles past +-180 deg draws a line, not a saw."""
+    R = np.asarray(rotations, float)
+    roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    pitch = np.arcsin(np.clip(-R[:, 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    return np.unwrap(np.column_stack([roll, pitch, yaw]), axis=0)
+
+
+def base_attitude_change(traj) -> np.ndarray:
+    """(N, 3) roll, pitch, yaw (rad) of the spacecraft's rotation since the capture, R(0)^T R(t) in
+    its own axes at capture: a displacement, as the thesis plots the coordinates."""
+    R = rotation_of(traj.vms_position[:, 3:7])
+    return roll_pitch_yaw(np.einsum("ji,njk->nik", R[0], R))
+
+
+def satellite_attitude(traj) -> np.ndarray:
+    """(N, 3) the satellite's roll, pitch, yaw (rad) in the world."""
+    return roll_pitch_yaw(rotation_of(traj.satellite_position[:, 3:7]))
+
+
+def arm_joints(traj) -> tuple[str, ...]:
+    """The arm's joint coordinates of a 3D trajectory: its configuration coordinates after the
+    free-flyer base's seven (position, quaternion)."""
+    return traj.coordinate_names[7:]
+
+
+def _grouped(ax, trajs, labels, components, values, scale: float = 1.0) -> None:
+    """One panel of several components (colour) for several runs (line style)."""
+    for r, (traj, label) in enumerate(zip(trajs, labels)):
+        y = values(traj)
+        for c, name in enumerate(components):
+            legend = name if len(trajs) == 1 else (f"{name}, {label}" if c == 0 or r == 0 else None)
+            ax.plot(traj.t, scale * y[:, c], RUN_STYLES[r % len(RUN_STYLES)], color=f"C{c % 10}", lw=1.2,
+                    label=legend)
+
+
+def _finish(fig, axes, ylabels, title) -> None:
+    """Labels, grids, legends beside the panels (a 7-joint legend inside hides the lines)."""
+    ylabels = [ylabels] * len(axes) if isinstance(ylabels, str) else ylabels
+    for ax, ylabel in zip(axes, ylabels):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time after impact [s]")
+    fig.tight_layout()
+
+
+def _space_panels(fig_height: float, n: int):
+    fig, axes = _figure(n, 1, figsize=(8, fig_height * n), sharex=True, squeeze=False)
+    return fig, list(axes[:, 0])
+
+
+def _plot_space_coordinates(trajs, path, labels, title) -> Figure:
+    """A 3D run's coordinates as displacements from the capture, one panel per group in its unit:
+    the spacecraft's position (m) and attitude (roll, pitch, yaw of its rotation since the capture,
+    deg), and the arm's joints (deg)."""
+    joints = arm_joints(trajs[0])
+    fig, axes = _space_panels(2.4, 3)
+    _grouped(axes[0], trajs, labels, ("x", "y", "z"), lambda tr: tr.vms_position[:, :3] - tr.vms_position[0, :3])
+    _grouped(axes[1], trajs, labels, ("roll", "pitch", "yaw"), base_attitude_change, DEG)
+    _grouped(axes[2], trajs, labels, joints,
+             lambda tr: tr.vms_position[:, 7:] - tr.vms_position[0, 7:], DEG)
+    _finish(fig, axes, [r"spacecraft $\Delta$position [m]", "spacecraft attitude\nchange [deg]",
+                        r"joint $\Delta$angle [deg]"], title)
+    return _save(fig, path)
+
+
+def plot_satellite(trajs, path=None, labels=None) -> Figure:
+    """The satellite after the capture: its centre's position (m), its attitude (deg; roll, pitch,
+    yaw in the world in 3D, theta_O in the plane), its velocity (m/s) and angular velocity (deg/s),
+    world axes."""
+    trajs, labels = _runs(trajs, labels)
+    fig, axes = _space_panels(2.2, 4)
+    k = 2 if trajs[0].kinematics.planar else 3  # translation rows of its pose and of its twist
+    groups: list[tuple[tuple[str, ...], Any, float]]
+    if k == 2:
+        groups = [(("x_O", "y_O"), lambda tr: tr.satellite_position[:, :2], 1.0),
+                  ((r"$\theta_O$",), lambda tr: tr.satellite_position[:, 2:3], DEG),
+                  (("x", "y"), lambda tr: tr.satellite_twist[:, :2], 1.0),
+                  ((r"$\dot\theta_O$",), lambda tr: tr.satellite_twist[:, 2:3], DEG)]
+    else:
+        groups = [(("x_O", "y_O", "z_O"), lambda tr: tr.satellite_position[:, :3], 1.0),
+                  (("roll", "pitch", "yaw"), satellite_attitude, DEG),
+                  (("x", "y", "z"), lambda tr: tr.satellite_twist[:, :3], 1.0),
+                  ((r"$\omega_x$", r"$\omega_y$", r"$\omega_z$"), lambda tr: tr.satellite_twist[:, 3:6], DEG)]
+    for ax, (names, values, scale) in zip(axes, groups):
+        _grouped(ax, trajs, labels, names, values, scale)
+    _finish(fig, axes, ["position [m]", "attitude [deg]", "velocity [m/s]", "angular velocity\n[deg/s]"],
+            "The satellite after the capture (world axes)")
+    return _save(fig, path)
+
+
+def plot_energy_momentum(trajs, path=None, labels=None) -> Figure:
+    """Kinetic energy (J), and the linear (N s) and angular momentum (N m s, about the world origin)
+    as their change since the impact: free-floating, no joint torque changes the momenta, so these
+    lines show how well the integration keeps them (round-off for a free run), and the energy what
+    the controller or the structure takes out."""
+    trajs, labels = _runs(trajs, labels)
+    fig, axes = _space_panels(2.3, 3)
+    for r, (traj, label) in enumerate(zip(trajs, labels)):
+        axes[0].plot(traj.t, traj.kinetic_energy, RUN_STYLES[r % len(RUN_STYLES)], color="C0", label=label)
+    _grouped(axes[1], trajs, labels, ("x", "y", "z"), lambda tr: tr.linear_momentum - tr.linear_momentum[0])
+    _grouped(axes[2], trajs, labels, ("x", "y", "z"), lambda tr: tr.angular_momentum - tr.angular_momentum[0])
+    first = trajs[0]
+    _finish(fig, axes, ["kinetic energy [J]", "linear momentum\nchange [N s]", "angular momentum\nchange [N m s]"],
+            "Energy and momenta (momenta about the world origin, change since the impact)")
+    axes[1].set_title(f"after the impact: p = {_vector(first.linear_momentum[0])} N s", fontsize=8)
+    axes[2].set_title(f"after the impact: h = {_vector(first.angular_momentum[0])} N m s", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _vector(x) -> str:
+    return "(" + ", ".join(f"{v:.5g}" for v in x) + ")"
+
+
+def end_effector_positions(traj) -> np.ndarray:
+    """(N, 3) the end-effector frame's world position at each sample, from the trajectory's states
+    and the combined model that made it (or that read it back)."""
+    system = traj.source.system
+    X = np.hstack([traj.vms_position, traj.satellite_position])
+    return np.array([system.frame_placement(system.ee_frame, x)[0] for x in X])
+
+
+def plot_end_effector_path(trajs, path=None, labels=None) -> Figure:
+    """The end-effector's path in the world (a 3D curve, or the x-y plane), start and end marked,
+    and its displacement from the capture point against time (m)."""
+    trajs, labels = _runs(trajs, labels)
+    planar = trajs[0].kinematics.planar
+    fig = Figure(figsize=(11, 4.6))
+    ax = fig.add_subplot(1, 2, 1) if planar else fig.add_subplot(1, 2, 1, projection="3d")
+    ax_t = fig.add_subplot(1, 2, 2)
+    axes_names = ("x", "y") if planar else ("x", "y", "z")
+    paths = [end_effector_positions(traj)[:, : len(axes_names)] for traj in trajs]
+    for r, (traj, label, ee) in enumerate(zip(trajs, labels, paths)):
+        style = RUN_STYLES[r % len(RUN_STYLES)]
+        ax.plot(*ee.T, style, color=f"C{r % 10}", label=label)
+        ax.plot(*ee[:1].T, "o", color=f"C{r % 10}", ms=5)
+        ax.plot(*ee[-1:].T, "s", color=f"C{r % 10}", ms=5)
+        for c, name in enumerate(axes_names):
+            legend = name if len(trajs) == 1 else (f"{name}, {label}" if c == 0 or r == 0 else None)
+            ax_t.plot(traj.t, ee[:, c] - ee[0, c], style, color=f"C{c}", label=legend)
+    for name, setter in zip(axes_names, ("set_xlabel", "set_ylabel", "set_zlabel")):
+        getattr(ax, setter)(f"{name} [m]")
+    if planar:
+        ax.set_aspect("equal", adjustable="datalim")
+    else:  # one scale on the three axes, so that the path's shape is not distorted
+        from matplotlib.ticker import MaxNLocator
+
+        points = np.vstack(paths)
+        centre = (points.max(axis=0) + points.min(axis=0)) / 2
+        half = max(float(np.ptp(points, axis=0).max()) / 2, 1e-6) * 1.05
+        for k, name in enumerate("xyz"):
+            getattr(ax, f"set_{name}lim")(centre[k] - half, centre[k] + half)
+            getattr(ax, f"{name}axis").set_major_locator(MaxNLocator(4))
+        ax.set_box_aspect((1, 1, 1))  # type: ignore[arg-type]  # a 3D axes takes three
+    ax.set_title("end-effector path (o: capture, s: end)", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax_t.set_xlabel("time after impact [s]")
+    ax_t.set_ylabel("end-effector displacement [m]")
+    ax_t.set_title("from the capture point, world axes", fontsize=10)
+    ax_t.grid(True, alpha=0.3)
+    ax_t.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+#: The figures `vmscap simulate --out` writes beside the coordinates (and the torques).
+SIMULATION_FIGURES = ("satellite.png", "energy_momentum.png", "end_effector.png")
+
+
+def write_simulation_figures(trajs, path_of, labels=None) -> list[Figure]:
+    """The figures of `SIMULATION_FIGURES`, each written to `path_of(name)`."""
+    kinds = (plot_satellite, plot_energy_momentum, plot_end_effector_path)
+    return [kind(trajs, path_of(name), labels) for kind, name in zip(kinds, SIMULATION_FIGURES)]

@@ -258,6 +258,21 @@ def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(spline(best)), float(best)
 
 
+def needed_columns(scenario) -> list[str]:
+    """The columns a trajectory table of this scenario must have (`read_csv` finds them by name)."""
+    vms, kin = scenario.vms, scenario.kinematics
+    return ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
+            *kin.satellite_pose_names, *kin.satellite_twist_names]
+
+
+def read_header(path: str | Path) -> list[str]:
+    """The column names of a trajectory table (its first line)."""
+    from .safeio import read_input
+
+    text = read_input(Path(path), "CSV")
+    return [h.strip() for h in text.split("\n", 1)[0].split(",")]
+
+
 def read_csv(path: str | Path, scenario) -> Trajectory:
     """A trajectory written by `to_csv`, its columns found by name and checked against the
     scenario's: t (finite, strictly increasing), the VMS's coordinates and rates, the satellite's
@@ -272,7 +287,7 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
     header = [h.strip() for h in lines[0].split(",")]
     vms, kin = scenario.vms, scenario.kinematics
     vel = velocity_columns(vms.velocity_names, vms.coordinate_names)
-    needed = ["t", *vms.coordinate_names, *vel, *kin.satellite_pose_names, *kin.satellite_twist_names]
+    needed = needed_columns(scenario)
     missing = [n for n in needed if n not in header]
     if missing:
         raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory is not this scenario's "
