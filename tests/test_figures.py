@@ -203,3 +203,27 @@ def test_space_torques_in_one_panel(space_run):
     (ax,) = [ax for ax in fig.axes if ax.get_visible()]
     assert ax.get_ylabel() == "joint torque [N m]"
     assert _ydata(ax) == pytest.approx(traj.torque, abs=0)
+
+
+def test_readme_shows_its_figures_and_names_what_simulate_writes():
+    from conftest import ROOT
+
+    readme = (ROOT / "README.md").read_text()
+    images = re.findall(r"!\[[^\]]+\]\(([^)]+\.png)\)", readme)
+    assert any("space_robot" in i for i in images) and any("thesis_sim1" in i for i in images)
+    for image in images:
+        data = (ROOT / image).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) < 200_000, image  # small copies
+    for name in (*figures.SIMULATION_FIGURES, "coordinates.png", "torques.png", "trajectory.json"):
+        assert f"`{name}`" in readme, name
+
+
+def test_readme_figures_script_makes_every_image_the_readme_shows(tmp_path):
+    import runpy
+
+    from conftest import ROOT
+
+    script = runpy.run_path(str(ROOT / "scripts" / "readme_figures.py"))
+    written = {p.name for p in script["main"](tmp_path)}
+    shown = {name.rsplit("/", 1)[-1] for name in re.findall(r"\(docs/figures/([^)]+\.png)\)", (ROOT / "README.md").read_text())}
+    assert shown == written
