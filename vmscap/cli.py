@@ -568,6 +568,12 @@ def cmd_sweep(args) -> int:
     else:
         print(f"{summary['cases']} cases ({summary['resumed']} already done, {summary['ran']} run in "
               f"{summary['wall_s']:.1f} s, {summary['failed']} failed): wrote {summary['table']}")
+        for cause, count in summary["failures"].items():
+            print(f"    failed: {count} x {cause}")
+        if summary["poor_fits"]:
+            print(f"    ok but a poor fit (PoorFitWarning: its standard deviations do not hold): {summary['poor_fits']}")
+        for path in summary["files"][1:]:
+            print(f"wrote {path}")
     return 0
 
 

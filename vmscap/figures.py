@@ -361,3 +361,57 @@ def write_simulation_figures(trajs, path_of, labels=None) -> list[Figure]:
     """The figures of `SIMULATION_FIGURES`, each written to `path_of(name)`."""
     kinds = (plot_satellite, plot_energy_momentum, plot_end_effector_path)
     return [kind(trajs, path_of(name), labels) for kind, name in zip(kinds, SIMULATION_FIGURES)]
+
+
+# --- sweeps -----------------------------------------------------------------------------------------
+
+
+def plot_sweep_errors(rows, path=None) -> Figure:
+    """A sweep's mass estimates: |relative error| (%) against the controller's guessed mass and
+    against the true mass, one colour per capture model; a case that failed is a red x at the
+    bottom of the panel (its parameters, no estimate). A parameter the sweep did not vary has no
+    panel; with neither, the error against the case number."""
+    axes_of = [name for name in ("guess_mass", "mass") if any(name in r for r in rows)] or ["case"]
+    fig, axes = _figure(1, len(axes_of), figsize=(6 * len(axes_of), 4.2), squeeze=False)
+    captures = sorted({str(r.get("capture", "")) for r in rows})
+    for ax, name in zip(axes[0], axes_of):
+        ran = [r for r in rows if r.get("status") == "ok" and r.get("mass_error") is not None]
+        for k, capture in enumerate(captures):
+            mine = [r for r in ran if str(r.get("capture", "")) == capture]
+            if mine:
+                x = [float(r[name]) for r in mine]
+                y = [max(100 * abs(float(r["mass_error"])), 1e-12) for r in mine]  # a log axis has no zero
+                ax.plot(x, y, "o", ms=4, alpha=0.7, color=f"C{k}", label=f"{capture} capture" if capture else "estimates")
+        failed = [r for r in rows if r.get("status") != "ok" and r.get(name) is not None]
+        ax.set_yscale("log")
+        if failed:
+            floor = ax.get_ylim()[0] if ran else 1.0
+            ax.plot([float(r[name]) for r in failed], [floor] * len(failed), "x", color="red", ms=6,
+                    label=f"failed ({len(failed)})", clip_on=False)
+        ax.set_xlabel({"guess_mass": "guessed mass in the controller [kg]", "mass": "true satellite mass [kg]",
+                       "case": "case"}[name])
+        ax.set_ylabel("|mass estimate error| [%]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    fig.suptitle(f"Sweep: mass estimates of {len(rows)} cases")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_sweep_outcomes(summary: dict, path=None) -> Figure:
+    """A sweep's cases by outcome: ran (a poor fit apart) and each cause of failure, counted."""
+    good = summary["ok"] - summary["poor_fits"]
+    names = ["ok", "ok, poor fit", *summary["failures"]]
+    counts = [good, summary["poor_fits"], *summary["failures"].values()]
+    colours = ["tab:green", "tab:olive"] + ["tab:red"] * len(summary["failures"])
+    fig, ax = _figure(figsize=(7, 1.2 + 0.45 * len(names)))
+    bars = ax.barh(range(len(names)), counts, color=colours)
+    ax.bar_label(bars, labels=[str(c) for c in counts], padding=3, fontsize=8)
+    ax.set_yticks(range(len(names)), names)
+    ax.invert_yaxis()
+    ax.set_xlabel("cases")
+    ax.set_xlim(0, max(max(counts), 1) * 1.15)
+    ax.set_title(f"Sweep outcomes: {summary['cases']} cases, {summary['failed']} failed")
+    ax.grid(True, axis="x", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)

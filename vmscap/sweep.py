@@ -25,7 +25,8 @@ at once in constant memory and a resumed sweep sees the very cases it began.
 
 The output folder holds `sweep.json` (what the sweep is), `cases.jsonl` (one line per finished
 case, written by the parent alone and flushed as each case ends), `.lock` (held by the sweep
-running there: a second one is refused) and, when every case is done, `sweep.csv`. Started again
+running there: a second one is refused) and, when every case is done, `sweep.csv` with its summary,
+figures and Parquet copy (`sweep_results`). Started again
 on the same folder, a sweep reads the finished cases (`read_journal`: the first complete line of a
 case that is this sweep's case counts, the same rule for the resume and for the table), and runs
 only the rest: killed at any point, it loses no case and repeats none.
@@ -53,13 +54,14 @@ from typing import Any
 
 import numpy as np
 
+from . import sweep_results
 from .config import as_choice, as_float, check_simulation_value, read_toml, resolve_file
 from .errors import ScenarioError, UserError, one_line
 from .identify import METHODS, identify
 from .identify.data import controller_with_guess, default_channels, measure
 from .identify.nonlinear import run_budget
 from .paths import user_roots, using_roots
-from .safeio import atomic_path, atomic_write, make_folder, read_input, shown
+from .safeio import atomic_path, atomic_write, make_folder, output_set, read_input, shown
 from .scenario import Scenario
 from .simulate import time_grid
 
@@ -628,10 +630,14 @@ def _run(sweep, out, done, workers, client, progress, roots) -> dict:
                 heard.setdefault(text, []).append(row["case"])
             if progress:
                 progress(1)
-    table = write_table(sweep, out, done)
-    failed = sum(1 for r in done.values() if r.get("status") != "ok")
-    return {"cases": total, "ran": ran, "resumed": total - todo, "failed": failed,
-            "wall_s": time.perf_counter() - start, "table": str(table), "warnings": heard}
+    with output_set() as files:  # the table, its summary, figures and Parquet copy appear together
+        stage = files.folder(out)
+        write_table(sweep, stage, done)
+        outcome = sweep_results.write(sweep, stage, done)
+    return {"cases": total, "ran": ran, "resumed": total - todo, "failed": outcome["failed"],
+            "failures": outcome["failures"], "poor_fits": outcome["poor_fits"],
+            "wall_s": time.perf_counter() - start, "table": str(out / TABLE),
+            "files": [str(out / name) for name in (TABLE, *sweep_results.OUTPUTS)], "warnings": heard}
 
 
 def _todo(sweep: Sweep, done):
