@@ -67,11 +67,33 @@ def test_figure_functions(runs, drawn, tmp_path):
     assert drawn[-1] == (1, [3])
 
 
-def test_reproduce_writes_every_indexed_file(tmp_path, capsys):
+class _Bar:
+    """A progress bar that counts what it hears."""
+
+    def __init__(self, total, quiet, desc):
+        self.total, self.n, self.desc = total, 0, desc
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, k=1):
+        self.n += k
+
+
+def test_reproduce_writes_every_indexed_file(tmp_path, capsys, monkeypatch):
+    import vmscap.cli as cli
+
+    bars = []
+    monkeypatch.setattr(cli, "progress_bar", lambda *a: bars.append(_Bar(*a)) or bars[-1])
     out = tmp_path / "rep"
     code = main(["reproduce", "--out", str(out), "--json", "--quiet"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0
+    (bar,) = bars
+    assert bar.desc == "reproduce" and bar.n == bar.total > 28  # the bar runs to its end, not past it
     index = (out / "index.md").read_text()
     linked = re.findall(r"\]\(([^)]+)\)", index)
     assert len(set(linked)) >= 28

@@ -106,3 +106,62 @@ def test_the_default_scenario_note_is_on_stderr(capsys):
     out, err = capsys.readouterr()
     assert "scenario: the thesis's Simulation 1" in err and "scenario:" not in out
     assert "kinetic energy" in out
+
+
+# --- Parquet beside CSV -----------------------------------------------------------------------------
+
+
+def test_parquet_trajectory_reads_back_bit_for_bit(tmp_path):
+    import numpy as np
+
+    from vmscap.trajectory import read_csv
+
+    sc = vmscap.Scenario.load(SPACE)
+    traj = sc.simulate(duration=0.5, output_step=0.05)
+    traj.to_parquet(tmp_path / "t.parquet")
+    traj.to_csv(tmp_path / "t.csv")
+    names, table = traj.columns()
+    from vmscap.tables import read_array
+
+    header, values = read_array(tmp_path / "t.parquet")
+    assert header == names and np.array_equal(values, table)  # float64 both ways: bit for bit
+    back, again = read_csv(tmp_path / "t.parquet", sc), read_csv(tmp_path / "t.csv", sc)
+    for name in ("t", "vms_position", "vms_twist", "satellite_position", "satellite_twist", "angular_momentum"):
+        assert np.array_equal(getattr(back, name), getattr(again, name)), name
+
+
+def test_simulate_format_parquet_and_replay_it(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", str(SPACE), "--duration", "0.5", "--format", "parquet", "--out", str(out), "--quiet",
+                 "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)["files"]
+    assert str(out / "trajectory.parquet") in files and not (out / "trajectory.csv").exists()
+    side = json.loads((out / "trajectory.json").read_text())
+    from vmscap.tables import read
+
+    assert side["columns"] == list(read(out / "trajectory.parquet"))
+    assert main(["replay", str(out / "trajectory.parquet"), "--out", str(tmp_path / "p.html")]) == 0
+
+
+def test_a_long_run_writes_parquet_beside_its_csv(tmp_path, monkeypatch, capsys):
+    """Past `tables.PARQUET_ROWS` samples (here lowered, not to run 1e5 samples) both appear."""
+    import numpy as np
+
+    from vmscap import tables
+
+    monkeypatch.setattr(tables, "PARQUET_ROWS", 50)
+    out = tmp_path / "run"
+    assert main(["simulate", "--duration", "1", "--out", str(out), "--quiet"]) == 0  # 101 samples
+    csv_rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(tables.read_array(out / "trajectory.parquet")[1], csv_rows)
+    monkeypatch.setattr(tables, "PARQUET_ROWS", 1000)
+    assert main(["simulate", "--duration", "1", "--out", str(tmp_path / "short"), "--quiet"]) == 0
+    assert not (tmp_path / "short" / "trajectory.parquet").exists()
+
+
+def test_a_bad_parquet_file_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "t.parquet"
+    bad.write_bytes(b"PAR1 not really")
+    code = main(["replay", str(bad), str(SCENARIOS / "thesis_sim1.toml"), "--out", str(tmp_path / "x.html")])
+    out, err = capsys.readouterr()
+    assert_one_line_error(code, out, err, [str(bad), "not a readable Parquet file"])

@@ -59,8 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
     _common(sim)
     sim.add_argument("--duration", type=float, metavar="T", help="seconds after the impact (default: the scenario's)")
     sim.add_argument("--out", type=Path, metavar="DIR",
-                     help="write trajectory.csv and coordinates.png (and torques.png, or damping.png with several "
-                          "damping ratios) into DIR")
+                     help="write trajectory.csv, its provenance trajectory.json and the figures (coordinates.png, or "
+                          "damping.png with several damping ratios; satellite.png, energy_momentum.png, "
+                          "end_effector.png; torques.png with a controller) into DIR")
+    sim.add_argument("--format", choices=("csv", "parquet"),
+                     help="the trajectory table's format (default: CSV, and Parquet beside it past 1e5 samples)")
     sim.add_argument("--force", action="store_true", help="overwrite existing files in --out and --replay")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.add_argument("--replay", type=Path, metavar="HTML",
@@ -125,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
     rpl = subs.add_parser("replay", help="animate a trajectory CSV in the browser (meshcat)")
-    rpl.add_argument("trajectory", type=Path, help="trajectory.csv written by `vmscap simulate --out`")
+    rpl.add_argument("trajectory", type=Path, help="trajectory.csv (or .parquet) written by `vmscap simulate --out`")
     _scenario_argument(rpl)
     rpl.add_argument("--out", type=Path, metavar="HTML", help="write a self-contained HTML file")
     rpl.add_argument("--serve", action="store_true",
@@ -263,7 +266,8 @@ def _control_summary(sc, traj) -> dict:
 
 
 def cmd_simulate(args) -> int:
-    from . import figures, provenance
+    from . import figures, provenance, tables
+    from .simulate import time_grid
 
     ratios = args.damping_ratio or [None]
     several = len(ratios) > 1
@@ -278,11 +282,15 @@ def cmd_simulate(args) -> int:
     if several and not controlled:
         raise UserError("--damping-ratio with several values needs a controller: add [control] or --actuated")
     tags = [f"_xi{xi:g}" if several else "" for xi in ratios]
-    csvs = [f"trajectory{tag}.csv" for tag in tags]
-    sidecars = [provenance.sidecar_path(name).name for name in csvs]
+    samples = len(time_grid(sc.spec.simulation.duration, sc.spec.simulation.output_step))
+    # a long run is also a Parquet table: a CSV of 1e5 rows and more is slow to read
+    formats = [args.format] if args.format else ["csv", "parquet"] if samples > tables.PARQUET_ROWS else ["csv"]
+    stems = [f"trajectory{tag}" for tag in tags]
+    sidecars = [f"{stem}.json" for stem in stems]
+    table_files = [f"{stem}.{kind}" for stem in stems for kind in formats]
     plots = ["damping.png" if several else "coordinates.png", *figures.SIMULATION_FIGURES] + \
         (["torques.png"] if controlled else [])
-    _check_outputs(args.out, csvs + sidecars + plots, args.force)
+    _check_outputs(args.out, table_files + sidecars + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
     duration = sc.spec.simulation.duration
@@ -297,16 +305,17 @@ def cmd_simulate(args) -> int:
         if args.out is not None:
             labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
             title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
-            for xi, traj, name, sidecar in zip(ratios, runs, csvs, sidecars):
-                traj.to_csv(files.path(args.out / name))
+            for xi, traj, stem, sidecar in zip(ratios, runs, stems, sidecars):
+                for kind in formats:
+                    (traj.to_csv if kind == "csv" else traj.to_parquet)(files.path(args.out / f"{stem}.{kind}"))
                 control = _control_summary(sc.with_control(damping_ratio=xi), traj) if controlled else None
                 provenance.write_sidecar(files.path(args.out / sidecar), traj, traj.columns()[0], control,
-                                         table=args.out / name)
+                                         table=args.out / f"{stem}.{formats[0]}")
             figures.plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
             figures.write_simulation_figures(runs, lambda name: files.path(args.out / name), labels)
             if controlled:
                 figures.plot_torques(runs, files.path(args.out / "torques.png"), labels)
-            written += [str(args.out / name) for name in csvs + sidecars + plots]
+            written += [str(args.out / name) for name in table_files + sidecars + plots]
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))
             written.append(str(args.replay))

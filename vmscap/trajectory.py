@@ -168,6 +168,13 @@ class Trajectory:
         lines = [",".join(names)] + [",".join(f"{x:.17g}" for x in row) for row in table]
         return atomic_write(Path(path), "\n".join(lines) + "\n")
 
+    def to_parquet(self, path: str | Path) -> Path:
+        """Write the trajectory as Parquet, the CSV's columns as float64 (atomic write): a long
+        run's table, read back bit for bit."""
+        from .tables import write_array
+
+        return write_array(Path(path), *self.columns())
+
     def to_dict(self) -> dict:
         """The `vmscap simulate --json` summary: final states (the one twist convention), energy,
         and per actuated coordinate the peak deviation and its time."""
@@ -266,32 +273,25 @@ def needed_columns(scenario) -> list[str]:
 
 
 def read_header(path: str | Path) -> list[str]:
-    """The column names of a trajectory table (its first line)."""
+    """The column names of a trajectory table (a CSV's first line, a Parquet file's schema)."""
     from .safeio import read_input
 
+    if Path(path).suffix.lower() == ".parquet":
+        from .tables import read
+
+        return list(read(path))
     text = read_input(Path(path), "CSV")
     return [h.strip() for h in text.split("\n", 1)[0].split(",")]
 
 
-def read_csv(path: str | Path, scenario) -> Trajectory:
-    """A trajectory written by `to_csv`, its columns found by name and checked against the
-    scenario's: t (finite, strictly increasing), the VMS's coordinates and rates, the satellite's
-    pose and twist must be there; energy and momenta are recomputed when missing."""
+def _csv_table(path: Path) -> tuple[list[str], np.ndarray]:
     from .errors import UserError
     from .safeio import read_input
 
-    path = Path(path)
     lines = [ln for ln in read_input(path, "CSV").splitlines() if ln.strip()]
     if len(lines) < 3:
         raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
     header = [h.strip() for h in lines[0].split(",")]
-    vms, kin = scenario.vms, scenario.kinematics
-    vel = velocity_columns(vms.velocity_names, vms.coordinate_names)
-    needed = needed_columns(scenario)
-    missing = [n for n in needed if n not in header]
-    if missing:
-        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory is not this scenario's "
-                        f"(its VMS has coordinates {', '.join(vms.coordinate_names)})")
     rows = []
     for k, line in enumerate(lines[1:], start=2):
         cells = line.split(",")
@@ -301,7 +301,38 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
             rows.append([float(c) for c in cells])
         except ValueError:
             raise UserError(f"{path}: line {k}: a value is not a number") from None
-    table = np.array(rows)
+    return header, np.array(rows)
+
+
+def _parquet(path: Path) -> tuple[list[str], np.ndarray]:
+    from .errors import UserError
+    from .tables import read_array
+
+    header, table = read_array(path)
+    if len(table) < 2:
+        raise UserError(f"{path}: expected at least two samples, got {len(table)}")
+    return header, table
+
+
+def read_csv(path: str | Path, scenario) -> Trajectory:
+    """A trajectory written by `to_csv` (or `to_parquet`: a `.parquet` path), its columns found by
+    name and checked against the scenario's: t (finite, strictly increasing), the VMS's coordinates
+    and rates, the satellite's pose and twist must be there; energy and momenta are recomputed when
+    missing."""
+    from .errors import UserError
+
+    path = Path(path)
+    if path.suffix.lower() == ".parquet":
+        header, table = _parquet(path)
+    else:
+        header, table = _csv_table(path)
+    vms, kin = scenario.vms, scenario.kinematics
+    vel = velocity_columns(vms.velocity_names, vms.coordinate_names)
+    needed = needed_columns(scenario)
+    missing = [n for n in needed if n not in header]
+    if missing:
+        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory is not this scenario's "
+                        f"(its VMS has coordinates {', '.join(vms.coordinate_names)})")
     bad = np.argwhere(~np.isfinite(table))
     if bad.size:
         raise UserError(f"{path}: line {bad[0][0] + 2}: column {header[bad[0][1]]} is not finite")
