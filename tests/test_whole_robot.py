@@ -95,4 +95,6 @@ def test_the_commands_run_on_it(tmp_path, capsys):
     assert main(["simulate", str(SCENARIO), "--duration", "1", "--out", str(tmp_path / "run"), "--json", "--quiet"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["control"]["actuated"] == [f"joint{i}" for i in range(1, 8)]
-    assert {p.name for p in (tmp_path / "run").iterdir()} == {"trajectory.csv", "coordinates.png", "torques.png"}
+    assert {p.name for p in (tmp_path / "run").iterdir()} == {"trajectory.csv", "trajectory.json", "coordinates.png",
+                                                              "satellite.png", "energy_momentum.png",
+                                                              "end_effector.png", "torques.png"}
