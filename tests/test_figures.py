@@ -249,3 +249,23 @@ def test_readme_figures_script_makes_every_image_the_readme_shows(tmp_path):
     written = {p.name for p in script["main"](tmp_path)}
     shown = {name.rsplit("/", 1)[-1] for name in re.findall(r"\(docs/figures/([^)]+\.png)\)", (ROOT / "README.md").read_text())}
     assert shown == written
+
+
+def test_joint_angles_of_a_cos_sin_joint(space_run):
+    """A continuous joint that Pinocchio holds as (cos, sin) is drawn as its angle."""
+    from dataclasses import replace
+
+    _, traj = space_run
+    theta = np.linspace(0.0, 9.0, len(traj.t))  # past pi: unwrapped, one line
+    P = np.column_stack([traj.vms_position[:, :8], np.cos(theta), np.sin(theta), traj.vms_position[:, 9:]])
+
+    class Source:
+        def vms(self):
+            return P, traj.vms_velocity
+
+    names = (*traj.coordinate_names[:8], "joint2_cos", "joint2_sin", *traj.coordinate_names[9:])
+    cont = replace(traj, source=Source(), coordinate_names=names)
+    got_names, angles = figures.joint_angles(cont)
+    assert got_names == traj.velocity_names[6:]
+    assert angles[:, 1] == pytest.approx(theta, abs=1e-12)
+    assert angles[:, 0] == pytest.approx(traj.vms_position[:, 7], abs=0)

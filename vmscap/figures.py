@@ -205,10 +205,22 @@ def satellite_attitude(traj) -> np.ndarray:
     return roll_pitch_yaw(rotation_of(traj.satellite_position[:, 3:7]))
 
 
-def arm_joints(traj) -> tuple[str, ...]:
-    """The arm's joint coordinates of a 3D trajectory: its configuration coordinates after the
-    free-flyer base's seven (position, quaternion)."""
-    return traj.coordinate_names[7:]
+def joint_angles(traj) -> tuple[tuple[str, ...], np.ndarray]:
+    """The arm's joints of a 3D trajectory (the velocity coordinates after the free-flyer base's
+    six) and their angles (N, k), rad: a joint's configuration coordinate, or for a joint that
+    Pinocchio holds as (cos, sin) -- a continuous joint, two coordinates named after it -- the
+    angle of that pair, unwrapped."""
+    names = traj.velocity_names[6:]
+    coordinates = traj.coordinate_names
+    columns = []
+    for name in names:
+        if name in coordinates:
+            columns.append(traj.vms_position[:, coordinates.index(name)])
+            continue
+        pair = [i for i, c in enumerate(coordinates) if c.startswith(f"{name}_")]
+        cos, sin = traj.vms_position[:, pair[0]], traj.vms_position[:, pair[1]]
+        columns.append(np.unwrap(np.arctan2(sin, cos)))
+    return names, np.column_stack(columns) if columns else np.zeros((len(traj.t), 0))
 
 
 def _grouped(ax, trajs, labels, components, values, scale: float = 1.0) -> None:
@@ -242,12 +254,14 @@ def _plot_space_coordinates(trajs, path, labels, title) -> Figure:
     """A 3D run's coordinates as displacements from the capture, one panel per group in its unit:
     the spacecraft's position (m) and attitude (roll, pitch, yaw of its rotation since the capture,
     deg), and the arm's joints (deg)."""
-    joints = arm_joints(trajs[0])
+    def joints(tr):
+        angles = joint_angles(tr)[1]
+        return angles - angles[0]
+
     fig, axes = _space_panels(2.4, 3)
     _grouped(axes[0], trajs, labels, ("x", "y", "z"), lambda tr: tr.vms_position[:, :3] - tr.vms_position[0, :3])
     _grouped(axes[1], trajs, labels, ("roll", "pitch", "yaw"), base_attitude_change, DEG)
-    _grouped(axes[2], trajs, labels, joints,
-             lambda tr: tr.vms_position[:, 7:] - tr.vms_position[0, 7:], DEG)
+    _grouped(axes[2], trajs, labels, joint_angles(trajs[0])[0], joints, DEG)
     _finish(fig, axes, [r"spacecraft $\Delta$position [m]", "spacecraft attitude\nchange [deg]",
                         r"joint $\Delta$angle [deg]"], title)
     return _save(fig, path)

@@ -51,7 +51,10 @@ def write_sidecar(path: str | Path, traj, columns: list[str], control: dict | No
 def read_sidecar(table: str | Path) -> dict | None:
     """The sidecar beside a trajectory table, or None when there is none; a file of that name that
     is not a vmscap sidecar is an error naming it."""
-    path = sidecar_path(table)
+    try:
+        path = sidecar_path(table)
+    except ValueError:  # a name with no stem ("/", "."): no table, and the reader will say so
+        return None
     if not path.is_file():
         return None
     try:
