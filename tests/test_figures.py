@@ -269,3 +269,22 @@ def test_joint_angles_of_a_cos_sin_joint(space_run):
     assert got_names == traj.velocity_names[6:]
     assert angles[:, 1] == pytest.approx(theta, abs=1e-12)
     assert angles[:, 0] == pytest.approx(traj.vms_position[:, 7], abs=0)
+
+
+def test_flexible_simulate_writes_the_tip_deflections(tmp_path, capsys):
+    """`simulate --out` on flexible links draws each link's tip deflection: the numbers the
+    captured tree's own frames give (`elastic.tip_deflections` on it, as `reproduce` computes them)."""
+    from vmscap.elastic import tip_deflections
+
+    scenario = SCENARIOS / "thesis_sim1_flexible.toml"
+    out = tmp_path / "flex"
+    assert main(["simulate", str(scenario), "--duration", "0.5", "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert (out / "deflection.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    sc = vmscap.Scenario.load(scenario).with_simulation(duration=0.5)
+    traj, run = sc.simulate(), sc.run()
+    fig = figures.plot_tip_deflections(traj)
+    drawn = np.column_stack([ax.get_lines()[0].get_ydata() for ax in fig.axes])
+    truth = 1e3 * np.array([tip_deflections(run.model.tree, q) for q in run.q])
+    assert drawn == pytest.approx(truth, abs=1e-9) and np.abs(truth).max() > 1.0  # mm, and it vibrates
+    assert all("[mm]" in ax.get_ylabel() for ax in fig.axes)

@@ -288,8 +288,9 @@ def cmd_simulate(args) -> int:
     stems = [f"trajectory{tag}" for tag in tags]
     sidecars = [f"{stem}.json" for stem in stems]
     table_files = [f"{stem}.{kind}" for stem in stems for kind in formats]
+    elastic = bool(sc.vms.built.elastic)
     plots = ["damping.png" if several else "coordinates.png", *figures.SIMULATION_FIGURES] + \
-        (["torques.png"] if controlled else [])
+        (["torques.png"] if controlled else []) + (["deflection.png"] if elastic else [])
     _check_outputs(args.out, table_files + sidecars + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
@@ -315,6 +316,9 @@ def cmd_simulate(args) -> int:
             figures.write_simulation_figures(runs, lambda name: files.path(args.out / name), labels)
             if controlled:
                 figures.plot_torques(runs, files.path(args.out / "torques.png"), labels)
+            if elastic:
+                figures.plot_tip_deflections(runs, files.path(args.out / "deflection.png"), labels,
+                                             sc.vms.arm_joints, sc.spec.vms.ee_frame)
             written += [str(args.out / name) for name in table_files + sidecars + plots]
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))

@@ -429,3 +429,21 @@ def plot_sweep_outcomes(summary: dict, path=None) -> Figure:
     ax.grid(True, axis="x", alpha=0.3)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_tip_deflections(trajs, path=None, labels=None, joints=("q1", "q2"), end: str = "ee") -> Figure:
+    """Flexible links: each link's tip deflection (mm) against time, the lateral offset of its end
+    in the frame of its own joint (`elastic.tip_deflections`; Fig. 4.10 over a long window)."""
+    from .elastic import tip_deflections
+
+    trajs, labels = _runs(trajs, labels)
+    fig, axes = _space_panels(2.4, len(joints))
+    for r, (traj, label) in enumerate(zip(trajs, labels)):
+        system = traj.source.system
+        X = np.hstack([traj.vms_position, traj.satellite_position])
+        tips = np.array([tip_deflections(system, x, tuple(joints), end) for x in X])
+        for ax, k in zip(axes, range(len(joints))):
+            ax.plot(traj.t, 1e3 * tips[:, k], RUN_STYLES[r % len(RUN_STYLES)], color="C0", lw=0.8, label=label)
+    _finish(fig, axes, [f"link {k + 1} tip\ndeflection [mm]" for k in range(len(joints))],
+            "Flexible links: tip deflections")
+    return _save(fig, path)
