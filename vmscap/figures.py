@@ -224,11 +224,12 @@ def joint_angles(traj) -> tuple[tuple[str, ...], np.ndarray]:
 
 
 def _grouped(ax, trajs, labels, components, values, scale: float = 1.0) -> None:
-    """One panel of several components (colour) for several runs (line style)."""
+    """One panel of several components (colour) for several runs (line style): the legend names
+    the components once and each further run once, by its style."""
     for r, (traj, label) in enumerate(zip(trajs, labels)):
         y = values(traj)
         for c, name in enumerate(components):
-            legend = name if len(trajs) == 1 else (f"{name}, {label}" if c == 0 or r == 0 else None)
+            legend = name if len(trajs) == 1 else f"{name}, {label}" if r == 0 else label if c == 0 else None
             ax.plot(traj.t, scale * y[:, c], RUN_STYLES[r % len(RUN_STYLES)], color=f"C{c % 10}", lw=1.2,
                     label=legend)
 
@@ -294,9 +295,10 @@ def plot_satellite(trajs, path=None, labels=None) -> Figure:
 
 def plot_energy_momentum(trajs, path=None, labels=None) -> Figure:
     """Kinetic energy (J), and the linear (N s) and angular momentum (N m s, about the world origin)
-    as their change since the impact: free-floating, no joint torque changes the momenta, so these
-    lines show how well the integration keeps them (round-off for a free run), and the energy what
-    the controller or the structure takes out."""
+    as their change since the impact. Free-floating with only the arm's joints actuated, no torque
+    changes the momenta, and these lines show how well the integration keeps them; an actuated base
+    (theta0 in the thesis's control) is an external moment, and h shows what it took out. The
+    energy shows what the controller or the structure takes out."""
     trajs, labels = _runs(trajs, labels)
     fig, axes = _space_panels(2.3, 3)
     for r, (traj, label) in enumerate(zip(trajs, labels)):
@@ -340,7 +342,7 @@ def plot_end_effector_path(trajs, path=None, labels=None) -> Figure:
         ax.plot(*ee[:1].T, "o", color=f"C{r % 10}", ms=5)
         ax.plot(*ee[-1:].T, "s", color=f"C{r % 10}", ms=5)
         for c, name in enumerate(axes_names):
-            legend = name if len(trajs) == 1 else (f"{name}, {label}" if c == 0 or r == 0 else None)
+            legend = name if len(trajs) == 1 else f"{name}, {label}" if r == 0 else label if c == 0 else None
             ax_t.plot(traj.t, ee[:, c] - ee[0, c], style, color=f"C{c}", label=legend)
     for name, setter in zip(axes_names, ("set_xlabel", "set_ylabel", "set_zlabel")):
         getattr(ax, setter)(f"{name} [m]")
