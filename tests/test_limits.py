@@ -1,8 +1,12 @@
 """Joint limits as the URDF states them: the Panda's published limits, none where a file has none."""
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 import vmscap
+from vmscap.cli import main
 
 
 def test_panda_limits_are_its_urdf_s():
@@ -20,3 +24,47 @@ def test_no_limit_is_infinite_not_a_big_number():
         lim = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / name).vms.joint_limits()
         assert np.all(np.isinf(lim.effort)) and np.all(np.isinf(lim.upper)) and np.all(lim.lower == -np.inf)
         assert all(v is None for v in lim.to_dict()["effort"])
+
+
+# --- position limits at the start -----------------------------------------------------------------
+
+PANDA = vmscap.models_dir() / "scenarios" / "panda_capture.toml"
+PANDA_START = "arm_position = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785]"
+
+
+def panda_at(tmp_path, arm_position, extra: str = "") -> Path:
+    """The shipped Panda case with another arm configuration at the capture (and more TOML)."""
+    text = PANDA.read_text()
+    assert PANDA_START in text
+    text = text.replace(PANDA_START, f"arm_position = {list(arm_position)!r}")
+    text = text.replace('urdf = "../satellite_box.urdf"', f'urdf = "{PANDA.parent.parent / "satellite_box.urdf"}"')
+    path = tmp_path / "panda_case.toml"
+    path.write_text(text + extra)
+    return path
+
+
+@pytest.mark.parametrize("joint, value, side, words", [(3, 0.1, "upper", "above its upper limit -0.0698"),
+                                                        (5, -0.1, "lower", "below its lower limit -0.0175")])
+def test_a_start_beyond_a_limit_is_refused_in_one_line(tmp_path, capsys, joint, value, side, words):
+    """Franka's datasheet: joint 4 in [-3.0718, -0.0698] rad, joint 6 in [-0.0175, 3.7525] rad."""
+    q = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785]
+    q[joint] = value
+    path = panda_at(tmp_path, q)
+    sc = vmscap.Scenario.load(path)  # loading is fine: the limits bind where the motion starts
+    for entry in (sc.impact, sc.simulate):
+        with pytest.raises(vmscap.ScenarioError, match=f"panda_joint{joint + 1}' is {words}"):
+            entry()
+    out_dir = tmp_path / "out"
+    for argv in (["impact"], ["simulate", "--out", str(out_dir)], ["identify", "--json"]):
+        code = main([argv[0], str(path), *argv[1:]])
+        out, err = capsys.readouterr()
+        assert code == 2 and out == ""
+        assert err == (f"vmscap: error: {path}: initial.arm_position[{joint}] = {value!r}: joint "
+                       f"'panda_joint{joint + 1}' is {words} (the URDF's <limit {side}>)\n")
+    assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_a_start_on_a_limit_runs(tmp_path):
+    """On the limit is within it: joint 4 at its upper limit -0.0698 rad."""
+    sc = vmscap.Scenario.load(panda_at(tmp_path, [0.0, -0.3, 0.0, -0.0698, 0.0, 1.8, 0.785]))
+    assert np.isfinite(sc.impact().energy_loss)

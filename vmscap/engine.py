@@ -543,9 +543,10 @@ class VMS(Multibody):
         """Umetani-Yoshida's generalized Jacobian of the end-effector, the kinematics' rows."""
         return self.generalized_jacobian(q, self.ee_frame, self.base_v, self.kinematics.twist_rows)
 
-    def joint_limits(self) -> JointLimits:
-        """The arm joints' position, velocity and effort limits (`model.limits`; inf where none)."""
-        return joint_limits(self._model, self.arm_joints)
+    def joint_limits(self, names=None) -> JointLimits:
+        """The position, velocity and effort limits (`model.limits`; inf where none) of the named
+        one-degree-of-freedom joints (default: the arm's)."""
+        return joint_limits(self._model, self.arm_joints if names is None else names)
 
 
 class Satellite(Multibody):

@@ -214,8 +214,25 @@ class Scenario:
 
     # --- the entry points ---
 
+    def check_joint_limits(self) -> None:
+        """The arm's configuration at the capture within its URDF's position limits (`<limit lower
+        upper>`): a `ScenarioError` naming the joint, its value and the limit. The impact is
+        impulsive, so this is also the configuration the motion after it starts from."""
+        limits = self.vms.joint_limits()
+        index = [self.vms.joint_index(n)[0] for n in limits.names]
+        beyond = limits.outside(self.p0[index])
+        if beyond is None:
+            return
+        j, side, bound = beyond
+        key = "initial.vms_position" if self.kinematics.planar else "initial.arm_position"
+        offset = 0 if self.kinematics.planar else self.vms.base_q.stop
+        word = "below its lower" if side == "lower" else "above its upper"
+        raise ScenarioError(self.spec.path, f"{key}[{index[j] - offset}]", f"joint {limits.names[j]!r} is {word} "
+                            f"limit {bound:.6g} (the URDF's <limit {side}>)", float(self.p0[index[j]]))
+
     def impact(self, capture: str | None = None, restitution: float | None = None) -> ImpactResult:
         """The impact map of a capture model (default: the scenario's), eqs. (4.9)-(4.11) for pinv."""
+        self.check_joint_limits()
         sim = self.spec.with_simulation(capture=capture, restitution=restitution).simulation
         return impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
 
@@ -266,6 +283,7 @@ class Scenario:
         sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
         if control is None:
             control = self.spec.control
+        self.check_joint_limits()
         hit = impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
         dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
         loop = self.controller(dynamics, None if control is True else control, desired) if control else None

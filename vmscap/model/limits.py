@@ -46,6 +46,18 @@ class JointLimits:
         return {"names": list(self.names), "lower": finite(self.lower), "upper": finite(self.upper),
                 "velocity": finite(self.velocity), "effort": finite(self.effort)}
 
+    def outside(self, positions) -> tuple[int, str, float] | None:
+        """The first joint whose position (one per name, in order) lies beyond a limit: (its index,
+        "lower" or "upper", that limit); None when every one is within. A position on its limit is
+        within (robot-data's reference configurations sit on some)."""
+        positions = np.asarray(positions, float)
+        for j, x in enumerate(positions):
+            if x < self.lower[j]:
+                return j, "lower", float(self.lower[j])
+            if x > self.upper[j]:
+                return j, "upper", float(self.upper[j])
+        return None
+
 
 def _open(values: np.ndarray, none_at: float) -> np.ndarray:
     return np.where(np.abs(values) >= none_at, np.inf * np.sign(values), values)
