@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from .config import CAPTURE_MODELS
+from .config import CAPTURE_MODELS, LIMIT_MODES
 from .errors import UserError, VmscapError, one_line
 from .paths import add_option, allowing
 from .procs import stop_signals
@@ -73,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--damping-ratio", type=numbers, metavar="XI[,XI...]",
                      help="damping ratio xi >= 0, K_d = 2 xi sqrt(K_p); several values compare runs (Figs 4.5, 4.6)")
     ctl.add_argument("--guess-mass", type=float, metavar="M", help="satellite mass inside the controller, kg (> 0)")
+    ctl.add_argument("--limits", choices=LIMIT_MODES,
+                     help="the URDF's effort and velocity limits: ignore them (default), warn when the run exceeds "
+                          "them, or saturate the torques at the effort")
 
     idf = subs.add_parser("identify", help="recover the satellite's mass, velocity (and in 3D inertia) from the joint motion",
                           description="Identify the satellite after the capture from the measured joint angles: "
@@ -258,9 +261,10 @@ def cmd_simulate(args) -> int:
     ratios = args.damping_ratio or [None]
     several = len(ratios) > 1
     changes = {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass,
-               "damping_ratio": ratios[0]}
+               "damping_ratio": ratios[0], "limits": args.limits}
     if args.no_control and any(v is not None for v in changes.values()):
-        raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio or --guess-mass")
+        raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio, --guess-mass or "
+                        "--limits")
     sc = _load(args)
     if not args.no_control:
         sc = sc.with_control(**changes)
@@ -302,7 +306,7 @@ def cmd_simulate(args) -> int:
         c = sc.spec.control
         result["control"] = {"actuated": list(first.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
                              "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
-                             "model": c.model or first.capture}
+                             "model": c.model or first.capture, "limits": c.limits}
     if several:
         result["runs"] = [{"damping_ratio": xi, **t.to_dict()} for xi, t in zip(ratios, runs)]
     result["files"] = written
@@ -316,6 +320,9 @@ def cmd_simulate(args) -> int:
         print(f"{head}after {traj.t[-1]:g} s   q = {_vec(traj.p[-1])}")
         for name, (dev, t) in traj.peaks().items():
             print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
+        for name, spans in (traj.saturation or {}).items():
+            if spans:
+                print(f"    {name:8s} saturated " + ", ".join(f"[{a:.4g}, {b:.4g}] s" for a, b in spans))
     for path in written:
         print(f"wrote {path}")
     return 0

@@ -138,9 +138,16 @@ class ControlLoop:
     The plant and the controller's model may differ in the satellite's mass (a guess) and even in
     the capture model; the controller reads the plant's state through the VMS and satellite states
     both models share, and its torques act on the same named coordinates of the plant.
+
+    `effort` (k,) bounds each actuator (N m or N; inf where it has none). `limits` says what the
+    loop does with it (`config.LIMIT_MODES`): "saturate" clamps the law's torque at +-effort, and
+    while a clamp is active the plant's accelerations come from its forward dynamics under the
+    clamped torque, not from the law's commanded accelerations; "ignore" and "warn" apply the law's
+    torque as it is (a warning is the run's report, `Trajectory.limit_warning`).
     """
 
-    def __init__(self, plant, model, actuated: Sequence[str], gains: Gains, desired: Desired):
+    def __init__(self, plant, model, actuated: Sequence[str], gains: Gains, desired: Desired, effort=None,
+                 limits: str = "ignore"):
         def index(m, name):
             try:
                 return m.joint_index(name)
@@ -157,9 +164,18 @@ class ControlLoop:
         # the same model but for the satellite's inertia, where the plant can share the pass (pinv)
         self._paired = (not self._exact and self._same and tuple(self._plant_idx) == self.law.key
                         and getattr(plant, "pairs_with", lambda other: False)(model))
+        self.limits = limits
+        self.bounds = np.full(len(self.actuated), np.inf) if effort is None else np.asarray(effort, float)
+        #: what the torque is clamped at; None (nothing clamped: the law's loop) unless saturating
+        #: where some actuator has a bound
+        self.effort = self.bounds if limits == "saturate" and np.any(np.isfinite(self.bounds)) else None
 
     def control(self, t: float, q, v) -> np.ndarray:
-        """u (k,) on the actuated coordinates, from the plant's state."""
+        """u (k,) on the actuated coordinates, from the plant's state (clamped at the effort)."""
+        u = self._law(t, q, v)
+        return u if self.effort is None else np.clip(u, -self.effort, self.effort)
+
+    def _law(self, t: float, q, v) -> np.ndarray:
         if not self._same:
             q, v = self.model.state_from(*self.plant.vms_state(q, v), *self.plant.satellite_state(q, v))
         return self.law(t, q, v)
@@ -167,9 +183,13 @@ class ControlLoop:
     def control_many(self, times, Q, V) -> np.ndarray:
         """u (N, k) at the samples (times[i], Q[i], V[i]) of a run: one batched call where the
         controller's model has one (a single tree), sample by sample otherwise."""
+        U = self._law_many(times, Q, V)
+        return U if self.effort is None else np.clip(U, -self.effort, self.effort)
+
+    def _law_many(self, times, Q, V) -> np.ndarray:
         batched = getattr(self.model, "actuated_inverse_dynamics_many", None)
         if not self._same or batched is None:
-            return np.array([self.control(t, q, v) for t, q, v in zip(times, Q, V)])
+            return np.array([self._law(t, q, v) for t, q, v in zip(times, Q, V)])
         law = self.law
         if isinstance(law.desired, Hold):
             command = law.command(times[0], Q, V)
@@ -183,7 +203,14 @@ class ControlLoop:
         """The plant's q-ddot under the law. With the exact model the closed loop is the plant
         driven to the commanded accelerations (4.31), from the pass that gives u; with a model that
         differs in the satellite's inertia only, from one pass shared where the plant offers it;
-        otherwise the plant's forward dynamics under the controller's u."""
+        otherwise the plant's forward dynamics under the controller's u. With a clamp active (or a
+        bound on a loop without a shared pass), the plant's forward dynamics under the clamped u."""
+        if self.effort is not None:
+            u = self._law(t, q, v)
+            # a shared pass gives the law's commanded accelerations, the plant's only while nothing is
+            # clamped; without one, u once (the unbounded loop's numbers while nothing is clamped)
+            if not (self._exact or self._paired) or np.any(np.abs(u) > self.effort):
+                return self.plant.forward_dynamics(q, v, self._forces(np.clip(u, -self.effort, self.effort)))
         if self._exact:
             return self.plant.actuated_forward_dynamics(q, v, self.law.key, self.law.command(t, q, v))
         if self._paired:
@@ -192,6 +219,9 @@ class ControlLoop:
 
     def __call__(self, t: float, q, v) -> np.ndarray:
         """Generalized forces on every plant coordinate: u on the actuated ones, zero elsewhere."""
+        return self._forces(self.control(t, q, v))
+
+    def _forces(self, u) -> np.ndarray:
         tau = np.zeros(self.plant.nv)
-        tau[self._plant_idx] = self.control(t, q, v)
+        tau[self._plant_idx] = u
         return tau

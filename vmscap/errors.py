@@ -93,3 +93,8 @@ class PoorFitWarning(UserWarning):
 
 class NearSingularWarning(UserWarning):
     """A configuration close to a singularity: results hold, but small errors move them a lot."""
+
+
+class LimitWarning(UserWarning):
+    """A run whose joint rates or torques exceeded the URDF's velocity or effort limits (`[control]
+    limits = "warn"`): the motion is the unbounded law's, which the real arm could not follow."""

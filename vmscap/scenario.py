@@ -10,6 +10,7 @@ and the models its URDFs give; every entry point runs the same code.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
@@ -21,7 +22,7 @@ from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
 from .config.spec import CLI_LABELS
 from .control import ControlLoop, Gains, hold
 from .engine import VMS, Satellite, System
-from .errors import ScenarioError
+from .errors import LimitWarning, ScenarioError
 from .impact import ImpactResult, impact
 from .inertia import BodyInertia
 from .kinematics import PLANE, SPACE, Kinematics
@@ -273,7 +274,8 @@ class Scenario:
         target = (np.array([self.p0[self.vms.joint_index(n)[0]] for n in names])
                   if control.desired_position is None else np.array(control.desired_position))
         gains = Gains.from_damping(control.kp, control.damping_ratio, len(names))
-        return ControlLoop(plant, model, names, gains, desired or hold(target))
+        return ControlLoop(plant, model, names, gains, desired or hold(target), self.vms.joint_limits(names).effort,
+                           control.limits)
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
             control: ControlSpec | bool | None = None, progress=None, desired=None, budget: int | None = None,
@@ -308,8 +310,14 @@ class Scenario:
         if loop is None:
             return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
         desired_q = loop.law.desired_positions(t)
-        return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
-                      actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q)
+        traj = sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
+                      actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q,
+                      limit_mode=loop.limits)
+        if loop.limits == "warn":
+            text = traj.limit_warning()
+            if text is not None:
+                warnings.warn(text, LimitWarning, stacklevel=2)
+        return traj
 
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""

@@ -173,10 +173,13 @@ class Sampled:
 
 def sample(dynamics, system: System, vms, t, Q, V, hit: ImpactResult | None = None, psi0=None,
            actuated: tuple[str, ...] = (), torques=None, desired: np.ndarray | None = None,
-           scenario=None) -> Trajectory:
+           scenario=None, limit_mode: str = "ignore") -> Trajectory:
     """A Trajectory of post-capture coordinates; its states, diagnostics and torques (torques():
-    the controller's, (N, k)) follow when asked for."""
+    the controller's, (N, k)) follow when asked for; its joint limits are the arm's and the
+    actuated joints' (`limit_mode`: the loop's `[control] limits`)."""
+    joints = [*vms.arm_joints, *(a for a in actuated if a not in vms.arm_joints)]
     return Trajectory(capture=dynamics.capture, t=np.asarray(t, float), q=Q, v=V,
                       source=Sampled(dynamics, system, Q, V, psi0), coordinate_names=vms.coordinate_names,
                       velocity_names=vms.velocity_names, kinematics=system.kinematics, impact=hit,
-                      actuated=actuated, torques=torques, desired=desired, scenario=scenario)
+                      actuated=actuated, torques=torques, desired=desired, scenario=scenario,
+                      limits=vms.joint_limits(joints), limit_mode=limit_mode)

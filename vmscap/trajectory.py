@@ -45,7 +45,9 @@ class Trajectory:
     (psi: (x_O, y_O, theta_O), or a free-flyer's pose) and `satellite_twist` (world axes; in the
     plane psi-dot), `kinetic_energy` (N,), `linear_momentum` and `angular_momentum` (N, 3) about the
     world origin. `torque` (N, k) holds the actuator torques on the coordinates `actuated` when a
-    controller ran, `desired` (N, k) what it held them to.
+    controller ran, `desired` (N, k) what it held them to. `limits` (a `JointLimits` of the arm's
+    and the actuated joints) gives `velocity_peaks`, `effort_peaks` and, for a loop whose
+    `limit_mode` is "saturate", the `saturation` intervals.
     """
 
     capture: str
@@ -61,6 +63,8 @@ class Trajectory:
     torques: Any = None  # () -> (N, k) actuator torques, computed when first asked for; None: no controller
     desired: np.ndarray | None = None
     scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
+    limits: Any = None  # the joints' `model.limits.JointLimits` (None: not known, e.g. read from CSV)
+    limit_mode: str = "ignore"  # the loop's `[control] limits`
 
     def __post_init__(self):
         frozen_arrays(self)
@@ -134,6 +138,41 @@ class Trajectory:
     def psidot(self) -> np.ndarray:
         return self.satellite_twist
 
+    # --- against the joints' limits (`vmscap.saturation`) ---
+
+    def velocity_peaks(self) -> dict:
+        """Per joint of `limits`: the peak |rate| (rad/s or m/s), when, against its velocity limit."""
+        from .saturation import peaks
+
+        if self.limits is None:
+            return {}
+        columns = [self.velocity_names.index(n) for n in self.limits.names]
+        return peaks(self.t, self.vms_twist[:, columns], self.limits.names, self.limits.velocity)
+
+    def effort_peaks(self) -> dict:
+        """Per actuated joint: the peak |torque| (N m or N), when, against its effort limit."""
+        from .saturation import limits_of, peaks
+
+        if self.limits is None or self.torque is None:
+            return {}
+        return peaks(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
+
+    @property
+    def saturation(self) -> dict[str, list[list[float]]] | None:
+        """Per actuated joint with an effort limit: the [t_start, t_end] intervals (at the output
+        samples) where a saturating loop held its torque at the limit; None unless it saturated."""
+        from .saturation import limits_of, saturated
+
+        if self.limit_mode != "saturate" or self.limits is None or self.torque is None:
+            return None
+        return saturated(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
+
+    def limit_warning(self) -> str | None:
+        """One line naming every velocity or effort limit the run exceeded (None: it kept within)."""
+        from .saturation import warning
+
+        return warning(self.velocity_peaks(), self.effort_peaks())
+
     # --- views ---
 
     def actuated_index(self) -> list[int]:
@@ -184,6 +223,12 @@ class Trajectory:
             peaks = self.peaks()
             out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
             out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
+        if self.limits is not None:
+            out["velocity_limits"] = {name: p.to_dict() for name, p in self.velocity_peaks().items()}
+            if self.torque is not None:
+                out["effort_limits"] = {name: p.to_dict() for name, p in self.effort_peaks().items()}
+            if self.saturation is not None:
+                out["saturation"] = self.saturation
         return out
 
     def plot(self, path: str | Path | None = None, **options):

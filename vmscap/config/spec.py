@@ -100,6 +100,7 @@ class ControlSpec:
     guess_mass: float | None = None  # satellite mass inside the controller; None: the true mass
     model: str | None = None  # capture model inside the controller; None: the plant's
     desired_position: tuple[float, ...] | None = None  # None: hold the capture configuration
+    limits: str = "ignore"  # LIMIT_MODES: the URDF's effort and velocity limits in the loop
 
 
 @dataclass(frozen=True)
@@ -200,8 +201,12 @@ def check_simulation(path, simulation: SimulationSpec, labels: dict | None = Non
                             "the thesis's pinv map is plastic: expected 0", simulation.restitution)
 
 
-CONTROL_KEYS = ("actuated", "kp", "damping_ratio", "guess_mass", "model", "desired_position")
-CLI_LABELS = {"guess_mass": "--guess-mass", "damping_ratio": "--damping-ratio", "kp": "--kp", "actuated": "--actuated"}
+CONTROL_KEYS = ("actuated", "kp", "damping_ratio", "guess_mass", "model", "desired_position", "limits")
+CLI_LABELS = {"guess_mass": "--guess-mass", "damping_ratio": "--damping-ratio", "kp": "--kp", "actuated": "--actuated",
+              "limits": "--limits"}
+#: What `[control] limits` does with the URDF's effort and velocity limits: nothing (the thesis's
+#: loop), a warning when the run exceeds them, or the torques clamped at the effort.
+LIMIT_MODES = ("ignore", "warn", "saturate")
 
 
 def parse_control(table: dict, path, labels: dict | None = None, planar: bool = True) -> ControlSpec:
@@ -223,6 +228,7 @@ def parse_control(table: dict, path, labels: dict | None = None, planar: bool = 
                                                                          positive=True),
         model=model,
         desired_position=None if desired is None else as_vector(path, key("desired_position"), list(desired)),
+        limits=as_choice(path, key("limits"), table.get("limits", "ignore"), LIMIT_MODES),
     )
 
 
