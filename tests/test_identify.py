@@ -177,5 +177,5 @@ def test_singular_configuration_is_not_identifiable(write_scenario):
                                                  capture=capture, extra='[control]\nactuated = ["theta0", "q1", "q2"]\n'))
         meas = simulate_measurements(sc, 2000.0)
         for method in METHODS:
-            with pytest.raises(vmscap.NotIdentifiable, match="do not move"):
+            with pytest.raises(vmscap.NotIdentifiable, match="no more than noise and resolution explain"):
                 identify(sc, meas, 2000.0, method)

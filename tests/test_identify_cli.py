@@ -108,7 +108,8 @@ def test_not_identifiable_exits_3(capsys, write_scenario):
                           extra='[control]\nactuated = ["theta0", "q1", "q2"]\n')
     for method in ("nonlinear", "mass-fit", "coupled-discrete"):
         code, out, err = run(capsys, "identify", str(path), "--guess-mass", "2000", "--method", method, "--json")
-        assert_one_line_error(code, out, err, ["do not move", "no information about the mass"], expected_code=3)
+        assert_one_line_error(code, out, err, ["no more than noise and resolution explain", "no information about it"],
+                              expected_code=3)
 
 
 def _csv(tmp_path, text):

@@ -93,10 +93,11 @@ def require_motion(meas: Measurements, names, method: str, resolution: float = R
         excursion = max(float(np.max(np.abs(meas.channel(n) - meas.channel(n)[0]))) for n in names)
         floor = max(motion_floor(meas.channel(n), resolution) for n in names)
         raise NotIdentifiable(
-            f"{method}: the joints {', '.join(names)} do not move after the impact (largest excursion "
-            f"{excursion:.3g} rad, below {floor:.3g} rad = {MOTION_FACTOR:g} x noise or resolution): the data carry "
-            "no information about the mass (an impact along a singular direction of the arm, e.g. q1 = q2 = 0 "
-            "with a north-to-south approach, §6.1, or too little motion for the noise)")
+            f"{method}: the joints {', '.join(names)} move after the impact no more than noise and resolution "
+            f"explain (largest excursion {excursion:.3g} rad, within {floor:.3g} rad = {MOTION_FACTOR:g} x noise or "
+            "resolution): the motion does not depend on the mass beyond the noise floor, so the data carry no "
+            "information about it (an impact along a singular direction of the arm, e.g. q1 = q2 = 0 with a "
+            "north-to-south approach, §6.1, or too little motion for the noise)")
     return moved
 
 
