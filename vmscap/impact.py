@@ -34,6 +34,7 @@ SINGULAR_CONDITION = 1e8
 
 
 class BeforeAfter(NamedTuple):
+    """A quantity just before and just after the impact (a number or an array)."""
     before: float | np.ndarray
     after: float | np.ndarray
 
@@ -72,9 +73,11 @@ class ImpactResult:
 
     @property
     def energy_loss(self) -> float:
+        """Kinetic energy the impact dissipates (J): before minus after."""
         return float(self.kinetic_energy.before - self.kinetic_energy.after)
 
     def to_dict(self) -> dict:
+        """The `vmscap impact --json` object (world-axis twists, momenta before and after)."""
         pair = lambda ba: {"before": plain(ba.before), "after": plain(ba.after)}  # noqa: E731
         return {
             "capture": self.capture,

@@ -47,6 +47,8 @@ class BodyInertia:
 
     @classmethod
     def from_dynamic_parameters(cls, theta) -> "BodyInertia":
+        """The body of 10 dynamic parameters (m, m c, the inertia about the frame's origin): the
+        inverse of `dynamic_parameters`."""
         theta = np.asarray(theta, float)
         m = float(theta[0])
         c = theta[1:4] / m
@@ -63,4 +65,5 @@ class BodyInertia:
         return bool(eig[0] > 0 and eig[2] <= eig[0] + eig[1] + tolerance * eig[2])
 
     def to_dict(self) -> dict:
+        """JSON-ready: mass, centre of mass and the inertia about it."""
         return {"mass": self.mass, "center_of_mass": self.com.tolist(), "inertia": self.rotational.tolist()}

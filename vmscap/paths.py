@@ -43,6 +43,7 @@ def shipped_scenario(name: str = "thesis_sim1.toml") -> Path:
 
 
 def default_scenario() -> Path:
+    """The shipped scenario the commands run without one: the thesis's Simulation 1."""
     return shipped_scenario()
 
 

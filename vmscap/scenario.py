@@ -89,6 +89,8 @@ class Scenario:
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
+        """Build the case of a validated spec: the URDFs loaded, the satellite placed on the
+        end-effector (eq. 4.20), the states checked."""
         kin = PLANE if spec.planar else SPACE
         path = spec.path
         vms = VMS(build_vms(spec.vms, kin, path), kin)
@@ -119,14 +121,17 @@ class Scenario:
 
     @property
     def p0(self) -> np.ndarray:
+        """The VMS's configuration at the capture (in the plane p = (x_b, y_b, theta0, q1, q2))."""
         return self.q0[: self.vms.nq]
 
     @property
     def psi0(self) -> np.ndarray:
+        """The satellite's configuration at the capture (in the plane psi = (x_O, y_O, theta_O))."""
         return self.q0[self.vms.nq:]
 
     @property
     def pdot0(self) -> np.ndarray:
+        """The VMS's generalized velocity before the impact (a free-flyer's LOCAL one in space)."""
         return self.v0[: self.vms.nv]
 
     @property
@@ -141,10 +146,12 @@ class Scenario:
 
     @property
     def velocity_names(self) -> tuple[str, ...]:
+        """The names of the VMS's velocity coordinates, in order."""
         return self.vms.velocity_names
 
     @property
     def satellite_velocity_names(self) -> tuple[str, ...]:
+        """The names of the satellite twist's components (x_O_dot, ... in the plane)."""
         return self.kinematics.satellite_twist_names
 
     # --- variants ---

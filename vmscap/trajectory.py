@@ -94,14 +94,17 @@ class Trajectory:
 
     @property
     def vms_position(self) -> np.ndarray:
+        """(N, nq_vms): the VMS's configuration at each sample (in the plane p)."""
         return self._vms[0]
 
     @property
     def vms_velocity(self) -> np.ndarray:
+        """(N, nv_vms): the VMS's generalized velocity (in the plane p-dot; a free-flyer's LOCAL one)."""
         return self._vms[1]
 
     @property
     def satellite_position(self) -> np.ndarray:
+        """The satellite's configuration at each sample (in the plane psi; a free-flyer's pose)."""
         return self._satellite[0]
 
     @property
@@ -111,22 +114,27 @@ class Trajectory:
 
     @property
     def vms_twist(self) -> np.ndarray:
+        """The base's world-axis twist and the joints' rates at each sample."""
         return self._world[0]
 
     @property
     def satellite_twist(self) -> np.ndarray:
+        """The satellite's world-axis twist at each sample (in the plane psi-dot)."""
         return self._world[1]
 
     @property
     def kinetic_energy(self) -> np.ndarray:
+        """(N,): the kinetic energy of VMS and satellite (J)."""
         return self._diagnostics[0]
 
     @property
     def linear_momentum(self) -> np.ndarray:
+        """(N, 3): the total linear momentum (N s)."""
         return self._diagnostics[1]
 
     @property
     def angular_momentum(self) -> np.ndarray:
+        """(N, 3): the total angular momentum about the world origin (N m s)."""
         return self._diagnostics[2]
 
     # the plane's names, as the thesis writes them
@@ -136,6 +144,7 @@ class Trajectory:
 
     @property
     def psidot(self) -> np.ndarray:
+        """The thesis's psi-dot: the satellite's world-axis twist (`satellite_twist`)."""
         return self.satellite_twist
 
     # --- against the joints' limits (`vmscap.saturation`) ---
@@ -176,6 +185,7 @@ class Trajectory:
     # --- views ---
 
     def actuated_index(self) -> list[int]:
+        """The actuated coordinates' columns in `vms_position`."""
         return [self.coordinate_names.index(a) for a in self.actuated]
 
     def peaks(self) -> dict[str, tuple[float, float]]:

@@ -38,13 +38,16 @@ class Measurements:
         frozen_arrays(self)
 
     def to_dict(self) -> dict:
+        """JSON-ready: times, channel names and values, source, noise, truth."""
         return {"t": self.t.tolist(), "names": list(self.names), "values": self.values.tolist(), "source": self.source,
                 "noise": self.noise, "truth": self.truth}
 
     def channel(self, name: str) -> np.ndarray:
+        """The samples (N,) of one channel, by name."""
         return self.values[:, self.names.index(name)]
 
     def to_csv(self, path) -> Path:
+        """Write `t,channel,...` CSV (the format `read_csv` and `--data` read), atomically."""
         rows = [",".join(("t", *self.names))]
         rows += [",".join(f"{x:.17g}" for x in (ti, *row)) for ti, row in zip(self.t, self.values)]
         return atomic_write(Path(path), "\n".join(rows) + "\n")

@@ -46,9 +46,11 @@ class Estimate:
 
     @property
     def satellite_velocity(self):
+        """The estimated pre-impact twist, one value (or None: not observable) per component."""
         return self.velocity.values
 
     def to_dict(self) -> dict:
+        """The `vmscap identify --json` object (mass, velocity, their deviations and verdicts, details)."""
         out = {"method": self.method, "mass": self.mass, "mass_std": self.mass_std}
         out.update(self.velocity.to_dict())
         if self.inertial_parameters is not None:

@@ -26,6 +26,9 @@ from ..results import frozen_arrays
 
 @dataclass(frozen=True, eq=False)
 class LinearModel:
+    """The thesis's linearised fixed-base model (5.3)-(5.7) of the arm joints: M(m) = A + m B, the
+    controller's gains and target."""
+
     names: tuple[str, ...]  # the arm joints the model describes (the actuated, non-base ones)
     A: np.ndarray
     B: np.ndarray
@@ -38,14 +41,17 @@ class LinearModel:
         frozen_arrays(self)
 
     def to_dict(self) -> dict:
+        """JSON-ready: every field as lists."""
         return {"names": list(self.names), "A": self.A.tolist(), "B": self.B.tolist(), "guess_mass": self.guess_mass,
                 "kp": self.kp.tolist(), "kd": self.kd.tolist(), "q_d": self.q_d.tolist()}
 
     def mass_matrix(self, m: float) -> np.ndarray:
+        """M(m) = A + m B: the linearised mass matrix for a satellite of mass m (kg)."""
         return self.A + m * self.B
 
     @property
     def M_hat(self) -> np.ndarray:
+        """The controller's mass matrix: M at the guessed mass."""
         return self.mass_matrix(self.guess_mass)
 
     def state_matrix(self, m: float) -> np.ndarray:
