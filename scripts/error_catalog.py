@@ -127,6 +127,9 @@ CASES = [
     ("K_p zero on a 3D scenario", None, None, ["simulate", f"{MODELS}/scenarios/panda_capture.toml", "--kp", "0"]),
     ("a 3D scenario with a planar key", (MODELS / "scenarios" / "panda_capture.toml").read_text().replace('"../', f'"{MODELS}/').replace(
         "[initial]", "[initial]\nvms_position = [0.0]"), None, ["impact"]),
+    ("arm configuration beyond a joint's limit", (MODELS / "scenarios" / "panda_capture.toml").read_text().replace(
+        '"../', f'"{MODELS}/').replace("-2.0, 0.0, 1.8", "0.1, 0.0, 1.8"), None, ["simulate"]),
+    ("unknown [control] limits mode", SIM1.replace("[control]", '[control]\nlimits = "clamp"'), None, ["simulate"]),
     ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
 ]
 

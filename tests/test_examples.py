@@ -38,3 +38,20 @@ def test_capture_case_script(capsys):
     runpy.run_path(str(ROOT / "scripts" / "capture_case.py"), run_name="__main__")
     out = capsys.readouterr().out
     assert "pinv" in out and "-0.157864" in out and "+0.157862" in out
+
+
+def test_scripting_example_finds_each_mass_and_says_so(tmp_path, monkeypatch, capsys):
+    """The "Scripting capture cases" loop: each estimate within 3 of its standard deviations of the
+    mass it simulated (the truth), and the numbers the README quotes are the ones it prints."""
+    monkeypatch.chdir(tmp_path)
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Scripting capture cases"):]
+    block = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
+    exec(compile(block, "README.md (Scripting capture cases)", "exec"), {})
+    out = capsys.readouterr().out
+    found = re.findall(r"^(\d+) kg -> ([\d.]+) \+- ([\d.]+) kg", out, flags=re.M)
+    assert [m for m, _, _ in found] == ["1500", "3000", "6000"], out
+    quoted = section[section.index("It prints"):section.index("kg (seed 1")]
+    for mass, estimate, std in found:
+        assert abs(float(estimate) - float(mass)) <= 3 * float(std)
+        assert f"{estimate} ± {std}" in quoted
