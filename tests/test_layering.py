@@ -14,8 +14,8 @@ PACKAGE = ROOT / "vmscap"
 #: own tools (meshcat's visualizer, the URDF check's mesh paths, the sensitivities' derivatives: the
 #: implicit integrator's and the fit's, `vmscap.sensitivity`, whose satellite inertia is set in a
 #: model copy per state).
-PINOCCHIO = {"vmscap.engine", "vmscap.model.build", "vmscap.model.robots", "vmscap.model.urdf", "vmscap.replay",
-             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity"}
+PINOCCHIO = {"vmscap.engine", "vmscap.model.build", "vmscap.model.limits", "vmscap.model.robots", "vmscap.model.urdf",
+             "vmscap.replay", "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity"}
 
 
 def _modules() -> dict[str, Path]:
