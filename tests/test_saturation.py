@@ -82,9 +82,11 @@ def test_saturated_loop_is_the_plant_under_the_clamped_law(panda, guess, duratio
     assert np.max(np.abs(ref.y[n:].T - runs["ignore"].v)) > 1e-3  # the clamps change the motion
 
 
-def planar_urdf(tmp_path, effort=None, velocity=None):
-    """The shipped planar VMS with other effort and velocity limits on every joint."""
+def planar_urdf(tmp_path, effort=None, velocity=None, lower=None):
+    """The shipped planar VMS with other effort, velocity and lower position limits on every joint."""
     text = (ROOT / "models" / "vms_planar.urdf").read_text()
+    if lower is not None:
+        text = text.replace('lower="-1e6"', f'lower="{lower!r}"')
     if effort is not None:
         text = text.replace('effort="1e9"', f'effort="{effort!r}"')
     if velocity is not None:
@@ -117,20 +119,26 @@ def test_loose_limits_change_nothing_in_space():
     assert np.array_equal(runs[0].torque, runs[1].torque)
 
 
-def test_warn_names_the_rate_beyond_its_limit(tmp_path, write_scenario, capsys):
-    """0.1 rad/s on every joint: after the thesis's pinv impact q1 and q2 turn at 0.157864 rad/s
-    (§4.1.1), which the hold then slows: the peak is the impact's, at t = 0."""
-    path = write_scenario(vms=planar_urdf(tmp_path, velocity=0.1), capture="pinv",
+def test_warn_names_the_rate_and_the_position_beyond_their_limits(tmp_path, write_scenario, capsys):
+    """0.1 rad/s and a lower limit of -0.05 rad on every joint: after the thesis's pinv impact q1 and
+    q2 turn at 0.157864 rad/s (§4.1.1), which the hold then slows: the peak rate is the impact's, at
+    t = 0; the exact hold's error obeys (4.31) with K_p = 1, xi = 1, e(t) = e-dot0 t exp(-t), so q1
+    reaches -0.157864 / e = -0.0580748 rad at t = 1 s."""
+    path = write_scenario(vms=planar_urdf(tmp_path, velocity=0.1, lower=-0.05), capture="pinv",
                           extra='[control]\nactuated = ["theta0", "q1", "q2"]\nlimits = "warn"\n')
     code = main(["simulate", str(path), "--duration", "2", "--json"])
     out, err = capsys.readouterr()
     assert code == 0
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("vmscap: warning: joint limits exceeded: q1 rate 0.1579 > 0.1")
+    assert len(lines) == 1 and lines[0].startswith("vmscap: warning: joint limits exceeded: q1 position in [-0.05807")
+    assert "beyond [-0.05, inf] (position limits)" in lines[0] and "q1 rate 0.1579 > 0.1 (velocity limit) at t = 0 s" in lines[0]
     result = json.loads(out)
     assert result["control"]["limits"] == "warn" and "saturation" not in result
     peak = result["velocity_limits"]["q1"]
     assert abs(peak["peak"] - 0.157864) < 5e-7 and peak["time"] == 0.0 and peak["limit"] == 0.1 and peak["exceeded"]
+    span = result["position_limits"]["q1"]
+    assert abs(span["min"] + 0.157864 / np.e) < 2e-7 and span["max"] == 0.0 and span["lower"] == -0.05
+    assert span["exceeded"] and not result["position_limits"]["q2"]["exceeded"]
 
 
 def test_cli_saturate_reports_intervals(capsys):

@@ -1,5 +1,5 @@
-"""A run against its joints' limits: peak rates and torques beside the URDF's `velocity` and
-`effort`, the intervals where a saturating loop clamped a torque, and the one-line warning of
+"""A run against its joints' limits: the positions it swept, its peak rates and torques beside the
+URDF's `<limit lower upper velocity effort>`, the intervals where a saturating loop clamped a torque, and the one-line warning of
 `[control] limits = "warn"`.
 
 Pure functions of sampled arrays: everything here is read at the output samples, so an interval
@@ -33,6 +33,32 @@ class Peak:
                 "exceeded": self.exceeded}
 
 
+@dataclass(frozen=True)
+class Span:
+    """The range one joint's position swept over a run (from the start), against its limits."""
+
+    low: float
+    high: float
+    lower: float  # -inf: none
+    upper: float  # inf: none
+
+    @property
+    def exceeded(self) -> bool:
+        return self.low < self.lower or self.high > self.upper
+
+    def to_dict(self) -> dict:
+        finite = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731
+        return {"min": self.low, "max": self.high, "lower": finite(self.lower), "upper": finite(self.upper),
+                "exceeded": self.exceeded}
+
+
+def spans(positions, names, lower, upper) -> dict[str, Span]:
+    """Per column of positions (N, k), named by `names`: the range it swept against [lower, upper]."""
+    positions = np.asarray(positions, float)
+    return {name: Span(float(positions[:, j].min()), float(positions[:, j].max()), float(lower[j]), float(upper[j]))
+            for j, name in enumerate(names)}
+
+
 def peaks(t, values, names, limits) -> dict[str, Peak]:
     """Per column of values (N, k), named by `names`: its Peak against limits (k,)."""
     values = np.abs(np.asarray(values, float))
@@ -63,10 +89,12 @@ def limits_of(limits: JointLimits, names) -> JointLimits:
                        limits.effort[rows])
 
 
-def warning(velocity: dict[str, Peak], effort: dict[str, Peak]) -> str | None:
+def warning(velocity: dict[str, Peak], effort: dict[str, Peak], position: dict[str, Span] | None = None) -> str | None:
     """One line naming every limit a run exceeded, at its peak (None if it kept within all)."""
-    parts = [f"{name} rate {p.peak:.4g} > {p.limit:.4g} (velocity limit) at t = {p.time:.4g} s"
-             for name, p in velocity.items() if p.exceeded]
+    parts = [f"{name} position in [{r.low:.4g}, {r.high:.4g}] beyond [{r.lower:.4g}, {r.upper:.4g}] (position limits)"
+             for name, r in (position or {}).items() if r.exceeded]
+    parts += [f"{name} rate {p.peak:.4g} > {p.limit:.4g} (velocity limit) at t = {p.time:.4g} s"
+              for name, p in velocity.items() if p.exceeded]
     parts += [f"{name} torque {p.peak:.4g} > {p.limit:.4g} (effort limit) at t = {p.time:.4g} s"
               for name, p in effort.items() if p.exceeded]
     if not parts:

@@ -149,6 +149,16 @@ class Trajectory:
 
     # --- against the joints' limits (`vmscap.saturation`) ---
 
+    def position_spans(self) -> dict:
+        """Per joint of `limits`: the range its position swept (rad or m) against its position limits
+        (the start is checked before the impact, `Scenario.check_joint_limits`; the motion is not)."""
+        from .saturation import spans
+
+        if self.limits is None:
+            return {}
+        columns = [self.coordinate_names.index(n) for n in self.limits.names]
+        return spans(self.vms_position[:, columns], self.limits.names, self.limits.lower, self.limits.upper)
+
     def velocity_peaks(self) -> dict:
         """Per joint of `limits`: the peak |rate| (rad/s or m/s), when, against its velocity limit."""
         from .saturation import peaks
@@ -177,10 +187,11 @@ class Trajectory:
         return saturated(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
 
     def limit_warning(self) -> str | None:
-        """One line naming every velocity or effort limit the run exceeded (None: it kept within)."""
+        """One line naming every position, velocity or effort limit the run exceeded (None: it kept
+        within all)."""
         from .saturation import warning
 
-        return warning(self.velocity_peaks(), self.effort_peaks())
+        return warning(self.velocity_peaks(), self.effort_peaks(), self.position_spans())
 
     # --- views ---
 
@@ -234,6 +245,7 @@ class Trajectory:
             out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
             out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
         if self.limits is not None:
+            out["position_limits"] = {name: r.to_dict() for name, r in self.position_spans().items()}
             out["velocity_limits"] = {name: p.to_dict() for name, p in self.velocity_peaks().items()}
             if self.torque is not None:
                 out["effort_limits"] = {name: p.to_dict() for name, p in self.effort_peaks().items()}
