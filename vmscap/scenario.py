@@ -226,8 +226,11 @@ class Scenario:
         """The arm's configuration at the capture within its URDF's position limits (`<limit lower
         upper>`): a `ScenarioError` naming the joint, its value and the limit. The impact is
         impulsive, so this is also the configuration the motion after it starts from."""
-        limits = self.vms.joint_limits()
-        index = [self.vms.joint_index(n)[0] for n in limits.names]
+        found = self._variants.get("joint limits")
+        if found is None:  # Pinocchio's lookups cost a millisecond; a fit checks at every run
+            limits = self.vms.joint_limits()
+            found = self._variants["joint limits"] = (limits, [self.vms.joint_index(n)[0] for n in limits.names])
+        limits, index = found
         beyond = limits.outside(self.p0[index])
         if beyond is None:
             return
