@@ -490,6 +490,7 @@ class VMS(Multibody):
         #: the base's coordinates in v and in q
         self.base_v = slice(0, last.idx_v + last.nv)
         self.base_q = slice(0, last.idx_q + last.nq)
+        self._limits: dict = {}  # names (None: the arm's) -> JointLimits
 
     @property
     def total_mass(self) -> float:
@@ -546,7 +547,10 @@ class VMS(Multibody):
     def joint_limits(self, names=None) -> JointLimits:
         """The position, velocity and effort limits (`model.limits`; inf where none) of the named
         one-degree-of-freedom joints (default: the arm's)."""
-        return joint_limits(self._model, self.arm_joints if names is None else names)
+        key = None if names is None else tuple(names)
+        if key not in self._limits:  # Pinocchio's lookups cost ~1 ms; every controller asks
+            self._limits[key] = joint_limits(self._model, self.arm_joints if names is None else names)
+        return self._limits[key]
 
 
 class Satellite(Multibody):
