@@ -46,7 +46,7 @@ class Trajectory:
     plane psi-dot), `kinetic_energy` (N,), `linear_momentum` and `angular_momentum` (N, 3) about the
     world origin. `torque` (N, k) holds the actuator torques on the coordinates `actuated` when a
     controller ran, `desired` (N, k) what it held them to. `limits` (a `JointLimits` of the arm's
-    and the actuated joints) gives `velocity_peaks`, `effort_peaks` and, for a loop whose
+    and the actuated joints) gives `position_spans`, `velocity_peaks`, `effort_peaks` and, for a loop whose
     `limit_mode` is "saturate", the `saturation` intervals.
     """
 
