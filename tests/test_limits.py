@@ -68,3 +68,20 @@ def test_a_start_on_a_limit_runs(tmp_path):
     """On the limit is within it: joint 4 at its upper limit -0.0698 rad."""
     sc = vmscap.Scenario.load(panda_at(tmp_path, [0.0, -0.3, 0.0, -0.0698, 0.0, 1.8, 0.785]))
     assert np.isfinite(sc.impact().energy_loss)
+
+
+def test_a_planar_start_beyond_a_limit_stops_every_identification(tmp_path, write_scenario, capsys):
+    """q2 = pi/2 at the capture (Table 4.2) beyond an upper limit of 1.5 rad: the linearised methods
+    on a data file, which simulate nothing, are refused too."""
+    text = (vmscap.models_dir() / "vms_planar.urdf").read_text()
+    head, q2 = text.split('<joint name="q2"')
+    urdf = tmp_path / "vms_q2_limited.urdf"
+    urdf.write_text(head + '<joint name="q2"' + q2.replace('upper="1e6"', 'upper="1.5"', 1))
+    path = write_scenario(vms=urdf, capture="pinv", extra='[control]\nactuated = ["theta0", "q1", "q2"]\n')
+    data = vmscap.models_dir() / "data" / "thesis_sim1_measured.csv"
+    for method in ("coupled-continuous", "mass-fit"):
+        code = main(["identify", str(path), "--data", str(data), "--guess-mass", "2000", "--method", method])
+        out, err = capsys.readouterr()
+        assert code == 2 and out == ""
+        assert err == (f"vmscap: error: {path}: initial.vms_position[4] = 1.5707963267948966: joint 'q2' is above "
+                       "its upper limit 1.5 (the URDF's <limit upper>)\n")

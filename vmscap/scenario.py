@@ -248,7 +248,9 @@ class Scenario:
         return impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
 
     def captured(self, capture: str | None = None) -> PostCapture:
-        """The post-capture dynamics of a capture model, built at the capture configuration."""
+        """The post-capture dynamics of a capture model, built at the capture configuration (within
+        the joints' limits: `check_joint_limits`)."""
+        self.check_joint_limits()
         sim = self.spec.with_simulation(capture=capture).simulation
         return captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
 
