@@ -45,7 +45,9 @@ class Trajectory:
     (psi: (x_O, y_O, theta_O), or a free-flyer's pose) and `satellite_twist` (world axes; in the
     plane psi-dot), `kinetic_energy` (N,), `linear_momentum` and `angular_momentum` (N, 3) about the
     world origin. `torque` (N, k) holds the actuator torques on the coordinates `actuated` when a
-    controller ran, `desired` (N, k) what it held them to.
+    controller ran, `desired` (N, k) what it held them to. `limits` (a `JointLimits` of the arm's
+    and the actuated joints) gives `position_spans`, `velocity_peaks`, `effort_peaks` and, for a loop whose
+    `limit_mode` is "saturate", the `saturation` intervals.
     """
 
     capture: str
@@ -61,6 +63,8 @@ class Trajectory:
     torques: Any = None  # () -> (N, k) actuator torques, computed when first asked for; None: no controller
     desired: np.ndarray | None = None
     scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
+    limits: Any = None  # the joints' `model.limits.JointLimits` (None: not known, e.g. read from CSV)
+    limit_mode: str = "ignore"  # the loop's `[control] limits`
 
     def __post_init__(self):
         frozen_arrays(self)
@@ -90,14 +94,17 @@ class Trajectory:
 
     @property
     def vms_position(self) -> np.ndarray:
+        """(N, nq_vms): the VMS's configuration at each sample (in the plane p)."""
         return self._vms[0]
 
     @property
     def vms_velocity(self) -> np.ndarray:
+        """(N, nv_vms): the VMS's generalized velocity (in the plane p-dot; a free-flyer's LOCAL one)."""
         return self._vms[1]
 
     @property
     def satellite_position(self) -> np.ndarray:
+        """The satellite's configuration at each sample (in the plane psi; a free-flyer's pose)."""
         return self._satellite[0]
 
     @property
@@ -107,22 +114,27 @@ class Trajectory:
 
     @property
     def vms_twist(self) -> np.ndarray:
+        """The base's world-axis twist and the joints' rates at each sample."""
         return self._world[0]
 
     @property
     def satellite_twist(self) -> np.ndarray:
+        """The satellite's world-axis twist at each sample (in the plane psi-dot)."""
         return self._world[1]
 
     @property
     def kinetic_energy(self) -> np.ndarray:
+        """(N,): the kinetic energy of VMS and satellite (J)."""
         return self._diagnostics[0]
 
     @property
     def linear_momentum(self) -> np.ndarray:
+        """(N, 3): the total linear momentum (N s)."""
         return self._diagnostics[1]
 
     @property
     def angular_momentum(self) -> np.ndarray:
+        """(N, 3): the total angular momentum about the world origin (N m s)."""
         return self._diagnostics[2]
 
     # the plane's names, as the thesis writes them
@@ -132,11 +144,59 @@ class Trajectory:
 
     @property
     def psidot(self) -> np.ndarray:
+        """The thesis's psi-dot: the satellite's world-axis twist (`satellite_twist`)."""
         return self.satellite_twist
+
+    # --- against the joints' limits (`vmscap.saturation`) ---
+
+    def position_spans(self) -> dict:
+        """Per joint of `limits`: the range its position swept (rad or m) against its position limits
+        (the start is checked before the impact, `Scenario.check_joint_limits`; the motion is not)."""
+        from .saturation import spans
+
+        if self.limits is None:
+            return {}
+        columns = [self.coordinate_names.index(n) for n in self.limits.names]
+        return spans(self.vms_position[:, columns], self.limits.names, self.limits.lower, self.limits.upper)
+
+    def velocity_peaks(self) -> dict:
+        """Per joint of `limits`: the peak |rate| (rad/s or m/s), when, against its velocity limit."""
+        from .saturation import peaks
+
+        if self.limits is None:
+            return {}
+        columns = [self.velocity_names.index(n) for n in self.limits.names]
+        return peaks(self.t, self.vms_twist[:, columns], self.limits.names, self.limits.velocity)
+
+    def effort_peaks(self) -> dict:
+        """Per actuated joint: the peak |torque| (N m or N), when, against its effort limit."""
+        from .saturation import limits_of, peaks
+
+        if self.limits is None or self.torque is None:
+            return {}
+        return peaks(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
+
+    @property
+    def saturation(self) -> dict[str, list[list[float]]] | None:
+        """Per actuated joint with an effort limit: the [t_start, t_end] intervals (at the output
+        samples) where a saturating loop held its torque at the limit; None unless it saturated."""
+        from .saturation import limits_of, saturated
+
+        if self.limit_mode != "saturate" or self.limits is None or self.torque is None:
+            return None
+        return saturated(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
+
+    def limit_warning(self) -> str | None:
+        """One line naming every position, velocity or effort limit the run exceeded (None: it kept
+        within all)."""
+        from .saturation import warning
+
+        return warning(self.velocity_peaks(), self.effort_peaks(), self.position_spans())
 
     # --- views ---
 
     def actuated_index(self) -> list[int]:
+        """The actuated coordinates' columns in `vms_position`."""
         return [self.coordinate_names.index(a) for a in self.actuated]
 
     def peaks(self) -> dict[str, tuple[float, float]]:
@@ -191,6 +251,13 @@ class Trajectory:
             peaks = self.peaks()
             out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
             out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
+        if self.limits is not None:
+            out["position_limits"] = {name: r.to_dict() for name, r in self.position_spans().items()}
+            out["velocity_limits"] = {name: p.to_dict() for name, p in self.velocity_peaks().items()}
+            if self.torque is not None:
+                out["effort_limits"] = {name: p.to_dict() for name, p in self.effort_peaks().items()}
+            if self.saturation is not None:
+                out["saturation"] = self.saturation
         return out
 
     def plot(self, path: str | Path | None = None, **options):
