@@ -158,8 +158,8 @@ BAD_URDFS = {
     "unclosed tag": ("<robot><link", ["not well-formed XML"]),
     "broken tree": ('<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="zz"/>'
                     '<child link="a"/></joint></robot>', ["cannot load the VMS URDF"]),
-    "continuous joint": ((URDF_DIR / "vms_planar.urdf").read_text().replace('type="revolute"', 'type="continuous"'),
-                         ["continuous"]),
+    "planar joint in the tree": ((URDF_DIR / "vms_planar.urdf").read_text().replace('type="revolute"', 'type="planar"'),
+                                 ["is a planar joint", "revolute, continuous, prismatic"]),
 }
 
 

@@ -21,6 +21,7 @@ from .errors import UserError
 from .inertia import BodyInertia
 from .kinematics import PLANE, JointLayout, Kinematics
 from .model import SatelliteModel, VmsModel, combined_model
+from .model.joints import joint_kind
 from .model.limits import JointLimits, joint_limits
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -60,8 +61,8 @@ def joint_layout(model: pin.Model) -> JointLayout:
             sq.append(joint.idx_q)
             sv.append(joint.idx_v)
         else:
-            raise UserError(f"joint {model.names[joint.id]!r} is a {kind}: vmscap handles free-flyer, spherical, "
-                            "revolute and prismatic joints")
+            raise UserError(f"joint {model.names[joint.id]!r} is a {joint_kind(joint)} joint: vmscap handles "
+                            "free-flyer, spherical, revolute, continuous and prismatic joints")
     return JointLayout(model.nq, model.nv, tuple(free), tuple(ball), tuple(sq), tuple(sv))
 
 

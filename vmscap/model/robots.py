@@ -23,6 +23,7 @@ from ..config import ROBOT_PREFIX
 from ..errors import ScenarioError
 from ..paths import robot_data_roots
 from ..urdfcheck import check_geometry
+from .joints import angles_of, continuous_as_revolute
 from .urdf import load_urdf, native_stderr_silenced, zero_gravity
 
 #: Robots of example-robot-data that make sense as a space arm, for the message of a wrong name.
@@ -40,15 +41,13 @@ def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.
         except (ValueError, KeyError, ImportError, OSError, RuntimeError, AttributeError):
             raise ScenarioError(scenario, "vms.arm", f"no such robot in example-robot-data; e.g. {KNOWN_ARMS}",
                                 spec.arm) from None
-        model, visual = robot.model, robot.visual_model
+        visual = robot.visual_model
         check_geometry(visual, robot_data_roots(), spec.arm)  # the meshes a replay embeds
-        q_ref = np.array(getattr(robot, "q0", pin.neutral(model)), float)
+        q_ref = angles_of(robot.model, np.array(getattr(robot, "q0", pin.neutral(robot.model)), float))
+        model = continuous_as_revolute(robot.model)
     else:
         model, visual = load_urdf(Path(spec.arm), "arm")
         q_ref = pin.neutral(model)
-    if model.nq != model.nv:
-        raise ScenarioError(scenario, "vms.arm", "the arm has a joint whose configuration is not its velocity "
-                            "(a continuous joint); vmscap needs revolute or prismatic joints", spec.arm)
     names = [model.names[i] for i in range(1, model.njoints)]
     lock = spec.lock if spec.lock is not None else tuple(n for n in names if "finger" in n)
     unknown = [n for n in lock if n not in names]

@@ -14,6 +14,7 @@ import pinocchio as pin
 from ..errors import ScenarioError, UserError
 from ..paths import allowed_roots
 from ..urdfcheck import check_geometry, check_urdf
+from .joints import continuous_as_revolute, joint_kind
 
 #: Wide limits given to a revolute or prismatic joint that has none (SPART's URDFs have none;
 #: urdfdom refuses a revolute joint without them): unlimited for the dynamics.
@@ -120,9 +121,8 @@ def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | 
         raise UserError(f"{where}: cannot load the {what} URDF: {first}") from None
     if root_joint is not None:
         _unique_joint_frame(model, 1)
-    if root_joint is None and model.nq != model.nv:
-        raise UserError(f"{where}: the {what} URDF has a joint whose configuration is not its velocity "
-                        f"(nq = {model.nq}, nv = {model.nv}); use type=\"revolute\", not \"continuous\"")
+    _check_joint_kinds(model, where, what, first=1 if root_joint is None else 2)
+    model = continuous_as_revolute(model)
     try:
         with native_stderr_silenced():
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=[str(folder)])
@@ -133,6 +133,20 @@ def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | 
         raise UserError(f"{where}: cannot load the {what} URDF's visual geometry: {detail}") from None
     check_geometry(visual, roots, where)
     return zero_gravity(model), visual
+
+
+#: The joints a URDF may hold: one coordinate each (a continuous joint's is its angle).
+URDF_JOINTS = ("revolute", "continuous", "prismatic")
+
+
+def _check_joint_kinds(model: pin.Model, where: str, what: str, first: int) -> None:
+    """Joints from `first` on (after vmscap's own free-flyer) must be one-coordinate joints: a
+    URDF's floating or planar joint inside the tree has no place in vmscap's state."""
+    for j in range(first, model.njoints):
+        kind = joint_kind(model.joints[j])
+        if kind not in URDF_JOINTS:
+            raise UserError(f"{where}: the {what} URDF's joint {model.names[j]!r} is a {kind} joint; "
+                            f"vmscap takes {', '.join(URDF_JOINTS)} and fixed joints")
 
 
 def frame_id(model: pin.Model, name: str, urdf, scenario: Path | None, key: str) -> int:
