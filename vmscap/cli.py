@@ -140,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rob = subs.add_parser("robots", help="the robot-data arms vmscap has checked: DoF, joints, end-effector, status")
+    rob.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     for command in subs.choices.values():
         add_option(command)
     return parser
@@ -541,8 +543,23 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_robots(args) -> int:
+    from .model.registry import REGISTRY
+
+    if args.json:
+        print_json({"robots": [entry.to_dict() for entry in REGISTRY]})
+        return 0
+    rows = [("robot", "DoF", "joints", "ee_frame", "status")]
+    rows += [(e.name, str(e.dof) if e.joints else "-", e.joint_types or "-", e.ee_frame or "-", e.status)
+             for e in REGISTRY]
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    for row in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[4])
+    return 0
+
+
 COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
-            "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes}
+            "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes, "robots": cmd_robots}
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

@@ -23,6 +23,7 @@ from .kinematics import PLANE, JointLayout, Kinematics
 from .model import SatelliteModel, VmsModel, combined_model
 from .model.joints import joint_kind
 from .model.limits import JointLimits, joint_limits
+from .model.urdf import find_frame
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
@@ -244,7 +245,11 @@ class Multibody:
         return joint.idx_q, joint.idx_v
 
     def frame_id(self, name: str) -> int:
-        return self._model.getFrameId(name)
+        """The frame a name means (a link before its joint's frame of the same name)."""
+        frame = find_frame(self._model, name)
+        if frame is None:
+            raise KeyError(name)
+        return frame
 
     def configuration_rate(self, q, v) -> np.ndarray:
         """q-dot = T(q) v (v itself without quaternions); one state or rows of states."""

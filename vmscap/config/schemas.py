@@ -176,7 +176,9 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
     check_tables(path, data, SPACE, own=("control",),
                  why={"flexible": "flexible links are planar only (the thesis's §4.2 beams): remove [flexible]"})
     vms_t, sat_t, ini_t = (data.get(s, {}) for s in ("vms", "satellite", "initial"))
-    require(path, data, (("vms", "ee_frame"), ("satellite", "urdf")))
+    # a robot-data arm of the registry has a default end-effector frame (`model.registry`)
+    robot_arm = isinstance(vms_t.get("arm"), str) and vms_t["arm"].startswith(ROBOT_PREFIX)
+    require(path, data, (("satellite", "urdf"),) if robot_arm else (("vms", "ee_frame"), ("satellite", "urdf")))
     if ("urdf" in vms_t) == ("arm" in vms_t):
         raise ScenarioError(path, "vms", "expected one of vms.urdf (a whole robot, its root link the spacecraft) "
                             "and vms.arm (an arm on the [base] box)")
@@ -199,7 +201,7 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
         path=path, kinematics="space",
         vms=VmsSpec(
             urdf=None if "urdf" not in vms_t else resolve_file(path, "vms.urdf", vms_t["urdf"]),
-            ee_frame=as_str(path, "vms.ee_frame", vms_t["ee_frame"]),
+            ee_frame=None if "ee_frame" not in vms_t else as_str(path, "vms.ee_frame", vms_t["ee_frame"]),
             arm=arm, base=None if "base" not in data else _base(path, data["base"]),
             mount_frame=as_str(path, "vms.mount_frame", vms_t.get("mount_frame", "spacecraft")),
             mount=quaternion_pose(path, "vms.mount", vms_t.get("mount", [0, 0, 0, 0, 0, 0, 1])),

@@ -44,7 +44,7 @@ class VmsSpec:
     robot-data name or a URDF) mounted on a `base` box at `mount` in `mount_frame`."""
 
     urdf: Path | None = None
-    ee_frame: str = "ee"
+    ee_frame: str | None = "ee"  # None: the registry's default for a robot-data arm
     arm: str | None = None
     base: BaseSpec | None = None
     mount_frame: str = "spacecraft"

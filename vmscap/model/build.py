@@ -23,8 +23,8 @@ from ..config import ROBOT_PREFIX
 from ..errors import UserError
 from ..inertia import BodyInertia
 from ..kinematics import Kinematics
-from .robots import arm_on_base
-from .urdf import frame_id, load_urdf, zero_gravity
+from .robots import arm_on_base, ee_frame_name
+from .urdf import frame_id, load_urdf, same_frame, zero_gravity
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ def build_vms(spec, kinematics: Kinematics, scenario: Path | None = None) -> Vms
     else:
         model, visual = load_urdf(spec.urdf, "VMS", None if kinematics.planar else "free-flyer")
         reference, urdf = None, spec.urdf
-    ee = frame_id(model, spec.ee_frame, urdf, scenario, "vms.ee_frame")
+    ee = frame_id(model, ee_frame_name(spec, scenario), urdf, scenario, "vms.ee_frame")
     return VmsModel(zero_gravity(model), visual, ee, urdf, reference)
 
 
@@ -84,7 +84,8 @@ def build_flexible_vms(rigid: VmsModel, spec, mode_sets, scenario: Path | None =
     reduction = None
     if flex.entries is not None:
         reduction = modal_reduction([model.names[j] for j in range(1, model.njoints)], flex.entries)
-    return VmsModel(model, visual, model.getFrameId(ee_name), rigid.urdf, None, flex.springs, tuple(flex.elastic),
+    ee = model.getFrameId(ee_name, rigid.model.frames[rigid.ee_frame].type)
+    return VmsModel(model, visual, ee, rigid.urdf, None, flex.springs, tuple(flex.elastic),
                     flex.urdf, reduction)
 
 
@@ -169,8 +170,7 @@ def combined_model(vms: VmsModel, sat: SatelliteModel) -> tuple[pin.Model, pin.G
             frame.name = f"satellite/{frame.name}"
             sat_model.frames[i] = frame
     model, visual = pin.appendModel(vms.model, sat_model, vms.visual, sat.visual.copy(), 0, pin.SE3.Identity())
-    ee = model.getFrameId(vms.model.frames[vms.ee_frame].name)
-    contact = model.getFrameId(sat_model.frames[sat.contact_frame].name)
+    ee, contact = same_frame(model, vms.model.frames[vms.ee_frame]), same_frame(model, sat_model.frames[sat.contact_frame])
     return zero_gravity(model), visual, ee, contact
 
 

@@ -24,41 +24,69 @@ from ..errors import ScenarioError
 from ..paths import robot_data_roots
 from ..urdfcheck import check_geometry
 from .joints import angles_of, continuous_as_revolute
-from .urdf import load_urdf, native_stderr_silenced, zero_gravity
+from .registry import robot_entry, working_arms
+from .urdf import distinct_frame_names, load_urdf, native_stderr_silenced, zero_gravity
 
-#: Robots of example-robot-data that make sense as a space arm, for the message of a wrong name.
-KNOWN_ARMS = "panda, ur3, ur5, ur10, iiwa, kinova"
+
+def _robot_data(spec, scenario: Path | None):
+    """The robot-data arm a `vms.arm` names (a refused one refused with its reason) and its
+    registry entry (None for a robot the registry has not checked)."""
+    name = spec.arm[len(ROBOT_PREFIX):]
+    entry = robot_entry(name)
+    if entry is not None and not entry.ok:
+        where = f" ({entry.urdf})" if entry.urdf else ""
+        raise ScenarioError(scenario, "vms.arm", f"{entry.status}{where}; arms that work: {', '.join(working_arms())}",
+                            spec.arm)
+    import example_robot_data
+
+    try:
+        with native_stderr_silenced():
+            robot = example_robot_data.load(name)
+    except (ValueError, KeyError, ImportError, OSError, RuntimeError, AttributeError):
+        raise ScenarioError(scenario, "vms.arm", f"no such robot in example-robot-data; arms that work: "
+                            f"{', '.join(working_arms())}", spec.arm) from None
+    return robot, entry
+
+
+def ee_frame_name(spec, scenario: Path | None = None) -> str:
+    """The VMS's end-effector frame: the scenario's `vms.ee_frame`, else the registry's default
+    for its robot-data arm."""
+    if spec.ee_frame is not None:
+        return spec.ee_frame
+    entry = robot_entry(spec.arm[len(ROBOT_PREFIX):]) if spec.arm and spec.arm.startswith(ROBOT_PREFIX) else None
+    if entry is None or not entry.ok:
+        raise ScenarioError(scenario, "vms.ee_frame", "missing: only an arm of vmscap's registry "
+                            f"({', '.join(working_arms())}) has a default end-effector frame")
+    return entry.ee_frame
 
 
 def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
+    entry = None
     if spec.arm.startswith(ROBOT_PREFIX):
-        name = spec.arm[len(ROBOT_PREFIX):]
-        import example_robot_data
-
-        try:
-            with native_stderr_silenced():
-                robot = example_robot_data.load(name)
-        except (ValueError, KeyError, ImportError, OSError, RuntimeError, AttributeError):
-            raise ScenarioError(scenario, "vms.arm", f"no such robot in example-robot-data; e.g. {KNOWN_ARMS}",
-                                spec.arm) from None
+        robot, entry = _robot_data(spec, scenario)
         visual = robot.visual_model
         check_geometry(visual, robot_data_roots(), spec.arm)  # the meshes a replay embeds
         q_ref = angles_of(robot.model, np.array(getattr(robot, "q0", pin.neutral(robot.model)), float))
-        model = continuous_as_revolute(robot.model)
+        model = distinct_frame_names(continuous_as_revolute(robot.model))
     else:
         model, visual = load_urdf(Path(spec.arm), "arm")
         q_ref = pin.neutral(model)
     names = [model.names[i] for i in range(1, model.njoints)]
-    lock = spec.lock if spec.lock is not None else tuple(n for n in names if "finger" in n)
+    if spec.lock is not None:
+        lock = spec.lock
+    elif entry is not None and entry.lock is not None:
+        lock = entry.lock
+    else:
+        lock = tuple(n for n in names if "finger" in n)
     unknown = [n for n in lock if n not in names]
     if unknown:
         raise ScenarioError(scenario, "vms.lock", f"no joint {unknown[0]!r} in the arm; its joints: {', '.join(names)}",
                             list(lock))
     if lock:
         ids = [model.getJointId(n) for n in lock]
+        kept = [model.joints[j] for j in range(1, model.njoints) if model.names[j] not in lock]
         model, visual = pin.buildReducedModel(model, visual, ids, q_ref)
-        kept = [i for i, n in enumerate(names) if n not in lock]
-        q_ref = q_ref[kept]
+        q_ref = np.concatenate([q_ref[j.idx_q: j.idx_q + j.nq] for j in kept]) if kept else np.zeros(0)
     return model, visual, q_ref
 
 

@@ -93,6 +93,30 @@ def _unique_joint_frame(model: pin.Model, joint: int) -> None:
             model.frames[i] = frame
 
 
+_SUFFIX = {pin.FrameType.JOINT: "joint", pin.FrameType.FIXED_JOINT: "joint", pin.FrameType.OP_FRAME: "frame",
+           pin.FrameType.SENSOR: "sensor"}
+
+
+def distinct_frame_names(model: pin.Model) -> pin.Model:
+    """Frames that share a name with a link (a fixed joint named after its child link, as z1's
+    `gripperStator`; a joint named after its link, as so100's `gripper`) get their kind as a
+    suffix, the link keeps the name: Pinocchio's appendModel cannot tell them apart. Joints, and
+    so the coordinates, keep their names. The model, renamed in place."""
+    counts: dict[str, int] = {}
+    for frame in model.frames:
+        counts[frame.name] = counts.get(frame.name, 0) + 1
+    taken = set(counts)
+    for i, frame in enumerate(model.frames):
+        if counts[frame.name] > 1 and frame.type != pin.FrameType.BODY and frame.type in _SUFFIX:
+            name = f"{frame.name}_{_SUFFIX[frame.type]}"
+            while name in taken:
+                name += "_"
+            taken.add(name)
+            frame.name = name
+            model.frames[i] = frame
+    return model
+
+
 def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | None = None,
               root_name: str | None = None, label: str | None = None) -> tuple[pin.Model, pin.GeometryModel]:
     """Kinematic model and visual geometry of a URDF (the file at `path`, or `text` written for
@@ -122,7 +146,7 @@ def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | 
     if root_joint is not None:
         _unique_joint_frame(model, 1)
     _check_joint_kinds(model, where, what, first=1 if root_joint is None else 2)
-    model = continuous_as_revolute(model)
+    model = distinct_frame_names(continuous_as_revolute(model))
     try:
         with native_stderr_silenced():
             visual = pin.buildGeomFromUrdfString(model, xml, pin.GeometryType.VISUAL, package_dirs=[str(folder)])
@@ -149,9 +173,32 @@ def _check_joint_kinds(model: pin.Model, where: str, what: str, first: int) -> N
                             f"vmscap takes {', '.join(URDF_JOINTS)} and fixed joints")
 
 
+#: Which of several frames of one name a name means: a link (or an added frame) before the
+#: frame of the joint that carries it (z1's `gripperStator` is both a fixed joint and a link).
+_FRAME_PREFERENCE = (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT, pin.FrameType.JOINT,
+                     pin.FrameType.SENSOR)
+
+
+def find_frame(model: pin.Model, name: str) -> int | None:
+    """The id of the frame a name means (by name, then by type: `_FRAME_PREFERENCE`); None if no
+    frame has that name. Pinocchio's own `getFrameId(name)` fails on a name two types share."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        return None
+    return min(ids, key=lambda i: _FRAME_PREFERENCE.index(model.frames[i].type)
+               if model.frames[i].type in _FRAME_PREFERENCE else len(_FRAME_PREFERENCE))
+
+
 def frame_id(model: pin.Model, name: str, urdf, scenario: Path | None, key: str) -> int:
-    if not model.existFrame(name):
+    frame = find_frame(model, name)
+    if frame is None:
         names = ", ".join(f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME))
         where = f"in {Path(urdf).name}" if urdf else "in the model"
         raise ScenarioError(scenario, key, f"no such frame {where}; its frames: {names}", name)
-    return model.getFrameId(name)
+    return frame
+
+
+def same_frame(model: pin.Model, frame: pin.Frame) -> int:
+    """The id in `model` of a frame of another model it holds (appendModel's result): by name and
+    type, so that a name two types share is no ambiguity."""
+    return model.getFrameId(frame.name, frame.type)
