@@ -30,7 +30,7 @@ from .modes import link_beams, modes
 from .paths import default_scenario
 from .reduced import ReducedVMS, system_for
 from .simulate import integrate, sample, time_grid
-from .trajectory import Trajectory
+from .trajectory import Trajectory, check_column_names
 
 #: How far the satellite's given contact point may be from the end-effector at capture (m).
 CONTACT_TOLERANCE = 1e-6
@@ -93,6 +93,7 @@ class Scenario:
         vms = VMS(build_vms(spec.vms, kin, path), kin)
         satellite = Satellite(build_satellite(spec.satellite, kin, path), kin)
         _check_ee_frame(vms, spec)
+        check_column_names(vms, kin, spec.vms.urdf or spec.vms.arm)
         check_mass(path, "satellite.mass", satellite.mass, vms.total_mass)
         if spec.control is not None and spec.control.guess_mass is not None:
             check_mass(path, "control.guess_mass", spec.control.guess_mass, vms.total_mass)

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UserError
 from .impact import ImpactResult
 from .kinematics import PLANE, Kinematics
 from .results import frozen_arrays, plain, readonly
@@ -33,6 +34,34 @@ def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple
     """CSV names of velocity coordinates: `name_dot` for a one-degree-of-freedom joint's rate; a
     free-flyer's components (`name_vx`, ...) are names of their own."""
     return [n if n not in configuration_names else f"{n}_dot" for n in velocity_names]
+
+
+def column_names(vms, kinematics: Kinematics, torques: bool = True) -> list[str]:
+    """Every column a trajectory CSV of this VMS holds, in `Trajectory.columns`' order (`torques`:
+    a controller's torque on each joint)."""
+    names = ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
+             *kinematics.satellite_pose_names, *kinematics.satellite_twist_names, "kinetic_energy",
+             *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
+    return names + [f"torque_{n}" for n in vms.joint_names] if torques else names
+
+
+def check_column_names(vms, kinematics: Kinematics, where) -> None:
+    """A joint's name becomes CSV column names (its angle, `_dot`, `torque_`), read back by name: it
+    must hold no comma, quote or blank at its ends (nor split a `--channels` list), and no two
+    columns may share a name (a joint `t` or `x_O`, or `spacecraft_x` beside a free-flyer
+    `spacecraft`, would make a reader take the wrong column). One line naming the joint."""
+    for name in vms.joint_names:
+        if not name or name != name.strip() or any(c in name for c in ',"\'') or not name.isprintable():
+            raise UserError(f"{where}: joint {name!r}: a trajectory CSV column cannot hold that name (a comma, "
+                            "quote, blank end or control character); rename the joint")
+    seen: set[str] = set()
+    for column in column_names(vms, kinematics):
+        if column in seen:
+            named = [n for n in vms.joint_names if column in (n, f"{n}_dot", f"torque_{n}")]  # before a prefix
+            joint = next(iter(named + [n for n in vms.joint_names if column.startswith(f"{n}_")]), column)
+            raise UserError(f"{where}: joint {joint!r}: two trajectory CSV columns would be named {column!r} (a name "
+                            "vmscap gives another column); rename the joint")
+        seen.add(column)
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,10 +180,7 @@ class Trajectory:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Header names and the matching (N, k) table written by `to_csv`."""
-        kin = self.kinematics
-        names = ["t", *self.coordinate_names, *velocity_columns(self.velocity_names, self.coordinate_names),
-                 *kin.satellite_pose_names, *kin.satellite_twist_names, "kinetic_energy",
-                 *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
+        names = column_names(self, self.kinematics, torques=False)
         blocks = [self.t[:, None], self.vms_position, self.vms_twist, self.satellite_position, self.satellite_twist,
                   self.kinetic_energy[:, None], self.linear_momentum, self.angular_momentum]
         if self.torque is not None:
@@ -262,7 +288,6 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
     """A trajectory written by `to_csv`, its columns found by name and checked against the
     scenario's: t (finite, strictly increasing), the VMS's coordinates and rates, the satellite's
     pose and twist must be there; energy and momenta are recomputed when missing."""
-    from .errors import UserError
     from .safeio import read_input
 
     path = Path(path)

@@ -23,6 +23,7 @@ from ..config import ROBOT_PREFIX
 from ..errors import UserError
 from ..inertia import BodyInertia
 from ..kinematics import Kinematics
+from .checks import check_masses
 from .robots import arm_on_base, ee_frame_name
 from .urdf import frame_id, load_urdf, same_frame, zero_gravity
 
@@ -65,6 +66,7 @@ def build_vms(spec, kinematics: Kinematics, scenario: Path | None = None) -> Vms
         model, visual = load_urdf(spec.urdf, "VMS", None if kinematics.planar else "free-flyer")
         reference, urdf = None, spec.urdf
     ee = frame_id(model, ee_frame_name(spec, scenario), urdf, scenario, "vms.ee_frame")
+    check_masses(model, str(urdf or spec.arm))
     return VmsModel(zero_gravity(model), visual, ee, urdf, reference)
 
 
@@ -148,6 +150,7 @@ def build_satellite(spec, kinematics: Kinematics, scenario: Path | None = None) 
         contact = frame_id(model, spec.grapple_frame, spec.urdf, scenario, "satellite.grapple_frame")
     inertia = BodyInertia(mass, urdf_inertia.lever.copy(), rotational)
     model.inertias[joint] = _pin_inertia(inertia)
+    check_masses(model, str(spec.urdf))
     return SatelliteModel(zero_gravity(model), visual, joint, contact, inertia, spec.urdf, radius,
                           float(spec.contact_angle))
 
@@ -164,6 +167,10 @@ def combined_model(vms: VmsModel, sat: SatelliteModel) -> tuple[pin.Model, pin.G
     and momentum are computed on it. Returns the model, its visual geometry and the ids of the
     end-effector and contact frames in it."""
     sat_model = sat.model.copy()
+    clash = sorted(set(vms.model.names[1:]) & set(sat_model.names[1:]))
+    if clash:
+        raise UserError(f"{vms.urdf or 'the VMS'}: joint {clash[0]!r}: the name is the satellite's joint's "
+                        "(vmscap's own); rename the joint")
     taken = {f.name for f in vms.model.frames}
     for i, frame in enumerate(sat_model.frames):
         if frame.name in taken:
@@ -195,6 +202,9 @@ def captured_tree(vms: VmsModel, sat: SatelliteModel, q_vms: np.ndarray, q_sat: 
         joint = ee.parentJoint
         placement = vdata.oMi[joint].actInv(oMs)
     elif capture == "hinge":
+        if model.existJointName(kinematics.hinge_name):  # two joints of one name: coordinates ambiguous
+            raise UserError(f"{vms.urdf or 'the VMS'}: joint {kinematics.hinge_name!r}: the name is the hinge's "
+                            "(the grasp joint a hinge capture adds); rename the joint")
         hinge = pin.JointModelRZ() if kinematics.hinge_joint == "revolute_z" else pin.JointModelSpherical()
         joint = model.addJoint(ee.parentJoint, hinge, ee.placement, kinematics.hinge_name)
         placement = vdata.oMf[vms.ee_frame].actInv(oMs)

@@ -23,9 +23,9 @@ from ..config import ROBOT_PREFIX
 from ..errors import ScenarioError
 from ..paths import robot_data_roots
 from ..urdfcheck import check_geometry
-from .joints import angles_of, continuous_as_revolute
+from .joints import angles_of, continuous_as_revolute, joint_kind
 from .registry import robot_entry, working_arms
-from .urdf import distinct_frame_names, load_urdf, native_stderr_silenced, zero_gravity
+from .urdf import URDF_JOINTS, distinct_frame_names, load_urdf, native_stderr_silenced, zero_gravity
 
 
 def _robot_data(spec, scenario: Path | None):
@@ -87,6 +87,11 @@ def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.
         kept = [model.joints[j] for j in range(1, model.njoints) if model.names[j] not in lock]
         model, visual = pin.buildReducedModel(model, visual, ids, q_ref)
         q_ref = np.concatenate([q_ref[j.idx_q: j.idx_q + j.nq] for j in kept]) if kept else np.zeros(0)
+    for j in range(1, model.njoints):
+        kind = joint_kind(model.joints[j])
+        if kind not in URDF_JOINTS:
+            raise ScenarioError(scenario, "vms.arm", f"the arm's joint {model.names[j]!r} is a {kind} joint "
+                                "(robot-data may load an arm on a base of its own): lock it with vms.lock", spec.arm)
     return model, visual, q_ref
 
 
@@ -113,10 +118,19 @@ def arm_on_base(spec, scenario: Path | None = None) -> tuple[pin.Model, pin.Geom
     joint angles (after locking)."""
     base, base_visual = spacecraft_box(spec.base)
     arm, arm_visual, q_ref = _arm(spec, scenario)
+    names = ", ".join(f.name for f in base.frames if f.parentJoint != 0)
     if not base.existFrame(spec.mount_frame):
-        names = ", ".join(f.name for f in base.frames if f.name != "universe")
         raise ScenarioError(scenario, "vms.mount_frame", f"no such frame on the base; its frames: {names}",
                             spec.mount_frame)
+    frame = base.getFrameId(spec.mount_frame)
+    if base.frames[frame].parentJoint == 0:  # the arm would be bolted to inertial space
+        raise ScenarioError(scenario, "vms.mount_frame", "is fixed in the world, not a body of the free-floating "
+                            f"base; its frames: {names}", spec.mount_frame)
+    clash = sorted({f.name for f in base.frames[1:]} & {f.name for f in arm.frames[1:]}
+                   | set(base.names[1:]) & set(arm.names[1:]))
+    if clash:
+        raise ScenarioError(scenario, "vms.arm", f"the arm's {clash[0]!r} is a name of the base box's: rename it",
+                            spec.arm)
     mount = pin.XYZQUATToSE3(np.asarray(spec.mount, float))
-    model, visual = pin.appendModel(base, arm, base_visual, arm_visual, base.getFrameId(spec.mount_frame), mount)
+    model, visual = pin.appendModel(base, arm, base_visual, arm_visual, frame, mount)
     return zero_gravity(model), visual, q_ref

@@ -14,6 +14,7 @@ import pinocchio as pin
 from ..errors import ScenarioError, UserError
 from ..paths import allowed_roots
 from ..urdfcheck import check_geometry, check_urdf
+from .checks import check_no_mimic
 from .joints import continuous_as_revolute, joint_kind
 
 #: Wide limits given to a revolute or prismatic joint that has none (SPART's URDFs have none;
@@ -134,6 +135,7 @@ def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | 
     checked = check_urdf(Path(path) if text is None else text, what, roots, [folder], base=folder, label=label)
     xml = _with_open_limits(checked.text)
     where = label or str(path)
+    check_no_mimic(xml, where, what)
     try:
         with native_stderr_silenced():
             if root_joint is None:
@@ -195,6 +197,9 @@ def frame_id(model: pin.Model, name: str, urdf, scenario: Path | None, key: str)
         names = ", ".join(f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME))
         where = f"in {Path(urdf).name}" if urdf else "in the model"
         raise ScenarioError(scenario, key, f"no such frame {where}; its frames: {names}", name)
+    if model.frames[frame].parentJoint == 0:  # `universe`, or a link welded to it: no body's frame
+        raise ScenarioError(scenario, key, "is fixed in the world (the inertial frame), not a frame of a body of "
+                            "the free-floating robot", name)
     return frame
 
 
