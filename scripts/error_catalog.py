@@ -31,6 +31,11 @@ CYLINDER = '<geometry><cylinder radius="0.05" length="5.59"/></geometry>'
 LIMIT = '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
 
 
+SPACE = (MODELS / "scenarios" / "space_robot_capture.toml").read_text().replace('"../', f'"{MODELS}/')
+ROBOT = (MODELS / "space_robot.urdf").read_text()
+ON_ROBOT = SPACE.replace(f'"{MODELS}/space_robot.urdf"', '"robot.urdf"')  # its whole-robot URDF in the folder
+
+
 def chain(n: int) -> str:
     return ('<robot name="chain">' + "".join(f'<link name="l{i}"/>' for i in range(n + 1)) + "".join(
         f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>{LIMIT}</joint>'
@@ -40,6 +45,16 @@ def chain(n: int) -> str:
 def arm(text: str):
     """Setup: the folder's arm.urdf holds `text`."""
     return lambda folder: (folder / "arm.urdf").write_text(text)
+
+
+def robot(text: str):
+    """Setup: the folder's robot.urdf (a whole space robot) holds `text`."""
+    return lambda folder: (folder / "robot.urdf").write_text(text)
+
+
+def without_inertial(text: str, link: str) -> str:
+    start = text.index(f'<link name="{link}">')
+    return text[:start] + f'<link name="{link}">' + text[text.index("</inertial>", start) + len("</inertial>"):]
 
 
 def fifo(name: str):
@@ -127,6 +142,13 @@ CASES = [
     ("K_p zero on a 3D scenario", None, None, ["simulate", f"{MODELS}/scenarios/panda_capture.toml", "--kp", "0"]),
     ("a 3D scenario with a planar key", (MODELS / "scenarios" / "panda_capture.toml").read_text().replace('"../', f'"{MODELS}/').replace(
         "[initial]", "[initial]\nvms_position = [0.0]"), None, ["impact"]),
+    ("grapple frame fixed in the world", SPACE.replace('grapple_frame = "grapple"', 'grapple_frame = "universe"'), None, ["impact"]),
+    ("a mimic joint in a whole-robot URDF", ON_ROBOT, None, ["impact"], robot(ROBOT.replace(
+        '<child link="link5"/>', '<child link="link5"/><mimic joint="joint4"/>'))),
+    ("a massless link before the end-effector", ON_ROBOT, None, ["impact"], robot(without_inertial(ROBOT, "link7"))),
+    ("a joint named as a trajectory column", ON_ROBOT, None, ["impact"], robot(ROBOT.replace('"joint1"', '"t"'))),
+    ("a robot-data arm the registry refuses", (MODELS / "scenarios" / "panda_capture.toml").read_text().replace(
+        '"../', f'"{MODELS}/').replace('example-robot-data:panda', 'example-robot-data:ur3'), None, ["impact"]),
     ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
 ]
 

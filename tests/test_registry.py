@@ -64,7 +64,8 @@ def test_every_ok_arm_loads_impacts_and_moves(name, tmp_path):
         stated = urdf_joints(entry)
         assert [stated[j] for j in arm] == list(entry.joints)
         model = sc.vms.pinocchio_model
-        assert model.frames[sc.vms.ee_frame].name == entry.ee_frame
+        ee = model.frames[sc.vms.ee_frame]  # a link, even where a joint shares its name (z1's gripperStator)
+        assert ee.name == entry.ee_frame and ee.type == pin.FrameType.BODY
         mount = model.getFrameId(entry.mount, pin.FrameType.BODY)
         assert mount < model.nframes and model.frames[mount].parentJoint == 1  # bolted to the spacecraft
 
