@@ -118,3 +118,13 @@ def test_a_robot_data_arm_on_its_own_free_flyer_must_lock_it(tmp_path, capsys):
     path = tmp_path / "case.toml"
     path.write_text(text.replace("arm_position = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.785]", ""))
     refused(capsys, str(path), ["vms.arm", "'root_joint' is a free-flyer joint", "vms.lock"])
+
+
+def test_a_robot_data_mimic_joint_left_free_is_refused(tmp_path, capsys):
+    """The Panda's second finger mimics the first (its URDF says so; robot-data's loader drops the
+    <mimic>): unlocked, it would move on its own."""
+    text = (SCENARIOS / "panda_capture.toml").read_text().replace('"../', f'"{MODELS}/')
+    text = text.replace('arm = "example-robot-data:panda"', 'arm = "example-robot-data:panda"\nlock = []')
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    refused(capsys, str(path), ["panda.urdf", "'panda_finger_joint2' mimics 'panda_finger_joint1'", "vms.lock"])

@@ -27,23 +27,26 @@ MASSLESS = 1e-15
 
 
 def mimic_joints(text: str) -> list[tuple[str, str]]:
-    """(joint, the joint it mimics) of each `<mimic>` in a URDF's text."""
+    """(joint, the joint it mimics) of each `<mimic>` of a movable joint in a URDF's text (on a
+    fixed joint, as Talos' fingers have them, it means nothing)."""
     root = ET.fromstring(text)
     out = []
     for joint in root.iter():
-        if isinstance(joint.tag, str) and joint.tag.rsplit("}", 1)[-1] == "joint":
+        if isinstance(joint.tag, str) and joint.tag.rsplit("}", 1)[-1] == "joint" and joint.get("type") != "fixed":
             mimic = next((c for c in joint if isinstance(c.tag, str) and c.tag.rsplit("}", 1)[-1] == "mimic"), None)
             if mimic is not None:
                 out.append((str(joint.get("name")), str(mimic.get("joint"))))
     return out
 
 
-def check_no_mimic(text: str, where: str, what: str) -> None:
-    mimics = mimic_joints(text)
+def check_no_mimic(text: str, where: str, what: str, locked=(),
+                   remedy: str = "make it fixed, or a joint of its own without <mimic>") -> None:
+    """No movable joint but those `locked` mimics another, else a one-line error naming it."""
+    mimics = [(joint, leader) for joint, leader in mimic_joints(text) if joint not in locked]
     if mimics:
         joint, leader = mimics[0]
         raise UserError(f"{where}: the {what} URDF's joint {joint!r} mimics {leader!r} (<mimic>): vmscap does not "
-                        "model mimic joints; make it fixed, or a joint of its own without <mimic>")
+                        f"model mimic joints; {remedy}")
 
 
 def _child_link(model: pin.Model, joint: int) -> str:

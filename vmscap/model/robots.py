@@ -23,6 +23,7 @@ from ..config import ROBOT_PREFIX
 from ..errors import ScenarioError
 from ..paths import robot_data_roots
 from ..urdfcheck import check_geometry
+from .checks import check_no_mimic
 from .joints import angles_of, continuous_as_revolute, joint_kind
 from .registry import robot_entry, working_arms
 from .urdf import URDF_JOINTS, distinct_frame_names, load_urdf, native_stderr_silenced, zero_gravity
@@ -82,6 +83,10 @@ def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.
     if unknown:
         raise ScenarioError(scenario, "vms.lock", f"no joint {unknown[0]!r} in the arm; its joints: {', '.join(names)}",
                             list(lock))
+    if entry is not None:  # robot-data's loader drops a <mimic>: the file says which joints follow others
+        urdf = next((root / entry.urdf for root in robot_data_roots() if (root / entry.urdf).is_file()), None)
+        if urdf is not None:
+            check_no_mimic(urdf.read_text(), f"{spec.arm} ({entry.urdf})", "arm", lock, "lock it with vms.lock")
     if lock:
         ids = [model.getJointId(n) for n in lock]
         kept = [model.joints[j] for j in range(1, model.njoints) if model.names[j] not in lock]
