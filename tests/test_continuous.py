@@ -16,6 +16,7 @@ from conftest import ROOT, SCENARIOS
 
 import vmscap
 from vmscap.cli import main
+from vmscap.identify import read_csv as read_measurements
 from vmscap.trajectory import read_csv
 
 CONTINUOUS = ("joint1", "joint3", "joint4", "joint7")
@@ -86,6 +87,7 @@ def test_dynamics_equal_pinocchios_own_continuous_joints(pair):
         worst = max(worst, np.abs(cont.vms.mass_matrix(q) - M).max() / np.abs(M).max(),
                     np.abs(cont.vms.forward_dynamics(q, v, tau) - a).max() / np.abs(a).max(),
                     np.abs(position - data.oMf[ee].translation).max(), np.abs(rotation - data.oMf[ee].rotation).max())
+    print(f"vmscap vs Pinocchio's continuous joints: {worst:.1e}")
     assert worst <= 1e-12
 
 
@@ -110,6 +112,10 @@ def test_ten_seconds_of_controlled_motion_equal_the_revolute_robots(pair, tmp_pa
     back = read_csv(a.to_csv(tmp_path / "trajectory.csv"), cont)
     assert np.abs(back.vms_position - a.vms_position).max() <= 1e-15 * max(1.0, np.abs(a.vms_position).max())
     assert np.abs(back.vms_twist - a.vms_twist).max() <= 1e-15 * max(1.0, np.abs(a.vms_twist).max())
+    # identification's reader takes the same file's joint angles: the revolute robot's
+    meas = read_measurements(tmp_path / "trajectory.csv", cont, list(CONTINUOUS))
+    index = [rev.vms.coordinate_names.index(n) for n in CONTINUOUS]
+    assert meas.names == CONTINUOUS and np.abs(meas.values - b.vms_position[:, index]).max() <= 1e-9
 
 
 def test_the_cli_simulates_it(pair, tmp_path, capsys):
