@@ -78,6 +78,9 @@ def test_every_ok_arm_loads_impacts_and_moves(name, tmp_path):
     assert traj.t[-1] == 10.0 and np.all(np.isfinite(traj.q))
     energy = traj.kinetic_energy
     momentum = np.hstack([traj.linear_momentum, traj.angular_momentum])
+    drift = np.abs(momentum - momentum[0]).max() / np.abs(momentum[0]).max()
+    print(f"{name}: impact 6D momentum {np.abs(after - before).max() / np.abs(before).max():.1e}, 10 s energy "
+          f"{abs(energy[-1] - energy[0]) / energy[0]:.1e}, momentum {drift:.1e}")
     assert abs(energy[-1] - energy[0]) <= 1e-8 * energy[0]
     assert np.abs(momentum - momentum[0]).max() <= 1e-8 * np.abs(momentum[0]).max()
 

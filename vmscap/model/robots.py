@@ -38,15 +38,42 @@ def _robot_data(spec, scenario: Path | None):
         where = f" ({entry.urdf})" if entry.urdf else ""
         raise ScenarioError(scenario, "vms.arm", f"{entry.status}{where}; arms that work: {', '.join(working_arms())}",
                             spec.arm)
-    import example_robot_data
-
     try:
         with native_stderr_silenced():
-            robot = example_robot_data.load(name)
+            robot = _load_robot_data(name)
     except (ValueError, KeyError, ImportError, OSError, RuntimeError, AttributeError):
         raise ScenarioError(scenario, "vms.arm", f"no such robot in example-robot-data; arms that work: "
                             f"{', '.join(working_arms())}", spec.arm) from None
     return robot, entry
+
+
+def _load_robot_data(name: str) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
+    """A robot-data robot's model, visual geometry and reference configuration, as
+    `example_robot_data.load` builds them but without the collision geometry vmscap never uses
+    (half of the loading time: every mesh parsed twice). A loader of its own making (an `__init__`
+    of its own, an SDF file) goes through `example_robot_data.load`."""
+    from os.path import join
+
+    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
+
+    loader = ROBOTS[name]
+    if loader.__init__ is not RobotLoader.__init__ or not loader.urdf_filename:
+        import example_robot_data
+
+        robot = example_robot_data.load(name)
+        return robot.model, robot.visual_model, np.array(robot.q0, float)
+    relative = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    root = loader.model_path or getModelPath(relative)
+    urdf = join(root, relative)
+    model = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer()) if loader.free_flyer else pin.buildModelFromUrdf(urdf)
+    visual = pin.buildGeomFromUrdf(model, urdf, pin.GeometryType.VISUAL, package_dirs=[join(root, "../..")])
+    if loader.srdf_filename:
+        srdf = join(root, loader.path, loader.srdf_subpath, loader.srdf_filename)
+        q0 = readParamsFromSrdf(model, srdf, False, loader.has_rotor_parameters, loader.ref_posture)
+    else:
+        q0 = pin.neutral(model)
+    return model, visual, np.array(q0, float)
 
 
 def ee_frame_name(spec, scenario: Path | None = None) -> str:
@@ -64,11 +91,10 @@ def ee_frame_name(spec, scenario: Path | None = None) -> str:
 def _arm(spec, scenario: Path | None) -> tuple[pin.Model, pin.GeometryModel, np.ndarray]:
     entry = None
     if spec.arm.startswith(ROBOT_PREFIX):
-        robot, entry = _robot_data(spec, scenario)
-        visual = robot.visual_model
+        (loaded, visual, q0), entry = _robot_data(spec, scenario)
         check_geometry(visual, robot_data_roots(), spec.arm)  # the meshes a replay embeds
-        q_ref = angles_of(robot.model, np.array(getattr(robot, "q0", pin.neutral(robot.model)), float))
-        model = distinct_frame_names(continuous_as_revolute(robot.model))
+        q_ref = angles_of(loaded, q0)
+        model = distinct_frame_names(continuous_as_revolute(loaded))
     else:
         model, visual = load_urdf(Path(spec.arm), "arm")
         q_ref = pin.neutral(model)
