@@ -123,3 +123,20 @@ def test_the_readme_table_is_the_registry():
     shown = readme[readme.index(START) + len(START):readme.index(END)].strip()
     assert shown == markdown_table(), "run: python scripts/robots_table.py --write"
     assert len(shown.splitlines()) == len(REGISTRY) + 2
+
+
+@pytest.mark.parametrize("name", ["kinova", "so100"])  # an SRDF posture and continuous joints; a free-flyer
+def test_vmscap_loads_robot_data_as_its_own_loader_does(name):
+    """vmscap's loader (no collision geometry) against `example_robot_data.load`: the same model,
+    reference posture and visual geometry."""
+    import example_robot_data
+
+    from vmscap.model.robots import _load_robot_data
+
+    model, visual, q0 = _load_robot_data(name)
+    robot = example_robot_data.load(name)
+    assert np.array_equal(q0, robot.q0) and model.nq == robot.model.nq
+    assert [f.name for f in model.frames] == [f.name for f in robot.model.frames]
+    assert [g.name for g in visual.geometryObjects] == [g.name for g in robot.visual_model.geometryObjects]
+    M, M_ref = (pin.crba(m, m.createData(), q0) for m in (model, robot.model))
+    assert np.array_equal(M, M_ref)
