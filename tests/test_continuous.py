@@ -138,3 +138,33 @@ def test_the_planar_vms_with_continuous_joints_impacts_as_the_thesis_one(tmp_pat
     for capture in ("pinv", "weld", "hinge"):
         a, b = cont.impact(capture), rev.impact(capture)
         assert np.abs(a.velocity - b.velocity).max() <= 1e-12 * np.abs(b.velocity).max()
+
+
+def test_continuous_and_prismatic_joints_against_an_independent_newton_euler(tmp_path):
+    """Continuous, revolute and prismatic joints in one robot: vmscap's M and bias forces against
+    tests/urdf_oracle.py, a recursive Newton-Euler in numpy that reads the same file."""
+    from urdf_oracle import FreeFloatingRobot
+
+    path, urdf = continuous_copy(tmp_path)
+    text = urdf.read_text().replace('<joint name="joint6" type="revolute">',
+                                    '<joint name="joint6" type="prismatic">\n    <limit lower="-1" upper="1" '
+                                    'effort="100" velocity="1"/>')
+    urdf.write_text(text)
+    sc, oracle = vmscap.Scenario.load(path), FreeFloatingRobot(urdf)
+    assert sc.vms.joint_limits().upper[sc.vms.arm_joints.index("joint6")] == 1.0
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(4):
+        q = sc.p0.copy()
+        quat = rng.normal(size=4)
+        q[:3], q[3:7] = rng.normal(size=3), quat / np.linalg.norm(quat)
+        q[7:] = rng.uniform(-4, 4, size=7)
+        v = rng.normal(size=13)
+        M_ref, C_ref = oracle.mass_matrix(q), oracle.rnea(q, v, np.zeros(13))
+        worst = max(worst, np.abs(sc.vms.mass_matrix(q) - M_ref).max() / np.abs(M_ref).max(),
+                    np.abs(sc.vms.bias(q, v) - C_ref).max() / np.abs(C_ref).max())
+    assert worst <= 1e-12
+    hit = sc.impact("weld")
+    before = np.concatenate([hit.linear_momentum.before, hit.angular_momentum.before])
+    after = np.concatenate([hit.linear_momentum.after, hit.angular_momentum.after])
+    assert np.abs(after - before).max() <= 1e-12 * np.abs(before).max()

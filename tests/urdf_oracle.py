@@ -50,7 +50,7 @@ def _cross_force(m, f):
 
 
 class FreeFloatingRobot:
-    """The URDF's links and joints (revolute, prismatic, fixed), its root on a free-flyer."""
+    """The URDF's links and joints (revolute, continuous, prismatic, fixed), its root on a free-flyer."""
 
     def __init__(self, path):
         root = ET.parse(path).getroot()
@@ -101,7 +101,7 @@ class FreeFloatingRobot:
             R_p, p_p = place[parent]
             R_j, p_j = R_p @ Ro, p_p + R_p @ po
             a = R_j @ (axis / np.linalg.norm(axis))
-            if kind == "revolute":
+            if kind in ("revolute", "continuous"):  # URDF: continuous is revolute without limits
                 place[child] = (R_j @ _axis_angle(axis, q[k]), p_j)
                 S[name] = np.concatenate([np.cross(p_j, a), a])
                 k += 1
