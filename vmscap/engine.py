@@ -21,7 +21,9 @@ from .errors import UserError
 from .inertia import BodyInertia
 from .kinematics import PLANE, JointLayout, Kinematics
 from .model import SatelliteModel, VmsModel, combined_model
+from .model.joints import joint_kind
 from .model.limits import JointLimits, joint_limits
+from .model.urdf import find_frame
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
@@ -60,8 +62,8 @@ def joint_layout(model: pin.Model) -> JointLayout:
             sq.append(joint.idx_q)
             sv.append(joint.idx_v)
         else:
-            raise UserError(f"joint {model.names[joint.id]!r} is a {kind}: vmscap handles free-flyer, spherical, "
-                            "revolute and prismatic joints")
+            raise UserError(f"joint {model.names[joint.id]!r} is a {joint_kind(joint)} joint: vmscap handles "
+                            "free-flyer, spherical, revolute, continuous and prismatic joints")
     return JointLayout(model.nq, model.nv, tuple(free), tuple(ball), tuple(sq), tuple(sv))
 
 
@@ -243,7 +245,11 @@ class Multibody:
         return joint.idx_q, joint.idx_v
 
     def frame_id(self, name: str) -> int:
-        return self._model.getFrameId(name)
+        """The frame a name means (a link before its joint's frame of the same name)."""
+        frame = find_frame(self._model, name)
+        if frame is None:
+            raise KeyError(name)
+        return frame
 
     def configuration_rate(self, q, v) -> np.ndarray:
         """q-dot = T(q) v (v itself without quaternions); one state or rows of states."""
