@@ -1,0 +1,140 @@
+"""Target prediction: the torque-free motion against its conservation laws, the axisymmetric closed
+form and vmscap's own free-flyer dynamics; the pose estimator against noise-free truth, its
+covariance against the spread of 50 seeded fits (NEES), and the grasp point's prediction error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SCENARIOS
+from scipy.stats import chi2
+
+import vmscap
+from vmscap.errors import UserError
+from vmscap.plan import so3
+from vmscap.plan.estimate import estimate, twist_jacobian
+from vmscap.plan.measure import PoseMeasurements, read_poses, simulate_poses
+from vmscap.plan.tumble import TargetState, propagate, ratios_of
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
+
+
+def _rodrigues(axis, angle):
+    """exp([axis angle]x), written out here as the closed form's own rotation."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+def test_torque_free_motion_keeps_momentum_and_energy(robot):
+    state = TargetState.from_scenario(robot)
+    tb = propagate(state, np.linspace(0.0, 120.0, 241))
+    J = robot.satellite.inertia.rotational
+    h = np.einsum("nij,jk,nk->ni", tb.rotation, J, tb.omega)  # world angular momentum about the centre of mass
+    energy = 0.5 * np.einsum("ni,ij,nj->n", tb.omega, J, tb.omega)
+    assert np.max(np.linalg.norm(h - h[0], axis=1)) <= 1e-10 * np.linalg.norm(h[0])
+    assert np.max(np.abs(energy - energy[0])) <= 1e-10 * energy[0]
+    assert np.ptp(tb.omega, axis=0).max() > 1e-3  # it does tumble: the body rates change
+    # the centre of mass moves uniformly; the link origin's track is what vmscap's free-flyer gives
+    meas = simulate_poses(robot, (0.0, 120.0), rate=2.0)
+    assert np.max(np.linalg.norm(tb.origin - meas.position, axis=1)) <= 1e-9
+    angle = np.linalg.norm(so3.log_many(np.swapaxes(meas.rotation, 1, 2) @ tb.rotation), axis=1)
+    assert angle.max() <= 1e-9
+
+
+def test_axisymmetric_body_follows_the_closed_form():
+    """J = diag(I1, I1, I3): omega_3 constant, (omega_1, omega_2) turning at lambda = (I3 - I1)/I1 omega_3,
+    and R(t) = exp(t |h|/I1 [h^]x) R0 exp(t (1 - I3/I1) omega_3 [e3]x)."""
+    I1, I3 = 2.0, 5.0
+    w0 = np.array([0.3, -0.1, 0.4])
+    R0 = _rodrigues([1.0, 2.0, -0.5], 0.7)
+    state = TargetState(0.0, R0, w0, np.diag([I1, I1, I3]), np.zeros(3), np.zeros(3), np.zeros(3))
+    t = np.linspace(0.0, 40.0, 81)
+    tb = propagate(state, t)
+    lam = (I3 - I1) / I1 * w0[2]
+    transverse = (w0[0] + 1j * w0[1]) * np.exp(1j * lam * t)
+    assert np.max(np.abs(tb.omega[:, 0] - transverse.real)) <= 1e-10
+    assert np.max(np.abs(tb.omega[:, 1] - transverse.imag)) <= 1e-10
+    assert np.max(np.abs(tb.omega[:, 2] - w0[2])) <= 1e-12
+    h = R0 @ (np.diag([I1, I1, I3]) @ w0)
+    for k in (10, 40, 80):
+        R = _rodrigues(h, t[k] * np.linalg.norm(h) / I1) @ R0 @ _rodrigues([0, 0, 1], t[k] * (1 - I3 / I1) * w0[2])
+        assert np.max(np.abs(tb.rotation[k] - R)) <= 1e-10
+
+
+def test_noise_free_poses_recover_twist_and_inertia_ratios(robot):
+    truth = TargetState.from_scenario(robot)
+    fit = estimate(simulate_poses(robot, (0.0, 30.0), rate=10.0))
+    assert np.max(np.abs(fit.twist - robot.satellite_twist)) <= 1e-8
+    assert np.max(np.abs(fit.ratios - ratios_of(robot.satellite.inertia.rotational))) <= 1e-8
+    assert np.max(np.abs(fit.state.com_offset - truth.com_offset)) <= 1e-8
+    assert np.max(np.abs(fit.state.rotation - truth.rotation)) <= 1e-8
+
+
+def test_nees_over_fifty_seeds_lies_in_its_chi_square_band(robot):
+    """The covariance says how far the estimates scatter: the average normalised estimation error
+    squared of (twist, ratios) over 50 seeds, times 50, is chi^2 with 50 x 11 degrees of freedom
+    (99 % band)."""
+    seeds, dof = 50, 11
+    truth = np.concatenate([robot.satellite_twist, ratios_of(robot.satellite.inertia.rotational)])
+    G = np.zeros((dof, 20))
+    G[6:, 6:11] = np.eye(5)
+    nees = []
+    for seed in range(seeds):
+        # a minute of poses at 1 Hz, noise small enough for the fit's linearisation to hold
+        fit = estimate(simulate_poses(robot, (0.0, 60.0), rate=1.0, noise=(0.0005, 0.00025), seed=seed))
+        G[:6] = twist_jacobian(fit.state)  # twist and ratios are correlated: their joint covariance
+        C = G @ fit.covariance @ G.T
+        e = np.concatenate([fit.twist, fit.ratios]) - truth
+        nees.append(float(e @ np.linalg.solve(C, e)))
+    lo, hi = chi2.ppf([0.005, 0.995], seeds * dof) / seeds
+    assert lo <= np.mean(nees) <= hi, (np.mean(nees), lo, hi)
+
+
+def test_grasp_point_prediction_error_grows_within_its_predicted_spread(robot):
+    """Fit 30 s of poses, predict the grapple point up to 60 s beyond: the error against vmscap's
+    simulated truth stays inside 4 sigma of the propagated covariance at every horizon."""
+    identity = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # the satellite's frame at the world's
+    grapple = robot.satellite.frame_placement(robot.satellite.contact_frame, identity)[0]
+    fit = estimate(simulate_poses(robot, (0.0, 30.0), rate=2.0, noise=(0.002, 0.001), seed=7))
+    horizons = np.array([30.0, 40.0, 60.0, 90.0])
+    truth = simulate_poses(robot, (0.0, 90.0), rate=2.0)
+    idx = np.searchsorted(truth.t, horizons)
+    true_point = truth.position[idx] + truth.rotation[idx] @ grapple
+    pred = fit.predict(horizons).point(grapple)
+    cov = fit.point_covariance(grapple, horizons)
+    err = np.linalg.norm(pred - true_point, axis=1)
+    sigma = np.sqrt(np.trace(cov, axis1=1, axis2=2))
+    print("horizon s, grasp-point error m, predicted 1-sigma m:", *zip(horizons - 30.0, err.round(4), sigma.round(4)))
+    assert np.all(err <= 4 * sigma)
+    assert sigma[-1] > sigma[0]
+
+
+def test_measurements_read_from_csv_by_column_name(robot, tmp_path):
+    meas = simulate_poses(robot, (1.0, 4.0), rate=5.0, noise=(0.01, 0.01), seed=2)
+    names, table = meas.columns()
+    order = [3, 0, 7, 1, 5, 2, 6, 4]  # shuffled, with a column the reader ignores
+    lines = [",".join([names[i] for i in order] + ["comment"])]
+    lines += [",".join([repr(float(row[i])) for i in order] + ["0"]) for row in table]
+    path = tmp_path / "poses.csv"
+    path.write_text("\n".join(lines) + "\n")
+    back = read_poses(path, robot.kinematics)
+    assert np.array_equal(back.t, meas.t)
+    assert np.max(np.abs(back.position - meas.position)) == 0.0
+    assert np.max(np.abs(back.rotation - meas.rotation)) <= 1e-15
+    path.write_text(lines[0].replace("qw_O", "w") + "\n" + "\n".join(lines[1:]))
+    with pytest.raises(UserError, match="no column 'qw_O'"):
+        read_poses(path, robot.kinematics)
+
+
+def test_too_few_or_inconsistent_measurements_are_one_line_errors(robot):
+    with pytest.raises(UserError, match="at least"):
+        simulate_poses(robot, (0.0, 0.5), rate=10.0)
+    meas = simulate_poses(robot, (0.0, 10.0), rate=10.0, noise=(0.001, 0.001), seed=1)
+    jumped = meas.position + np.where(meas.t[:, None] > 5.0, 0.2, 0.0)  # a 0.2 m jump half way: no free body does it
+    jumbled = PoseMeasurements(meas.t, jumped, meas.rotation, noise=meas.noise)
+    with pytest.raises(UserError, match="do not fit a torque-free rigid body"):
+        estimate(jumbled)

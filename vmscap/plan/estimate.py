@@ -1,0 +1,240 @@
+"""The target's state and inertia ratios from pose measurements: a batch least-squares fit on SO(3).
+
+Unknowns (20): the attitude at the first sample (a right perturbation of a reference), the body
+rates there, the five inertia ratios (`tumble.RATIO_NAMES`; torque-free motion fixes the inertia
+only up to scale, Aghili 2012, §III), the centre of mass and its velocity (world) and the centre of
+mass's offset in the body frame. Residuals: each sample's position error over sigma_p and its
+attitude error log(R_measured^T R_predicted) over sigma_a. The Jacobian is exact: the torque-free
+motion's variational equations (`tumble.propagate(sensitivities=True)`) and the inverse right
+Jacobian of SO(3)'s logarithm.
+
+Why a batch fit and not Aghili's Kalman filter: planning looks at a finished window of
+measurements, not a stream; over it the Gauss-Newton (Levenberg-Marquardt) solution is the
+maximum-likelihood estimate for Gaussian noise, with no linearisation carried from step to step (a
+filter's); noise-free data give the truth to round-off, and (J^T J)^-1 at the solution is the
+estimate's covariance, which the prediction then propagates along the horizon through the same
+sensitivities. The covariance holds while the fit is linear over the noise: small noise, or a
+window long enough for the tumble to show the inertia ratios (tests: 60 s at 1 Hz).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UserError
+from ..results import frozen_arrays
+from . import so3
+from .measure import MIN_SAMPLES, PoseMeasurements
+from .tumble import N_DYNAMIC, RATIO_NAMES, TargetState, Tumble, propagate, ratios_of, shape_of
+
+PARAMETER_NAMES = ("dtheta_x", "dtheta_y", "dtheta_z", "omega_x", "omega_y", "omega_z", *RATIO_NAMES,
+                   "com_x", "com_y", "com_z", "vcom_x", "vcom_y", "vcom_z", "c_x", "c_y", "c_z")
+#: Residual over noise above which the measurements do not fit any torque-free motion.
+INCONSISTENT = 5.0
+#: The initial rates come from the attitude change over this long a stretch (s), at least.
+RATE_SPAN = 1.0
+#: Levenberg-Marquardt's limits: iterations, and the relative step that ends them.
+MAX_ITERATIONS, STEP_TOLERANCE = 50, 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class TargetEstimate:
+    """The fitted target: `state` at the first sample's instant (its inertia the shape J / J_zz),
+    `covariance` (20, 20) of the parameters (`PARAMETER_NAMES`: the attitude as a body-axis
+    perturbation), `twist` (6,) the link origin's world-axis (v, omega) at the epoch with
+    `twist_covariance` (6, 6), `ratios` (5,) with `ratios_covariance` (5, 5), and
+    `residual_over_noise` (1 when the model fits to the noise)."""
+
+    state: TargetState
+    covariance: np.ndarray
+    twist: np.ndarray
+    twist_covariance: np.ndarray
+    ratios: np.ndarray
+    ratios_covariance: np.ndarray
+    residual_over_noise: float
+    noise: tuple[float, float]
+    samples: int
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def predict(self, times, sensitivities: bool = False) -> Tumble:
+        return propagate(self.state, times, sensitivities)
+
+    def point_covariance(self, body_point, times) -> np.ndarray:
+        """The covariance (N, 3, 3) of a body-fixed point's predicted world position at `times`."""
+        tb = propagate(self.state, times, sensitivities=True)
+        G = point_jacobian(tb, body_point)
+        return G @ self.covariance @ np.swapaxes(G, 1, 2)
+
+    def to_dict(self) -> dict:
+        std = lambda C: np.sqrt(np.diag(C)).tolist()  # noqa: E731
+        return {"epoch": self.state.t, "twist": self.twist.tolist(), "twist_std": std(self.twist_covariance),
+                "inertia_ratios": dict(zip(RATIO_NAMES, self.ratios.tolist())),
+                "inertia_ratios_std": dict(zip(RATIO_NAMES, std(self.ratios_covariance))),
+                "center_of_mass_offset": self.state.com_offset.tolist(),
+                "residual_over_noise": self.residual_over_noise, "noise": list(self.noise), "samples": self.samples}
+
+
+def point_jacobian(tb: Tumble, body_point) -> np.ndarray:
+    """d(world position of a body point)/d(parameters), (N, 3, 20), along a sensitivity run.
+
+    x = com_0 + v (t - t_0) + R (b - c): R exp([phi]x) a = R a - R [a]x phi."""
+    a = np.asarray(body_point, float) - tb.state.com_offset
+    n = len(tb.t)
+    G = np.zeros((n, 3, 20))
+    G[:, :, :N_DYNAMIC] = -tb.rotation @ so3.hat(a) @ tb.phi
+    G[:, :, 11:14] = np.eye(3)
+    G[:, :, 14:17] = (tb.t - tb.state.t)[:, None, None] * np.eye(3)
+    G[:, :, 17:20] = -tb.rotation
+    return G
+
+
+def _state(t0: float, R_ref: np.ndarray, x: np.ndarray) -> TargetState:
+    return TargetState(t0, R_ref @ so3.exp(x[:3]), x[3:6], shape_of(x[6:11]), x[11:14], x[14:17], x[17:20])
+
+
+def _residuals_and_jacobian(meas: PoseMeasurements, R_ref, x, sigma, jacobian: bool):
+    state = _state(meas.t[0], R_ref, x)
+    tb = propagate(state, meas.t, sensitivities=jacobian)
+    n = len(meas.t)
+    c = state.com_offset
+    pos = tb.com - tb.rotation @ c
+    r_pos = (pos - meas.position) / sigma[0]
+    r_att = so3.log_many(np.swapaxes(meas.rotation, 1, 2) @ tb.rotation) / sigma[1]
+    r = np.concatenate([r_pos.ravel(), r_att.ravel()])
+    if not jacobian:
+        return r, None
+    Jr = np.linalg.inv(so3.right_jacobian_inverse(x[:3]))  # d(R_ref exp(x)) = R_0 exp([Jr dx]x)
+    assert tb.phi is not None
+    phi = tb.phi.copy()
+    phi[:, :, :3] = phi[:, :, :3] @ Jr
+    J_pos = point_jacobian(Tumble(state, tb.t, tb.rotation, tb.omega, tb.com, phi, tb.w), np.zeros(3)) / sigma[0]
+    J_att = np.zeros((n, 3, 20))
+    J_att[:, :, :N_DYNAMIC] = so3.right_jacobian_inverse_many(r_att * sigma[1]) @ phi
+    J_att /= sigma[1]
+    return r, np.concatenate([J_pos.reshape(-1, 20), J_att.reshape(-1, 20)])
+
+
+def _initial_guess(meas: PoseMeasurements) -> np.ndarray:
+    """Rates from the attitude change over the first RATE_SPAN s (constant-rate rotation), a
+    spherical inertia, and the centre of mass's track by linear least squares on the measured
+    attitudes: x_i = com_0 + v (t_i - t_0) - R_i c."""
+    t, R = meas.t - meas.t[0], meas.rotation
+    k = min(len(t) - 1, max(1, int(np.searchsorted(t, RATE_SPAN))))
+    omega = so3.log(R[0].T @ R[k]) / t[k]
+    n = len(t)
+    A = np.zeros((n, 3, 9))
+    A[:, :, :3] = np.eye(3)
+    A[:, :, 3:6] = t[:, None, None] * np.eye(3)
+    A[:, :, 6:9] = -R
+    track = np.linalg.lstsq(A.reshape(-1, 9), meas.position.ravel(), rcond=None)[0]
+    return np.concatenate([np.zeros(3), omega, [1.0, 1.0, 0.0, 0.0, 0.0], track])
+
+
+def _covariance(J: np.ndarray) -> np.ndarray | None:
+    """(J^T J)^-1 by the SVD of J with its columns scaled to unit norm: the parameters' scales
+    (rad/s, ratios, metres) differ by orders of magnitude, and forming J^T J squares that."""
+    scale = np.linalg.norm(J, axis=0)
+    if np.any(scale == 0):
+        return None
+    _, sv, Vt = np.linalg.svd(J / scale, full_matrices=False)
+    if sv[-1] <= 1e-12 * sv[0]:
+        return None
+    B = Vt.T / sv
+    return (B @ B.T) / np.outer(scale, scale)
+
+
+def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> np.ndarray:
+    """Minimise |r(x)|^2 by Levenberg-Marquardt steps (J^T J + mu diag(J^T J)) dx = -J^T r; one
+    residual-and-Jacobian evaluation per accepted step (scipy's MINPACK driver takes about three
+    times as many propagations of the tumble, each the whole window's sensitivities). Stops when a
+    step moves no parameter by more than STEP_TOLERANCE of its size."""
+    r, J = model(x, True)
+    cost, mu = float(r @ r), 1e-3
+    for _ in range(iterations):
+        A, g = J.T @ J, J.T @ r
+        D = np.diag(np.maximum(np.diag(A), 1e-300))
+        dx = -np.linalg.solve(A + mu * D, g)
+        if np.all(np.abs(dx) <= STEP_TOLERANCE * (np.abs(x) + STEP_TOLERANCE)):
+            break  # converged: no step, accepted or not, would move a parameter
+        trial = x + dx
+        r_new = model(trial, False)[0]
+        cost_new = float(r_new @ r_new)
+        if np.isfinite(cost_new) and cost_new <= cost:
+            x, mu = trial, max(mu / 10, 1e-12)
+            r, J = model(x, True)
+            cost = float(r @ r)
+        else:
+            mu *= 10
+            if mu > 1e12:
+                break
+    return x
+
+
+def estimate(meas: PoseMeasurements, noise=None) -> TargetEstimate:
+    """Fit the target's torque-free motion to pose measurements (3D). noise: (sigma_p, sigma_a);
+    default the measurements' own (simulated), else estimated from the residuals."""
+    if meas.planar:
+        raise UserError("pose measurements of a planar target: its motion is a constant turn; give the scenario's "
+                        "state instead (no --measurements/--noise in the plane)")
+    n = len(meas.t)
+    if n < MIN_SAMPLES:
+        raise UserError(f"{n} pose measurements: expected at least {MIN_SAMPLES}")
+    given = noise if noise is not None else meas.noise
+    sigma = np.array([1.0, 1.0]) if given is None else np.maximum(np.array(given, float), [1e-12, 1e-12])
+    R_ref = meas.rotation[0]
+    x0 = _initial_guess(meas)
+    x = _levenberg_marquardt(lambda x, jac: _residuals_and_jacobian(meas, R_ref, x, sigma, jac), x0)
+    r, J = _residuals_and_jacobian(meas, R_ref, x, sigma, True)
+    dof = max(1, len(r) - 20)
+    if given is None:  # each channel's variance from its own residuals
+        m = 3 * n
+        scale = np.array([math.sqrt(r[:m] @ r[:m] / (m - 10)), math.sqrt(r[m:] @ r[m:] / (m - 10))])
+        sigma = sigma * scale
+        r, J = _residuals_and_jacobian(meas, R_ref, x, sigma, True)
+    over = math.sqrt(float(r @ r) / dof)
+    if given is not None and over > INCONSISTENT and min(given) > 0:
+        raise UserError(f"the pose measurements do not fit a torque-free rigid body: residual {over:.3g} times "
+                        "their noise (inconsistent samples, or a target under torque)")
+    cov = _covariance(J)
+    if cov is None:
+        raise UserError("the pose measurements do not determine the target's motion (a singular fit: too short a "
+                        "window, or a spin about a principal axis hides the inertia ratios)") from None
+    # the attitude parameter as a perturbation of the fitted attitude itself
+    Jr = np.linalg.inv(so3.right_jacobian_inverse(x[:3]))
+    T = np.eye(20)
+    T[:3, :3] = Jr
+    cov = T @ cov @ T.T
+    state = _state(meas.t[0], R_ref, x)
+    G = twist_jacobian(state)
+    return TargetEstimate(state, cov, twist_of(state), G @ cov @ G.T, x[6:11], cov[6:11, 6:11], over,
+                          (float(sigma[0]), float(sigma[1])), n)
+
+
+def twist_of(state: TargetState) -> np.ndarray:
+    """The link origin's world-axis twist (v, omega) of a target state."""
+    w = state.rotation @ state.omega
+    return np.concatenate([state.com_velocity - np.cross(w, state.rotation @ state.com_offset), w])
+
+
+def twist_jacobian(state: TargetState) -> np.ndarray:
+    """d(twist_of)/d(parameters), (6, 20): omega_w = R omega, v = v_com - omega_w x (R c)."""
+    R, w_b, c = state.rotation, state.omega, state.com_offset
+    w, a = R @ w_b, R @ c
+    dw = np.zeros((3, 20))
+    dw[:, :3] = -R @ so3.hat(w_b)
+    dw[:, 3:6] = R
+    da = np.zeros((3, 20))
+    da[:, :3] = -R @ so3.hat(c)
+    da[:, 17:20] = R
+    dv = np.zeros((3, 20))
+    dv[:, 14:17] = np.eye(3)
+    dv += so3.hat(a) @ dw - so3.hat(w) @ da
+    return np.vstack([dv, dw])
+
+
+__all__ = ["TargetEstimate", "estimate", "point_jacobian", "twist_of", "ratios_of"]

@@ -1,0 +1,237 @@
+"""Where and when to grasp: inverse kinematics at the predicted grasp pose, the arm's self-motion,
+the impact of each candidate, and the search over grasp instants x self-motion.
+
+A candidate is a grasp instant t in the window and a VMS configuration whose end-effector holds the
+capture's constraint with the target's grasp frame at t (the weld: the whole pose; the hinge: the
+point), the base at its pose before the approach, the VMS at rest (the approach ends at rest; see
+`approach` for the base's reaction, which moves the base, and the correction it makes). Its cost
+is the impact vmscap's own map gives on the free-floating system (`impact.impact`: the plastic
+weld P = (G_r + G_t)^-1 (v_t - v_r) of Yoshida's extended inversed inertia tensor
+G = J H^-1 J^T, Nenchev & Yoshida 1999), measured by a named objective.
+
+Redundancy r = (arm joints) - (constrained rows). r >= 1: the self-motion manifold at the grasp
+pose is walked along the Jacobian's null space (a predictor step in the null direction, a
+minimum-norm Newton corrector back onto the pose), parametrised by its arc length s in joint space
+(rad) from the first solution; with r > 1 the walk follows one curve of the r-dimensional manifold.
+r = 0 (a 6-DoF arm's weld, the planar 2R's hinge): the discrete branches (elbow up and down) from
+several Newton starts. Joint position limits bound every candidate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UserError
+from ..impact import impact
+from ..results import frozen_arrays
+from . import so3
+
+#: The objectives and what each measures of an impact.
+OBJECTIVES = {
+    "impulse": "the impulse's norm |(F, M / 1 m)| (N s)",
+    "base-rate": "the base's angular velocity after the impact (rad/s)",
+    "joint-rate": "the largest arm joint rate after the impact (rad/s)",
+    "energy": "the kinetic energy lost (J)",
+}
+#: Inverse kinematics: the pose error that counts as reached, iterations, the largest joint step.
+IK_TOLERANCE, IK_ITERATIONS, IK_STEP = 1e-12, 60, 0.5
+#: Self-motion walk: the predictor step (rad of joint-space arc) and the longest arc each way.
+WALK_STEP, WALK_ARC = 0.2, 4 * math.pi
+#: r = 0: Newton starts for the discrete branches, and how close two solutions are the same one.
+BRANCH_STARTS, SAME_BRANCH = 24, 1e-6
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A weighted sum of `OBJECTIVES` (a single name has weight 1)."""
+
+    weights: tuple[tuple[str, float], ...]
+
+    @classmethod
+    def parse(cls, text: str) -> "Objective":
+        """`impulse`, or `impulse=1,base-rate=100`: names from OBJECTIVES, weights >= 0."""
+        parts = [p.strip() for p in str(text).split(",") if p.strip()]
+        weights = []
+        for part in parts or [""]:
+            name, _, w = part.partition("=")
+            name = name.strip()
+            if name not in OBJECTIVES:
+                raise UserError(f"--objective {text!r}: unknown objective {name!r}; expected one of "
+                                f"{', '.join(OBJECTIVES)} or a weighted sum such as impulse=1,base-rate=100")
+            try:
+                weight = float(w) if w else 1.0
+            except ValueError:
+                raise UserError(f"--objective {text!r}: weight {w!r} of {name}: expected a number >= 0") from None
+            if not (math.isfinite(weight) and weight >= 0):
+                raise UserError(f"--objective {text!r}: weight {w!r} of {name}: expected a number >= 0")
+            weights.append((name, weight))
+        return cls(tuple(weights))
+
+    @property
+    def name(self) -> str:
+        if len(self.weights) == 1 and self.weights[0][1] == 1.0:
+            return self.weights[0][0]
+        return ",".join(f"{n}={w:g}" for n, w in self.weights)
+
+    def __call__(self, metrics: dict) -> float:
+        return float(sum(w * metrics[n] for n, w in self.weights))
+
+
+def metrics(hit, base_v: slice, planar: bool) -> dict:
+    """The objectives' values of an impact (`OBJECTIVES`), and the JSON's four numbers."""
+    base = hit.vms_velocity[base_v]
+    omega = base[2:3] if planar else base[3:6]
+    arm = hit.vms_velocity[base_v.stop:]
+    P = np.asarray(hit.impulse)
+    linear = P[:2] if planar else P[:3]
+    moment = P[2:] if planar else P[3:]  # empty for a hinge (and pinv): no moment is transmitted
+    return {"impulse": float(math.sqrt(linear @ linear + moment @ moment)),
+            "base-rate": float(np.linalg.norm(omega)),
+            "joint-rate": float(np.max(np.abs(arm))) if arm.size else 0.0,
+            "energy": hit.energy_loss}
+
+
+def summary(hit, base_v: slice, planar: bool) -> dict:
+    """The JSON's block of an impact: impulse (vector), base_angular_velocity_after, max_joint_rate_after, energy_loss."""
+    m = metrics(hit, base_v, planar)
+    base = hit.vms_velocity[base_v]
+    return {"impulse": np.asarray(hit.impulse).tolist(), "impulse_norm": m["impulse"],
+            "base_angular_velocity_after": (base[2:3] if planar else base[3:6]).tolist(),
+            "base_rate_after": m["base-rate"], "max_joint_rate_after": m["joint-rate"],
+            "energy_loss": m["energy"]}
+
+
+class GraspKinematics:
+    """The VMS's end-effector against a grasp frame: errors, inverse kinematics, self-motion.
+
+    q is the whole VMS configuration; only the arm's coordinates move (the base stays at its pose)."""
+
+    def __init__(self, scenario, capture: str):
+        self.vms = scenario.vms
+        self.kin = scenario.kinematics
+        self.rows = list(self.kin.constrained[capture])
+        self.arm_q = slice(self.vms.base_q.stop, self.vms.nq)
+        self.arm_v = slice(self.vms.base_v.stop, self.vms.nv)
+        self.n_arm = self.vms.nv - self.vms.base_v.stop
+        if self.vms.nq - self.vms.base_q.stop != self.n_arm:
+            raise UserError("capture planning takes arms of one-degree-of-freedom joints (no continuous joints)")
+        self.redundancy = self.n_arm - len(self.rows)
+        limits = self.vms.joint_limits()
+        self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
+
+    def error(self, q, target) -> np.ndarray:
+        """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
+        p, R = self.vms.frame_placement(self.vms.ee_frame, q)
+        e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
+        return e[self.rows]
+
+    def jacobian(self, q) -> np.ndarray:
+        return self.vms.frame_jacobian(self.vms.ee_frame, q, rows=self.rows)[:, self.arm_v]
+
+    def within_limits(self, q) -> bool:
+        arm = q[self.arm_q]
+        return bool(np.all(arm >= self.lower - 1e-12) and np.all(arm <= self.upper + 1e-12))
+
+    def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
+        """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
+        space to first order); (q, |error|) at the end, converged or not."""
+        q = np.array(q, float)
+        e = self.error(q, target)
+        for _ in range(IK_ITERATIONS):
+            if np.linalg.norm(e) <= tolerance:
+                break
+            dq = np.linalg.lstsq(self.jacobian(q), e, rcond=None)[0]
+            big = np.max(np.abs(dq))
+            q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
+            e = self.error(q, target)
+        return q, float(np.linalg.norm(e))
+
+    def null_direction(self, q, previous=None) -> np.ndarray:
+        """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
+        to continue `previous` (or with its largest entry positive)."""
+        n = np.linalg.svd(self.jacobian(q))[2][-1]
+        ref = previous if previous is not None else np.eye(len(n))[int(np.argmax(np.abs(n)))]
+        return n if n @ ref >= 0 else -n
+
+    def walk(self, q, target, direction, arc: float, step: float = WALK_STEP):
+        """Points of the self-motion curve from q: (s, q) every `step` of arc along `direction`
+        up to `arc`, stopping at a joint limit, a failed corrector, or the loop's closing."""
+        out: list[tuple[float, np.ndarray, np.ndarray]] = []
+        start = q.copy()
+        d, s = direction, 0.0
+        while s < arc - 1e-12:
+            h = min(step, arc - s)
+            trial = q.copy()
+            trial[self.arm_q] += h * d
+            trial, err = self.solve(trial, target)
+            if err > 1e-10 or not self.within_limits(trial):
+                break
+            s += float(np.linalg.norm(trial[self.arm_q] - q[self.arm_q]))
+            d = self.null_direction(trial, d)
+            q = trial
+            if s > 3 * step and np.linalg.norm(q[self.arm_q] - start[self.arm_q]) < 0.5 * step:
+                return out, True  # back where it began: the manifold is a loop
+            out.append((s, q.copy(), d.copy()))
+        return out, False
+
+    def manifold(self, q, target, step: float = WALK_STEP, arc: float = WALK_ARC) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """The self-motion manifold through q (on the pose): (s, q, null direction) sorted by s."""
+        d = self.null_direction(q)
+        ahead, closed = self.walk(q, target, d, arc, step)
+        points = [(0.0, q.copy(), d)] + ahead
+        if not closed:
+            back, _ = self.walk(q, target, -d, arc, step)
+            points = [(-s, p, -n) for s, p, n in reversed(back)] + points
+        return points
+
+    def branches(self, q, target, seed: int = 0) -> list[np.ndarray]:
+        """r = 0: the distinct solutions from q and BRANCH_STARTS starts spread over the limits."""
+        rng = np.random.default_rng(seed)
+        lo = np.where(np.isfinite(self.lower), self.lower, -math.pi)
+        hi = np.where(np.isfinite(self.upper), self.upper, math.pi)
+        starts = [q] + [np.concatenate([q[: self.arm_q.start], rng.uniform(lo, hi)]) for _ in range(BRANCH_STARTS)]
+        found: list[np.ndarray] = []
+        for start in starts:
+            sol, err = self.solve(start, target)
+            if err > 1e-10 or not self.within_limits(sol):
+                continue
+            arm = sol[self.arm_q]
+            wrapped = np.where(np.isfinite(self.lower), arm, np.angle(np.exp(1j * arm)))  # no limit: one turn
+            sol[self.arm_q] = wrapped
+            if all(np.linalg.norm(wrapped - f[self.arm_q]) > SAME_BRANCH for f in found):
+                found.append(sol)
+        return found
+
+
+def candidate_impact(scenario, q_vms, psi, twist, capture: str, restitution: float, v_vms=None):
+    """vmscap's impact map at the VMS configuration q_vms (velocity v_vms, default at rest) and the
+    satellite at configuration psi with world-axis twist `twist`."""
+    sat = scenario.satellite
+    v = np.zeros(scenario.vms.nv) if v_vms is None else np.asarray(v_vms, float)
+    q = np.concatenate([q_vms, psi])
+    return impact(scenario.system, q, np.concatenate([v, sat.local_velocity(psi, twist)]), capture, restitution)
+
+
+@dataclass(frozen=True, eq=False)
+class Landscape:
+    """The objective sampled: `times` (n,) with `best_over_self_motion` (n,) (inf where no
+    feasible grasp), and at the planned instant `self_motion` (m,) (the parameter: arc length,
+    rad, or the branch index) with `objective_over_self_motion` (m,)."""
+
+    times: np.ndarray
+    best_over_self_motion: np.ndarray
+    self_motion: np.ndarray
+    objective_over_self_motion: np.ndarray
+    parameter: str
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        fin = lambda x: [float(v) if np.isfinite(v) else None for v in x]  # noqa: E731
+        return {"times": self.times.tolist(), "best_over_self_motion": fin(self.best_over_self_motion),
+                "self_motion_parameter": self.parameter, "self_motion": self.self_motion.tolist(),
+                "objective_over_self_motion": fin(self.objective_over_self_motion)}

@@ -1,0 +1,220 @@
+"""The target's torque-free motion: Euler's equations with its full inertia tensor, and a uniformly
+moving centre of mass.
+
+A free rigid body keeps its linear momentum (the centre of mass moves uniformly) and its angular
+momentum about the centre of mass, h = R J omega (world axes), while its body rates obey Euler's
+equations J omega-dot = -omega x J omega (J the inertia about the centre of mass in body axes,
+omega the body-axis angular velocity) and its attitude R-dot = R [omega]x. Both are integrated
+with vmscap's DOP853 (`rk`) on the unit quaternion, renormalised at every sample. Torque-free
+motion fixes J only up to scale (any multiple of J gives the same motion): the shape `J / J_zz`,
+whose five entries (J_xx, J_yy, J_xy, J_xz, J_yz)/J_zz are the inertia ratios an estimator can
+recover (Aghili 2012, §III). In the plane the body turns at its constant rate about z.
+
+With `sensitivities=True` the variational equations ride along: for the 11 parameters
+(d theta_0, d omega_0, d ratios) the attitude perturbation Phi (R -> R exp([Phi dp]x), body axes)
+and the body-rate perturbation W obey Phi-dot = -[omega]x Phi + W,
+W-dot = J^-1 ([J omega]x - [omega]x J) W - J^-1 (E_k omega-dot + omega x E_k omega) (the last term on
+ratio k's column only, E_k its unit matrix): the Jacobian of the estimator (`estimate`) and the
+growth of the prediction's uncertainty with the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics import quaternion_of, rotation_of
+from ..results import frozen_arrays
+from ..rk import dop853
+
+#: The inertia ratios' names, in the estimator's order.
+RATIO_NAMES = ("J_xx/J_zz", "J_yy/J_zz", "J_xy/J_zz", "J_xz/J_zz", "J_yz/J_zz")
+_RATIO_ENTRIES = ((0, 0), (1, 1), (0, 1), (0, 2), (1, 2))
+#: Parameters the sensitivities are taken with respect to: attitude (3), body rate (3), ratios (5).
+N_DYNAMIC = 11
+#: The integrator's tolerances: the prediction is the estimator's model, tight enough that a
+#: noise-free fit recovers the truth to 1e-8.
+RTOL, ATOL = 1e-12, 1e-14
+
+
+def ratios_of(J: np.ndarray) -> np.ndarray:
+    """The five inertia ratios of an inertia tensor (any scale)."""
+    J = np.asarray(J, float)
+    return np.array([J[i, j] / J[2, 2] for i, j in _RATIO_ENTRIES])
+
+
+def shape_of(ratios) -> np.ndarray:
+    """The inertia shape J / J_zz of five ratios."""
+    J = np.eye(3)
+    for value, (i, j) in zip(ratios, _RATIO_ENTRIES):
+        J[i, j] = J[j, i] = value
+    return J
+
+
+def _unit(k: int) -> np.ndarray:
+    E = np.zeros((3, 3))
+    i, j = _RATIO_ENTRIES[k]
+    E[i, j] = E[j, i] = 1.0
+    return E
+
+
+_UNITS = [_unit(k) for k in range(5)]
+
+
+@dataclass(frozen=True, eq=False)
+class TargetState:
+    """The target at time `t` (s): attitude `rotation` (world <- body), body-axis angular velocity
+    `omega` (rad/s), inertia `inertia` about the centre of mass in body axes (any scale), centre
+    of mass `com` and its velocity `com_velocity` (world, m and m/s), and `com_offset`, the centre
+    of mass in the body (link) frame (m). `planar`: the plane's target, turning about z."""
+
+    t: float
+    rotation: np.ndarray
+    omega: np.ndarray
+    inertia: np.ndarray
+    com: np.ndarray
+    com_velocity: np.ndarray
+    com_offset: np.ndarray
+    planar: bool = False
+
+    def __post_init__(self):
+        frozen_arrays(self)
+        object.__setattr__(self, "t", float(self.t))
+
+    @classmethod
+    def from_pose(cls, t: float, kinematics, pose, twist, inertia, com_offset) -> "TargetState":
+        """From the satellite's configuration (its link frame's pose: (x, y, theta) in the plane,
+        (x, y, z, qx, qy, qz, qw) in space) and world-axis twist (v, omega) of the link origin."""
+        pose, twist = np.asarray(pose, float), np.asarray(twist, float)
+        c = np.asarray(com_offset, float)
+        if kinematics.planar:
+            R = kinematics.rotation(pose)
+            origin = np.array([pose[0], pose[1], 0.0])
+            v_o, w = np.array([twist[0], twist[1], 0.0]), np.array([0.0, 0.0, twist[2]])
+        else:
+            R = rotation_of(pose[3:7])
+            origin, v_o, w = pose[:3], twist[:3], twist[3:]
+        arm = R @ c
+        return cls(t, R, R.T @ w, inertia, origin + arm, v_o + np.cross(w, arm), c, kinematics.planar)
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "TargetState":
+        """The scenario's satellite just before its own capture instant (t = 0)."""
+        sat = scenario.satellite
+        return cls.from_pose(0.0, scenario.kinematics, scenario.psi0, scenario.satellite_twist,
+                             sat.inertia.rotational, sat.inertia.com)
+
+    @property
+    def ratios(self) -> np.ndarray:
+        return ratios_of(self.inertia)
+
+    def angular_momentum(self) -> np.ndarray:
+        """h = R J omega about the centre of mass, world axes, per unit of the inertia's scale."""
+        return self.rotation @ (self.inertia @ self.omega)
+
+
+@dataclass(frozen=True, eq=False)
+class Tumble:
+    """The target's predicted motion at times `t`: attitude `rotation` (N, 3, 3), body rates
+    `omega` (N, 3), centre of mass `com` (N, 3); with sensitivities, `phi` and `w` (N, 3, 11) as
+    the module's docstring defines them."""
+
+    state: TargetState
+    t: np.ndarray
+    rotation: np.ndarray
+    omega: np.ndarray
+    com: np.ndarray
+    phi: np.ndarray | None = None
+    w: np.ndarray | None = None
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    @property
+    def world_omega(self) -> np.ndarray:
+        return np.einsum("nij,nj->ni", self.rotation, self.omega)
+
+    @property
+    def origin(self) -> np.ndarray:
+        """The body (link) frame's origin in the world, (N, 3)."""
+        return self.com - self.rotation @ self.state.com_offset
+
+    def origin_velocity(self) -> np.ndarray:
+        """The link origin's velocity, world axes: v_com + omega x (origin - com)."""
+        arm = -(self.rotation @ self.state.com_offset)
+        return self.state.com_velocity + np.cross(self.world_omega, arm)
+
+    def pose(self, i: int, kinematics) -> np.ndarray:
+        """The satellite's configuration at sample i (its link frame's pose)."""
+        return kinematics.pose(self.origin[i], self.rotation[i])
+
+    def twist(self, i: int, kinematics) -> np.ndarray:
+        """The satellite's world-axis twist (v, omega) of its link origin at sample i (the plane's rows)."""
+        w = np.concatenate([self.origin_velocity()[i], self.world_omega[i]])
+        return w[list(kinematics.twist_rows)]
+
+    def point(self, body_point) -> np.ndarray:
+        """A body-fixed point (body frame, m) in the world at every sample, (N, 3)."""
+        return self.origin + self.rotation @ np.asarray(body_point, float)
+
+
+def euler_rates(J: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """omega-dot = J^-1 (-omega x J omega): Euler's equations, torque-free."""
+    return np.linalg.solve(J, -np.cross(omega, J @ omega))
+
+
+def propagate(state: TargetState, times, sensitivities: bool = False, rtol: float = RTOL, atol: float = ATOL) -> Tumble:
+    """The torque-free motion from `state` sampled at `times` (s, increasing, none before state.t)."""
+    times = np.asarray(times, float)
+    if times.ndim != 1 or len(times) == 0 or np.any(np.diff(times) < 0) or times[0] < state.t - 1e-12:
+        raise ValueError("times must increase from the state's instant")
+    n = len(times)
+    com = state.com + np.outer(times - state.t, state.com_velocity)
+    if state.planar:  # about z at a constant rate: the plane's torque-free motion
+        angle = math.atan2(state.rotation[1, 0], state.rotation[0, 0]) + state.omega[2] * (times - state.t)
+        R = np.zeros((n, 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1] = np.cos(angle), -np.sin(angle), np.sin(angle), np.cos(angle)
+        R[:, 2, 2] = 1.0
+        return Tumble(state, times, R, np.tile(state.omega, (n, 1)), com)
+    J = state.inertia / state.inertia[2, 2]
+    Jinv = np.linalg.inv(J)
+    p = N_DYNAMIC if sensitivities else 0
+
+    units = np.array(_UNITS)  # (5, 3, 3)
+
+    def rhs(t, x):
+        qx, qy, qz, qw = x[0], x[1], x[2], x[3]
+        w = x[4:7]
+        wx, wy, wz = w
+        Jw = J @ w
+        wdot = Jinv @ np.array([wz * Jw[1] - wy * Jw[2], wx * Jw[2] - wz * Jw[0], wy * Jw[0] - wx * Jw[1]])
+        out = np.empty_like(x)
+        # q-dot = 1/2 q (x) (omega, 0), body rates (`kinematics.quaternion_rate`)
+        out[0] = 0.5 * (qw * wx + qy * wz - qz * wy)
+        out[1] = 0.5 * (qw * wy + qz * wx - qx * wz)
+        out[2] = 0.5 * (qw * wz + qx * wy - qy * wx)
+        out[3] = -0.5 * (qx * wx + qy * wy + qz * wz)
+        out[4:7] = wdot
+        if p:
+            Phi, W = x[7:7 + 3 * p].reshape(3, p), x[7 + 3 * p:].reshape(3, p)
+            W_hat = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+            Jw_hat = np.array([[0.0, -Jw[2], Jw[1]], [Jw[2], 0.0, -Jw[0]], [-Jw[1], Jw[0], 0.0]])
+            dW = Jinv @ ((Jw_hat - W_hat @ J) @ W)
+            dW[:, 6:] -= Jinv @ ((units @ wdot).T + W_hat @ (units @ w).T)
+            out[7:7 + 3 * p] = (W - W_hat @ Phi).ravel()
+            out[7 + 3 * p:] = dW.ravel()
+        return out
+
+    x0 = np.zeros(7 + 6 * p)
+    x0[:4], x0[4:7] = quaternion_of(state.rotation), state.omega
+    if p:
+        x0[7:7 + 3 * p] = np.eye(3, p).ravel()  # d theta_0: the attitude's own perturbation
+        x0[7 + 3 * p:] = np.eye(3, p, 3).ravel()  # d omega_0
+    grid = times if times[0] == state.t else np.concatenate([[state.t], times])
+    X = dop853(rhs, x0, grid, rtol, atol)[len(grid) - n:]
+    quat = X[:, :4] / np.linalg.norm(X[:, :4], axis=1, keepdims=True)
+    phi = X[:, 7:7 + 3 * p].reshape(n, 3, p) if p else None
+    w = X[:, 7 + 3 * p:].reshape(n, 3, p) if p else None
+    return Tumble(state, times, rotation_of(quat), X[:, 4:7], com, phi, w)
