@@ -111,6 +111,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write the flexible VMS (the [flexible] table's model) as a plain URDF, springs included")
     mds.add_argument("--force", action="store_true", help="overwrite --urdf")
 
+    from .plan.cli import add_parser as add_plan_parser
+
+    add_plan_parser(subs, numbers, CAPTURE_MODELS)
+
     swp = subs.add_parser("sweep", help="many capture cases (a grid or a random sample): impact, response, identification",
                           description="Run a sweep file's cases, each an impact, the controlled response and an "
                                       "identification, into DIR/sweep.csv. Run again on the same DIR, a sweep that "
@@ -541,7 +545,13 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
+def cmd_plan(args) -> int:
+    from .plan.cli import run
+
+    return run(args, lambda a: _load(a, "space_robot_capture.toml"), print_json, _check_outputs, _check_file, output_set)
+
+
+COMMANDS = {"plan": cmd_plan, "impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
             "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes}
 
 

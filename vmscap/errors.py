@@ -2,7 +2,7 @@
 
 A user error (a bad scenario, URDF, option or data file) is reported in one line naming the
 file, the key and the value; it exits with 2. "Not identifiable" (the data carry no information
-about the quantity asked for) exits with 3. Anything else is an internal error: exit 1.
+about the quantity asked for) and "no feasible capture in this window" exit with 3. Anything else is an internal error: exit 1.
 """
 
 from __future__ import annotations
@@ -82,6 +82,13 @@ class SimulationError(UserError):
 
 class NotIdentifiable(VmscapError):
     """The data carry no information about the requested quantity."""
+
+    exit_code = 3
+
+
+class NoFeasibleCapture(VmscapError):
+    """No capture in the window the user asked for is feasible (reachable within the joints'
+    limits); the message gives the nearest miss."""
 
     exit_code = 3
 

@@ -174,6 +174,31 @@ class Scenario:
         return replace(self, spec=replace(self.spec, initial=initial), q0=np.concatenate([q_vms, q_sat]),
                        v0=np.concatenate([self.pdot0, v_sat]), _variants={})
 
+    def at_state(self, q, v, tolerance: float = CONTACT_TOLERANCE) -> "Scenario":
+        """The same case at another instant: the combined model's configuration q and velocity v
+        just before the impact (VMS first, Pinocchio's velocities), the satellite's contact frame
+        within `tolerance` (m) of the end-effector (a planned capture's state, `vmscap.plan`)."""
+        q, v = np.array(q, float), np.array(v, float)
+        if q.shape != self.q0.shape or v.shape != self.v0.shape or not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise ValueError(f"a state of this scenario is {self.q0.size} + {self.v0.size} finite numbers")
+        q_vms, q_sat = q[: self.vms.nq], q[self.vms.nq:]
+        gap = np.linalg.norm(self.satellite.frame_placement(self.satellite.contact_frame, q_sat)[0]
+                             - self.vms.frame_placement(self.vms.ee_frame, q_vms)[0])
+        if not gap <= tolerance:
+            raise ValueError(f"the satellite's contact point is {gap:.3g} m from the end-effector; it must touch it")
+        initial = replace(self.spec.initial, satellite_position=None)
+        if self.kinematics.planar:
+            initial = replace(initial, vms_position=tuple(map(float, q_vms)))
+        return replace(self, spec=replace(self.spec, initial=initial), q0=q, v0=v, _variants={})
+
+    def plan_capture(self, objective="impulse", window=(1.0, 20.0), **options):
+        """Choose when and in which configuration to grasp the satellite (`vmscap.plan.plan_capture`:
+        objective, window (s), capture, restitution, measurements, noise, self_motion, soft,
+        samples, simulate); a `CapturePlan`."""
+        from .plan.planner import plan_capture
+
+        return plan_capture(self, objective, window, **options)
+
     def with_satellite(self, mass: float | None = None, velocity=None, inertia: BodyInertia | None = None
                        ) -> "Scenario":
         """The same case with another satellite: a mass (kg; the inertia tensor scales with it), or a

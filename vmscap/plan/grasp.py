@@ -119,6 +119,10 @@ class GraspKinematics:
         if self.vms.nq - self.vms.base_q.stop != self.n_arm:
             raise UserError("capture planning takes arms of one-degree-of-freedom joints (no continuous joints)")
         self.redundancy = self.n_arm - len(self.rows)
+        if self.redundancy < 0:
+            hint = "; try --capture hinge" if capture == "weld" else ""
+            raise UserError(f"the arm has {self.n_arm} joints for the {capture}'s {len(self.rows)} constraints: with the "
+                            f"base held it cannot hold the grasp frame at an instant of its choice{hint}")
         limits = self.vms.joint_limits()
         self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
 
@@ -235,3 +239,186 @@ class Landscape:
         return {"times": self.times.tolist(), "best_over_self_motion": fin(self.best_over_self_motion),
                 "self_motion_parameter": self.parameter, "self_motion": self.self_motion.tolist(),
                 "objective_over_self_motion": fin(self.objective_over_self_motion)}
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """One candidate: grasp instant `t` (s), VMS configuration `vms_position` (the base at its
+    pose before the approach), self-motion parameter `self_motion`, the satellite's predicted
+    configuration and world-axis twist there, the objective's value and the impact's `metrics`."""
+
+    t: float
+    vms_position: np.ndarray
+    self_motion: float
+    satellite_position: np.ndarray
+    satellite_twist: np.ndarray
+    objective: float
+    metrics: dict
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+
+class GraspSearch:
+    """Candidates along a predicted tumble: the grasp frame at t, the configurations holding it,
+    their impacts and the objective (see the module's docstring)."""
+
+    def __init__(self, scenario, state, objective: Objective, capture: str, restitution: float = 0.0,
+                 self_motion: bool | None = None):
+        from .tumble import propagate
+
+        self.scenario, self.state, self.objective = scenario, state, objective
+        self.capture, self.restitution = capture, restitution
+        self.ik = GraspKinematics(scenario, capture)
+        if self_motion and self.ik.redundancy < 1:
+            raise UserError(f"--self-motion: the arm has {self.ik.n_arm} joints for the {capture}'s "
+                            f"{len(self.ik.rows)} constraints: no redundancy, no self-motion (its branches are searched)")
+        self.self_motion = self.ik.redundancy >= 1 if self_motion is None else self_motion
+        self._propagate = propagate
+        self.start = np.asarray(scenario.p0, float)
+        sat = scenario.satellite
+        self._sat = sat
+
+    # --- the target at t ---
+
+    def target_at(self, tumble, i: int):
+        """(psi, twist, grasp frame (position, rotation)) of sample i of a predicted tumble."""
+        psi = tumble.pose(i, self.scenario.kinematics)
+        twist = tumble.twist(i, self.scenario.kinematics)
+        return psi, twist, self._sat.frame_placement(self._sat.contact_frame, psi)
+
+    def target_at_time(self, tumble, t: float):
+        """The same at any t in the tumble's span: a short propagation from the sample before t."""
+        j = max(0, int(np.searchsorted(tumble.t, t, side="right")) - 1)
+        one = self._propagate(tumble.state_at(j), [t])
+        return self.target_at(one, 0)
+
+    # --- one candidate ---
+
+    def reachable_in_time(self, q, t: float) -> bool:
+        """A rest-to-rest quintic from the start to q in t seconds peaks at 15/8 |dq| / t: within
+        the joints' rate limits (the approach checks the real motion)."""
+        dq = np.abs(q[self.ik.arm_q] - self.start[self.ik.arm_q])
+        return bool(t > 0 and np.all(15.0 / 8.0 * dq <= self.ik.rate_limit * t))
+
+    def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
+        if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
+            return None
+        hit = candidate_impact(self.scenario, q, psi, twist, self.capture, self.restitution)
+        m = metrics(hit, self.scenario.vms.base_v, self.scenario.kinematics.planar)
+        return Grasp(float(t), q, float(s), psi, twist, self.objective(m), m)
+
+    def candidates(self, t, q_seed, psi, twist, target, seeds=()) -> tuple[list[Grasp], float, np.ndarray | None]:
+        """The feasible candidates at t, the IK's smallest miss (m or rad), the solution found."""
+        best_miss, solution = math.inf, None
+        for seed in (q_seed, *seeds):
+            q, miss = self.ik.solve(seed, target)
+            if miss < best_miss:
+                best_miss, solution = miss, q
+            if miss <= 1e-10:
+                break
+        if best_miss > 1e-10 or solution is None:
+            return [], best_miss, None
+        if self.ik.redundancy == 0:
+            points = [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
+        elif self.self_motion:
+            points = [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
+        else:
+            points = [(0.0, solution)]
+        out = [g for s, q in points if (g := self.evaluate(t, q, s, psi, twist)) is not None]
+        return out, 0.0, solution
+
+    # --- the search ---
+
+    def run(self, window: tuple[float, float], samples: int | None = None):
+        """Grid over the window's instants x the self-motion, then a local refinement of the best.
+        Returns (best Grasp, Landscape, nearest miss (m/rad) over the window, grid candidates)."""
+        t0, t1 = window
+        n = samples or int(min(61, max(11, math.ceil(t1 - t0) + 1)))
+        times = np.linspace(t0, t1, n)
+        tumble = self._propagate(self.state, times)
+        best_t = np.full(n, math.inf)
+        grid: list[list[Grasp]] = []
+        nearest, seed = math.inf, self.start
+        for i, t in enumerate(times):
+            psi, twist, target = self.target_at(tumble, i)
+            found, miss, solution = self.candidates(t, seed, psi, twist, target, seeds=(self.start,))
+            nearest = min(nearest, miss)
+            grid.append(found)
+            if solution is not None:
+                seed = solution
+            if found:
+                best_t[i] = min(g.objective for g in found)
+        flat = [g for row in grid for g in row]
+        if not flat:
+            return None, Landscape(times, best_t, np.zeros(0), np.zeros(0), self.parameter), nearest, grid
+        coarse = min(flat, key=lambda g: g.objective)
+        best = self.refine(coarse, tumble, window, times[1] - times[0] if n > 1 else 0.0)
+        # the landscape over the self-motion at the planned instant, from the planned configuration
+        psi, twist, target = self.target_at_time(tumble, best.t)
+        if self.ik.redundancy == 0:
+            along = [(float(k), q) for k, q in enumerate(self.ik.branches(best.vms_position, target))]
+        elif self.self_motion:
+            along = [(s, q) for s, q, _ in self.ik.manifold(best.vms_position, target)]
+        else:
+            along = [(0.0, best.vms_position)]
+        values = []
+        for s, q in along:
+            g = self.evaluate(best.t, q, s, psi, twist)
+            values.append(math.inf if g is None else g.objective)
+        landscape = Landscape(times, best_t, np.array([s for s, _ in along]), np.array(values), self.parameter)
+        return best, landscape, nearest, grid
+
+    @property
+    def parameter(self) -> str:
+        if self.ik.redundancy == 0:
+            return "branch"
+        return "arc length (rad)" if self.self_motion else "none"
+
+    def chart(self, tumble, anchor: Grasp, direction, t: float, s: float):
+        """The candidate at (t, s) near an anchor: the IK at t from the anchor's configuration (a
+        minimum-norm step: no self-motion to first order), then s of arc along the self-motion."""
+        psi, twist, target = self.target_at_time(tumble, t)
+        q, miss = self.ik.solve(anchor.vms_position, target)
+        if miss > 1e-10:
+            return None
+        if s != 0.0 and direction is not None:
+            d = self.ik.null_direction(q, direction) * (1.0 if s > 0 else -1.0)
+            path, _ = self.ik.walk(q, target, d, abs(s), step=min(WALK_STEP, abs(s)))
+            if not path:
+                return None
+            q = path[-1][1]
+        return self.evaluate(t, q, anchor.self_motion + s, psi, twist)
+
+    def refine(self, coarse: Grasp, tumble, window, dt: float) -> Grasp:
+        """Nelder-Mead on (t, s) around the grid's best (t alone without self-motion); never worse
+        than the grid's best."""
+        from scipy.optimize import minimize
+
+        if dt <= 0:
+            return coarse
+        direction = self.ik.null_direction(coarse.vms_position) if (self.self_motion and self.ik.redundancy >= 1) else None
+        cache: dict = {}
+
+        def at(x):
+            t, s = float(x[0]), float(x[1]) if direction is not None else 0.0
+            if not window[0] <= t <= window[1]:
+                return None
+            key = (round(t, 12), round(s, 12))
+            if key not in cache:
+                cache[key] = self.chart(tumble, coarse, direction, t, s)
+            return cache[key]
+
+        def f(x):
+            g = at(x)
+            return math.inf if g is None else g.objective
+
+        if direction is not None:
+            x0, simplex = [coarse.t, 0.0], [[coarse.t, 0.0], [coarse.t + 0.5 * dt, 0.0], [coarse.t, 0.5 * WALK_STEP]]
+        else:
+            x0, simplex = [coarse.t], [[coarse.t], [coarse.t + 0.5 * dt]]
+        res = minimize(f, x0, method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-12 + 1e-9 * abs(coarse.objective),
+                                "maxfev": 200})
+        g = at(res.x)
+        return g if g is not None and g.objective <= coarse.objective else coarse

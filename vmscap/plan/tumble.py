@@ -155,6 +155,12 @@ class Tumble:
         w = np.concatenate([self.origin_velocity()[i], self.world_omega[i]])
         return w[list(kinematics.twist_rows)]
 
+    def state_at(self, i: int) -> TargetState:
+        """The target's state at sample i: a start for a short propagation from there."""
+        s = self.state
+        return TargetState(self.t[i], self.rotation[i], self.omega[i], s.inertia, self.com[i], s.com_velocity,
+                           s.com_offset, s.planar)
+
     def point(self, body_point) -> np.ndarray:
         """A body-fixed point (body frame, m) in the world at every sample, (N, 3)."""
         return self.origin + self.rotation @ np.asarray(body_point, float)

@@ -1,0 +1,154 @@
+"""The approach: the arm's joint motion from the current configuration to the planned grasp
+configuration at the planned instant, the free-floating base reacting.
+
+The joints follow a quintic from rest, q(tau) = q_0 + a_3 tau^3 + a_4 tau^4 + a_5 tau^5 with
+tau = t / T, a_3 = 10 D - 4 V, a_4 = 15 (-D) + 7 V, a_5 = 6 D - 3 V (D = q_f - q_0, V = T q-dot_f):
+zero acceleration at both ends, rest at the start, the rate q-dot_f at T (zero, or for a soft
+capture the rates whose end-effector twist matches the grasp frame's). The base is free: the
+joints' accelerations are prescribed and the base's follow from the free-floating dynamics
+(`Multibody.actuated_forward_dynamics`, eqs. (4.24)-(4.25)), integrated by vmscap's DOP853. Since
+the base moves, the end-effector does not end where the planned configuration put it with the base
+held; the end configuration is corrected by Newton steps through Umetani and Yoshida's
+generalized Jacobian J* (the end-effector's twist per joint rate with the momentum kept), and the
+soft capture's end rates are q-dot_f = J*^+ (the grasp frame's twist): the arm's motion, base
+reaction included, meets the target's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UserError
+from ..results import frozen_arrays
+from ..simulate import integrate
+from . import so3
+
+#: The pose error (m, rad) at which the end configuration's correction stops, and its iterations.
+REACH_TOLERANCE, REACH_ITERATIONS = 1e-10, 25
+#: The approach's integration tolerances, and samples per second kept for its record.
+RTOL, ATOL, SAMPLES_PER_SECOND = 1e-12, 1e-12, 20
+
+
+def quintic(q0, qf, vf, T: float, t):
+    """Positions, rates and accelerations of the module's quintic at times t (N,) -> 3 x (N, n)."""
+    q0, qf, vf = (np.asarray(x, float) for x in (q0, qf, vf))
+    D, V = qf - q0, vf * T
+    a3, a4, a5 = 10 * D - 4 * V, 7 * V - 15 * D, 6 * D - 3 * V
+    tau = np.clip(np.atleast_1d(np.asarray(t, float)) / T, 0.0, 1.0)[:, None]
+    q = q0 + a3 * tau**3 + a4 * tau**4 + a5 * tau**5
+    qd = (3 * a3 * tau**2 + 4 * a4 * tau**3 + 5 * a5 * tau**4) / T
+    qdd = (6 * a3 * tau + 12 * a4 * tau**2 + 20 * a5 * tau**3) / T**2
+    return q, qd, qdd
+
+
+class PrescribedJoints:
+    """A torque law for `simulate.integrate`: the arm's joints (v indices `actuated`) follow the
+    quintic exactly, the other coordinates (the base, a satellite) move force-free."""
+
+    def __init__(self, body, actuated, q0, qf, vf, T):
+        self.body, self.actuated = body, tuple(int(i) for i in actuated)
+        self.q0, self.qf, self.vf, self.T = q0, qf, vf, T
+
+    def _qdd(self, t):
+        return quintic(self.q0, self.qf, self.vf, self.T, [t])[2][0]
+
+    def accelerations(self, t, q, v):
+        return self.body.actuated_forward_dynamics(q, v, self.actuated, self._qdd(t))
+
+    def __call__(self, t, q, v):
+        u = np.zeros(self.body.nv)
+        u[list(self.actuated)] = self.body.actuated_inverse_dynamics(q, v, self.actuated, self._qdd(t))
+        return u
+
+
+@dataclass(frozen=True, eq=False)
+class Approach:
+    """The planned approach: the arm from `arm_start` (rest) to `arm_end` with rates `arm_rate_end`
+    at `duration` s; the VMS's motion `t`, `q`, `v` as the planner integrated it (v Pinocchio's:
+    the base LOCAL); `peak_rate` and `peak_torque` per joint, the pose miss at the end."""
+
+    duration: float
+    arm_start: np.ndarray
+    arm_end: np.ndarray
+    arm_rate_end: np.ndarray
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    peak_rate: np.ndarray
+    peak_torque: np.ndarray
+    position_miss: float
+    rotation_miss: float
+    soft: bool
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        return {"duration": self.duration, "arm_start": self.arm_start.tolist(), "arm_end": self.arm_end.tolist(),
+                "arm_rate_end": self.arm_rate_end.tolist(), "peak_joint_rate": self.peak_rate.tolist(),
+                "peak_joint_torque": self.peak_torque.tolist(), "position_miss": self.position_miss,
+                "rotation_miss": self.rotation_miss, "soft": self.soft}
+
+
+def pose_miss(vms, q_vms, target) -> tuple[float, float]:
+    """(|p_target - p_ee| m, |log(R_target R_ee^T)| rad) of the end-effector against a frame."""
+    p, R = vms.frame_placement(vms.ee_frame, q_vms)
+    return float(np.linalg.norm(target[0] - p)), float(np.linalg.norm(so3.log(target[1] @ R.T)))
+
+
+def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int):
+    """Integrate the free-floating `body` (the VMS, or VMS and satellite together) with the arm on
+    the quintic: (t, Q, V) at `samples` instants over [0, T]."""
+    law = PrescribedJoints(body, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
+    return integrate(body, q0, v0, np.linspace(0.0, T, samples), RTOL, ATOL, torque=law)
+
+
+def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bool = False) -> Approach:
+    """The approach to the grasp configuration `grasp_q` (the base held at its start pose) at T.
+
+    target_at() -> (grasp frame (position, rotation), grasp frame twist (6,), world axes) at T."""
+    vms, kin = scenario.vms, scenario.kinematics
+    rows = list(kin.constrained[capture])
+    arm_q, arm_v = slice(vms.base_q.stop, vms.nq), slice(vms.base_v.stop, vms.nv)
+    q0, v0 = np.asarray(scenario.p0, float), np.asarray(scenario.pdot0, float)
+    target, frame_twist = target_at()
+    qf = np.asarray(grasp_q, float)[arm_q].copy()
+    vf = np.zeros(len(qf))
+    samples = max(2, int(np.ceil(T * SAMPLES_PER_SECOND)) + 1)
+    for _ in range(REACH_ITERATIONS):
+        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples)
+        qT = Q[-1]
+        p, R = vms.frame_placement(vms.ee_frame, qT)
+        e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])[rows]
+        Jg = vms.generalized_jacobian(qT, vms.ee_frame, vms.base_v, tuple(kin.twist_rows))
+        Jg = Jg[[kin.twist_rows.index(r) for r in rows]]
+        new_vf = np.linalg.lstsq(Jg, np.asarray(frame_twist)[rows], rcond=None)[0] if soft else vf
+        if np.linalg.norm(e) <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
+            break
+        qf = qf + np.linalg.lstsq(Jg, e, rcond=None)[0]
+        vf = new_vf
+    else:
+        raise UserError(f"the approach to the grasp at t = {T:g} s does not converge: the end-effector misses the "
+                        f"grasp frame by {np.linalg.norm(e):.3g} (m, rad) after {REACH_ITERATIONS} corrections")
+    law = PrescribedJoints(vms, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
+    torques = np.array([law(ti, qi, vi)[arm_v] for ti, qi, vi in zip(t, Q, V)])
+    rates = V[:, arm_v]
+    miss = pose_miss(vms, Q[-1], target)
+    return Approach(T, q0[arm_q], qf, vf, t, Q, V, np.max(np.abs(rates), axis=0), np.max(np.abs(torques), axis=0),
+                    miss[0], miss[1], soft)
+
+
+def check_limits(approach: Approach, limits) -> str | None:
+    """The first joint limit the approach breaks (rate, torque, position), said in words; None if none."""
+    for what, peak, bound in (("rate", approach.peak_rate, limits.velocity), ("torque", approach.peak_torque, limits.effort)):
+        over = np.flatnonzero(peak > bound * (1 + 1e-9))
+        if len(over):
+            j = int(over[0])
+            return f"joint {limits.names[j]} {what} {peak[j]:.4g} exceeds its limit {bound[j]:.4g}"
+    arm = approach.q[:, -len(limits.names):]
+    out = np.flatnonzero(np.any((arm < limits.lower - 1e-9) | (arm > limits.upper + 1e-9), axis=0))
+    if len(out):
+        return f"joint {limits.names[int(out[0])]} leaves its position limits during the approach"
+    return None

@@ -1,0 +1,215 @@
+"""`plan_capture`: predict, search, approach, simulate; the `CapturePlan` it returns.
+
+The scenario states the case at t = 0 (its own capture instant: the arm in its configuration, the
+satellite touching the end-effector); the plan chooses a later instant in the window and a
+configuration, flies the arm there (the base reacting), and compares. Times are seconds from the
+scenario's t = 0. The target's prediction is the scenario's satellite propagated torque-free
+(exact), or an estimate from pose measurements; the impact map always uses the scenario's
+satellite model (poses show its inertia only up to scale, not its mass).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..errors import NoFeasibleCapture, UserError
+from ..impact import ImpactResult, impact
+from ..results import frozen_arrays
+from .approach import Approach, check_limits, fly, plan_approach, pose_miss
+from .estimate import TargetEstimate, estimate
+from .grasp import Grasp, GraspSearch, Landscape, Objective, candidate_impact, summary
+from .measure import PoseMeasurements
+from .tumble import TargetState, propagate
+
+
+class StateAt(NamedTuple):
+    """The combined model's configuration and velocity (Pinocchio's) at an instant."""
+
+    q: np.ndarray
+    v: np.ndarray
+
+
+class Samples(NamedTuple):
+    """The combined model's configurations q (N, nq) at times t (N,)."""
+
+    t: np.ndarray
+    q: np.ndarray
+
+
+#: The prediction is valid while the grasp point's 3-sigma position error stays below this (m).
+VALIDITY = 0.01
+#: The longest window a plan searches (s).
+MAX_WINDOW = 600.0
+
+
+@dataclass(frozen=True, eq=False)
+class CapturePlan:
+    """A planned capture: the grasp instant `grasp_time` (s from the scenario's t = 0), the VMS
+    configuration there `vms_position` (after the approach: the base where its reaction took it),
+    the arm's `approach`, the impact the plan `predicted`, the one vmscap's simulation of approach
+    and target gave (`simulated`, None when not simulated), the scenario's own capture (`shipped`),
+    the objective's `landscape`, the target `estimate` (None: the scenario's state, exact)."""
+
+    objective: str
+    capture: str
+    restitution: float
+    grasp_time: float
+    vms_position: np.ndarray
+    self_motion: float
+    approach: Approach
+    predicted: ImpactResult
+    simulated: ImpactResult | None
+    shipped: ImpactResult
+    landscape: Landscape
+    grid_best: Grasp
+    estimate: TargetEstimate | None
+    solve_s: float
+    reached: tuple[float, float] | None
+    simulated_state: StateAt | None = None
+    approach_motion: Samples | None = None
+    _scenario: Any = field(default=None, repr=False)
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    @property
+    def arm_position(self) -> np.ndarray:
+        return self.vms_position[self._scenario.vms.base_q.stop:]
+
+    def _summary(self, hit: ImpactResult) -> dict:
+        sc = self._scenario
+        return summary(hit, sc.vms.base_v, sc.kinematics.planar)
+
+    def scenario(self):
+        """The Scenario at the planned instant: the VMS and the satellite as the simulation (or, not
+        simulated, the prediction) has them just before the impact: for `simulate` and `detumble`."""
+        sc = self._scenario
+        if self.simulated_state is not None:
+            q, v = self.simulated_state
+        else:
+            q = np.concatenate([self.predicted.vms_position, self.predicted.satellite_position])
+            v = self.predicted.velocity_before
+        return sc.at_state(q, v, tolerance=1e-3)
+
+    def to_dict(self) -> dict:
+        out = {
+            "objective": self.objective, "capture": self.capture, "restitution": self.restitution,
+            "grasp_time": self.grasp_time, "arm_position": self.arm_position.tolist(),
+            "vms_position": self.vms_position.tolist(), "self_motion": self.self_motion,
+            "predicted": self._summary(self.predicted),
+            "simulated": None if self.simulated is None else self._summary(self.simulated),
+            "shipped": self._summary(self.shipped),
+            "landscape": self.landscape.to_dict(), "approach": self.approach.to_dict(),
+            "solve_s": self.solve_s,
+        }
+        if self.simulated is not None:
+            p, s = np.asarray(self.predicted.impulse), np.asarray(self.simulated.impulse)
+            out["impulse_prediction_error"] = float(np.linalg.norm(s - p) / max(float(np.linalg.norm(s)), 1e-300))
+        if self.reached is not None:
+            out["reached"] = {"position_miss": self.reached[0], "rotation_miss": self.reached[1]}
+        out["estimate"] = None if self.estimate is None else self.estimate.to_dict()
+        return out
+
+    def plot(self, path=None):
+        """The landscape: the objective's best over the self-motion against the grasp instant, and
+        along the self-motion at the planned instant. Returns the matplotlib Figure."""
+        from .figures import plot_landscape
+
+        return plot_landscape(self, path)
+
+    def replay(self, path, duration: float = 10.0):
+        """Approach, impact and post-capture motion in one browser animation (meshcat)."""
+        from ..replay import Motion, write_html
+
+        sc = self._scenario
+        traj = self.scenario().simulate(duration=duration, control=False)
+        post = np.hstack([traj.vms_position, traj.satellite_position])
+        t_a, q_a = self.approach_motion if self.approach_motion is not None else (np.zeros(0), np.zeros((0, post.shape[1])))
+        motion = Motion(np.concatenate([t_a, self.grasp_time + traj.t[1:]]), np.vstack([q_a, post[1:]]),
+                        sc.kinematics.planar)
+        return write_html(motion, sc.system, path, "vmscap capture plan")
+
+
+def check_window(window) -> tuple[float, float]:
+    try:
+        t0, t1 = (float(x) for x in window)
+    except (TypeError, ValueError):
+        raise UserError(f"--window {window!r}: expected two numbers T0,T1 (s)") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and 0 < t0 < t1 and t1 - t0 <= MAX_WINDOW):
+        raise UserError(f"--window {t0:g},{t1:g}: expected 0 < T0 < T1 (s from the scenario's capture instant: the "
+                        f"approach needs time) and a window of at most {MAX_WINDOW:g} s")
+    return t0, t1
+
+
+def _prediction(scenario, measurements: PoseMeasurements | None, noise, window):
+    """The target's state to propagate, and its estimate (None: the scenario's, exact)."""
+    if measurements is None:
+        return TargetState.from_scenario(scenario), None
+    est = estimate(measurements, noise)
+    if window[0] < est.state.t:
+        raise UserError(f"--window starts at {window[0]:g} s, before the first measurement at {est.state.t:g} s")
+    grapple = scenario.satellite.frame_placement(scenario.satellite.contact_frame, _identity(scenario))[0]
+    ends = np.array([window[1]])
+    sigma = 3 * math.sqrt(float(np.trace(est.point_covariance(grapple, ends)[0])))
+    if sigma > VALIDITY:
+        raise UserError(f"--window {window[0]:g},{window[1]:g}: beyond the prediction's validity: the grasp point's "
+                        f"3-sigma error at {window[1]:g} s is {sigma:.3g} m (> {VALIDITY:g} m); measure longer or "
+                        "plan a nearer window")
+    return est.state, est
+
+
+def _identity(scenario) -> np.ndarray:
+    return np.array([0.0, 0.0, 0.0]) if scenario.kinematics.planar else np.array([0, 0, 0, 0, 0, 0, 1.0])
+
+
+def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 20.0), capture: str | None = None,
+                 restitution: float | None = None, measurements: PoseMeasurements | None = None, noise=None,
+                 self_motion: bool | None = None, soft: bool = False, samples: int | None = None,
+                 simulate: bool = True) -> CapturePlan:
+    """Plan the capture of the scenario's satellite over `window` (s): see the module's docstring."""
+    started = time.perf_counter()
+    sim = scenario.spec.with_simulation(capture=capture, restitution=restitution).simulation
+    capture, restitution = sim.capture, sim.restitution
+    if capture == "pinv":
+        raise UserError("capture planning takes the physical capture models (weld, hinge), not the thesis's pinv map")
+    obj = objective if isinstance(objective, Objective) else Objective.parse(objective)
+    window = check_window(window)
+    if np.any(np.asarray(scenario.pdot0) != 0):
+        raise UserError("capture planning starts from a VMS at rest (the scenario's base twist and arm rates are not zero)")
+    state, est = _prediction(scenario, measurements, noise, window)
+    search = GraspSearch(scenario, state, obj, capture, restitution, self_motion)
+    best, landscape, nearest, _ = search.run(window, samples)
+    if best is None:
+        raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: the end-effector "
+                                f"cannot reach the grasp frame (nearest miss {nearest:.3g} m/rad) within the joints' "
+                                "position and rate limits")
+    tumble = propagate(state, [best.t])
+    sat = scenario.satellite
+    psi, twist = tumble.pose(0, scenario.kinematics), tumble.twist(0, scenario.kinematics)
+    frame = sat.frame_placement(sat.contact_frame, psi)
+    frame_twist = sat.frame_velocity(sat.contact_frame, psi, sat.local_velocity(psi, twist))
+    appr = plan_approach(scenario, best.vms_position, best.t, lambda: (frame, frame_twist), capture, soft)
+    broken = check_limits(appr, scenario.vms.joint_limits())
+    if broken:
+        raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: the approach to the "
+                                f"best grasp (t = {best.t:.4g} s) breaks a limit: {broken}")
+    predicted = candidate_impact(scenario, appr.q[-1], psi, twist, capture, restitution, v_vms=appr.v[-1])
+    shipped = scenario.impact(capture, restitution)
+    simulated = reached = sim_state = motion = None
+    if simulate:
+        system = scenario.system
+        arm_q = slice(scenario.vms.base_q.stop, scenario.vms.nq)
+        arm_v = slice(scenario.vms.base_v.stop, scenario.vms.nv)
+        t, Q, V = fly(system, scenario.q0, scenario.v0, arm_v, arm_q, appr.arm_end, appr.arm_rate_end, best.t, len(appr.t))
+        q_vms, q_sat = system.split_configuration(Q[-1])
+        reached = pose_miss(scenario.vms, q_vms, sat.frame_placement(sat.contact_frame, q_sat))
+        simulated = impact(system, Q[-1], V[-1], capture, restitution)
+        sim_state, motion = StateAt(Q[-1], V[-1]), Samples(t, Q)
+    return CapturePlan(obj.name, capture, restitution, best.t, appr.q[-1], best.self_motion, appr, predicted,
+                       simulated, shipped, landscape, best, est, time.perf_counter() - started, reached, sim_state,
+                       motion, scenario)
