@@ -1,0 +1,132 @@
+"""A planned capture end to end: the approach flown by vmscap with the base reacting reaches the
+grasp pose at the planned instant, the impact that happens is the predicted one, momentum holds,
+and `vmscap plan` says what it did (or why not) in JSON or in one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import SCENARIOS
+
+import vmscap
+from vmscap.plan.planner import CapturePlan
+
+ROBOT = SCENARIOS / "space_robot_capture.toml"
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return vmscap.Scenario.load(ROBOT)
+
+
+@pytest.fixture(scope="module")
+def plan(robot) -> CapturePlan:
+    return robot.plan_capture("impulse", (2.0, 5.0), samples=4)
+
+
+def _rel(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_the_simulated_approach_reaches_the_grasp_and_the_predicted_impact_happens(plan):
+    position, rotation = plan.reached
+    assert position <= 1e-3 and rotation <= 1e-3  # the issue's 1 mm, 1 mrad (it is ~1e-9 noise-free)
+    assert _rel(plan.predicted.impulse, plan.simulated.impulse) <= 1e-6
+    assert _rel(plan.predicted.vms_velocity, plan.simulated.vms_velocity) <= 1e-6
+    assert abs(plan.predicted.energy_loss - plan.simulated.energy_loss) <= 1e-6 * plan.simulated.energy_loss
+    assert 2.0 <= plan.grasp_time <= 5.0
+
+
+def test_momentum_is_conserved_across_the_planned_impacts(plan, robot):
+    for hit in (plan.predicted, plan.simulated):
+        q = np.concatenate([hit.vms_position, hit.satellite_position])
+        lin_b, ang_b = robot.system.momentum(q, hit.velocity_before)
+        lin_a, ang_a = robot.system.momentum(q, hit.velocity)
+        scale = np.linalg.norm(lin_b) + np.linalg.norm(ang_b)
+        assert np.linalg.norm(lin_a - lin_b) <= 1e-12 * scale and np.linalg.norm(ang_a - ang_b) <= 1e-12 * scale
+
+
+def test_the_approach_is_free_floating_the_base_reacting(plan, robot):
+    """The VMS starts at rest: its momentum stays zero all the way while the arm moves, and so the
+    base turns (the reaction the generalized Jacobian accounts for)."""
+    vms = robot.vms
+    app = plan.approach
+    arm_speed, worst, scale = 0.0, 0.0, 0.0
+    for q, v in zip(app.q, app.v):
+        lin, ang = vms.momentum(q, v)
+        held = v.copy()
+        held[vms.base_v] = 0.0  # the momentum the arm's motion would have on a held base
+        lin_h, ang_h = vms.momentum(q, held)
+        arm_speed = max(arm_speed, float(np.abs(v[vms.base_v.stop:]).max()))
+        worst = max(worst, float(np.linalg.norm(lin) + np.linalg.norm(ang)))
+        scale = max(scale, float(np.linalg.norm(lin_h) + np.linalg.norm(ang_h)))
+    assert worst <= 1e-7 * scale  # zero but for the integration error (tolerances 1e-12)
+    assert arm_speed > 0.05
+    turned = np.linalg.norm(app.q[-1][vms.base_q][3:6] - app.q[0][vms.base_q][3:6])
+    assert turned > 1e-4
+    assert np.max(np.abs(app.q[-1][vms.base_q.stop:] - app.arm_end)) <= 1e-8  # the joints did follow the plan
+
+
+def test_the_planned_scenario_plugs_into_simulate(plan):
+    sc = plan.scenario()
+    hit = sc.impact(plan.capture)
+    assert _rel(hit.impulse, plan.simulated.impulse) <= 1e-12
+    traj = sc.simulate(duration=1.0, control=False)
+    assert traj.t[-1] == pytest.approx(1.0)
+
+
+def test_a_soft_capture_matches_the_grasp_frame_velocity(robot):
+    soft = robot.plan_capture("impulse", (2.0, 4.0), samples=3, soft=True)
+    shipped = np.linalg.norm(soft.shipped.impulse)
+    assert np.linalg.norm(soft.predicted.impulse) <= 1e-6 * shipped
+    assert np.linalg.norm(soft.simulated.impulse) <= 1e-6 * shipped
+
+
+def test_the_panda_approach_keeps_its_joint_limits():
+    panda = vmscap.Scenario.load(SCENARIOS / "panda_capture.toml")
+    plan = panda.plan_capture("base-rate", (2.0, 5.0), samples=4)
+    limits = panda.vms.joint_limits()
+    assert np.all(plan.approach.peak_rate <= limits.velocity)
+    assert np.all(plan.approach.peak_torque <= limits.effort)
+    arm = plan.approach.q[:, panda.vms.base_q.stop:]
+    assert np.all(arm >= limits.lower) and np.all(arm <= limits.upper)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "vmscap", "plan", *map(str, args)], capture_output=True, text=True,
+                          timeout=900)
+
+
+def test_cli_json_keys(tmp_path):
+    out = _cli(ROBOT, "--objective", "base-rate", "--window", "2,4", "--samples", "3", "--json", "--out", tmp_path / "o")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    for key in ("objective", "grasp_time", "arm_position", "predicted", "simulated", "shipped", "landscape", "solve_s"):
+        assert key in result
+    for block in ("predicted", "simulated", "shipped"):
+        assert set(result[block]) >= {"impulse", "base_angular_velocity_after", "max_joint_rate_after", "energy_loss"}
+    assert result["objective"] == "base-rate"
+    assert (tmp_path / "o" / "plan.json").exists() and (tmp_path / "o" / "landscape.png").exists()
+
+
+@pytest.mark.parametrize("args, code, words", [
+    (("--objective", "speed"), 2, "unknown objective"),
+    (("--window", "200,210", "--samples", "3"), 3, "nearest miss"),
+    (("--noise", "0.005,0.003", "--measure", "0,0.5"), 2, "at least"),
+    (("--noise", "0.01,0.01", "--measure", "0,3", "--window", "30,40"), 2, "beyond the prediction's validity"),
+    (("--window", "5,2"), 2, "0 < T0 < T1"),
+], ids=["objective", "unreachable", "too few", "validity", "window"])
+def test_cli_bad_inputs_are_one_line(args, code, words):
+    out = _cli(ROBOT, *args)
+    assert out.returncode == code, out.stderr
+    assert words in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_cli_self_motion_without_redundancy():
+    out = _cli(SCENARIOS / "ur5_capture.toml", "--self-motion", "--window", "1,2")
+    assert out.returncode == 2 and "no redundancy" in out.stderr
