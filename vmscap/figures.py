@@ -8,6 +8,7 @@ notebook and saves anywhere, with or without a screen.
 
 from __future__ import annotations
 
+import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
@@ -157,5 +158,26 @@ def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, refe
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_landscape(plan, path=None) -> Figure:
+    """A capture plan's landscape (`vmscap.plan`), two panels: the objective's best over the
+    self-motion against the grasp instant (the planned one marked), and along the self-motion at
+    the planned instant."""
+    land = plan.landscape
+    fig, (a, b) = _figure(1, 2, figsize=(10, 3.8))
+    feasible = np.isfinite(land.best_over_self_motion)
+    a.plot(land.times[feasible], land.best_over_self_motion[feasible], "o-", ms=3, label="best over the self-motion")
+    a.axvline(plan.grasp_time, color="C3", lw=1, label=f"planned t = {plan.grasp_time:.2f} s")
+    a.set_xlabel("grasp instant [s]")
+    a.set_ylabel(plan.objective)
+    a.set_title("over the grasp instant")
+    a.legend(fontsize=8)
+    ok = np.isfinite(land.objective_over_self_motion)
+    b.plot(land.self_motion[ok], land.objective_over_self_motion[ok], "o-", ms=3)
+    b.set_xlabel(f"self-motion: {land.parameter}")
+    b.set_title(f"at t = {plan.grasp_time:.2f} s")
     fig.tight_layout()
     return _save(fig, path)

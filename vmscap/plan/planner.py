@@ -118,7 +118,7 @@ class CapturePlan:
     def plot(self, path=None):
         """The landscape: the objective's best over the self-motion against the grasp instant, and
         along the self-motion at the planned instant. Returns the matplotlib Figure."""
-        from .figures import plot_landscape
+        from ..figures import plot_landscape
 
         return plot_landscape(self, path)
 
