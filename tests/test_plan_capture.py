@@ -130,3 +130,23 @@ def test_cli_bad_inputs_are_one_line(args, code, words):
 def test_cli_self_motion_without_redundancy():
     out = _cli(SCENARIOS / "ur5_capture.toml", "--self-motion", "--window", "1,2")
     assert out.returncode == 2 and "no redundancy" in out.stderr
+
+
+@pytest.mark.parametrize("table, key", [('objective = "speed"', "plan.objective"), ("window = [5.0, 2.0]", "plan.window"),
+                                        ("soft = 1", "plan.soft"), ("horizon = 3", "plan.horizon")])
+def test_a_bad_plan_table_names_its_key(tmp_path, table, key):
+    text = ROBOT.read_text().replace("../", f"{ROBOT.parent.parent}/")
+    start = text.index("[plan]")
+    path = tmp_path / "bad.toml"
+    path.write_text(text[:start] + "[plan]\n" + table + "\n")
+    with pytest.raises(vmscap.errors.ScenarioError, match=key.replace(".", r"\.")):
+        vmscap.Scenario.load(path)
+
+
+def test_the_plan_table_sets_the_defaults(tmp_path):
+    text = ROBOT.read_text().replace("../", f"{ROBOT.parent.parent}/")
+    path = tmp_path / "planned.toml"
+    path.write_text(text[: text.index("[plan]")] + '[plan]\nobjective = "base-rate"\nwindow = [2.0, 3.0]\nsamples = 2\n')
+    plan = vmscap.Scenario.load(path).plan_capture(simulate=False)
+    assert plan.objective == "base-rate" and 2.0 <= plan.grasp_time <= 3.0 and plan.simulated is None
+    assert len(plan.landscape.times) == 2

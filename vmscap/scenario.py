@@ -191,13 +191,18 @@ class Scenario:
             initial = replace(initial, vms_position=tuple(map(float, q_vms)))
         return replace(self, spec=replace(self.spec, initial=initial), q0=q, v0=v, _variants={})
 
-    def plan_capture(self, objective="impulse", window=(1.0, 20.0), **options):
+    def plan_capture(self, objective: str | None = None, window=None, **options):
         """Choose when and in which configuration to grasp the satellite (`vmscap.plan.plan_capture`:
         objective, window (s), capture, restitution, measurements, noise, self_motion, soft,
-        samples, simulate); a `CapturePlan`."""
+        samples, simulate); what is not given comes from the scenario's [plan] table. A `CapturePlan`."""
+        from .config import PlanSpec
         from .plan.planner import plan_capture
 
-        return plan_capture(self, objective, window, **options)
+        spec = self.spec.plan or PlanSpec()
+        for key in ("self_motion", "soft", "samples"):
+            if options.get(key) is None:
+                options[key] = getattr(spec, key)
+        return plan_capture(self, objective or spec.objective, spec.window if window is None else window, **options)
 
     def with_satellite(self, mass: float | None = None, velocity=None, inertia: BodyInertia | None = None
                        ) -> "Scenario":

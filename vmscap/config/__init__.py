@@ -20,6 +20,7 @@ from .spec import (
                       ControlSpec,
                       FlexibleSpec,
                       InitialSpec,
+                      PlanSpec,
                       SatelliteSpec,
                       ScenarioSpec,
                       SimulationSpec,
@@ -31,7 +32,7 @@ from .spec import (
 from .values import as_choice, as_count, as_float, as_names, as_str, as_vector, fail, read_toml, resolve_file
 
 __all__ = [
-    "BaseSpec", "CAPTURE_MODELS", "ControlSpec", "FLEXIBLE_MODELS", "FlexibleSpec", "InitialSpec", "ROBOT_PREFIX",
+    "BaseSpec", "CAPTURE_MODELS", "ControlSpec", "FLEXIBLE_MODELS", "FlexibleSpec", "InitialSpec", "PlanSpec", "ROBOT_PREFIX",
     "SatelliteSpec", "ScenarioSpec", "SimulationSpec", "VmsSpec", "as_choice", "as_count", "as_float", "as_names",
     "as_str", "as_vector", "check_control_lengths", "check_simulation_value", "fail", "inertia_matrix", "is_3d",
     "load_spec", "parse_control", "parse_flexible", "parse_scenario", "quaternion_pose", "read_toml", "resolve_file",

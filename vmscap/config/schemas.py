@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import ScenarioError
 from .spec import (
     CONTROL_KEYS,
+    PLAN_KEYS,
     SIMULATION_KEYS,
     BaseSpec,
     FlexibleSpec,
@@ -28,6 +29,7 @@ from .spec import (
     check_simulation,
     check_simulation_value,
     parse_control,
+    parse_plan,
 )
 from .values import (
     as_choice,
@@ -70,6 +72,7 @@ PLANAR = {
     "simulation": set(SIMULATION_KEYS),
     "control": set(CONTROL_KEYS),
     "flexible": set(FLEXIBLE_KEYS),
+    "plan": set(PLAN_KEYS),
 }
 SPACE = {
     "base": {"mass", "size", "inertia"},
@@ -78,6 +81,7 @@ SPACE = {
     "initial": {"base_pose", "base_twist", "arm_position", "arm_velocity", "satellite_twist"},
     "simulation": set(SIMULATION_KEYS),
     "control": set(CONTROL_KEYS),
+    "plan": set(PLAN_KEYS),
 }
 #: Keys only the 3D schema has: any of them makes a file 3D.
 _SPACE_ONLY = {section: keys - PLANAR.get(section, set()) for section, keys in SPACE.items()}
@@ -108,7 +112,7 @@ def _simulation(path, table: dict, planar: bool) -> SimulationSpec:
 
 
 def _parse_plane(data: dict, path: Path) -> ScenarioSpec:
-    check_tables(path, data, PLANAR, own=("control", "flexible"))
+    check_tables(path, data, PLANAR, own=("control", "flexible", "plan"))
     require(path, data, (("vms", "urdf"), ("satellite", "urdf"), ("initial", "vms_position"),
                          ("initial", "satellite_velocity")))
     vms_t, sat_t, ini_t = data["vms"], data["satellite"], data["initial"]
@@ -130,6 +134,7 @@ def _parse_plane(data: dict, path: Path) -> ScenarioSpec:
                             satellite_position=vec("satellite_position", 3)),
         simulation=_simulation(path, data.get("simulation", {}), True),
         control=None if "control" not in data else parse_control(data["control"], path),
+        plan=None if "plan" not in data else parse_plan(data["plan"], path),
         flexible=None if "flexible" not in data else parse_flexible(data["flexible"], path),
     )
 
@@ -173,7 +178,7 @@ def _base(path, table: dict) -> BaseSpec:
 
 
 def _parse_space(data: dict, path: Path) -> ScenarioSpec:
-    check_tables(path, data, SPACE, own=("control",),
+    check_tables(path, data, SPACE, own=("control", "plan"),
                  why={"flexible": "flexible links are planar only (the thesis's §4.2 beams): remove [flexible]"})
     vms_t, sat_t, ini_t = (data.get(s, {}) for s in ("vms", "satellite", "initial"))
     require(path, data, (("vms", "ee_frame"), ("satellite", "urdf")))
@@ -219,6 +224,7 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
             arm_velocity=None if "arm_velocity" not in ini_t else velocity(path, "initial.arm_velocity", ini_t["arm_velocity"])),
         simulation=_simulation(path, data.get("simulation", {}), False),
         control=None if "control" not in data else parse_control(data["control"], path, planar=False),
+        plan=None if "plan" not in data else parse_plan(data["plan"], path),
     )
 
 

@@ -103,6 +103,20 @@ class ControlSpec:
 
 
 @dataclass(frozen=True)
+class PlanSpec:
+    """Capture planning's defaults (`vmscap plan`, `Scenario.plan_capture`): the objective (a name of
+    PLAN_OBJECTIVES or a weighted sum `impulse=1,base-rate=100`), the window of grasp instants (s
+    from the scenario's t = 0), the self-motion search (None: when the arm is redundant), a soft
+    capture, the grid's instants (None: about one per second)."""
+
+    objective: str = "impulse"
+    window: tuple[float, float] = (1.0, 20.0)
+    self_motion: bool | None = None
+    soft: bool = False
+    samples: int | None = None
+
+
+@dataclass(frozen=True)
 class FlexibleSpec:
     """Euler-Bernoulli links (thesis §4.2): EI and rho per link (one value serves both)."""
 
@@ -128,6 +142,7 @@ class ScenarioSpec:
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     control: ControlSpec | None = None
     flexible: FlexibleSpec | None = None
+    plan: PlanSpec | None = None
 
     @property
     def planar(self) -> bool:
@@ -224,6 +239,36 @@ def parse_control(table: dict, path, labels: dict | None = None, planar: bool = 
         model=model,
         desired_position=None if desired is None else as_vector(path, key("desired_position"), list(desired)),
     )
+
+
+PLAN_KEYS = ("objective", "window", "self_motion", "soft", "samples")
+#: The objectives capture planning minimises (`vmscap.plan.grasp.OBJECTIVES` says what each measures).
+PLAN_OBJECTIVES = ("impulse", "base-rate", "joint-rate", "energy")
+
+
+def parse_plan(table: dict, path) -> PlanSpec:
+    """Validate a [plan] table."""
+    for k in table:
+        if k not in PLAN_KEYS:
+            raise ScenarioError(path, f"plan.{k}", "unknown key; expected one of " + ", ".join(sorted(PLAN_KEYS)))
+    default = PlanSpec()
+    objective = table.get("objective", default.objective)
+    names = [part.partition("=")[0].strip() for part in str(objective).split(",")] if isinstance(objective, str) else [None]
+    if not all(n in PLAN_OBJECTIVES for n in names):
+        fail(path, "plan.objective", objective, "expected one of " + ", ".join(PLAN_OBJECTIVES)
+             + " or a weighted sum such as \"impulse=1,base-rate=100\"")
+    window = as_vector(path, "plan.window", table.get("window", list(default.window)), 2)
+    if not 0 < window[0] < window[1]:
+        fail(path, "plan.window", list(window), "expected [T0, T1] with 0 < T0 < T1 (s)")
+    flags = {}
+    for k in ("self_motion", "soft"):
+        if k in table and not isinstance(table[k], bool):
+            fail(path, f"plan.{k}", table[k], "expected true or false")
+        flags[k] = table.get(k, getattr(default, k))
+    samples = table.get("samples")
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int) or not 2 <= samples <= 10_000):
+        fail(path, "plan.samples", samples, "expected a whole number from 2 to 10000")
+    return PlanSpec(objective, (float(window[0]), float(window[1])), flags["self_motion"], flags["soft"], samples)
 
 
 def check_control_lengths(path, control: ControlSpec, k: int) -> None:

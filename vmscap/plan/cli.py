@@ -50,9 +50,10 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     sc = load(args)
     if sc.kinematics.planar and (args.measurements is not None or args.noise is not None):
         raise UserError("--measurements/--noise: the planar target's motion is a constant turn; plan from the scenario's state")
-    spec = getattr(sc.spec, "plan", None)
-    objective = args.objective or (spec.objective if spec is not None else "impulse")
-    window = check_window(args.window if args.window is not None else (spec.window if spec is not None else (1.0, 20.0)))
+    from ..config import PlanSpec
+
+    spec = sc.spec.plan or PlanSpec()
+    window = check_window(args.window if args.window is not None else spec.window)
     if args.seed is not None:
         as_count(None, "--seed", args.seed, 0, 2**63 - 1)
     if args.samples is not None:
@@ -70,8 +71,8 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
         if len(span) != 2:
             raise UserError(f"--measure {span!r}: expected two numbers T0,T1 (s)")
         meas = simulate_poses(sc, (span[0], span[1]), args.rate, noise, args.seed)
-    plan = sc.plan_capture(objective, window, capture=args.capture, restitution=args.restitution, measurements=meas,
-                           noise=noise, self_motion=args.self_motion, soft=args.soft, samples=args.samples)
+    plan = sc.plan_capture(args.objective, window, capture=args.capture, restitution=args.restitution, measurements=meas,
+                           noise=noise, self_motion=args.self_motion, soft=args.soft or None, samples=args.samples)
     result = plan.to_dict()
     with output_set() as files:
         written = []
