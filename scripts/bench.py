@@ -1,6 +1,6 @@
 """vmscap as users call it, against baselines measured in the same run: the commands as processes
 (start-up included), impact maps, `Scenario.simulate()` with its Trajectory, 10 s of controlled
-motion at equal accuracy, one mass estimate per method, the 3D estimate, a sweep's cases.
+motion at equal accuracy, one mass estimate per method, the 3D estimate, a sweep's cases, a capture plan.
 
     python scripts/bench.py [--repeat 7] [--cases 40] [--out DIR]     (MuJoCo: pip install -e '.[bench]')
 
@@ -221,6 +221,17 @@ def main() -> None:
         base.numpy_identify(sc, t, Q[:, 3:5] + rng.normal(0, 0.005, (len(t), 2)), GUESS, start)
 
     row("capture case (per core)", "numpy", timed(numpy_case, 1), note="one case in one process")
+
+    # capture planning (the issue's targets: a 60 s window <= 2 s; the estimator on 30 s at 10 Hz <= 0.2 s)
+    from vmscap.plan import estimate, simulate_poses
+
+    robot = vmscap.Scenario.load(scenarios / "space_robot_capture.toml")
+    poses = simulate_poses(robot, (0.0, 30.0), rate=10.0, noise=(0.002, 0.001), seed=1)
+    row("plan: estimate 30 s of 10 Hz poses", "vmscap", timed(lambda: estimate(poses), max(1, args.repeat // 3)),
+        note="batch SO(3) fit, 20 parameters, exact Jacobian")
+    row("plan: space robot, 60 s window", "vmscap",
+        timed(lambda: robot.plan_capture("impulse", (1.0, 61.0)), 1),
+        note="grid x self-motion, refinement, approach flown and simulated")
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "bench.json").write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))

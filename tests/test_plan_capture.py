@@ -150,3 +150,11 @@ def test_the_plan_table_sets_the_defaults(tmp_path):
     plan = vmscap.Scenario.load(path).plan_capture(simulate=False)
     assert plan.objective == "base-rate" and 2.0 <= plan.grasp_time <= 3.0 and plan.simulated is None
     assert len(plan.landscape.times) == 2
+
+
+def test_plot_and_replay_write_their_files(plan, tmp_path):
+    fig = plan.plot(tmp_path / "landscape.png")
+    assert len(fig.axes) == 2 and (tmp_path / "landscape.png").stat().st_size > 1000
+    pytest.importorskip("meshcat")
+    html = plan.replay(tmp_path / "plan.html", duration=1.0).read_text()
+    assert "vmscap capture plan" in html and len(html) > 10_000

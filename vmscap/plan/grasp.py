@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UserError
-from ..impact import impact
+from ..impact import constrained_map, impact
 from ..results import frozen_arrays
 from . import so3
 
@@ -81,17 +81,21 @@ class Objective:
 
 
 def metrics(hit, base_v: slice, planar: bool) -> dict:
-    """The objectives' values of an impact (`OBJECTIVES`), and the JSON's four numbers."""
-    base = hit.vms_velocity[base_v]
+    """The objectives' values of an impact (`OBJECTIVES`)."""
+    return _metrics(hit.vms_velocity, hit.impulse, hit.energy_loss, base_v, planar)
+
+
+def _metrics(vms_velocity, impulse, energy_loss: float, base_v: slice, planar: bool) -> dict:
+    base = vms_velocity[base_v]
     omega = base[2:3] if planar else base[3:6]
-    arm = hit.vms_velocity[base_v.stop:]
-    P = np.asarray(hit.impulse)
+    arm = vms_velocity[base_v.stop:]
+    P = np.asarray(impulse)
     linear = P[:2] if planar else P[:3]
     moment = P[2:] if planar else P[3:]  # empty for a hinge (and pinv): no moment is transmitted
     return {"impulse": float(math.sqrt(linear @ linear + moment @ moment)),
             "base-rate": float(np.linalg.norm(omega)),
             "joint-rate": float(np.max(np.abs(arm))) if arm.size else 0.0,
-            "energy": hit.energy_loss}
+            "energy": float(energy_loss)}
 
 
 def summary(hit, base_v: slice, planar: bool) -> dict:
@@ -219,6 +223,18 @@ def candidate_impact(scenario, q_vms, psi, twist, capture: str, restitution: flo
     return impact(scenario.system, q, np.concatenate([v, sat.local_velocity(psi, twist)]), capture, restitution)
 
 
+def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: float) -> dict:
+    """`metrics` of `candidate_impact` (the VMS at rest) by the same map, `impact.constrained_map`,
+    without the rest of an ImpactResult (momenta, the singularity check): the search's inner loop."""
+    system, sat = scenario.system, scenario.satellite
+    q = np.concatenate([q_vms, psi])
+    v = np.concatenate([np.zeros(scenario.vms.nv), sat.local_velocity(psi, twist)])
+    v_after, impulse = constrained_map(system, q, v, capture, restitution)
+    loss = system.kinetic_energy(q, v) - system.kinetic_energy(q, v_after)
+    w_vms = system.split(system.world_velocity(q, v_after))[0]
+    return _metrics(w_vms, impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
+
+
 @dataclass(frozen=True, eq=False)
 class Landscape:
     """The objective sampled: `times` (n,) with `best_over_self_motion` (n,) (inf where no
@@ -304,8 +320,7 @@ class GraspSearch:
     def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
         if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
             return None
-        hit = candidate_impact(self.scenario, q, psi, twist, self.capture, self.restitution)
-        m = metrics(hit, self.scenario.vms.base_v, self.scenario.kinematics.planar)
+        m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution)
         return Grasp(float(t), q, float(s), psi, twist, self.objective(m), m)
 
     def candidates(self, t, q_seed, psi, twist, target, seeds=()) -> tuple[list[Grasp], float, np.ndarray | None]:
@@ -354,7 +369,11 @@ class GraspSearch:
             return None, Landscape(times, best_t, np.zeros(0), np.zeros(0), self.parameter), nearest, grid
         coarse = min(flat, key=lambda g: g.objective)
         best = self.refine(coarse, tumble, window, times[1] - times[0] if n > 1 else 0.0)
-        # the landscape over the self-motion at the planned instant, from the planned configuration
+        return best, self.landscape(tumble, best, times, best_t), nearest, grid
+
+    def landscape(self, tumble, best: Grasp, times, best_t) -> Landscape:
+        """The landscape: `best_t` over the grid's instants, and the objective along the self-motion
+        (or over the branches) at the grasp `best`, from its configuration."""
         psi, twist, target = self.target_at_time(tumble, best.t)
         if self.ik.redundancy == 0:
             along = [(float(k), q) for k, q in enumerate(self.ik.branches(best.vms_position, target))]
@@ -366,8 +385,8 @@ class GraspSearch:
         for s, q in along:
             g = self.evaluate(best.t, q, s, psi, twist)
             values.append(math.inf if g is None else g.objective)
-        landscape = Landscape(times, best_t, np.array([s for s, _ in along]), np.array(values), self.parameter)
-        return best, landscape, nearest, grid
+        return Landscape(np.asarray(times), np.asarray(best_t), np.array([s for s, _ in along]), np.array(values),
+                         self.parameter)
 
     @property
     def parameter(self) -> str:

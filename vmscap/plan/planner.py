@@ -22,7 +22,7 @@ from ..impact import ImpactResult, impact
 from ..results import frozen_arrays
 from .approach import Approach, check_limits, fly, plan_approach, pose_miss
 from .estimate import TargetEstimate, estimate
-from .grasp import Grasp, GraspSearch, Landscape, Objective, candidate_impact, summary
+from .grasp import Grasp, GraspSearch, Landscape, Objective, candidate_impact, metrics, summary
 from .measure import PoseMeasurements
 from .tumble import TargetState, propagate
 
@@ -43,6 +43,10 @@ class Samples(NamedTuple):
 
 #: The prediction is valid while the grasp point's 3-sigma position error stays below this (m).
 VALIDITY = 0.01
+#: Other grid instants whose approach is flown too.
+ALTERNATIVES = 2
+#: Rounds of re-planning the self-motion at the base pose the approach reached.
+REPLAN_ROUNDS = 3
 #: The longest window a plan searches (s).
 MAX_WINDOW = 600.0
 
@@ -135,6 +139,51 @@ class CapturePlan:
         return write_html(motion, sc.system, path, "vmscap capture plan")
 
 
+def _replan_at_reacted_base(scenario, search: GraspSearch, appr: Approach, t: float, psi, twist, frame, frame_twist,
+                            capture: str, soft: bool) -> tuple[Approach, float]:
+    """The grid held the base at its start pose; the approach moved it (its reaction), so the arm
+    ended elsewhere on the self-motion than planned. Walk the self-motion again with the base where
+    the approach left it, take the best point, fly there; keep the approach whose predicted impact
+    is best (REPLAN_ROUNDS rounds: the base's end pose depends on the path, a fixed point)."""
+    def cost(a: Approach) -> float:
+        hit = candidate_impact(scenario, a.q[-1], psi, twist, capture, search.restitution, v_vms=a.v[-1])
+        return search.objective(metrics(hit, scenario.vms.base_v, scenario.kinematics.planar))
+
+    best, best_cost = appr, cost(appr)
+    if soft or not search.self_motion or search.ik.redundancy < 1:
+        return best, best_cost
+    for _ in range(REPLAN_ROUNDS):
+        points = search.ik.manifold(best.q[-1], frame)
+        scored = [(g.objective, g) for _, q, _ in points if (g := search.evaluate(t, q, 0.0, psi, twist)) is not None]
+        if not scored:
+            break
+        _, g = min(scored, key=lambda x: x[0])
+        start_base = np.asarray(scenario.p0)[scenario.vms.base_q]
+        grasp_q = np.concatenate([start_base, g.vms_position[scenario.vms.base_q.stop:]])
+        trial = plan_approach(scenario, grasp_q, t, lambda: (frame, frame_twist), capture, soft)
+        c = cost(trial)
+        if not c < best_cost * (1 - 1e-9):
+            break
+        best, best_cost = trial, c
+    return best, best_cost
+
+
+def _alternatives(grid, best: Grasp, window) -> list[Grasp]:
+    """The best grasps of the ALTERNATIVES best other grid instants, each more than one step from
+    the optimum's and from each other."""
+    rows = [min(row, key=lambda g: g.objective) for row in grid if row]
+    if len(rows) < 2:
+        return []
+    step = (window[1] - window[0]) / max(1, len(grid) - 1)
+    chosen: list[Grasp] = []
+    for g in sorted(rows, key=lambda g: g.objective):
+        if all(abs(g.t - o.t) > 1.5 * step for o in [best, *chosen]):
+            chosen.append(g)
+        if len(chosen) == ALTERNATIVES:
+            break
+    return chosen
+
+
 def check_window(window) -> tuple[float, float]:
     try:
         t0, t1 = (float(x) for x in window)
@@ -183,17 +232,35 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
         raise UserError("capture planning starts from a VMS at rest (the scenario's base twist and arm rates are not zero)")
     state, est = _prediction(scenario, measurements, noise, window)
     search = GraspSearch(scenario, state, obj, capture, restitution, self_motion)
-    best, landscape, nearest, _ = search.run(window, samples)
+    best, landscape, nearest, grid = search.run(window, samples)
     if best is None:
         raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: the end-effector "
                                 f"cannot reach the grasp frame (nearest miss {nearest:.3g} m/rad) within the joints' "
                                 "position and rate limits")
-    tumble = propagate(state, [best.t])
     sat = scenario.satellite
-    psi, twist = tumble.pose(0, scenario.kinematics), tumble.twist(0, scenario.kinematics)
-    frame = sat.frame_placement(sat.contact_frame, psi)
-    frame_twist = sat.frame_velocity(sat.contact_frame, psi, sat.local_velocity(psi, twist))
-    appr = plan_approach(scenario, best.vms_position, best.t, lambda: (frame, frame_twist), capture, soft)
+    # the grid held the base still; the approach moves it: fly to the search's optimum and to the
+    # best grasps at other instants (ALTERNATIVES), and keep the one whose predicted impact is best
+    tried = []
+    for grasp in [best, *_alternatives(grid, best, window)]:
+        tumble = propagate(state, [grasp.t])
+        psi, twist = tumble.pose(0, scenario.kinematics), tumble.twist(0, scenario.kinematics)
+        frame = sat.frame_placement(sat.contact_frame, psi)
+        frame_twist = sat.frame_velocity(sat.contact_frame, psi, sat.local_velocity(psi, twist))
+        try:
+            appr = plan_approach(scenario, grasp.vms_position, grasp.t, lambda: (frame, frame_twist), capture, soft)
+        except UserError:
+            continue
+        appr, cost = _replan_at_reacted_base(scenario, search, appr, grasp.t, psi, twist, frame, frame_twist,
+                                             capture, soft)
+        tried.append((cost, grasp, appr, psi, twist))
+    if not tried:
+        raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: no approach reaches "
+                                f"the best grasps (t = {best.t:.4g} s)")
+    _, chosen, appr, psi, twist = min(tried, key=lambda x: x[0])
+    if chosen is not best:  # the self-motion panel at the instant planned
+        landscape = search.landscape(propagate(state, [landscape.times[0]]), chosen, landscape.times,
+                                     landscape.best_over_self_motion)
+    best = chosen
     broken = check_limits(appr, scenario.vms.joint_limits())
     if broken:
         raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: the approach to the "
