@@ -172,7 +172,8 @@ def plot_landscape(plan, path=None) -> Figure:
     a.plot(land.times[feasible], land.best_over_self_motion[feasible], "o-", ms=3, label="best over the self-motion")
     a.axvline(plan.grasp_time, color="C3", lw=1, label=f"planned t = {plan.grasp_time:.2f} s")
     a.set_xlabel("grasp instant [s]")
-    a.set_ylabel(plan.objective)
+    unit = {"impulse": " [N s]", "base-rate": " [rad/s]", "joint-rate": " [rad/s]", "energy": " [J]"}
+    a.set_ylabel(plan.objective + unit.get(plan.objective, ""))
     a.set_title("over the grasp instant")
     a.legend(fontsize=8)
     ok = np.isfinite(land.objective_over_self_motion)

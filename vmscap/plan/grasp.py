@@ -180,10 +180,15 @@ class GraspKinematics:
             s += float(np.linalg.norm(trial[self.arm_q] - q[self.arm_q]))
             d = self.null_direction(trial, d)
             q = trial
-            if s > 3 * step and np.linalg.norm(q[self.arm_q] - start[self.arm_q]) < 0.5 * step:
-                return out, True  # back where it began: the manifold is a loop
+            if s > 3 * step and np.linalg.norm(self._turns(q[self.arm_q] - start[self.arm_q])) < step:
+                return out, True  # back where it began (a joint without limits a whole turn on): a loop
             out.append((s, q.copy(), d.copy()))
         return out, False
+
+    def _turns(self, dq) -> np.ndarray:
+        """dq with whole turns taken off the joints that have no position limits."""
+        free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
+        return np.where(free, np.angle(np.exp(1j * dq)), dq)
 
     def manifold(self, q, target, step: float = WALK_STEP, arc: float = WALK_ARC) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """The self-motion manifold through q (on the pose): (s, q, null direction) sorted by s."""
