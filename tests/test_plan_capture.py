@@ -158,3 +158,21 @@ def test_plot_and_replay_write_their_files(plan, tmp_path):
     pytest.importorskip("meshcat")
     html = plan.replay(tmp_path / "plan.html", duration=1.0).read_text()
     assert "vmscap capture plan" in html and len(html) > 10_000
+
+
+def test_a_plan_on_estimated_motion_misses_by_no_more_than_its_validity(robot, tmp_path):
+    """Poses with noise, 0-20 s at 2 Hz: the plan on the fitted motion, flown against vmscap's true
+    satellite, meets the grasp frame within the prediction's validity bound (3 sigma <= 1 cm)."""
+    from vmscap.plan import read_poses, simulate_poses
+    from vmscap.plan.planner import VALIDITY
+
+    poses = simulate_poses(robot, (0.0, 20.0), rate=2.0, noise=(0.001, 0.0005), seed=3)
+    poses.to_csv(tmp_path / "poses.csv")
+    meas = read_poses(tmp_path / "poses.csv", robot.kinematics)  # as `--measurements` reads them
+    plan = robot.plan_capture("impulse", (21.0, 23.0), samples=2, measurements=meas, noise=(0.001, 0.0005))
+    assert plan.estimate is not None and 0.5 < plan.estimate.residual_over_noise < 2.0
+    position, rotation = plan.reached
+    assert position <= VALIDITY and rotation <= 0.01
+    error = _rel(plan.predicted.impulse, plan.simulated.impulse)
+    print(f"miss {1e3 * position:.2f} mm, {1e3 * rotation:.2f} mrad; impulse predicted within {100 * error:.2f} %")
+    assert error < 0.1
