@@ -176,3 +176,5 @@ def test_a_plan_on_estimated_motion_misses_by_no_more_than_its_validity(robot, t
     error = _rel(plan.predicted.impulse, plan.simulated.impulse)
     print(f"miss {1e3 * position:.2f} mm, {1e3 * rotation:.2f} mrad; impulse predicted within {100 * error:.2f} %")
     assert error < 0.1
+    std = plan.to_dict()["estimate"]["grasp_point_std"]
+    assert len(std["times"]) == 2 and 3 * max(std["std"]) <= VALIDITY

@@ -117,6 +117,14 @@ class CapturePlan:
         if self.reached is not None:
             out["reached"] = {"position_miss": self.reached[0], "rotation_miss": self.reached[1]}
         out["estimate"] = None if self.estimate is None else self.estimate.to_dict()
+        if self.estimate is not None:
+            # how well the grasp point is known along the window: the fit's covariance propagated
+            sat = self._scenario.satellite
+            grapple = sat.frame_placement(sat.contact_frame, _identity(self._scenario))[0]
+            times = self.landscape.times
+            cov = self.estimate.point_covariance(grapple, times)
+            out["estimate"]["grasp_point_std"] = {"times": times.tolist(),
+                                                  "std": np.sqrt(np.trace(cov, axis1=1, axis2=2)).tolist()}
         return out
 
     def plot(self, path=None):
