@@ -248,7 +248,7 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
     sat = scenario.satellite
     # the grid held the base still; the approach moves it: fly to the search's optimum and to the
     # best grasps at other instants (ALTERNATIVES), and keep the one whose predicted impact is best
-    tried = []
+    tried, refused, limits = [], [], scenario.vms.joint_limits()
     for grasp in [best, *_alternatives(grid, best, window)]:
         tumble = propagate(state, [grasp.t])
         psi, twist = tumble.pose(0, scenario.kinematics), tumble.twist(0, scenario.kinematics)
@@ -260,19 +260,19 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
             continue
         appr, cost = _replan_at_reacted_base(scenario, search, appr, grasp.t, psi, twist, frame, frame_twist,
                                              capture, soft)
+        broken = check_limits(appr, limits)
+        if broken:
+            refused.append(f"t = {grasp.t:.4g} s: {broken}")
+            continue
         tried.append((cost, grasp, appr, psi, twist))
     if not tried:
-        raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: no approach reaches "
-                                f"the best grasps (t = {best.t:.4g} s)")
+        why = "; ".join(refused) or f"no approach converges to the best grasps (t = {best.t:.4g} s)"
+        raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: {why}")
     _, chosen, appr, psi, twist = min(tried, key=lambda x: x[0])
     if chosen is not best:  # the self-motion panel at the instant planned
         landscape = search.landscape(propagate(state, [landscape.times[0]]), chosen, landscape.times,
                                      landscape.best_over_self_motion)
     best = chosen
-    broken = check_limits(appr, scenario.vms.joint_limits())
-    if broken:
-        raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: the approach to the "
-                                f"best grasp (t = {best.t:.4g} s) breaks a limit: {broken}")
     predicted = candidate_impact(scenario, appr.q[-1], psi, twist, capture, restitution, v_vms=appr.v[-1])
     shipped = scenario.impact(capture, restitution)
     simulated = reached = sim_state = motion = None
