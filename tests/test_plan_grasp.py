@@ -110,6 +110,10 @@ def test_unknown_objective_is_an_error():
     with pytest.raises(UserError, match="unknown objective 'speed'"):
         Objective.parse("speed")
     assert Objective.parse("impulse=1,base-rate=100")({"impulse": 2.0, "base-rate": 0.01}) == pytest.approx(3.0)
+    from vmscap.config.spec import PLAN_OBJECTIVES
+    from vmscap.plan import OBJECTIVES
+
+    assert tuple(OBJECTIVES) == PLAN_OBJECTIVES  # a [plan] table accepts exactly what the planner knows
 
 
 def _walk(sc, q, target, step, arc):

@@ -29,7 +29,7 @@ from ..impact import constrained_map, impact
 from ..results import frozen_arrays
 from . import so3
 
-#: The objectives and what each measures of an impact.
+#: The objectives and what each measures of an impact (the names `config.PLAN_OBJECTIVES` checks).
 OBJECTIVES = {
     "impulse": "the impulse's norm |(F, M / 1 m)| (N s)",
     "base-rate": "the base's angular velocity after the impact (rad/s)",
