@@ -449,3 +449,25 @@ def plot_tip_deflections(trajs, path=None, labels=None, joints=("q1", "q2"), end
     _finish(fig, axes, [f"link {k + 1} tip\ndeflection [mm]" for k in range(len(joints))],
             "Flexible links: tip deflections")
     return _save(fig, path)
+
+
+def plot_landscape(plan, path=None) -> Figure:
+    """A capture plan's landscape (`vmscap.plan`), two panels: the objective's best over the
+    self-motion against the grasp instant (the planned one marked), and along the self-motion at
+    the planned instant."""
+    land = plan.landscape
+    fig, (a, b) = _figure(1, 2, figsize=(10, 3.8))
+    feasible = np.isfinite(land.best_over_self_motion)
+    a.plot(land.times[feasible], land.best_over_self_motion[feasible], "o-", ms=3, label="best over the self-motion")
+    a.axvline(plan.grasp_time, color="C3", lw=1, label=f"planned t = {plan.grasp_time:.2f} s")
+    a.set_xlabel("grasp instant [s]")
+    unit = {"impulse": " [N s]", "base-rate": " [rad/s]", "joint-rate": " [rad/s]", "energy": " [J]"}
+    a.set_ylabel(plan.objective + unit.get(plan.objective, ""))
+    a.set_title("over the grasp instant")
+    a.legend(fontsize=8)
+    ok = np.isfinite(land.objective_over_self_motion)
+    b.plot(land.self_motion[ok], land.objective_over_self_motion[ok], "o-", ms=3)
+    b.set_xlabel(f"self-motion: {land.parameter}")
+    b.set_title(f"at t = {plan.grasp_time:.2f} s")
+    fig.tight_layout()
+    return _save(fig, path)

@@ -21,6 +21,7 @@ from .spec import (
                       ControlSpec,
                       FlexibleSpec,
                       InitialSpec,
+                      PlanSpec,
                       SatelliteSpec,
                       ScenarioSpec,
                       SimulationSpec,
@@ -33,7 +34,7 @@ from .values import as_choice, as_count, as_float, as_names, as_str, as_vector, 
 
 __all__ = [
     "BaseSpec", "CAPTURE_MODELS", "ControlSpec", "FLEXIBLE_MODELS", "FlexibleSpec", "InitialSpec", "LIMIT_MODES",
-    "ROBOT_PREFIX",
+    "PlanSpec", "ROBOT_PREFIX",
     "SatelliteSpec", "ScenarioSpec", "SimulationSpec", "VmsSpec", "as_choice", "as_count", "as_float", "as_names",
     "as_str", "as_vector", "check_control_lengths", "check_simulation_value", "fail", "inertia_matrix", "is_3d",
     "load_spec", "parse_control", "parse_flexible", "parse_scenario", "quaternion_pose", "read_toml", "resolve_file",

@@ -1,0 +1,448 @@
+"""Where and when to grasp: inverse kinematics at the predicted grasp pose, the arm's self-motion,
+the impact of each candidate, and the search over grasp instants x self-motion.
+
+A candidate is a grasp instant t in the window and a VMS configuration whose end-effector holds the
+capture's constraint with the target's grasp frame at t (the weld: the whole pose; the hinge: the
+point), the base at its pose before the approach, the VMS at rest (the approach ends at rest; see
+`approach` for the base's reaction, which moves the base, and the correction it makes). Its cost
+is the impact vmscap's own map gives on the free-floating system (`impact.impact`: the plastic
+weld P = (G_r + G_t)^-1 (v_t - v_r) of Yoshida's extended inversed inertia tensor
+G = J H^-1 J^T, Nenchev & Yoshida 1999), measured by a named objective.
+
+Redundancy r = (arm joints) - (constrained rows). r >= 1: the self-motion manifold at the grasp
+pose is walked along the Jacobian's null space (a predictor step in the null direction, a
+minimum-norm Newton corrector back onto the pose), parametrised by its arc length s in joint space
+(rad) from the first solution; with r > 1 the walk follows one curve of the r-dimensional manifold.
+r = 0 (a 6-DoF arm's weld, the planar 2R's hinge): the discrete branches (elbow up and down) from
+several Newton starts. Joint position limits bound every candidate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import UserError
+from ..impact import constrained_map, impact
+from ..results import frozen_arrays
+from . import so3
+
+#: The objectives and what each measures of an impact (the names `config.PLAN_OBJECTIVES` checks).
+OBJECTIVES = {
+    "impulse": "the impulse's norm |(F, M / 1 m)| (N s)",
+    "base-rate": "the base's angular velocity after the impact (rad/s)",
+    "joint-rate": "the largest arm joint rate after the impact (rad/s)",
+    "energy": "the kinetic energy lost (J)",
+}
+#: Inverse kinematics: the pose error that counts as reached, iterations, the largest joint step.
+IK_TOLERANCE, IK_ITERATIONS, IK_STEP = 1e-12, 60, 0.5
+#: Self-motion walk: the predictor step (rad of joint-space arc) and the longest arc each way.
+WALK_STEP, WALK_ARC = 0.2, 4 * math.pi
+#: r = 0: Newton starts for the discrete branches, and how close two solutions are the same one.
+BRANCH_STARTS, SAME_BRANCH = 24, 1e-6
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A weighted sum of `OBJECTIVES` (a single name has weight 1)."""
+
+    weights: tuple[tuple[str, float], ...]
+
+    @classmethod
+    def parse(cls, text: str) -> "Objective":
+        """`impulse`, or `impulse=1,base-rate=100`: names from OBJECTIVES, weights >= 0."""
+        parts = [p.strip() for p in str(text).split(",") if p.strip()]
+        weights = []
+        for part in parts or [""]:
+            name, _, w = part.partition("=")
+            name = name.strip()
+            if name not in OBJECTIVES:
+                raise UserError(f"--objective {text!r}: unknown objective {name!r}; expected one of "
+                                f"{', '.join(OBJECTIVES)} or a weighted sum such as impulse=1,base-rate=100")
+            try:
+                weight = float(w) if w else 1.0
+            except ValueError:
+                raise UserError(f"--objective {text!r}: weight {w!r} of {name}: expected a number >= 0") from None
+            if not (math.isfinite(weight) and weight >= 0):
+                raise UserError(f"--objective {text!r}: weight {w!r} of {name}: expected a number >= 0")
+            weights.append((name, weight))
+        return cls(tuple(weights))
+
+    @property
+    def name(self) -> str:
+        if len(self.weights) == 1 and self.weights[0][1] == 1.0:
+            return self.weights[0][0]
+        return ",".join(f"{n}={w:g}" for n, w in self.weights)
+
+    def __call__(self, metrics: dict) -> float:
+        return float(sum(w * metrics[n] for n, w in self.weights))
+
+
+def metrics(hit, base_v: slice, planar: bool) -> dict:
+    """The objectives' values of an impact (`OBJECTIVES`)."""
+    return _metrics(hit.vms_velocity, hit.impulse, hit.energy_loss, base_v, planar)
+
+
+def _metrics(vms_velocity, impulse, energy_loss: float, base_v: slice, planar: bool) -> dict:
+    base = vms_velocity[base_v]
+    omega = base[2:3] if planar else base[3:6]
+    arm = vms_velocity[base_v.stop:]
+    P = np.asarray(impulse)
+    linear = P[:2] if planar else P[:3]
+    moment = P[2:] if planar else P[3:]  # empty for a hinge (and pinv): no moment is transmitted
+    return {"impulse": float(math.sqrt(linear @ linear + moment @ moment)),
+            "base-rate": float(np.linalg.norm(omega)),
+            "joint-rate": float(np.max(np.abs(arm))) if arm.size else 0.0,
+            "energy": float(energy_loss)}
+
+
+def summary(hit, base_v: slice, planar: bool) -> dict:
+    """The JSON's block of an impact: impulse (vector), base_angular_velocity_after, max_joint_rate_after, energy_loss."""
+    m = metrics(hit, base_v, planar)
+    base = hit.vms_velocity[base_v]
+    return {"impulse": np.asarray(hit.impulse).tolist(), "impulse_norm": m["impulse"],
+            "base_angular_velocity_after": (base[2:3] if planar else base[3:6]).tolist(),
+            "base_rate_after": m["base-rate"], "max_joint_rate_after": m["joint-rate"],
+            "energy_loss": m["energy"]}
+
+
+class GraspKinematics:
+    """The VMS's end-effector against a grasp frame: errors, inverse kinematics, self-motion.
+
+    q is the whole VMS configuration; only the arm's coordinates move (the base stays at its pose)."""
+
+    def __init__(self, scenario, capture: str):
+        self.vms = scenario.vms
+        self.kin = scenario.kinematics
+        self.rows = list(self.kin.constrained[capture])
+        self.arm_q = slice(self.vms.base_q.stop, self.vms.nq)
+        self.arm_v = slice(self.vms.base_v.stop, self.vms.nv)
+        self.n_arm = self.vms.nv - self.vms.base_v.stop
+        if self.vms.nq - self.vms.base_q.stop != self.n_arm:
+            raise UserError("capture planning takes arms of one-degree-of-freedom joints (no continuous joints)")
+        self.redundancy = self.n_arm - len(self.rows)
+        if self.redundancy < 0:
+            hint = "; try --capture hinge" if capture == "weld" else ""
+            raise UserError(f"the arm has {self.n_arm} joints for the {capture}'s {len(self.rows)} constraints: with the "
+                            f"base held it cannot hold the grasp frame at an instant of its choice{hint}")
+        limits = self.vms.joint_limits()
+        self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
+
+    def error(self, q, target) -> np.ndarray:
+        """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
+        p, R = self.vms.frame_placement(self.vms.ee_frame, q)
+        e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
+        return e[self.rows]
+
+    def jacobian(self, q) -> np.ndarray:
+        return self.vms.frame_jacobian(self.vms.ee_frame, q, rows=self.rows)[:, self.arm_v]
+
+    def within_limits(self, q) -> bool:
+        arm = q[self.arm_q]
+        return bool(np.all(arm >= self.lower - 1e-12) and np.all(arm <= self.upper + 1e-12))
+
+    def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
+        """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
+        space to first order); (q, |error|) at the end, converged or not."""
+        q = np.array(q, float)
+        e = self.error(q, target)
+        for _ in range(IK_ITERATIONS):
+            if np.linalg.norm(e) <= tolerance:
+                break
+            dq = np.linalg.lstsq(self.jacobian(q), e, rcond=None)[0]
+            big = np.max(np.abs(dq))
+            q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
+            e = self.error(q, target)
+        return q, float(np.linalg.norm(e))
+
+    def null_direction(self, q, previous=None) -> np.ndarray:
+        """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
+        to continue `previous` (or with its largest entry positive)."""
+        n = np.linalg.svd(self.jacobian(q))[2][-1]
+        ref = previous if previous is not None else np.eye(len(n))[int(np.argmax(np.abs(n)))]
+        return n if n @ ref >= 0 else -n
+
+    def walk(self, q, target, direction, arc: float, step: float = WALK_STEP):
+        """Points of the self-motion curve from q: (s, q) every `step` of arc along `direction`
+        up to `arc`, stopping at a joint limit, a failed corrector, or the loop's closing."""
+        out: list[tuple[float, np.ndarray, np.ndarray]] = []
+        start = q.copy()
+        d, s = direction, 0.0
+        while s < arc - 1e-12:
+            h = min(step, arc - s)
+            trial = q.copy()
+            trial[self.arm_q] += h * d
+            trial, err = self.solve(trial, target)
+            if err > 1e-10 or not self.within_limits(trial):
+                break
+            s += float(np.linalg.norm(trial[self.arm_q] - q[self.arm_q]))
+            d = self.null_direction(trial, d)
+            q = trial
+            if s > 3 * step and np.linalg.norm(self._turns(q[self.arm_q] - start[self.arm_q])) < step:
+                return out, True  # back where it began (a joint without limits a whole turn on): a loop
+            out.append((s, q.copy(), d.copy()))
+        return out, False
+
+    def _turns(self, dq) -> np.ndarray:
+        """dq with whole turns taken off the joints that have no position limits."""
+        free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
+        return np.where(free, np.angle(np.exp(1j * dq)), dq)
+
+    def manifold(self, q, target, step: float = WALK_STEP, arc: float = WALK_ARC) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """The self-motion manifold through q (on the pose): (s, q, null direction) sorted by s."""
+        d = self.null_direction(q)
+        ahead, closed = self.walk(q, target, d, arc, step)
+        points = [(0.0, q.copy(), d)] + ahead
+        if not closed:
+            back, _ = self.walk(q, target, -d, arc, step)
+            points = [(-s, p, -n) for s, p, n in reversed(back)] + points
+        return points
+
+    def branches(self, q, target, seed: int = 0) -> list[np.ndarray]:
+        """r = 0: the distinct solutions from q and BRANCH_STARTS starts spread over the limits."""
+        rng = np.random.default_rng(seed)
+        lo = np.where(np.isfinite(self.lower), self.lower, -math.pi)
+        hi = np.where(np.isfinite(self.upper), self.upper, math.pi)
+        starts = [q] + [np.concatenate([q[: self.arm_q.start], rng.uniform(lo, hi)]) for _ in range(BRANCH_STARTS)]
+        found: list[np.ndarray] = []
+        for start in starts:
+            sol, err = self.solve(start, target)
+            if err > 1e-10 or not self.within_limits(sol):
+                continue
+            arm = sol[self.arm_q]
+            wrapped = np.where(np.isfinite(self.lower), arm, np.angle(np.exp(1j * arm)))  # no limit: one turn
+            sol[self.arm_q] = wrapped
+            if all(np.linalg.norm(wrapped - f[self.arm_q]) > SAME_BRANCH for f in found):
+                found.append(sol)
+        return found
+
+
+def candidate_impact(scenario, q_vms, psi, twist, capture: str, restitution: float, v_vms=None):
+    """vmscap's impact map at the VMS configuration q_vms (velocity v_vms, default at rest) and the
+    satellite at configuration psi with world-axis twist `twist`."""
+    sat = scenario.satellite
+    v = np.zeros(scenario.vms.nv) if v_vms is None else np.asarray(v_vms, float)
+    q = np.concatenate([q_vms, psi])
+    return impact(scenario.system, q, np.concatenate([v, sat.local_velocity(psi, twist)]), capture, restitution)
+
+
+def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: float) -> dict:
+    """`metrics` of `candidate_impact` (the VMS at rest) by the same map, `impact.constrained_map`,
+    without the rest of an ImpactResult (momenta, the singularity check): the search's inner loop."""
+    system, sat = scenario.system, scenario.satellite
+    q = np.concatenate([q_vms, psi])
+    v = np.concatenate([np.zeros(scenario.vms.nv), sat.local_velocity(psi, twist)])
+    v_after, impulse = constrained_map(system, q, v, capture, restitution)
+    loss = system.kinetic_energy(q, v) - system.kinetic_energy(q, v_after)
+    w_vms = system.split(system.world_velocity(q, v_after))[0]
+    return _metrics(w_vms, impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
+
+
+@dataclass(frozen=True, eq=False)
+class Landscape:
+    """The objective sampled: `times` (n,) with `best_over_self_motion` (n,) (inf where no
+    feasible grasp), and at the planned instant `self_motion` (m,) (the parameter: arc length,
+    rad, or the branch index) with `objective_over_self_motion` (m,)."""
+
+    times: np.ndarray
+    best_over_self_motion: np.ndarray
+    self_motion: np.ndarray
+    objective_over_self_motion: np.ndarray
+    parameter: str
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    def to_dict(self) -> dict:
+        fin = lambda x: [float(v) if np.isfinite(v) else None for v in x]  # noqa: E731
+        return {"times": self.times.tolist(), "best_over_self_motion": fin(self.best_over_self_motion),
+                "self_motion_parameter": self.parameter, "self_motion": self.self_motion.tolist(),
+                "objective_over_self_motion": fin(self.objective_over_self_motion)}
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """One candidate: grasp instant `t` (s), VMS configuration `vms_position` (the base at its
+    pose before the approach), self-motion parameter `self_motion`, the satellite's predicted
+    configuration and world-axis twist there, the objective's value and the impact's `metrics`."""
+
+    t: float
+    vms_position: np.ndarray
+    self_motion: float
+    satellite_position: np.ndarray
+    satellite_twist: np.ndarray
+    objective: float
+    metrics: dict
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+
+class GraspSearch:
+    """Candidates along a predicted tumble: the grasp frame at t, the configurations holding it,
+    their impacts and the objective (see the module's docstring)."""
+
+    def __init__(self, scenario, state, objective: Objective, capture: str, restitution: float = 0.0,
+                 self_motion: bool | None = None):
+        from .tumble import propagate
+
+        self.scenario, self.state, self.objective = scenario, state, objective
+        self.capture, self.restitution = capture, restitution
+        self.ik = GraspKinematics(scenario, capture)
+        if self_motion and self.ik.redundancy < 1:
+            raise UserError(f"--self-motion: the arm has {self.ik.n_arm} joints for the {capture}'s "
+                            f"{len(self.ik.rows)} constraints: no redundancy, no self-motion (its branches are searched)")
+        self.self_motion = self.ik.redundancy >= 1 if self_motion is None else self_motion
+        self._propagate = propagate
+        self.start = np.asarray(scenario.p0, float)
+        sat = scenario.satellite
+        self._sat = sat
+
+    # --- the target at t ---
+
+    def target_at(self, tumble, i: int):
+        """(psi, twist, grasp frame (position, rotation)) of sample i of a predicted tumble."""
+        psi = tumble.pose(i, self.scenario.kinematics)
+        twist = tumble.twist(i, self.scenario.kinematics)
+        return psi, twist, self._sat.frame_placement(self._sat.contact_frame, psi)
+
+    def target_at_time(self, tumble, t: float):
+        """The same at any t in the tumble's span: a short propagation from the sample before t."""
+        j = max(0, int(np.searchsorted(tumble.t, t, side="right")) - 1)
+        one = self._propagate(tumble.state_at(j), [t])
+        return self.target_at(one, 0)
+
+    # --- one candidate ---
+
+    def reachable_in_time(self, q, t: float) -> bool:
+        """A rest-to-rest quintic from the start to q in t seconds peaks at 15/8 |dq| / t: within
+        the joints' rate limits (the approach checks the real motion)."""
+        dq = np.abs(q[self.ik.arm_q] - self.start[self.ik.arm_q])
+        return bool(t > 0 and np.all(15.0 / 8.0 * dq <= self.ik.rate_limit * t))
+
+    def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
+        if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
+            return None
+        m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution)
+        return Grasp(float(t), q, float(s), psi, twist, self.objective(m), m)
+
+    def candidates(self, t, q_seed, psi, twist, target, seeds=()) -> tuple[list[Grasp], float, np.ndarray | None]:
+        """The feasible candidates at t, the IK's smallest miss (m or rad), the solution found."""
+        best_miss, solution = math.inf, None
+        for seed in (q_seed, *seeds):
+            q, miss = self.ik.solve(seed, target)
+            if miss < best_miss:
+                best_miss, solution = miss, q
+            if miss <= 1e-10:
+                break
+        if best_miss > 1e-10 or solution is None:
+            return [], best_miss, None
+        if self.ik.redundancy == 0:
+            points = [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
+        elif self.self_motion:
+            points = [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
+        else:
+            points = [(0.0, solution)]
+        out = [g for s, q in points if (g := self.evaluate(t, q, s, psi, twist)) is not None]
+        return out, 0.0, solution
+
+    # --- the search ---
+
+    def run(self, window: tuple[float, float], samples: int | None = None):
+        """Grid over the window's instants x the self-motion, then a local refinement of the best.
+        Returns (best Grasp, Landscape, nearest miss (m/rad) over the window, grid candidates)."""
+        t0, t1 = window
+        n = samples or int(min(61, max(11, math.ceil(t1 - t0) + 1)))
+        times = np.linspace(t0, t1, n)
+        tumble = self._propagate(self.state, times)
+        best_t = np.full(n, math.inf)
+        grid: list[list[Grasp]] = []
+        nearest, seed = math.inf, self.start
+        for i, t in enumerate(times):
+            psi, twist, target = self.target_at(tumble, i)
+            found, miss, solution = self.candidates(t, seed, psi, twist, target, seeds=(self.start,))
+            nearest = min(nearest, miss)
+            grid.append(found)
+            if solution is not None:
+                seed = solution
+            if found:
+                best_t[i] = min(g.objective for g in found)
+        flat = [g for row in grid for g in row]
+        if not flat:
+            return None, Landscape(times, best_t, np.zeros(0), np.zeros(0), self.parameter), nearest, grid
+        coarse = min(flat, key=lambda g: g.objective)
+        best = self.refine(coarse, tumble, window, times[1] - times[0] if n > 1 else 0.0)
+        return best, self.landscape(tumble, best, times, best_t), nearest, grid
+
+    def landscape(self, tumble, best: Grasp, times, best_t) -> Landscape:
+        """The landscape: `best_t` over the grid's instants, and the objective along the self-motion
+        (or over the branches) at the grasp `best`, from its configuration."""
+        psi, twist, target = self.target_at_time(tumble, best.t)
+        if self.ik.redundancy == 0:
+            along = [(float(k), q) for k, q in enumerate(self.ik.branches(best.vms_position, target))]
+        elif self.self_motion:
+            along = [(s, q) for s, q, _ in self.ik.manifold(best.vms_position, target)]
+        else:
+            along = [(0.0, best.vms_position)]
+        values = []
+        for s, q in along:
+            g = self.evaluate(best.t, q, s, psi, twist)
+            values.append(math.inf if g is None else g.objective)
+        return Landscape(np.asarray(times), np.asarray(best_t), np.array([s for s, _ in along]), np.array(values),
+                         self.parameter)
+
+    @property
+    def parameter(self) -> str:
+        if self.ik.redundancy == 0:
+            return "branch"
+        return "arc length (rad)" if self.self_motion else "none"
+
+    def chart(self, tumble, anchor: Grasp, direction, t: float, s: float):
+        """The candidate at (t, s) near an anchor: the IK at t from the anchor's configuration (a
+        minimum-norm step: no self-motion to first order), then s of arc along the self-motion."""
+        psi, twist, target = self.target_at_time(tumble, t)
+        q, miss = self.ik.solve(anchor.vms_position, target)
+        if miss > 1e-10:
+            return None
+        if s != 0.0 and direction is not None:
+            d = self.ik.null_direction(q, direction) * (1.0 if s > 0 else -1.0)
+            path, _ = self.ik.walk(q, target, d, abs(s), step=min(WALK_STEP, abs(s)))
+            if not path:
+                return None
+            q = path[-1][1]
+        return self.evaluate(t, q, anchor.self_motion + s, psi, twist)
+
+    def refine(self, coarse: Grasp, tumble, window, dt: float) -> Grasp:
+        """Nelder-Mead on (t, s) around the grid's best (t alone without self-motion); never worse
+        than the grid's best."""
+        from scipy.optimize import minimize
+
+        if dt <= 0:
+            return coarse
+        direction = self.ik.null_direction(coarse.vms_position) if (self.self_motion and self.ik.redundancy >= 1) else None
+        cache: dict = {}
+
+        def at(x):
+            t, s = float(x[0]), float(x[1]) if direction is not None else 0.0
+            if not window[0] <= t <= window[1]:
+                return None
+            key = (round(t, 12), round(s, 12))
+            if key not in cache:
+                cache[key] = self.chart(tumble, coarse, direction, t, s)
+            return cache[key]
+
+        def f(x):
+            g = at(x)
+            return math.inf if g is None else g.objective
+
+        if direction is not None:
+            x0, simplex = [coarse.t, 0.0], [[coarse.t, 0.0], [coarse.t + 0.5 * dt, 0.0], [coarse.t, 0.5 * WALK_STEP]]
+        else:
+            x0, simplex = [coarse.t], [[coarse.t], [coarse.t + 0.5 * dt]]
+        res = minimize(f, x0, method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-12 + 1e-9 * abs(coarse.objective),
+                                "maxfev": 200})
+        g = at(res.x)
+        return g if g is not None and g.objective <= coarse.objective else coarse
