@@ -194,3 +194,80 @@ def test_vyas_planar_chaser_comes_to_rest():
     impulse = np.cumsum(plan.applied[:, :2] * np.diff(plan.times)[:, None], axis=0)
     assert np.max(np.abs(p[1:] - p[0] - impulse)) <= 1e-9 * np.linalg.norm(p[0])
     assert plan.horizon >= np.max(np.abs(p[0])) / F_BASE
+
+
+# --- a bound on the grasp wrench ---
+
+def test_lone_body_under_a_moment_norm_bound_stops_in_h_over_tau():
+    # the moment bounded in norm (the box on each axis twice as wide): |h0| / tau, the moment opposing h
+    # (Aghili 2009), the bound holding at every node
+    model = lone_body()
+    frame = model.addFrame(pin.Frame("satellite", 1, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    inertia = pin.Inertia(10.0, np.zeros(3), I_BODY * np.eye(3))
+    lower, upper = body_box()
+    v0 = np.r_[np.zeros(3), W_BODY]
+    plan = plan_min_time(model, pin.neutral(model), v0, 2 * lower, 2 * upper, target="rest", tolerance=1e-4,
+                         horizon_cap=20.0, node_dt=0.1, grasp_frame=frame, grasp_inertia=inertia,
+                         grasp_moment_limit=TAU_BODY, time_tolerance=3e-3)
+    h0 = I_BODY * W_BODY
+    bound = np.linalg.norm(h0) / TAU_BODY
+    assert abs(plan.horizon - bound) <= 5e-3 * bound
+    assert_plan_sound(model, plan, 2 * lower, 2 * upper)
+    # a lone body's grasp moment is the moment applied to it
+    moment = plan.applied[:, 3:]
+    assert np.max(np.linalg.norm(moment, axis=1)) <= TAU_BODY
+    assert plan.grasp_peaks["moment"] <= TAU_BODY
+    opposing = -(moment @ h0) / (np.linalg.norm(moment, axis=1) * np.linalg.norm(h0))
+    assert np.min(opposing) >= 1 - 1e-6
+
+
+def test_grasp_wrench_is_the_satellite_s_newton_euler_with_its_derivatives():
+    import crocoddyl
+
+    import vmscap
+    from vmscap.detumble.optimal import GraspWrench, _crocoddyl_model
+
+    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "space_robot_capture.toml")
+    post = sc.captured("weld")
+    q0, v0 = post.initial_state(sc.impact("weld"))
+    model = _crocoddyl_model(post.tree.pinocchio_model)
+    state = crocoddyl.StateMultibody(model)
+    inertia = pin.Inertia(457.0, np.array([0.1, -0.2, 0.3]), np.diag([50.0, 60.0, 70.0]))
+    res = GraspWrench(state, model, post.satellite_frame, inertia, ("moment", "force"), [5.0, 20.0])
+    data = res.createData(crocoddyl.DataCollectorAbstract())
+    x = np.r_[q0, v0]
+    u = np.random.default_rng(0).normal(size=model.nv) * 3.0
+    # the wrench against its definition, from the satellite's motion as Pinocchio's frame kinematics give it
+    d = model.createData()
+    a = pin.aba(model, d, q0, v0, u)
+    pin.forwardKinematics(model, d, q0, v0, a)
+    vel = pin.getFrameVelocity(model, d, post.satellite_frame, pin.LOCAL)
+    acc = pin.getFrameAcceleration(model, d, post.satellite_frame, pin.LOCAL)
+    w_frame = inertia * acc + vel.cross(inertia * vel)
+    com = pin.SE3(np.eye(3), inertia.lever)
+    w_com = com.actInv(w_frame)  # the same wrench about the centre of mass
+    res.calc(data, x, u)
+    assert np.allclose(data.r, [np.linalg.norm(w_com.angular) / 5.0, np.linalg.norm(w_com.linear) / 20.0],
+                       rtol=1e-12)
+    # analytic derivatives against central differences on the state's manifold
+    res.calcDiff(data, x, u)
+    Rx, Ru = np.array(data.Rx), np.array(data.Ru)
+    eps = 1e-6
+    num_x = np.empty_like(Rx)
+    for i in range(state.ndx):
+        e = np.zeros(state.ndx)
+        e[i] = eps
+        res.calc(data, state.integrate(x, e), u)
+        plus = np.array(data.r)
+        res.calc(data, state.integrate(x, -e), u)
+        num_x[:, i] = (plus - np.array(data.r)) / (2 * eps)
+    num_u = np.empty_like(Ru)
+    for i in range(model.nv):
+        e = np.zeros(model.nv)
+        e[i] = eps
+        res.calc(data, x, u + e)
+        plus = np.array(data.r)
+        res.calc(data, x, u - e)
+        num_u[:, i] = (plus - np.array(data.r)) / (2 * eps)
+    assert np.max(np.abs(Rx - num_x)) <= 1e-6 * np.max(np.abs(num_x))
+    assert np.max(np.abs(Ru - num_u)) <= 1e-6 * np.max(np.abs(num_u))

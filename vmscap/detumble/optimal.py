@@ -7,9 +7,13 @@ generalized force, `ActuationModelFull`), the controls boxed per dof ([0, 0] whe
 path for a free-floating base, wheels, thrusters and the plane. It is solved by crocoddyl's box-constrained
 feasibility-driven DDP (`SolverBoxFDDP`; Mastalli et al., "Crocoddyl: an efficient and versatile
 framework for multi-contact optimal control", ICRA 2020; Mastalli et al., "A feasibility-driven approach
-to control-limited DDP", Autonomous Robots 2022) and, when the grasp wrench is bounded, by mim-solvers'
-constrained SQP (`SolverCSQP`; Jordana et al., "Stagewise implementations of sequential quadratic
-programming for model-predictive control", 2023).
+to control-limited DDP", Autonomous Robots 2022). A bound on the grasp wrench enters as an exact-penalty
+barrier on the satellite's Newton-Euler wrench (`GraspWrench`, analytic derivatives from Pinocchio), and a
+plan counts only if the bound holds at every node. (mim-solvers' constrained SQP, `SolverCSQP`, Jordana et
+al., "Stagewise implementations of sequential quadratic programming for model-predictive control", 2023,
+takes the bound as a constraint, but in version 0.3.0 its ADMM did not converge on the norm bound with the
+control box: its QP stalled at the iteration cap with the bound violated; the barrier with a verified
+plan is the equivalent kept.)
 
 Minimum time is found by bisection on T: a horizon is feasible when the solver reaches the target (the
 arm's rates, or every rate, within the tolerance) with its controls inside the box. A minimum-time control
@@ -86,6 +90,7 @@ class OptimalPlan:
 
     target_v: np.ndarray
     estimate: float
+    grasp_peaks: dict
 
     @property
     def resimulated_residual(self) -> float:
@@ -124,6 +129,99 @@ def _base_dofs(model: pin.Model) -> np.ndarray:
     return np.arange(0)
 
 
+def _cross_force_matrix(f: np.ndarray) -> np.ndarray:
+    """B(f) with B(f) m = m x* f for motions m (Featherstone's dual cross product), (linear, angular)
+    order: the derivative of the gyroscopic wrench v x* (I v) in v through its first factor."""
+    fl, fa = pin.skew(f[:3]), pin.skew(f[3:])
+    B = np.zeros((6, 6))
+    B[:3, 3:] = -fl
+    B[3:, :3] = -fl
+    B[3:, 3:] = -fa
+    return B
+
+
+class GraspWrench(crocoddyl.ResidualModelAbstract):
+    """The norms of the grasp's moment and force over their scales: what the end-effector exerts on the
+    satellite.
+
+    The satellite's Newton-Euler equation at its frame (Featherstone, Rigid Body Dynamics Algorithms, eq. 2.67):
+    w_O = I_O a + v x* (I_O v), a and v the frame's spatial acceleration and velocity (LOCAL), I_O its
+    inertia there; the moment about the centre of mass c is n_O - c x f. A norm does not depend on the axes,
+    so the world-axes bound is the local one. The residual is (|n_c| / s_n, |f| / s_f) (the rows asked for);
+    its derivatives are analytic: the acceleration's from Pinocchio's ABA derivatives, the frame's from
+    `getFrameAccelerationDerivatives`, chained (no finite difference).
+    """
+
+    def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
+                 scales=None):
+        super().__init__(state, len(rows), state.nv, True, True, True)
+        # each norm over its limit: a residual of order one whatever the units, that the QP's tolerances
+        # suit (the squared norms of a 0.1 N m bound are 1e-2 and smaller, below the ADMM's resolution)
+        self.scales = np.ones(len(rows)) if scales is None else np.asarray(scales, float)
+        self.pmodel, self.frame, self.inertia = model, frame, inertia
+        self.I = inertia.matrix()
+        c = inertia.lever
+        # n_c = n_O - c x f: the wrench at the centre of mass, a constant map of the one at the frame
+        self.to_com = np.eye(6)
+        self.to_com[3:, :3] = -pin.skew(c)
+        self.rows = rows
+
+    def createData(self, collector):
+        return _GraspWrenchData(self, collector)
+
+    def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the wrench at the centre of mass (force, moment), the frame's velocity, I_O v) after ABA."""
+        a = pin.aba(self.pmodel, d, q, v, u)
+        pin.forwardKinematics(self.pmodel, d, q, v, a)
+        vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL).vector
+        af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL).vector
+        h = self.I @ vf
+        w = self.I @ af + pin.Motion(vf).dualAction @ h
+        return self.to_com @ w, vf, h
+
+    def _parts(self, w: np.ndarray) -> list[np.ndarray]:
+        return [w[3:] if r == "moment" else w[:3] for r in self.rows]
+
+    def calc(self, data, x, u):
+        nq = self.pmodel.nq
+        w, _, _ = self.wrench(data.pin, x[:nq], x[nq:], u)
+        data.r[:] = [float(np.linalg.norm(p)) / k for p, k in zip(self._parts(w), self.scales)]
+
+    def calcDiff(self, data, x, u):
+        m, d = self.pmodel, data.pin
+        nq = m.nq
+        q, v = x[:nq], x[nq:]
+        ddq_dq, ddq_dv, Minv = (np.array(a) for a in pin.computeABADerivatives(m, d, q, v, u))
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
+        v_dq, a_dq, a_dv, a_da = pin.getFrameAccelerationDerivatives(m, d, self.frame, pin.LOCAL)
+        vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL).vector
+        af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL).vector
+        h = self.I @ vf
+        w = self.to_com @ (self.I @ af + pin.Motion(vf).dualAction @ h)
+        # d(v x* I v) = dv x* (I v) + v x* (I dv)
+        gyro = _cross_force_matrix(h) + pin.Motion(vf).dualAction @ self.I
+        da_dx = np.hstack([a_dq + a_da @ ddq_dq, a_dv + a_da @ ddq_dv])
+        dv_dx = np.hstack([v_dq, a_da])  # the frame velocity's Jacobian in v is the frame Jacobian
+        dw_dx = self.to_com @ (self.I @ da_dx + gyro @ dv_dx)
+        dw_du = self.to_com @ (self.I @ (a_da @ Minv))
+        # views of the C++ matrices (one row comes back one-dimensional)
+        Rx, Ru = np.atleast_2d(data.Rx), np.atleast_2d(data.Ru)
+        for i, r in enumerate(self.rows):
+            sl = slice(3, 6) if r == "moment" else slice(0, 3)
+            size = np.linalg.norm(w[sl])
+            # d|w| = w^T dw / |w|; at w = 0 the norm has no gradient, and the bound is far from active
+            unit = w[sl] / (size * self.scales[i]) if size > 0 else np.zeros(3)
+            Rx[i, :] = unit @ dw_dx[sl]
+            Ru[i, :] = unit @ dw_du[sl]
+
+
+class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
+    def __init__(self, model: GraspWrench, collector):
+        super().__init__(model, collector)
+        self.pin = model.pmodel.createData()
+
+
 class _Problem:
     """One horizon's optimal-control problem, built on crocoddyl's action models."""
 
@@ -145,6 +243,11 @@ class _Problem:
         # strictly convex (the unactuated dofs' Quu included); the target's weight dwarfs it
         self.u_weights = (2.0 / span) ** 2
 
+    grasp: GraspWrench | None = None
+    grasp_limits: np.ndarray | None = None
+    margin = 2e-3  # the barrier starts this fraction inside the bound: what the penalty leaves over it stays in
+    w_grasp = 1e4
+
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
         xref = self.state.zero()
@@ -157,6 +260,13 @@ class _Problem:
                 self.state, crocoddyl.ActivationModelWeightedQuad(self.u_weights),
                 crocoddyl.ResidualModelControl(self.state, self.actuation.nu))
             costs.addCost("effort", reg, self.w_u)
+        if self.grasp is not None and not terminal:
+            # the grasp's bound as an exact-penalty barrier, zero inside: BoxFDDP keeps its control box,
+            # and the plan is kept only if the bound holds at every node (`_grasp_peaks`)
+            bounds = crocoddyl.ActivationBounds(np.zeros(self.grasp.nr), np.full(self.grasp.nr, 1.0 - self.margin))
+            barrier = crocoddyl.CostModelResidual(self.state, crocoddyl.ActivationModelQuadraticBarrier(bounds),
+                                                  self.grasp)
+            costs.addCost("grasp", barrier, self.w_grasp)
         return crocoddyl.DifferentialActionModelFreeFwdDynamics(self.state, self.actuation, costs)
 
     def shooting(self, horizon: float, n: int):
@@ -192,16 +302,19 @@ class _Watch(crocoddyl.CallbackAbstract):
     the bisection asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
     than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps)."""
 
-    def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 20, stall: float = 0.03):
+    def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 20, stall: float = 0.03,
+                 holds=None):
         super().__init__()
         self.nq, self.rows, self.tolerance = nq, rows, tolerance
+        self.holds = holds  # (xs, us) -> whether the plan keeps the bounds the box does not state
         self.window, self.stall = window, stall
         self.residuals: list[float] = []
 
     def __call__(self, solver):
         r = float(np.max(np.abs(np.asarray(solver.xs[-1])[self.nq:][self.rows])))
         self.residuals.append(r)
-        if solver.isFeasible and r <= self.tolerance:
+        if solver.isFeasible and r <= self.tolerance and (
+                self.holds is None or self.holds(np.array(solver.xs), np.array(solver.us))):
             raise _Enough
         past = self.residuals[-self.window - 1] if len(self.residuals) > self.window else None
         if past is not None and r > (1.0 - self.stall) * past:
@@ -213,7 +326,11 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     problem = prob.shooting(horizon, n)
     solver = crocoddyl.SolverBoxFDDP(problem)
     solver.th_stop = 1e-12  # the callback decides when to stop
-    solver.setCallbacks([_Watch(prob.model.nq, prob.rows, 0.5 * tolerance)])
+    holds = None
+    if prob.grasp is not None:
+        def holds(xs, us):
+            return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
+    solver.setCallbacks([_Watch(prob.model.nq, prob.rows, 0.5 * tolerance, holds=holds)])
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
     try:
@@ -226,7 +343,32 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
     in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible
+    if holds is not None:
+        in_box = in_box and holds(xs, us)
     return _Solve(horizon, xs, us, K, residual, in_box, converged, int(solver.iter) + 1)
+
+
+def _grasp_peaks(prob: _Problem, xs, us) -> np.ndarray:
+    """The largest grasp moment and force norms over the nodes of a plan (in the rows asked for)."""
+    g = prob.grasp
+    assert g is not None
+    d = g.pmodel.createData()
+    nq = g.pmodel.nq
+    peaks = np.zeros(len(g.rows))
+    for x, u in zip(xs[:-1], us):
+        w, _, _ = g.wrench(d, x[:nq], x[nq:], u)
+        peaks = np.maximum(peaks, [np.linalg.norm(p) for p in g._parts(w)])
+    return peaks
+
+
+def _satellite_momentum(g: GraspWrench, x) -> float:
+    """|h| of the satellite about its centre of mass (its frame's inertia times its twist, moved to the
+    centre of mass): a norm, the same in any axes."""
+    d = g.pmodel.createData()
+    nq = g.pmodel.nq
+    pin.forwardKinematics(g.pmodel, d, x[:nq], x[nq:])
+    vf = pin.getFrameVelocity(g.pmodel, d, g.frame, pin.LOCAL).vector
+    return float(np.linalg.norm((g.to_com @ (g.I @ vf))[3:]))
 
 
 def _resample(us: np.ndarray, n: int) -> list:
@@ -261,7 +403,8 @@ def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
 def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigidise", arm_v=(),
                   tolerance: float = 1e-3, horizon_cap: float = 60.0, node_dt: float = 0.05,
                   grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
-                  grasp_force_limit: float | None = None, time_tolerance: float = 2e-3,
+                  grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | None = None,
+                  time_tolerance: float = 2e-3,
                   max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6)) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
@@ -271,12 +414,16 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     joint-momentum estimate (`momentum_estimate`), is bracketed, then bisected until the bracket is
     `time_tolerance` of it wide; each horizon has ceil(T / node_dt) RK4 nodes. weights: the target's rates
     per unit time over the horizon, at the end, and the controls' regularisation (per unit of each box).
+
+    A bound on the grasp's moment (about the satellite's centre of mass) or force, in norm, at frame
+    `grasp_frame` (the satellite's; its inertia there is `grasp_inertia`, or the frame's own) makes each
+    horizon's cost carry a barrier on it (`GraspWrench`), starting `margin` inside the bound; a horizon is
+    feasible only if the bound holds at every node.
     Raises OptimalControlError when even `horizon_cap` does not reach the target.
     """
     if target not in _TARGETS:
         raise ValueError(f"target must be one of {_TARGETS}, got {target!r}")
-    if grasp_moment_limit is not None or grasp_force_limit is not None:
-        raise NotImplementedError("the grasp wrench bound is not built yet")
+    bounded = grasp_moment_limit is not None or grasp_force_limit is not None
     t_start = time.perf_counter()
     cmodel = _crocoddyl_model(model)
     nv = cmodel.nv
@@ -285,6 +432,22 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     rows = _target_rows(cmodel, target, arm_v)
     prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows)
+    if bounded:
+        limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
+                  if lim is not None]
+        if grasp_frame is None:
+            raise ValueError("a grasp wrench bound needs grasp_frame, the satellite's frame")
+        inertia = grasp_inertia if grasp_inertia is not None else cmodel.frames[grasp_frame].inertia
+        if not inertia.mass > 0:
+            raise ValueError("the grasp frame carries no inertia: give grasp_inertia, the satellite's at that frame")
+        if any(not lim > 0 for _, lim in limits):
+            raise ValueError(f"grasp wrench limits must be > 0, got {dict(limits)}")
+        prob.grasp_limits = np.array([lim for _, lim in limits], float)
+        prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
+                                 prob.grasp_limits)
+        if target == "rest" and grasp_moment_limit is not None:
+            # Aghili 2009: the satellite's angular momentum about its centre of mass cannot go faster
+            estimate = max(estimate, _satellite_momentum(prob.grasp, x0) / grasp_moment_limit)
     if not np.isfinite(estimate):
         raise OptimalControlError("a dof the target stops has no actuation (box [0, 0]) and is moving",
                                   float(np.max(np.abs(x0[cmodel.nq:][rows]))), 0.0)
@@ -330,10 +493,12 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     times = np.linspace(0.0, best.horizon, n + 1)
     resim, applied = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
     gap = resimulation_gap(cmodel, best.xs, resim)
+    peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(prob, resim, applied))))
     return OptimalPlan(times=times, xs=best.xs, us=best.us, K=best.K, converged=best.converged,
                        iterations=iterations, residual=best.residual, solve_s=solve_s, resimulated=resim,
                        applied=applied, resimulation_gap=gap, target=target, tolerance=tolerance, solves=solves,
-                       lower=lower, upper=upper, target_v=rows, estimate=estimate)
+                       lower=lower, upper=upper, target_v=rows, estimate=estimate,
+                       grasp_peaks=peaks)
 
 
 def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1e-11, atol: float = 1e-13):
