@@ -117,7 +117,7 @@ def robot_plan():
     tau = 5.0
     upper = np.r_[np.zeros(6), tau * np.ones(7)]
     plan = plan_min_time(model, q0, v0, -upper, upper, target="rigidise", arm_v=np.arange(6, 13),
-                         tolerance=1e-3, horizon_cap=30.0, node_dt=0.05, time_tolerance=1e-2)
+                         tolerance=1e-3, horizon_cap=30.0, node_dt=0.05, time_tolerance=2e-2, stall_window=20)
     return model, plan, -upper, upper, q0, v0, tau
 
 
@@ -184,7 +184,7 @@ def test_vyas_planar_chaser_comes_to_rest():
     v0 = np.r_[np.zeros(5), np.deg2rad(5.0)]  # the target tumbling at 5 deg/s at the tip
     upper = np.array([F_BASE, F_BASE, TAU_BASE, TAU_JOINT, TAU_JOINT, TAU_JOINT])
     plan = plan_min_time(model, q0, v0, -upper, upper, target="rest", tolerance=1e-3, horizon_cap=120.0,
-                         node_dt=0.5, time_tolerance=2e-2)
+                         node_dt=0.5, time_tolerance=3e-2, stall_window=20)
     assert_plan_sound(model, plan, -upper, upper)
     data = model.createData()
     nq = model.nq

@@ -16,7 +16,10 @@ control box: its QP stalled at the iteration cap with the bound violated; the ba
 plan is the equivalent kept.)
 
 Minimum time is found by bisection on T: a horizon is feasible when the solver reaches the target (the
-arm's rates, or every rate, within the tolerance) with its controls inside the box. A minimum-time control
+arm's rates, or every rate, within the tolerance) with its controls inside the box. Feasible is proven (the
+plan is there, and re-simulated); infeasible is only "not reached": a solve that stalls short of the target
+says nothing certain about that horizon, so the minimum found is an upper bound on the true one, and the
+closed forms in the tests say how close it comes. A minimum-time control
 is bang-bang (Aghili, "Optimal control for robotic capturing and passivation of a tumbling satellite with
 unknown dynamics", ICRA 2009 / AIAA GNC 2008: a body whose moment is bounded by tau stops its angular
 momentum h in |h| / tau at the earliest), so the cost does not ask for one: it only asks for the target, and
@@ -40,6 +43,7 @@ from ..errors import VmscapError
 from ..rk import dop853
 
 _TARGETS = ("rigidise", "rest")
+FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backward pass (see `_solve`)
 
 
 class OptimalControlError(VmscapError):
@@ -91,6 +95,7 @@ class OptimalPlan:
     target_v: np.ndarray
     estimate: float
     grasp_peaks: dict
+    trials: np.ndarray
 
     @property
     def resimulated_residual(self) -> float:
@@ -302,7 +307,7 @@ class _Watch(crocoddyl.CallbackAbstract):
     the bisection asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
     than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps)."""
 
-    def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 20, stall: float = 0.03,
+    def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 40, stall: float = 0.01,
                  holds=None):
         super().__init__()
         self.nq, self.rows, self.tolerance = nq, rows, tolerance
@@ -321,7 +326,8 @@ class _Watch(crocoddyl.CallbackAbstract):
             raise _Enough
 
 
-def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float) -> _Solve:
+def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
+           stall_window: int = 40) -> _Solve:
     """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start)."""
     problem = prob.shooting(horizon, n)
     solver = crocoddyl.SolverBoxFDDP(problem)
@@ -330,7 +336,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     if prob.grasp is not None:
         def holds(xs, us):
             return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
-    solver.setCallbacks([_Watch(prob.model.nq, prob.rows, 0.5 * tolerance, holds=holds)])
+    solver.setCallbacks([_Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)])
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
     try:
@@ -339,6 +345,14 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
         converged = True
     xs = np.array(solver.xs)
     us = np.array(solver.us)
+    # the gains of a backward pass about the plan itself: the last iteration's were linearised about the
+    # trajectory before its step, and a stopped solve's step is not small. Regularised (Quu + 1e-2, Vxx +
+    # 1e-2): the bare gains of a minimum-time plan reach 1e4 near its end, where a sampled feedback that
+    # strong turns the 1e-5 between RK4 nodes and the true motion into 1e-3 (seen on the space robot); the
+    # regularised ones stay near 1e2 and the re-simulation on the plan
+    solver.calcDiff()
+    solver.u_reg, solver.x_reg = FEEDBACK_REGULARISATION, FEEDBACK_REGULARISATION
+    solver.backwardPass()
     K = np.array(solver.K)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
@@ -400,11 +414,25 @@ def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
     return float("inf") if stuck else max(times, default=0.0)
 
 
+def _check_inputs(model: pin.Model, q0, v0, lower, upper, **positive) -> None:
+    """Shapes and values, said in one line each: the caller (the command line) reports them as user errors."""
+    for name, value, size in (("q0", q0, model.nq), ("v0", v0, model.nv), ("lower", lower, model.nv),
+                              ("upper", upper, model.nv)):
+        arr = np.asarray(value, float)
+        if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be {size} finite numbers, got {np.asarray(value).tolist()!r}")
+    if np.any(np.asarray(lower, float) > 0) or np.any(np.asarray(upper, float) < 0):
+        raise ValueError("the box must hold zero on every dof (lower <= 0 <= upper): zero is doing nothing")
+    for name, value in positive.items():
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
 def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigidise", arm_v=(),
                   tolerance: float = 1e-3, horizon_cap: float = 60.0, node_dt: float = 0.05,
                   grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
                   grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | None = None,
-                  time_tolerance: float = 2e-3,
+                  time_tolerance: float = 2e-3, stall_window: int = 40,
                   max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6)) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
@@ -412,7 +440,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     each velocity dof's generalized force ([0, 0] where nothing acts). target "rigidise" stops the arm's
     rates (`arm_v`, and every non-base dof such as wheels), "rest" every rate. The horizon starts at the
     joint-momentum estimate (`momentum_estimate`), is bracketed, then bisected until the bracket is
-    `time_tolerance` of it wide; each horizon has ceil(T / node_dt) RK4 nodes. weights: the target's rates
+    `time_tolerance` of it wide; each horizon has ceil(T / node_dt) RK4 nodes. A solve that gains less than
+    1 % of its residual over `stall_window` iterations counts as not reaching the target: a shorter window
+    is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
     per unit time over the horizon, at the end, and the controls' regularisation (per unit of each box).
 
     A bound on the grasp's moment (about the satellite's centre of mass) or force, in norm, at frame
@@ -423,6 +453,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     """
     if target not in _TARGETS:
         raise ValueError(f"target must be one of {_TARGETS}, got {target!r}")
+    _check_inputs(model, q0, v0, lower, upper, tolerance=tolerance, horizon_cap=horizon_cap, node_dt=node_dt,
+                  time_tolerance=time_tolerance)
     bounded = grasp_moment_limit is not None or grasp_force_limit is not None
     t_start = time.perf_counter()
     cmodel = _crocoddyl_model(model)
@@ -452,6 +484,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         raise OptimalControlError("a dof the target stops has no actuation (box [0, 0]) and is moving",
                                   float(np.max(np.abs(x0[cmodel.nq:][rows]))), 0.0)
     solves, iterations = 0, 0
+    trials: list[tuple[float, float, float, int]] = []
 
     def feasible(s: _Solve) -> bool:
         return s.in_box and s.residual <= tolerance
@@ -459,8 +492,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     def attempt(horizon: float, guess) -> _Solve:
         nonlocal solves, iterations
         n = max(1, int(np.ceil(horizon / node_dt - 1e-9)))
-        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance)
+        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window)
         solves, iterations = solves + 1, iterations + s.iterations
+        trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
 
     # bracket [t_lo (not reached), t_hi (reached)] from the estimate: it is within tens of per cent
@@ -498,7 +532,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                        iterations=iterations, residual=best.residual, solve_s=solve_s, resimulated=resim,
                        applied=applied, resimulation_gap=gap, target=target, tolerance=tolerance, solves=solves,
                        lower=lower, upper=upper, target_v=rows, estimate=estimate,
-                       grasp_peaks=peaks)
+                       grasp_peaks=peaks, trials=np.array(trials, float))
 
 
 def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1e-11, atol: float = 1e-13):
