@@ -43,6 +43,8 @@ from ..errors import VmscapError
 from ..rk import dop853
 
 _TARGETS = ("rigidise", "rest")
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backward pass (see `_solve`)
 
 
@@ -67,7 +69,9 @@ class OptimalPlan:
     manifold difference; resimulated (N+1, nq+nv) the states vmscap's integrator reaches under that law;
     applied (N, nv) the controls it applied (clipped to the box); resimulation_gap the largest difference
     between plan and re-simulation over the nodes, relative to the state's scale (positions over
-    max(1, |q|), velocities over the largest planned speed).
+    max(1, |q|), velocities over the largest planned speed). converged: the kept solve reached the target
+    (always, for a plan returned); iterations and solves over the whole search, solve_s its wall time
+    (re-simulation excluded); residual the largest target rate the plan leaves at its end.
     """
 
     times: np.ndarray
@@ -86,16 +90,15 @@ class OptimalPlan:
     solves: int
     lower: np.ndarray
     upper: np.ndarray
+    target_v: np.ndarray
+    estimate: float
+    grasp_peaks: dict
+    trials: np.ndarray
 
     @property
     def horizon(self) -> float:
         """The minimum time found (s)."""
         return float(self.times[-1])
-
-    target_v: np.ndarray
-    estimate: float
-    grasp_peaks: dict
-    trials: np.ndarray
 
     @property
     def resimulated_residual(self) -> float:
@@ -125,11 +128,14 @@ def _target_rows(model: pin.Model, target: str, arm_v) -> np.ndarray:
 
 
 def _base_dofs(model: pin.Model) -> np.ndarray:
-    """The base's velocity dofs: a free-flyer's six, or the planar chain's x, y, theta (its first three
-    one-dof joints)."""
-    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+    """The base's velocity dofs: a free-flyer's six, or the planar chain's x, y, theta (two prismatic
+    joints then a revolute one); none for a fixed base."""
+    kinds = [model.joints[j].shortname() for j in range(1, min(model.njoints, 4))]
+    if kinds[:1] == ["JointModelFreeFlyer"]:
         return np.arange(6)
-    if model.nv >= 3 and all(model.joints[j].nv == 1 for j in (1, 2, 3)):
+    if kinds[:1] == ["JointModelPlanar"]:
+        return np.arange(3)
+    if len(kinds) == 3 and all(k in _PRISMATIC for k in kinds[:2]) and kinds[2] in _REVOLUTE:
         return np.arange(3)
     return np.arange(0)
 
@@ -160,8 +166,8 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
                  scales=None):
         super().__init__(state, len(rows), state.nv, True, True, True)
-        # each norm over its limit: a residual of order one whatever the units, that the QP's tolerances
-        # suit (the squared norms of a 0.1 N m bound are 1e-2 and smaller, below the ADMM's resolution)
+        # each norm over its limit: a residual of order one whatever the units, so that one barrier weight
+        # serves a 0.1 N m bound and a 100 N one
         self.scales = np.ones(len(rows)) if scales is None else np.asarray(scales, float)
         self.pmodel, self.frame, self.inertia = model, frame, inertia
         self.I = inertia.matrix()
@@ -175,7 +181,8 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         return _GraspWrenchData(self, collector)
 
     def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(the wrench at the centre of mass (force, moment), the frame's velocity, I_O v) after ABA."""
+        """The wrench at the centre of mass (force, moment; frame axes), the frame's velocity and I_O v, with
+        the acceleration from ABA under the generalized force u."""
         a = pin.aba(self.pmodel, d, q, v, u)
         pin.forwardKinematics(self.pmodel, d, q, v, a)
         vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL).vector
@@ -222,6 +229,8 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
 
 
 class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
+    """A Pinocchio workspace of its own per node: the action model's is in use around the residual."""
+
     def __init__(self, model: GraspWrench, collector):
         super().__init__(model, collector)
         self.pin = model.pmodel.createData()
@@ -247,11 +256,10 @@ class _Problem:
         # the control's regularisation in units of each dof's own range: it only makes the QP of a node
         # strictly convex (the unactuated dofs' Quu included); the target's weight dwarfs it
         self.u_weights = (2.0 / span) ** 2
-
-    grasp: GraspWrench | None = None
-    grasp_limits: np.ndarray | None = None
-    margin = 2e-3  # the barrier starts this fraction inside the bound: what the penalty leaves over it stays in
-    w_grasp = 1e4
+        self.grasp: GraspWrench | None = None
+        self.grasp_limits: np.ndarray | None = None
+        self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
+        self.w_grasp = 1e4
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -314,12 +322,14 @@ class _Watch(crocoddyl.CallbackAbstract):
         self.holds = holds  # (xs, us) -> whether the plan keeps the bounds the box does not state
         self.window, self.stall = window, stall
         self.residuals: list[float] = []
+        self.reached = False
 
     def __call__(self, solver):
         r = float(np.max(np.abs(np.asarray(solver.xs[-1])[self.nq:][self.rows])))
         self.residuals.append(r)
         if solver.isFeasible and r <= self.tolerance and (
                 self.holds is None or self.holds(np.array(solver.xs), np.array(solver.us))):
+            self.reached = True
             raise _Enough
         past = self.residuals[-self.window - 1] if len(self.residuals) > self.window else None
         if past is not None and r > (1.0 - self.stall) * past:
@@ -336,13 +346,14 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     if prob.grasp is not None:
         def holds(xs, us):
             return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
-    solver.setCallbacks([_Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)])
+    watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)
+    solver.setCallbacks([watch])
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
     try:
-        converged = bool(solver.solve(xs0, us0, max_iterations, False))
+        solver.solve(xs0, us0, max_iterations, False)
     except _Enough:
-        converged = True
+        pass
     xs = np.array(solver.xs)
     us = np.array(solver.us)
     # the gains of a backward pass about the plan itself: the last iteration's were linearised about the
@@ -351,7 +362,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # strong turns the 1e-5 between RK4 nodes and the true motion into 1e-3 (seen on the space robot); the
     # regularised ones stay near 1e2 and the re-simulation on the plan
     solver.calcDiff()
-    solver.u_reg, solver.x_reg = FEEDBACK_REGULARISATION, FEEDBACK_REGULARISATION
+    solver.preg = FEEDBACK_REGULARISATION  # crocoddyl's primal regularisation: on Quu and Vxx both
     solver.backwardPass()
     K = np.array(solver.K)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
@@ -359,7 +370,10 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible
     if holds is not None:
         in_box = in_box and holds(xs, us)
-    return _Solve(horizon, xs, us, K, residual, in_box, converged, int(solver.iter) + 1)
+    # converged: the target reached by a dynamically feasible plan (the callback stops at half the
+    # tolerance; a solve that stalls between half and all of it has reached it too)
+    converged = watch.reached or (solver.isFeasible and residual <= tolerance)
+    return _Solve(horizon, xs, us, K, residual, in_box, bool(converged), int(solver.iter) + 1)
 
 
 def _grasp_peaks(prob: _Problem, xs, us) -> np.ndarray:
