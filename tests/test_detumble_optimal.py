@@ -133,24 +133,54 @@ def test_space_robot_rigidises_near_the_joint_momentum_estimate(robot_plan):
     assert_plan_sound(model, plan, lower, upper)
 
 
-def test_space_robot_keeps_its_momentum_and_spins_as_one_body(robot_plan):
-    model, plan, lower, upper, q0, v0, tau = robot_plan
+def assert_free_floating_laws(model: pin.Model, plan: OptimalPlan, planar: bool) -> None:
+    """No joint torque moves the momentum of a free-floating stack (1e-9 of it, at every re-simulated
+    node); rigidised, the stack turns at I_sys(q_T)^-1 h_tot, up to what the joint rates left within
+    tolerance still carry (|I_sys^-1 A_m q-dot_m|, A_m the centroidal map of the joints)."""
     data = model.createData()
     nq = model.nq
     hg = np.array([pin.computeCentroidalMomentum(model, data, x[:nq], x[nq:]).vector.copy()
                    for x in plan.resimulated])
     assert np.max(np.abs(hg - hg[0])) <= 1e-9 * np.linalg.norm(hg[0])
-    # after rigidising, the base turns at I_sys(q_T)^-1 h_tot, up to what the joint rates left
-    # within tolerance still carry: |I_sys^-1 A_m q-dot_m| with A_m the centroidal map of the joints
     qT, vT = plan.resimulated[-1, :nq], plan.resimulated[-1, nq:]
     pin.ccrba(model, data, qT, vT)
-    I_sys = data.Ig.inertia
-    spin = np.linalg.solve(I_sys, hg[-1][3:])
-    pin.forwardKinematics(model, data, qT)
-    omega = data.oMi[1].rotation @ vT[3:6]  # the base's angular velocity, world axes
-    left = np.linalg.solve(I_sys, data.Ag[3:, 6:] @ vT[6:])
+    nb = 3 if planar else 6
+    if planar:  # the plane's spin about z: the base's theta rate
+        I_sys, h, omega = data.Ig.inertia[2:, 2:], hg[-1][5:], vT[2:3]
+        carried = data.Ag[5:, nb:] @ vT[nb:]
+    else:
+        I_sys, h = data.Ig.inertia, hg[-1][3:]
+        pin.forwardKinematics(model, data, qT)
+        omega = data.oMi[1].rotation @ vT[3:6]  # the base's angular velocity, world axes
+        carried = data.Ag[3:, nb:] @ vT[nb:]
+    spin = np.linalg.solve(I_sys, h)
+    left = np.linalg.solve(I_sys, carried)
     assert np.linalg.norm(omega - spin + left) <= 1e-6 * np.linalg.norm(spin)
     assert np.linalg.norm(omega - spin) <= np.linalg.norm(left) + 1e-6 * np.linalg.norm(spin)
+
+
+def test_space_robot_keeps_its_momentum_and_spins_as_one_body(robot_plan):
+    model, plan, *_ = robot_plan
+    assert_free_floating_laws(model, plan, planar=False)
+
+
+def test_planar_free_floating_rigidise_keeps_its_momentum():
+    # the thesis's Simulation 1 (planar, weld), its 2 joints within +-4000 N m (its 419 t base and 3.3 t
+    # satellite): the plane's momentum laws, and a plan that holds
+    import vmscap
+
+    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "thesis_sim1.toml")
+    post = sc.captured("weld")
+    q0, v0 = post.initial_state(sc.impact("weld"))
+    model = post.tree.pinocchio_model
+    upper = np.r_[np.zeros(3), 4000.0 * np.ones(model.nv - 3)]
+    plan = plan_min_time(model, q0, v0, -upper, upper, target="rigidise", arm_v=np.arange(3, model.nv),
+                         tolerance=1e-3, horizon_cap=30.0, node_dt=0.05, time_tolerance=2e-2, stall_window=20)
+    assert_plan_sound(model, plan, -upper, upper)
+    assert_free_floating_laws(model, plan, planar=True)
+    # the joint-momentum estimate is an estimate: the velocity terms move each joint's momentum too
+    # (here the plan comes 13 % under it); it is no bound, but the plan does not exceed it
+    assert plan.horizon <= 1.02 * plan.estimate
 
 
 # --- Vyas et al. 2022's planar chaser brought to rest ---
