@@ -539,9 +539,11 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
     times = np.linspace(0.0, best.horizon, n + 1)
-    resim, applied = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
+    resim, applied, (_, between, node) = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
     gap = resimulation_gap(cmodel, best.xs, resim)
-    peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(prob, resim, applied))))
+    # the grasp's peaks over the re-simulated motion between the nodes too, each sample under its node's control
+    peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(
+        prob, np.vstack([between, resim[-1:]]), applied[node]))))
     return OptimalPlan(times=times, xs=best.xs, us=best.us, K=best.K, converged=best.converged,
                        iterations=iterations, residual=best.residual, solve_s=solve_s, resimulated=resim,
                        applied=applied, resimulation_gap=gap, target=target, tolerance=tolerance, solves=solves,
@@ -549,14 +551,17 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                        grasp_peaks=peaks, trials=np.array(trials, float))
 
 
-def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1e-11, atol: float = 1e-13):
+def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1e-11, atol: float = 1e-13,
+               substeps: int = 4):
     """The plan's law replayed by vmscap's DOP853 with Pinocchio's ABA: over node k the control
     u = clip(us_k - K_k (x_k^ (-) xs_k), lower, upper) is held (a sampled feedback, as a computer applies it),
     x_k^ the re-simulated state at the node.
 
     The configuration stays on its manifold: each node is integrated in the chart q = q_k^ (+) delta
     (Pinocchio's `integrate`), delta' = (d integrate / d delta)^-1 v, so a quaternion never leaves the unit
-    sphere and the plane's coordinates stay plain. Returns the states at the nodes and the applied controls.
+    sphere and the plane's coordinates stay plain. Returns the states at the nodes, the applied controls,
+    and the motion between the nodes (DOP853's dense output at `substeps` equal steps of each node: times,
+    states, and the index of the node whose control acts), where the limits a node does not show are checked.
     """
     data = model.createData()
     nq, nv = model.nq, model.nv
@@ -564,6 +569,9 @@ def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1
     out = np.empty_like(xs)
     out[0] = xs[0]
     applied = np.empty((len(us), nv))
+    s_times: list[float] = []
+    s_states: list[np.ndarray] = []
+    s_nodes: list[int] = []
     for k in range(len(us)):
         q_k, v_k = out[k, :nq], out[k, nq:]
         dx = np.concatenate([pin.difference(model, xs[k, :nq], q_k), v_k - xs[k, nq:]])
@@ -576,9 +584,14 @@ def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1
             J = pin.dIntegrate(model, q_k, delta, pin.ARG1)
             return np.concatenate([np.linalg.solve(J, v), pin.aba(model, data, q, v, u)])
 
-        y = dop853(rhs, np.concatenate([np.zeros(nv), v_k]), np.array([times[k], times[k + 1]]), rtol, atol)[-1]
-        out[k + 1] = np.concatenate([pin.integrate(model, q_k, y[:nv]), y[nv:]])
-    return out, applied
+        when = np.linspace(times[k], times[k + 1], substeps + 1)
+        ys = dop853(rhs, np.concatenate([np.zeros(nv), v_k]), when, rtol, atol)
+        states = [np.concatenate([pin.integrate(model, q_k, y[:nv]), y[nv:]]) for y in ys]
+        out[k + 1] = states[-1]
+        s_times.extend(when[:-1])
+        s_states.extend(states[:-1])
+        s_nodes.extend([k] * substeps)
+    return out, applied, (np.array(s_times), np.array(s_states), np.array(s_nodes, int))
 
 
 def resimulation_gap(model: pin.Model, xs, resim) -> float:
