@@ -3,9 +3,13 @@
 - A lone body whose moment is boxed per body axis stops its angular momentum h0 no sooner than
   ||h0||_inf / tau (Aghili 2009); a spherical body reaches it exactly (its body-axis momentum obeys
   h' = tau, no gyroscopic term), by the saturated moment opposing h on the slowest axis.
+- The same body under a bound on the norm of its moment (the grasp bound): |h0| / tau, the moment
+  opposing h; the grasp wrench is the satellite's Newton-Euler (Pinocchio's spatial algebra) and its
+  analytic derivatives agree with central differences.
 - The 7-DoF space robot rigidised within +-5 N m: within 10 % of the joint-momentum estimate
   max_j |(H* q-dot0)_j| / tau_j, H* = H_mm - H_bm^T H_b^-1 H_bm from the mass matrix here; free-floating,
-  its momentum stays what it was (1e-9) and the stack then spins at I_sys(q_T)^-1 h_tot.
+  its momentum stays what it was (1e-9) and the stack then spins at I_sys(q_T)^-1 h_tot; the same laws on
+  the thesis's planar Simulation 1.
 - A planar chaser (Vyas et al. 2022's system) brought to rest: only the base's force moves the linear
   momentum, so T >= ||p0||_inf / F and p_T - p_0 is the force's impulse (1e-9).
 - A horizon too short says so: an OptimalControlError (exit 3) with the best plan's residual.

@@ -389,14 +389,23 @@ def _grasp_peaks(prob: _Problem, xs, us) -> np.ndarray:
     return peaks
 
 
-def _satellite_momentum(g: GraspWrench, x) -> float:
-    """|h| of the satellite about its centre of mass (its frame's inertia times its twist, moved to the
-    centre of mass): a norm, the same in any axes."""
-    d = g.pmodel.createData()
-    nq = g.pmodel.nq
-    pin.forwardKinematics(g.pmodel, d, x[:nq], x[nq:])
-    vf = pin.getFrameVelocity(g.pmodel, d, g.frame, pin.LOCAL).vector
-    return float(np.linalg.norm((g.to_com @ (g.I @ vf))[3:]))
+def _satellite_momentum_change(g: GraspWrench, x, target: str) -> float:
+    """|dh| the grasp must give the satellite about its centre of mass (a norm: the same in any axes): all of
+    its momentum for "rest"; for "rigidise", what takes it to the stack's spin I_sys^-1 h_tot, both taken at
+    the initial configuration (an estimate: the configuration moves)."""
+    m = g.pmodel
+    d = m.createData()
+    q, v = x[: m.nq], x[m.nq:]
+    pin.forwardKinematics(m, d, q, v)
+    R = pin.updateFramePlacement(m, d, g.frame).rotation
+    vf = pin.getFrameVelocity(m, d, g.frame, pin.LOCAL).vector
+    h_local = (g.to_com @ (g.I @ vf))[3:]  # about the centre of mass, frame axes
+    if target == "rest":
+        return float(np.linalg.norm(h_local))
+    hg = pin.computeCentroidalMomentum(m, d, q, v).angular
+    pin.ccrba(m, d, q, v)
+    spin = R.T @ np.linalg.solve(d.Ig.inertia, hg)  # the rigid stack's angular velocity, frame axes
+    return float(np.linalg.norm(g.inertia.inertia @ spin - h_local))
 
 
 def _resample(us: np.ndarray, n: int) -> list:
@@ -491,9 +500,10 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         prob.grasp_limits = np.array([lim for _, lim in limits], float)
         prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
                                  prob.grasp_limits)
-        if target == "rest" and grasp_moment_limit is not None:
-            # Aghili 2009: the satellite's angular momentum about its centre of mass cannot go faster
-            estimate = max(estimate, _satellite_momentum(prob.grasp, x0) / grasp_moment_limit)
+        if grasp_moment_limit is not None:
+            # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
+            # the bound; to rest it loses all of it, rigidised it ends turning with the stack
+            estimate = max(estimate, _satellite_momentum_change(prob.grasp, x0, target) / grasp_moment_limit)
     if not np.isfinite(estimate):
         raise OptimalControlError("a dof the target stops has no actuation (box [0, 0]) and is moving",
                                   float(np.max(np.abs(x0[cmodel.nq:][rows]))), 0.0)
