@@ -383,10 +383,12 @@ def _grasp_peaks(prob: _Problem, xs, us) -> np.ndarray:
     d = g.pmodel.createData()
     nq = g.pmodel.nq
     peaks = np.zeros(len(g.rows))
-    for x, u in zip(xs[:-1], us):
-        w, _, _ = g.wrench(d, x[:nq], x[nq:], u)
-        peaks = np.maximum(peaks, [np.linalg.norm(p) for p in g._parts(w)])
-    return peaks
+    # a solve on too short a horizon can run away: its peaks are then inf or nan, and fail the bound
+    with np.errstate(over="ignore", invalid="ignore"):
+        for x, u in zip(xs[:-1], us):
+            w, _, _ = g.wrench(d, x[:nq], x[nq:], u)
+            peaks = np.maximum(peaks, [np.linalg.norm(p) for p in g._parts(w)])
+    return np.where(np.isfinite(peaks), peaks, np.inf)
 
 
 def _satellite_momentum_change(g: GraspWrench, x, target: str) -> float:
