@@ -1,0 +1,618 @@
+"""Minimum-time detumbling by optimal control over the whole post-capture stack.
+
+The stack (the spacecraft base, the arm, the satellite welded into its last link, wheels if any) is one
+Pinocchio tree. For a horizon T the problem is a discrete optimal control problem on RK4 nodes
+(crocoddyl's `IntegratedActionModelRK` over its free forward dynamics, every velocity dof driven by its own
+generalized force, `ActuationModelFull`), the controls boxed per dof ([0, 0] where nothing acts): one code
+path for a free-floating base, wheels, thrusters and the plane. It is solved by crocoddyl's box-constrained
+feasibility-driven DDP (`SolverBoxFDDP`; Mastalli et al., "Crocoddyl: an efficient and versatile
+framework for multi-contact optimal control", ICRA 2020; Mastalli et al., "A feasibility-driven approach
+to control-limited DDP", Autonomous Robots 2022). A bound on the grasp wrench enters as an exact-penalty
+barrier on the satellite's Newton-Euler wrench (`GraspWrench`, analytic derivatives from Pinocchio), and a
+plan counts only if the bound holds at every node. (mim-solvers' constrained SQP, `SolverCSQP`, Jordana et
+al., "Stagewise implementations of sequential quadratic programming for model-predictive control", 2023,
+takes the bound as a constraint, but in version 0.3.0 its ADMM did not converge on the norm bound with the
+control box: its QP stalled at the iteration cap with the bound violated; the barrier with a verified
+plan is the equivalent kept.)
+
+Minimum time is found by bisection on T: a horizon is feasible when the solver reaches the target (the
+arm's rates, or every rate, within the tolerance) with its controls inside the box. Feasible is proven (the
+plan is there, and re-simulated); infeasible is only "not reached": a solve that stalls short of the target
+says nothing certain about that horizon, so the minimum found is an upper bound on the true one, and the
+closed forms in the tests say how close it comes. A minimum-time control
+is bang-bang (Aghili, "Optimal control for robotic capturing and passivation of a tumbling satellite with
+unknown dynamics", ICRA 2009 / AIAA GNC 2008: a body whose moment is bounded by tau stops its angular
+momentum h in |h| / tau at the earliest), so the cost does not ask for one: it only asks for the target, and
+the horizon makes the plan minimum-time.
+
+An optimum is proven, not trusted: every plan is re-simulated by vmscap's own integrator (`vmscap.rk.dop853`
+with Pinocchio's ABA) under the controls held over each node plus the solver's feedback gains, on the
+configuration manifold, and the plan reports how far the two are apart.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import crocoddyl
+import numpy as np
+import pinocchio as pin
+
+from ..errors import VmscapError
+from ..rk import dop853
+
+_TARGETS = ("rigidise", "rest")
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backward pass (see `_solve`)
+
+
+class OptimalControlError(VmscapError):
+    """The optimal-control search found no plan: the reason and the best plan's residual (the largest
+    target rate left at the end of the horizon, in rad/s or m/s). Exit 3, like any result vmscap cannot
+    vouch for."""
+
+    exit_code = 3
+
+    def __init__(self, reason: str, residual: float, horizon: float):
+        self.reason, self.residual, self.horizon = reason, float(residual), float(horizon)
+        super().__init__(f"{reason}; best plan: T = {horizon:.4g} s, residual {residual:.3g}")
+
+
+@dataclass(frozen=True)
+class OptimalPlan:
+    """A minimum-time plan and its re-simulation: numpy only (no crocoddyl or Pinocchio object).
+
+    times (N+1,) s; xs (N+1, nq+nv) the planned states (q, v) at the nodes; us (N, nv) the controls held over
+    each node; K (N, nv, 2 nv) the solver's feedback gains, u = us_k - K_k (x (-) xs_k) with (-) the
+    manifold difference; resimulated (N+1, nq+nv) the states vmscap's integrator reaches under that law;
+    applied (N, nv) the controls it applied (clipped to the box); resimulation_gap the largest difference
+    between plan and re-simulation over the nodes, relative to the state's scale (positions over
+    max(1, |q|), velocities over the largest planned speed). converged: the kept solve reached the target
+    (always, for a plan returned); iterations and solves over the whole search, solve_s its wall time
+    (re-simulation excluded); residual the largest target rate the plan leaves at its end.
+    """
+
+    times: np.ndarray
+    xs: np.ndarray
+    us: np.ndarray
+    K: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+    solve_s: float
+    resimulated: np.ndarray
+    applied: np.ndarray
+    resimulation_gap: float
+    target: str
+    tolerance: float
+    solves: int
+    lower: np.ndarray
+    upper: np.ndarray
+    target_v: np.ndarray
+    estimate: float
+    grasp_peaks: dict
+    trials: np.ndarray
+
+    @property
+    def horizon(self) -> float:
+        """The minimum time found (s)."""
+        return float(self.times[-1])
+
+    @property
+    def resimulated_residual(self) -> float:
+        """The largest target rate the re-simulation leaves at the end."""
+        nq = self.xs.shape[1] - self.us.shape[1]
+        return float(np.max(np.abs(self.resimulated[-1, nq:][self.target_v])))
+
+
+def _crocoddyl_model(model: pin.Model) -> pin.Model:
+    """A copy crocoddyl reads: it finds a floating base by the joint name `root_joint` only."""
+    m = pin.Model(model)
+    if m.njoints > 1 and m.joints[1].shortname() == "JointModelFreeFlyer":
+        m.names[1] = "root_joint"
+    return m
+
+
+def _target_rows(model: pin.Model, target: str, arm_v) -> np.ndarray:
+    """The velocity dofs the target brings within tolerance: all ("rest"), or the arm's and every dof that
+    is not the base's ("rigidise": joints and wheels move relative to the base; the base's own six or three
+    are left free)."""
+    if target == "rest":
+        return np.arange(model.nv)
+    arm = np.asarray(arm_v, int)
+    base = _base_dofs(model)
+    others = np.setdiff1d(np.arange(model.nv), base)
+    return np.union1d(arm, others)
+
+
+def _base_dofs(model: pin.Model) -> np.ndarray:
+    """The base's velocity dofs: a free-flyer's six, or the planar chain's x, y, theta (two prismatic
+    joints then a revolute one); none for a fixed base."""
+    kinds = [model.joints[j].shortname() for j in range(1, min(model.njoints, 4))]
+    if kinds[:1] == ["JointModelFreeFlyer"]:
+        return np.arange(6)
+    if kinds[:1] == ["JointModelPlanar"]:
+        return np.arange(3)
+    if len(kinds) == 3 and all(k in _PRISMATIC for k in kinds[:2]) and kinds[2] in _REVOLUTE:
+        return np.arange(3)
+    return np.arange(0)
+
+
+def _cross_force_matrix(f: np.ndarray) -> np.ndarray:
+    """B(f) with B(f) m = m x* f for motions m (Featherstone's dual cross product), (linear, angular)
+    order: the derivative of the gyroscopic wrench v x* (I v) in v through its first factor."""
+    fl, fa = pin.skew(f[:3]), pin.skew(f[3:])
+    B = np.zeros((6, 6))
+    B[:3, 3:] = -fl
+    B[3:, :3] = -fl
+    B[3:, 3:] = -fa
+    return B
+
+
+class GraspWrench(crocoddyl.ResidualModelAbstract):
+    """The norms of the grasp's moment and force over their scales: what the end-effector exerts on the
+    satellite.
+
+    The satellite's Newton-Euler equation at its frame (Featherstone, Rigid Body Dynamics Algorithms, eq. 2.67):
+    w_O = I_O a + v x* (I_O v), a and v the frame's spatial acceleration and velocity (LOCAL), I_O its
+    inertia there; the moment about the centre of mass c is n_O - c x f. A norm does not depend on the axes,
+    so the world-axes bound is the local one. The residual is (|n_c| / s_n, |f| / s_f) (the rows asked for);
+    its derivatives are analytic: the acceleration's from Pinocchio's ABA derivatives, the frame's from
+    `getFrameAccelerationDerivatives`, chained (no finite difference).
+    """
+
+    def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
+                 scales=None):
+        super().__init__(state, len(rows), state.nv, True, True, True)
+        # each norm over its limit: a residual of order one whatever the units, so that one barrier weight
+        # serves a 0.1 N m bound and a 100 N one
+        self.scales = np.ones(len(rows)) if scales is None else np.asarray(scales, float)
+        self.pmodel, self.frame, self.inertia = model, frame, inertia
+        self.I = inertia.matrix()
+        c = inertia.lever
+        # n_c = n_O - c x f: the wrench at the centre of mass, a constant map of the one at the frame
+        self.to_com = np.eye(6)
+        self.to_com[3:, :3] = -pin.skew(c)
+        self.rows = rows
+
+    def createData(self, collector):
+        return _GraspWrenchData(self, collector)
+
+    def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The wrench at the centre of mass (force, moment; frame axes), the frame's velocity and I_O v, with
+        the acceleration from ABA under the generalized force u."""
+        a = pin.aba(self.pmodel, d, q, v, u)
+        pin.forwardKinematics(self.pmodel, d, q, v, a)
+        vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL).vector
+        af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL).vector
+        h = self.I @ vf
+        w = self.I @ af + pin.Motion(vf).dualAction @ h
+        return self.to_com @ w, vf, h
+
+    def _parts(self, w: np.ndarray) -> list[np.ndarray]:
+        return [w[3:] if r == "moment" else w[:3] for r in self.rows]
+
+    def calc(self, data, x, u):
+        nq = self.pmodel.nq
+        w, _, _ = self.wrench(data.pin, x[:nq], x[nq:], u)
+        data.r[:] = [float(np.linalg.norm(p)) / k for p, k in zip(self._parts(w), self.scales)]
+
+    def calcDiff(self, data, x, u):
+        m, d = self.pmodel, data.pin
+        nq = m.nq
+        q, v = x[:nq], x[nq:]
+        ddq_dq, ddq_dv, Minv = (np.array(a) for a in pin.computeABADerivatives(m, d, q, v, u))
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
+        v_dq, a_dq, a_dv, a_da = pin.getFrameAccelerationDerivatives(m, d, self.frame, pin.LOCAL)
+        vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL).vector
+        af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL).vector
+        h = self.I @ vf
+        w = self.to_com @ (self.I @ af + pin.Motion(vf).dualAction @ h)
+        # d(v x* I v) = dv x* (I v) + v x* (I dv)
+        gyro = _cross_force_matrix(h) + pin.Motion(vf).dualAction @ self.I
+        da_dx = np.hstack([a_dq + a_da @ ddq_dq, a_dv + a_da @ ddq_dv])
+        dv_dx = np.hstack([v_dq, a_da])  # the frame velocity's Jacobian in v is the frame Jacobian
+        dw_dx = self.to_com @ (self.I @ da_dx + gyro @ dv_dx)
+        dw_du = self.to_com @ (self.I @ (a_da @ Minv))
+        # views of the C++ matrices (one row comes back one-dimensional)
+        Rx, Ru = np.atleast_2d(data.Rx), np.atleast_2d(data.Ru)
+        for i, r in enumerate(self.rows):
+            sl = slice(3, 6) if r == "moment" else slice(0, 3)
+            size = np.linalg.norm(w[sl])
+            # d|w| = w^T dw / |w|; at w = 0 the norm has no gradient, and the bound is far from active
+            unit = w[sl] / (size * self.scales[i]) if size > 0 else np.zeros(3)
+            Rx[i, :] = unit @ dw_dx[sl]
+            Ru[i, :] = unit @ dw_du[sl]
+
+
+class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
+    """A Pinocchio workspace of its own per node: the action model's is in use around the residual."""
+
+    def __init__(self, model: GraspWrench, collector):
+        super().__init__(model, collector)
+        self.pin = model.pmodel.createData()
+
+
+class _Problem:
+    """One horizon's optimal-control problem, built on crocoddyl's action models."""
+
+    def __init__(self, model, x0, lower, upper, rows, node_dt, weights):
+        self.model = model
+        self.state = crocoddyl.StateMultibody(model)
+        self.actuation = crocoddyl.ActuationModelFull(self.state)
+        self.x0, self.lower, self.upper = x0, lower, upper
+        self.rows = rows
+        self.node_dt = node_dt
+        self.w_run, self.w_term, self.w_u = weights
+        nv = model.nv
+        # the target as a weighted state residual: only the target's rates count, towards zero
+        sel = np.zeros(self.state.ndx)
+        sel[nv + rows] = 1.0
+        self.sel = sel
+        span = np.where(upper > lower, upper - lower, 1.0)
+        # the control's regularisation in units of each dof's own range: it only makes the QP of a node
+        # strictly convex (the unactuated dofs' Quu included); the target's weight dwarfs it
+        self.u_weights = (2.0 / span) ** 2
+        self.grasp: GraspWrench | None = None
+        self.grasp_limits: np.ndarray | None = None
+        self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
+        self.w_grasp = 1e4
+
+    def _dam(self, terminal: bool):
+        costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
+        xref = self.state.zero()
+        target = crocoddyl.CostModelResidual(
+            self.state, crocoddyl.ActivationModelWeightedQuad(self.sel),
+            crocoddyl.ResidualModelState(self.state, xref, self.actuation.nu))
+        costs.addCost("target", target, self.w_term if terminal else self.w_run)
+        if not terminal:
+            reg = crocoddyl.CostModelResidual(
+                self.state, crocoddyl.ActivationModelWeightedQuad(self.u_weights),
+                crocoddyl.ResidualModelControl(self.state, self.actuation.nu))
+            costs.addCost("effort", reg, self.w_u)
+        if self.grasp is not None and not terminal:
+            # the grasp's bound as an exact-penalty barrier, zero inside: BoxFDDP keeps its control box,
+            # and the plan is kept only if the bound holds at every node (`_grasp_peaks`)
+            bounds = crocoddyl.ActivationBounds(np.zeros(self.grasp.nr), np.full(self.grasp.nr, 1.0 - self.margin))
+            barrier = crocoddyl.CostModelResidual(self.state, crocoddyl.ActivationModelQuadraticBarrier(bounds),
+                                                  self.grasp)
+            costs.addCost("grasp", barrier, self.w_grasp)
+        return crocoddyl.DifferentialActionModelFreeFwdDynamics(self.state, self.actuation, costs)
+
+    def shooting(self, horizon: float, n: int):
+        dt = horizon / n
+        running = []
+        for _ in range(n):
+            iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, dt)
+            iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
+            running.append(iam)
+        terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
+        return crocoddyl.ShootingProblem(self.x0.copy(), running, terminal)
+
+
+@dataclass(frozen=True)
+class _Solve:
+    horizon: float
+    xs: np.ndarray
+    us: np.ndarray
+    K: np.ndarray
+    residual: float
+    in_box: bool
+    converged: bool
+    iterations: int
+
+
+class _Enough(Exception):
+    """Raised by the solver's callback to end a solve early: the answer to "is this horizon feasible?" is
+    known (the target is reached, or the residual has stopped falling)."""
+
+
+class _Watch(crocoddyl.CallbackAbstract):
+    """Ends a solve as soon as the plan is dynamically feasible and within tolerance (feasibility is what
+    the bisection asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
+    than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps)."""
+
+    def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 40, stall: float = 0.01,
+                 holds=None):
+        super().__init__()
+        self.nq, self.rows, self.tolerance = nq, rows, tolerance
+        self.holds = holds  # (xs, us) -> whether the plan keeps the bounds the box does not state
+        self.window, self.stall = window, stall
+        self.residuals: list[float] = []
+        self.reached = False
+
+    def __call__(self, solver):
+        r = float(np.max(np.abs(np.asarray(solver.xs[-1])[self.nq:][self.rows])))
+        self.residuals.append(r)
+        if solver.isFeasible and r <= self.tolerance and (
+                self.holds is None or self.holds(np.array(solver.xs), np.array(solver.us))):
+            self.reached = True
+            raise _Enough
+        past = self.residuals[-self.window - 1] if len(self.residuals) > self.window else None
+        if past is not None and r > (1.0 - self.stall) * past:
+            raise _Enough
+
+
+def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
+           stall_window: int = 40) -> _Solve:
+    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start)."""
+    problem = prob.shooting(horizon, n)
+    solver = crocoddyl.SolverBoxFDDP(problem)
+    solver.th_stop = 1e-12  # the callback decides when to stop
+    holds = None
+    if prob.grasp is not None:
+        def holds(xs, us):
+            return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
+    watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)
+    solver.setCallbacks([watch])
+    us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
+    xs0 = problem.rollout(us0)
+    try:
+        solver.solve(xs0, us0, max_iterations, False)
+    except _Enough:
+        pass
+    xs = np.array(solver.xs)
+    us = np.array(solver.us)
+    # the gains of a backward pass about the plan itself: the last iteration's were linearised about the
+    # trajectory before its step, and a stopped solve's step is not small. Regularised (Quu + 1e-2, Vxx +
+    # 1e-2): the bare gains of a minimum-time plan reach 1e4 near its end, where a sampled feedback that
+    # strong turns the 1e-5 between RK4 nodes and the true motion into 1e-3 (seen on the space robot); the
+    # regularised ones stay near 1e2 and the re-simulation on the plan
+    solver.calcDiff()
+    solver.preg = FEEDBACK_REGULARISATION  # crocoddyl's primal regularisation: on Quu and Vxx both
+    solver.backwardPass()
+    K = np.array(solver.K)
+    residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
+    slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
+    in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible
+    if holds is not None:
+        in_box = in_box and holds(xs, us)
+    # converged: the target reached by a dynamically feasible plan (the callback stops at half the
+    # tolerance; a solve that stalls between half and all of it has reached it too)
+    converged = watch.reached or (solver.isFeasible and residual <= tolerance)
+    return _Solve(horizon, xs, us, K, residual, in_box, bool(converged), int(solver.iter) + 1)
+
+
+def _grasp_peaks(prob: _Problem, xs, us) -> np.ndarray:
+    """The largest grasp moment and force norms over the nodes of a plan (in the rows asked for)."""
+    g = prob.grasp
+    assert g is not None
+    d = g.pmodel.createData()
+    nq = g.pmodel.nq
+    peaks = np.zeros(len(g.rows))
+    # a solve on too short a horizon can run away: its peaks are then inf or nan, and fail the bound
+    with np.errstate(over="ignore", invalid="ignore"):
+        for x, u in zip(xs[:-1], us):
+            w, _, _ = g.wrench(d, x[:nq], x[nq:], u)
+            peaks = np.maximum(peaks, [np.linalg.norm(p) for p in g._parts(w)])
+    return np.where(np.isfinite(peaks), peaks, np.inf)
+
+
+def _satellite_momentum_change(g: GraspWrench, x, target: str) -> float:
+    """|dh| the grasp must give the satellite about its centre of mass (a norm: the same in any axes): all of
+    its momentum for "rest"; for "rigidise", what takes it to the stack's spin I_sys^-1 h_tot, both taken at
+    the initial configuration (an estimate: the configuration moves)."""
+    m = g.pmodel
+    d = m.createData()
+    q, v = x[: m.nq], x[m.nq:]
+    pin.forwardKinematics(m, d, q, v)
+    R = pin.updateFramePlacement(m, d, g.frame).rotation
+    vf = pin.getFrameVelocity(m, d, g.frame, pin.LOCAL).vector
+    h_local = (g.to_com @ (g.I @ vf))[3:]  # about the centre of mass, frame axes
+    if target == "rest":
+        return float(np.linalg.norm(h_local))
+    hg = pin.computeCentroidalMomentum(m, d, q, v).angular
+    pin.ccrba(m, d, q, v)
+    spin = R.T @ np.linalg.solve(d.Ig.inertia, hg)  # the rigid stack's angular velocity, frame axes
+    return float(np.linalg.norm(g.inertia.inertia @ spin - h_local))
+
+
+def _resample(us: np.ndarray, n: int) -> list:
+    """Controls held over n equal nodes, from a plan on another grid of the same normalised time."""
+    m = len(us)
+    idx = np.minimum((np.arange(n) + 0.5) * m / n, m - 1).astype(int)
+    return [us[i].copy() for i in idx]
+
+
+def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
+    """The joint-momentum estimate of the time to stop the target dofs: max_j |(H* v)_j| / tau_j over them,
+    H* the inertia of the driven dofs with the undriven ones (box [0, 0]: a free-floating base) eliminated,
+    H* = H_dd - H_fd^T H_ff^-1 H_fd (Nenchev & Yoshida 1999's generalized inertia; Aghili 2009's |h| / tau for
+    a lone body). An estimate, not a bound: the velocity terms move each dof's momentum too. inf when a
+    target dof has no actuation and is moving."""
+    data = model.createData()
+    M = pin.crba(model, data, np.asarray(q0, float))
+    M = np.triu(M) + np.triu(M, 1).T
+    v0 = np.asarray(v0, float)
+    free = np.flatnonzero((lower == 0) & (upper == 0))
+    driven = np.setdiff1d(np.arange(model.nv), free)
+    H = M[np.ix_(driven, driven)]
+    if free.size:
+        H = H - M[np.ix_(free, driven)].T @ np.linalg.solve(M[np.ix_(free, free)], M[np.ix_(free, driven)])
+    p = H @ v0[driven]
+    reach = np.maximum(np.abs(lower[driven]), np.abs(upper[driven]))
+    times = [abs(p[i]) / reach[i] for i, j in enumerate(driven) if j in set(rows.tolist())]
+    stuck = [j for j in rows if j in set(free.tolist()) and abs(v0[j]) > 0]
+    return float("inf") if stuck else max(times, default=0.0)
+
+
+def _check_inputs(model: pin.Model, q0, v0, lower, upper, **positive) -> None:
+    """Shapes and values, said in one line each: the caller (the command line) reports them as user errors."""
+    for name, value, size in (("q0", q0, model.nq), ("v0", v0, model.nv), ("lower", lower, model.nv),
+                              ("upper", upper, model.nv)):
+        arr = np.asarray(value, float)
+        if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be {size} finite numbers, got {np.asarray(value).tolist()!r}")
+    if np.any(np.asarray(lower, float) > 0) or np.any(np.asarray(upper, float) < 0):
+        raise ValueError("the box must hold zero on every dof (lower <= 0 <= upper): zero is doing nothing")
+    for name, value in positive.items():
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigidise", arm_v=(),
+                  tolerance: float = 1e-3, horizon_cap: float = 60.0, node_dt: float = 0.05,
+                  grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
+                  grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | None = None,
+                  time_tolerance: float = 2e-3, stall_window: int = 40,
+                  max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6)) -> OptimalPlan:
+    """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
+
+    model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
+    each velocity dof's generalized force ([0, 0] where nothing acts). target "rigidise" stops the arm's
+    rates (`arm_v`, and every non-base dof such as wheels), "rest" every rate. The horizon starts at the
+    joint-momentum estimate (`momentum_estimate`), is bracketed, then bisected until the bracket is
+    `time_tolerance` of it wide; each horizon has ceil(T / node_dt) RK4 nodes. A solve that gains less than
+    1 % of its residual over `stall_window` iterations counts as not reaching the target: a shorter window
+    is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
+    per unit time over the horizon, at the end, and the controls' regularisation (per unit of each box).
+
+    A bound on the grasp's moment (about the satellite's centre of mass) or force, in norm, at frame
+    `grasp_frame` (the satellite's; its inertia there is `grasp_inertia`, or the frame's own) makes each
+    horizon's cost carry a barrier on it (`GraspWrench`), starting `margin` inside the bound; a horizon is
+    feasible only if the bound holds at every node.
+    Raises OptimalControlError when even `horizon_cap` does not reach the target.
+    """
+    if target not in _TARGETS:
+        raise ValueError(f"target must be one of {_TARGETS}, got {target!r}")
+    _check_inputs(model, q0, v0, lower, upper, tolerance=tolerance, horizon_cap=horizon_cap, node_dt=node_dt,
+                  time_tolerance=time_tolerance)
+    bounded = grasp_moment_limit is not None or grasp_force_limit is not None
+    t_start = time.perf_counter()
+    cmodel = _crocoddyl_model(model)
+    nv = cmodel.nv
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
+    rows = _target_rows(cmodel, target, arm_v)
+    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
+    estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows)
+    if bounded:
+        limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
+                  if lim is not None]
+        if grasp_frame is None:
+            raise ValueError("a grasp wrench bound needs grasp_frame, the satellite's frame")
+        inertia = grasp_inertia if grasp_inertia is not None else cmodel.frames[grasp_frame].inertia
+        if not inertia.mass > 0:
+            raise ValueError("the grasp frame carries no inertia: give grasp_inertia, the satellite's at that frame")
+        if any(not lim > 0 for _, lim in limits):
+            raise ValueError(f"grasp wrench limits must be > 0, got {dict(limits)}")
+        prob.grasp_limits = np.array([lim for _, lim in limits], float)
+        prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
+                                 prob.grasp_limits)
+        if grasp_moment_limit is not None:
+            # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
+            # the bound; to rest it loses all of it, rigidised it ends turning with the stack
+            estimate = max(estimate, _satellite_momentum_change(prob.grasp, x0, target) / grasp_moment_limit)
+    if not np.isfinite(estimate):
+        raise OptimalControlError("a dof the target stops has no actuation (box [0, 0]) and is moving",
+                                  float(np.max(np.abs(x0[cmodel.nq:][rows]))), 0.0)
+    solves, iterations = 0, 0
+    trials: list[tuple[float, float, float, int]] = []
+
+    def feasible(s: _Solve) -> bool:
+        return s.in_box and s.residual <= tolerance
+
+    def attempt(horizon: float, guess) -> _Solve:
+        nonlocal solves, iterations
+        n = max(1, int(np.ceil(horizon / node_dt - 1e-9)))
+        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window)
+        solves, iterations = solves + 1, iterations + s.iterations
+        trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
+        return s
+
+    # bracket [t_lo (not reached), t_hi (reached)] from the estimate: it is within tens of per cent
+    t_hi = min(horizon_cap, max(estimate, 4 * node_dt))
+    best = attempt(t_hi, np.zeros((1, nv)))
+    t_lo = 0.0
+    while not feasible(best):
+        if t_hi >= horizon_cap:
+            raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
+                                      best.residual, best.horizon)
+        t_lo, t_hi = t_hi, min(horizon_cap, 1.25 * t_hi)
+        best = attempt(t_hi, best.us)
+    if t_lo == 0.0:
+        while True:
+            trial = 0.85 * t_hi
+            s = attempt(trial, best.us)
+            if not feasible(s):
+                t_lo = trial
+                break
+            t_hi, best = trial, s
+    while t_hi - t_lo > time_tolerance * t_hi:
+        mid = 0.5 * (t_lo + t_hi)
+        s = attempt(mid, best.us)
+        if feasible(s):
+            t_hi, best = mid, s
+        else:
+            t_lo = mid
+    solve_s = time.perf_counter() - t_start
+    n = len(best.us)
+    times = np.linspace(0.0, best.horizon, n + 1)
+    resim, applied, (_, between, node) = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
+    gap = resimulation_gap(cmodel, best.xs, resim)
+    # the grasp's peaks over the re-simulated motion between the nodes too, each sample under its node's control
+    peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(
+        prob, np.vstack([between, resim[-1:]]), applied[node]))))
+    return OptimalPlan(times=times, xs=best.xs, us=best.us, K=best.K, converged=best.converged,
+                       iterations=iterations, residual=best.residual, solve_s=solve_s, resimulated=resim,
+                       applied=applied, resimulation_gap=gap, target=target, tolerance=tolerance, solves=solves,
+                       lower=lower, upper=upper, target_v=rows, estimate=estimate,
+                       grasp_peaks=peaks, trials=np.array(trials, float))
+
+
+def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1e-11, atol: float = 1e-13,
+               substeps: int = 4):
+    """The plan's law replayed by vmscap's DOP853 with Pinocchio's ABA: over node k the control
+    u = clip(us_k - K_k (x_k^ (-) xs_k), lower, upper) is held (a sampled feedback, as a computer applies it),
+    x_k^ the re-simulated state at the node.
+
+    The configuration stays on its manifold: each node is integrated in the chart q = q_k^ (+) delta
+    (Pinocchio's `integrate`), delta' = (d integrate / d delta)^-1 v, so a quaternion never leaves the unit
+    sphere and the plane's coordinates stay plain. Returns the states at the nodes, the applied controls,
+    and the motion between the nodes (DOP853's dense output at `substeps` equal steps of each node: times,
+    states, and the index of the node whose control acts), where the limits a node does not show are checked.
+    """
+    data = model.createData()
+    nq, nv = model.nq, model.nv
+    xs = np.asarray(xs, float)
+    out = np.empty_like(xs)
+    out[0] = xs[0]
+    applied = np.empty((len(us), nv))
+    s_times: list[float] = []
+    s_states: list[np.ndarray] = []
+    s_nodes: list[int] = []
+    for k in range(len(us)):
+        q_k, v_k = out[k, :nq], out[k, nq:]
+        dx = np.concatenate([pin.difference(model, xs[k, :nq], q_k), v_k - xs[k, nq:]])
+        u = np.clip(us[k] - K[k] @ dx, lower, upper)
+        applied[k] = u
+
+        def rhs(_t, y, q_k=q_k, u=u):
+            delta, v = y[:nv], y[nv:]
+            q = pin.integrate(model, q_k, delta)
+            J = pin.dIntegrate(model, q_k, delta, pin.ARG1)
+            return np.concatenate([np.linalg.solve(J, v), pin.aba(model, data, q, v, u)])
+
+        when = np.linspace(times[k], times[k + 1], substeps + 1)
+        ys = dop853(rhs, np.concatenate([np.zeros(nv), v_k]), when, rtol, atol)
+        states = [np.concatenate([pin.integrate(model, q_k, y[:nv]), y[nv:]]) for y in ys]
+        out[k + 1] = states[-1]
+        s_times.extend(when[:-1])
+        s_states.extend(states[:-1])
+        s_nodes.extend([k] * substeps)
+    return out, applied, (np.array(s_times), np.array(s_states), np.array(s_nodes, int))
+
+
+def resimulation_gap(model: pin.Model, xs, resim) -> float:
+    """max over nodes of the plan-re-simulation difference, positions over max(1, |q|), velocities over
+    the largest planned speed (so a plan that ends at rest is still judged by its own scale)."""
+    nq = model.nq
+    xs, resim = np.asarray(xs), np.asarray(resim)
+    dq = np.array([pin.difference(model, a[:nq], b[:nq]) for a, b in zip(xs, resim)])
+    dv = resim[:, nq:] - xs[:, nq:]
+    q_scale = max(1.0, float(np.max(np.abs(xs[:, :nq]))))
+    v_scale = max(float(np.max(np.abs(xs[:, nq:]))), 1e-12)
+    return float(max(np.max(np.abs(dq)) / q_scale, np.max(np.abs(dv)) / v_scale))
