@@ -168,6 +168,18 @@ class TreeCapture:
         return psi, self.satellite.local_velocity(psi, twist[:, list(self.kinematics.twist_rows)])
 
 
+    def grasp_wrench_many(self, Q, V, TAU) -> np.ndarray:
+        """The wrench the end-effector applies to the satellite at each row of (Q, V, TAU): (N, 6),
+        force then moment about the satellite's centre of mass, world axes. The grasp is the only
+        load on the satellite, so it is the satellite body's Newton-Euler wrench (m a_c and the rate
+        of its angular momentum about its centre of mass) from the tree's accelerations."""
+        if type(self.tree).__name__ == "Reduced":
+            raise ValueError("the grasp wrench needs the tree in its own coordinates (not a reduced flexible chain)")
+        Q, V = np.asarray(Q, float), np.asarray(V, float)
+        A = np.array([self.tree.forward_dynamics(q, v, tau) for q, v, tau in zip(Q, V, np.asarray(TAU, float))])
+        return self.tree.body_wrench_many(self._frame, self.satellite.inertia, Q, V, A)
+
+
 def _pinv(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A^+ = A^T G^-1 and G^-1, G = A A^T, for A (2, n) of full row rank: the 2 x 2 inverse
     written out (no general inverse on the hot path)."""

@@ -270,6 +270,7 @@ def cmd_simulate(args) -> int:
     tags = [f"_xi{xi:g}" if several else "" for xi in ratios]
     csvs = [f"trajectory{tag}.csv" for tag in tags]
     plots = ["damping.png" if several else "coordinates.png"] + (["torques.png"] if controlled else [])
+    plots += [] if sc.spec.simulation.capture == "pinv" else ["grasp.png"]  # pinv has no satellite body
     _check_outputs(args.out, csvs + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
@@ -292,6 +293,10 @@ def cmd_simulate(args) -> int:
             plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
             if controlled:
                 plot_torques(runs, files.path(args.out / "torques.png"), labels)
+            if "grasp.png" in plots:
+                from .figures import plot_grasp
+
+                plot_grasp(runs, files.path(args.out / "grasp.png"), labels)
             written += [str(args.out / name) for name in csvs + plots]
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))
@@ -316,6 +321,9 @@ def cmd_simulate(args) -> int:
         print(f"{head}after {traj.t[-1]:g} s   q = {_vec(traj.p[-1])}")
         for name, (dev, t) in traj.peaks().items():
             print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
+        peak = traj.peak_grasp()
+        if peak is not None:
+            print(f"    grasp    peak force {peak[0]:.6g} N, peak moment {peak[1]:.6g} N m (about the satellite's centre)")
     for path in written:
         print(f"wrote {path}")
     return 0

@@ -158,6 +158,11 @@ class ControlLoop:
         self._paired = (not self._exact and self._same and tuple(self._plant_idx) == self.law.key
                         and getattr(plant, "pairs_with", lambda other: False)(model))
 
+    @property
+    def torque_index(self) -> np.ndarray:
+        """Where u acts in the plant's v."""
+        return self._plant_idx
+
     def control(self, t: float, q, v) -> np.ndarray:
         """u (k,) on the actuated coordinates, from the plant's state."""
         if not self._same:

@@ -456,6 +456,40 @@ class Multibody:
             twist[i] = pin.getFrameVelocity(model, data, frame, LWA).vector
         return position, rotation, twist
 
+    def body_wrench_map(self, frame: int, body: BodyInertia, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """(W (6, nv), w0 (6,)) with w = W q-ddot + w0 the Newton-Euler wrench on a body rigidly
+        attached at `frame` (`body` its inertia in that frame): the force m a_c and the moment
+        I omega-dot + omega x I omega about its centre of mass, world axes. Pinocchio's spatial
+        algebra in the frame, f = Y a + v x* Y v (Featherstone, eq. 2.47; RNEA's body step),
+        with a = J q-ddot + a_drift affine in the accelerations; then shifted to the centre of mass
+        and turned into world axes."""
+        model, data = self._model, self._data
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
+        oMf = pin.updateFramePlacement(model, data, frame)
+        J = pin.computeFrameJacobian(model, data, q, frame, LOCAL)
+        twist = pin.getFrameVelocity(model, data, frame, LOCAL)
+        drift = pin.getFrameAcceleration(model, data, frame, LOCAL).vector
+        Y = pin.Inertia(body.mass, np.asarray(body.com, float), np.asarray(body.rotational, float))
+        Ym = Y.matrix()
+        bias = Ym @ drift + twist.cross(Y * twist).vector  # v x* (Y v): the gyroscopic terms
+        R, c = oMf.rotation, np.asarray(body.com, float)
+        # rows (force; moment about the centre of mass) in world axes: n_c = R (n_o - c x f)
+        T = np.zeros((6, 6))
+        T[:3, :3] = R
+        T[3:, 3:] = R
+        T[3:, :3] = -R @ np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+        return T @ Ym @ J, T @ bias
+
+    def body_wrench_many(self, frame: int, body: BodyInertia, Q, V, A) -> np.ndarray:
+        """`body_wrench_map` applied to the accelerations: (N, 6) wrenches (force; moment about the
+        body's centre of mass; world axes) at the rows of (Q, V, A)."""
+        out = np.empty((len(Q), 6))
+        for i, (q, v, a) in enumerate(zip(Q, V, A)):
+            W, w0 = self.body_wrench_map(frame, body, q, v)
+            out[i] = W @ a + w0
+        return out
+
     def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float) -> tuple[np.ndarray, np.ndarray]:
         """Velocity after an impulsive constraint J v+ = -e J v-, and the impulse, by Pinocchio."""
         v_after = pin.impulseDynamics(

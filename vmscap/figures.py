@@ -92,6 +92,27 @@ def plot_torques(trajs, path=None, labels=None) -> Figure:
     return _save(fig, path)
 
 
+def plot_grasp(trajs, path=None, labels=None, limits: tuple[float | None, float | None] = (None, None)) -> Figure:
+    """The grasp wrench against time: |force| and |moment about the satellite's centre of mass|,
+    with their bounds (dashed) where given."""
+    import numpy as np
+
+    trajs, labels = _runs(trajs, labels)
+    fig, axes = _figure(2, 1, figsize=(7, 4.5), sharex=True)
+    for ax, part, unit, limit in ((axes[0], slice(0, 3), "N", limits[0]), (axes[1], slice(3, 6), "N m", limits[1])):
+        for traj, label in zip(trajs, labels):
+            ax.plot(traj.t, np.linalg.norm(traj.grasp_wrench[:, part], axis=1), label=label)
+        if limit is not None:
+            ax.axhline(limit, color="k", ls="--", lw=0.8, label="bound")
+        ax.set_ylabel(("|force|" if part.start == 0 else "|moment|") + f" [{unit}]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[0].set_title("Wrench of the end-effector on the satellite (moment about its centre of mass)")
+    axes[1].set_xlabel("time after impact [s]")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_configuration(system, trajs, path, labels=None) -> Figure:
     """Fig. 4.1: the VMS and the satellite at capture (solid) and at the end (dashed), one panel per run."""
     import numpy as np

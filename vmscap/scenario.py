@@ -291,7 +291,8 @@ class Scenario:
             return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
         desired_q = loop.law.desired_positions(t)
         return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
-                      actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q)
+                      actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q,
+                      torque_index=loop.torque_index)
 
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""

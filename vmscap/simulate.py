@@ -149,8 +149,9 @@ class Sampled:
     """The states of a simulated trajectory, derived from the post-capture model's (Q, V) when
     first asked for."""
 
-    def __init__(self, dynamics, system: System, Q, V, psi0=None):
+    def __init__(self, dynamics, system: System, Q, V, psi0=None, torque_index=None):
         self.dynamics, self.system, self.Q, self.V, self.psi0 = dynamics, system, Q, V, psi0
+        self.torque_index = torque_index  # where the controller's torques act, in v
 
     def vms(self):
         return self.dynamics.vms_state(self.Q, self.V)
@@ -170,13 +171,24 @@ class Sampled:
     def diagnostics(self, P, Pdot, Psi, Psidot):
         return energy_and_momenta(self.system, np.hstack([P, Psi]), np.hstack([Pdot, Psidot]))
 
+    def grasp(self, torque) -> np.ndarray | None:
+        """The grasp wrench (N, 6) under the controller's torques (N, k) (None: free motion); None
+        for a model that is no tree (the thesis's pinv map ties the satellite kinematically)."""
+        wrench = getattr(self.dynamics, "grasp_wrench_many", None)
+        if wrench is None or type(getattr(self.dynamics, "tree", None)).__name__ == "Reduced":
+            return None
+        TAU = np.zeros_like(self.V)
+        if torque is not None:
+            TAU[:, self.torque_index] = torque
+        return wrench(self.Q, self.V, TAU)
+
 
 def sample(dynamics, system: System, vms, t, Q, V, hit: ImpactResult | None = None, psi0=None,
            actuated: tuple[str, ...] = (), torques=None, desired: np.ndarray | None = None,
-           scenario=None) -> Trajectory:
+           scenario=None, torque_index=None) -> Trajectory:
     """A Trajectory of post-capture coordinates; its states, diagnostics and torques (torques():
     the controller's, (N, k)) follow when asked for."""
     return Trajectory(capture=dynamics.capture, t=np.asarray(t, float), q=Q, v=V,
-                      source=Sampled(dynamics, system, Q, V, psi0), coordinate_names=vms.coordinate_names,
+                      source=Sampled(dynamics, system, Q, V, psi0, torque_index), coordinate_names=vms.coordinate_names,
                       velocity_names=vms.velocity_names, kinematics=system.kinematics, impact=hit,
                       actuated=actuated, torques=torques, desired=desired, scenario=scenario)

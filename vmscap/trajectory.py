@@ -11,7 +11,9 @@ arm's joints in space); its velocity in vmscap's one convention (the base's worl
 the joints' rates: `x_b_dot ...` in the plane, `spacecraft_vx ... spacecraft_wz` and `joint_dot`
 in space); the satellite's pose and world-axis twist (`x_O, y_O, theta_O, x_O_dot, ...` or
 `x_O, y_O, z_O, qx_O, ..., vx_O, ..., wz_O`); `kinetic_energy`, `linear_momentum_{x,y,z}`,
-`angular_momentum_{x,y,z}`; `torque_{joint}` when a controller ran.
+`angular_momentum_{x,y,z}`; `torque_{joint}` when a controller ran; `grasp_force_{x,y,z}`,
+`grasp_moment_{x,y,z}`: the wrench the end-effector applies to the satellite (moment about its centre
+of mass, world axes) where the model has a satellite body (weld, hinge).
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ from .impact import ImpactResult
 from .kinematics import PLANE, Kinematics
 from .results import frozen_arrays, plain, readonly
 from .safeio import atomic_write
+
+#: The grasp wrench's CSV columns: force, then moment about the satellite's centre of mass (world axes).
+GRASP_COLUMNS = [*(f"grasp_force_{a}" for a in "xyz"), *(f"grasp_moment_{a}" for a in "xyz")]
 
 
 def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple[str, ...]) -> list[str]:
@@ -87,6 +92,30 @@ class Trajectory:
     def torque(self) -> np.ndarray | None:
         """(N, k): the controller's torques on the `actuated` coordinates (None without one)."""
         return None if self.torques is None else readonly(self.torques())
+
+    @cached_property
+    def grasp_wrench(self) -> np.ndarray | None:
+        """(N, 6): the wrench the end-effector applies to the satellite, force (N) then moment
+        about the satellite's centre of mass (N m), world axes; None where the model has no
+        satellite body (the thesis's pinv map) or a CSV holds no such columns."""
+        grasp = getattr(self.source, "grasp", None)
+        wrench = None if grasp is None else grasp(self.torque)
+        return None if wrench is None else readonly(wrench)
+
+    @property
+    def grasp_force(self) -> np.ndarray | None:
+        return None if self.grasp_wrench is None else self.grasp_wrench[:, :3]
+
+    @property
+    def grasp_moment(self) -> np.ndarray | None:
+        return None if self.grasp_wrench is None else self.grasp_wrench[:, 3:]
+
+    def peak_grasp(self) -> tuple[float, float] | None:
+        """The largest |force| (N) and |moment| (N m) at the grasp over the samples."""
+        wrench = self.grasp_wrench
+        if wrench is None:
+            return None
+        return float(np.linalg.norm(wrench[:, :3], axis=1).max()), float(np.linalg.norm(wrench[:, 3:], axis=1).max())
 
     @property
     def vms_position(self) -> np.ndarray:
@@ -157,7 +186,10 @@ class Trajectory:
                  *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
         blocks = [self.t[:, None], self.vms_position, self.vms_twist, self.satellite_position, self.satellite_twist,
                   self.kinetic_energy[:, None], self.linear_momentum, self.angular_momentum]
-        if self.torque is not None:
+        if self.grasp_wrench is not None:
+            names += GRASP_COLUMNS
+            blocks.append(self.grasp_wrench)
+        if self.torque is not None:  # last: readers of older files find the torques at the end
             names += [f"torque_{c}" for c in self.actuated]
             blocks.append(self.torque)
         return names, np.hstack(blocks)
@@ -180,6 +212,9 @@ class Trajectory:
             "final_satellite_velocity": plain(self.satellite_twist[-1]),
             "kinetic_energy": {"initial": float(self.kinetic_energy[0]), "final": float(self.kinetic_energy[-1])},
         }
+        peak = self.peak_grasp()
+        if peak is not None:
+            out["peak_grasp_force"], out["peak_grasp_moment"] = peak
         if self.torques is not None:
             peaks = self.peaks()
             out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
@@ -191,6 +226,14 @@ class Trajectory:
         from .figures import plot_coordinates
 
         return plot_coordinates(self, path, **options)
+
+    def plot_grasp(self, path: str | Path | None = None, **options):
+        """The grasp wrench (force, moment about the satellite's centre of mass) against time."""
+        from .figures import plot_grasp
+
+        if self.grasp_wrench is None:
+            raise ValueError("this trajectory has no grasp wrench (the pinv map has no satellite body)")
+        return plot_grasp(self, path, **options)
 
     def plot_torques(self, path: str | Path | None = None, **options):
         """The controller's torques against time (controlled runs only)."""
@@ -212,9 +255,13 @@ class Columns:
     """The states of a trajectory read from CSV: its columns, converted back to generalized
     velocities where the model needs them (a free-flyer's LOCAL ones)."""
 
-    def __init__(self, system, P, W_vms, Psi, W_sat, diagnostics=None):
+    def __init__(self, system, P, W_vms, Psi, W_sat, diagnostics=None, grasp=None):
         self.system = system
         self.P, self.W_vms, self.Psi, self.W_sat, self._diagnostics = P, W_vms, Psi, W_sat, diagnostics
+        self._grasp = grasp
+
+    def grasp(self, torque=None):
+        return self._grasp
 
     def vms(self):
         return self.P, self.generalized()[0]
@@ -301,10 +348,11 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
     if all(n in header for n in diag_names):
         d = col(diag_names)
         diagnostics = (d[:, 0], d[:, 1:4], d[:, 4:7])
+    grasp = col(GRASP_COLUMNS) if all(n in header for n in GRASP_COLUMNS) else None
     P, Psi = col(vms.coordinate_names), col(kin.satellite_pose_names)
     if not kin.planar:  # unit quaternions, whatever the file's rounding
         P, Psi = vms.normalize(P), scenario.satellite.normalize(Psi)
-    source = Columns(scenario.system, P, col(vel), Psi, col(kin.satellite_twist_names), diagnostics)
+    source = Columns(scenario.system, P, col(vel), Psi, col(kin.satellite_twist_names), diagnostics, grasp)
     return Trajectory(capture="unknown", t=t, q=np.hstack([P, Psi]), v=np.hstack(source.generalized()), source=source,
                       coordinate_names=vms.coordinate_names, velocity_names=vms.velocity_names, kinematics=kin,
                       scenario=scenario.spec.path)
