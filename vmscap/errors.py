@@ -93,3 +93,9 @@ class PoorFitWarning(UserWarning):
 
 class NearSingularWarning(UserWarning):
     """A configuration close to a singularity: results hold, but small errors move them a lot."""
+
+
+class NotConverged(VmscapError):
+    """A solver or a law that did not reach its goal: said with the reason and the best residual."""
+
+    exit_code = 3

@@ -294,6 +294,13 @@ class Scenario:
                       actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q,
                       torque_index=loop.torque_index)
 
+    def detumble(self, law: str = "qp", **options):
+        """Stop the captured satellite within the hardware's limits (`vmscap.detumble.detumble`):
+        a frozen `Detumble` with to_dict(), plot(), replay()."""
+        from .detumble import detumble
+
+        return detumble(self, law, **options)
+
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""
         return self.vms.generalized_jacobian_at(self.p0 if q_vms is None else np.asarray(q_vms, float))

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ScenarioError
+from .actuation import ACTUATION_KEYS, ActuationSpec, parse_actuation
 from .spec import (
     CONTROL_KEYS,
     SIMULATION_KEYS,
@@ -64,6 +65,7 @@ def velocity(path, key, value, length: int | None = None, what: str = "") -> tup
     return out
 
 PLANAR = {
+    "base": set(ACTUATION_KEYS),  # the base's actuators (`config.actuation`); its body is the URDF's
     "vms": {"urdf", "ee_frame"},
     "satellite": {"urdf", "mass", "radius", "contact_angle"},
     "initial": {"vms_position", "vms_velocity", "satellite_velocity", "satellite_position"},
@@ -72,7 +74,7 @@ PLANAR = {
     "flexible": set(FLEXIBLE_KEYS),
 }
 SPACE = {
-    "base": {"mass", "size", "inertia"},
+    "base": {"mass", "size", "inertia", *ACTUATION_KEYS},
     "vms": {"urdf", "arm", "mount_frame", "mount", "ee_frame", "lock"},
     "satellite": {"urdf", "grapple_frame", "mass", "inertia"},
     "initial": {"base_pose", "base_twist", "arm_position", "arm_velocity", "satellite_twist"},
@@ -86,8 +88,8 @@ _SPACE_ONLY = {section: keys - PLANAR.get(section, set()) for section, keys in S
 def is_3d(data: dict) -> bool:
     """A 3D scenario has a [base] table or a key only the 3D schema knows (an `arm`, a
     `grapple_frame`, a `base_pose`, a `satellite_twist`, ...)."""
-    if "base" in data:
-        return True
+    if isinstance(data.get("base"), dict) and set(data["base"]) - set(ACTUATION_KEYS):
+        return True  # a [base] body: mass, size, inertia (its actuators alone say nothing of the schema)
     return any(isinstance(data.get(s), dict) and set(data[s]) & keys for s, keys in _SPACE_ONLY.items())
 
 
@@ -131,7 +133,13 @@ def _parse_plane(data: dict, path: Path) -> ScenarioSpec:
         simulation=_simulation(path, data.get("simulation", {}), True),
         control=None if "control" not in data else parse_control(data["control"], path),
         flexible=None if "flexible" not in data else parse_flexible(data["flexible"], path),
+        actuation=_actuation(path, data, True),
     )
+
+
+def _actuation(path, data: dict, planar: bool) -> ActuationSpec:
+    table = data.get("base", {})
+    return parse_actuation({k: v for k, v in table.items() if k in ACTUATION_KEYS}, path, planar)
 
 
 def quaternion_pose(path, key, value) -> tuple[float, ...]:
@@ -180,11 +188,13 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
     if ("urdf" in vms_t) == ("arm" in vms_t):
         raise ScenarioError(path, "vms", "expected one of vms.urdf (a whole robot, its root link the spacecraft) "
                             "and vms.arm (an arm on the [base] box)")
-    if "arm" in vms_t and "base" not in data:
+    body = set(data.get("base", {})) - set(ACTUATION_KEYS)  # the [base] box's keys, not its actuators'
+    if "arm" in vms_t and not body:
         raise ScenarioError(path, "base", "missing: vms.arm needs a [base] table (the spacecraft the arm is mounted on)")
-    if "urdf" in vms_t and "base" in data:
-        raise ScenarioError(path, "base", "a whole-robot vms.urdf carries its own spacecraft: remove [base]")
-    if "base" in data:
+    if "urdf" in vms_t and body:
+        raise ScenarioError(path, "base", "a whole-robot vms.urdf carries its own spacecraft: keep only the "
+                            "actuation keys in [base]")
+    if body:
         require(path, data, (("base", "mass"),))
     arm = None
     if "arm" in vms_t:
@@ -200,7 +210,7 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
         vms=VmsSpec(
             urdf=None if "urdf" not in vms_t else resolve_file(path, "vms.urdf", vms_t["urdf"]),
             ee_frame=as_str(path, "vms.ee_frame", vms_t["ee_frame"]),
-            arm=arm, base=None if "base" not in data else _base(path, data["base"]),
+            arm=arm, base=None if not body else _base(path, data["base"]),
             mount_frame=as_str(path, "vms.mount_frame", vms_t.get("mount_frame", "spacecraft")),
             mount=quaternion_pose(path, "vms.mount", vms_t.get("mount", [0, 0, 0, 0, 0, 0, 1])),
             lock=None if lock is None else tuple(lock)),
@@ -219,6 +229,7 @@ def _parse_space(data: dict, path: Path) -> ScenarioSpec:
             arm_velocity=None if "arm_velocity" not in ini_t else velocity(path, "initial.arm_velocity", ini_t["arm_velocity"])),
         simulation=_simulation(path, data.get("simulation", {}), False),
         control=None if "control" not in data else parse_control(data["control"], path, planar=False),
+        actuation=_actuation(path, data, False),
     )
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
+from .actuation import ActuationSpec
 from .values import as_choice, as_float, as_names, as_vector, fail, scalar_or_vector
 
 CAPTURE_MODELS = ("pinv", "weld", "hinge")
@@ -128,6 +129,7 @@ class ScenarioSpec:
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     control: ControlSpec | None = None
     flexible: FlexibleSpec | None = None
+    actuation: ActuationSpec = field(default_factory=ActuationSpec)  # the base's actuators ([base] actuation)
 
     @property
     def planar(self) -> bool:

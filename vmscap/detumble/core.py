@@ -1,0 +1,201 @@
+"""`detumble(scenario, ...)`: the capture, the stack, a law run in vmscap's integrator, the result.
+
+Physics it respects (the issue's and Aghili 2009's): with the base unactuated no joint torque changes
+the stack's angular momentum h_tot, so the target can only be rigidised (the arm's joint rates
+stopped), after which the stack turns at I_sys(q)^-1 h_tot; stopping it needs base actuators
+(wheels: their momentum is a state; thrusters: an external impulse).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..config.actuation import ACTUATIONS, REQUIRED
+from ..errors import UserError
+from .laws import LAWS, Bounds, HoldLaw, QPLaw
+from .result import Detumble
+from .run import run_law
+from .stack import Stack
+
+#: Defaults: the end tolerance on the target rates (rad/s; Vyas et al. 2022 end at 1e-3 rad/s), the
+#: control step (s), how long the target must stay within tolerance (s).
+TOLERANCE = 1e-3
+CONTROL_STEP = 0.01
+SETTLE = 0.5
+
+
+def _positive(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"{name} = {value!r}: expected a number > 0") from None
+    if not np.isfinite(x) or x <= 0:
+        raise UserError(f"{name} = {value!r}: expected a finite number > 0")
+    return x
+
+
+def joint_torque_limits(scenario, limit) -> np.ndarray:
+    """One value (every arm joint) or one per joint; default the URDF's effort limits."""
+    names = scenario.vms.arm_joints
+    if limit is None:
+        effort = scenario.vms.joint_limits().effort
+        missing = [n for n, e in zip(names, effort) if not np.isfinite(e)]
+        if missing:
+            raise UserError(f"joint {missing[0]!r} states no effort limit in its URDF: give --joint-torque-limit "
+                            "(one value, or one per joint)")
+        return np.asarray(effort, float)
+    values = np.atleast_1d(np.asarray(limit, dtype=object))
+    out = np.array([_positive("--joint-torque-limit", x) for x in values])
+    if len(out) == 1:
+        return np.full(len(names), out[0])
+    if len(out) != len(names):
+        raise UserError(f"--joint-torque-limit: expected one value or {len(names)} (one per joint: "
+                        f"{', '.join(names)}), got {len(out)}")
+    return out
+
+
+def _actuation(scenario, kind: str | None):
+    spec = scenario.spec.actuation
+    if kind is None or kind == spec.kind:
+        return spec
+    if kind not in ACTUATIONS:
+        raise UserError(f"--actuation = {kind!r}: expected one of {', '.join(ACTUATIONS)}")
+    missing = [k for k in REQUIRED[kind] if getattr(spec, k) is None]
+    if missing:
+        raise UserError(f"--actuation {kind}: the scenario's [base] table gives no {missing[0]} (actuation "
+                        f"{kind!r} needs " + " and ".join(f"base.{k}" for k in REQUIRED[kind]) + ")")
+    return replace(spec, kind=kind)
+
+
+def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_torque_limit=None,
+             grasp_moment_limit=None, grasp_force_limit=None, tolerance: float = TOLERANCE,
+             target: str | None = None, control_step: float = CONTROL_STEP, horizon: float | None = None,
+             kp: float = 1.0, damping_ratio: float = 1.0) -> Detumble:
+    """Detumble the scenario's captured satellite (a weld) with a law: `hold` (4.30), `qp`,
+    `aghili`, or `optimal` (crocoddyl's minimum time, `vmscap.detumble.optimal`).
+
+    target: "rigidise" (stop the arm's joint rates; the default with an unactuated base) or "rest"
+    (the base's rotation too; the default with wheels or thrusters). horizon: the longest run (s;
+    default 5 x the larger of the estimate and the bound, at least 60 s)."""
+    started = time.perf_counter()
+    if law not in LAWS:
+        raise UserError(f"--law = {law!r}: expected one of {', '.join(LAWS)}")
+    sc = scenario
+    if sc.spec.simulation.capture != "weld":
+        raise UserError(f"{sc.spec.path}: detumbling needs a grasp that carries a moment: capture = \"weld\" (the "
+                        f"scenario's is {sc.spec.simulation.capture!r})")
+    if sc.vms.built.elastic:
+        raise UserError(f"{sc.spec.path}: detumbling takes rigid links: remove [flexible]")
+    tolerance = _positive("--tolerance", tolerance)
+    control_step = _positive("control step", control_step)
+    moment = None if grasp_moment_limit is None else _positive("--grasp-moment-limit", grasp_moment_limit)
+    force = None if grasp_force_limit is None else _positive("--grasp-force-limit", grasp_force_limit)
+    bounds = Bounds(joint_torque_limits(sc, joint_torque_limit), force, moment)
+    spec = _actuation(sc, actuation)
+    if target is None:
+        target = "rigidise" if spec.kind == "none" else "rest"
+    if target not in ("rigidise", "rest"):
+        raise UserError(f"target = {target!r}: expected 'rigidise' or 'rest'")
+    if target == "rest" and spec.kind == "none":
+        raise UserError("target rest: an unactuated base cannot stop the stack (no joint torque changes its angular "
+                        "momentum): give [base] actuation = \"wheels\" or \"thrusters\", or rigidise")
+    if law == "hold" and target == "rest":
+        target = "rigidise"  # (4.30) drives the arm only: the base's actuators stay idle
+
+    capture = sc.captured("weld")
+    hit = sc.impact("weld")
+    stack = Stack(capture, sc.vms, spec)
+    q0, v0 = stack.initial_state(*capture.initial_state(hit))
+    h0 = stack.momentum(q0, v0)[1]
+    # rest: the base's rotation too; with thrusters its translation as well (what their force is for)
+    target_v = stack.arm_v if target == "rigidise" else np.concatenate(
+        [stack.arm_v, stack.base_angular, stack.base_linear if spec.kind == "thrusters" else []]).astype(int)
+
+    # the joint-momentum estimate: H* = ((M^-1)_aa)^-1, the arm's free-floating inertia (4.25)
+    Minv = stack.mass_matrix_inverse(q0)
+    H_star = np.linalg.inv(Minv[np.ix_(stack.arm_v, stack.arm_v)])
+    estimate = float(np.max(np.abs(H_star @ v0[stack.arm_v]) / bounds.joint_torque))
+    h_s0 = stack.satellite_angular_momentum(q0, v0)
+    stops_satellite = law == "aghili" or target == "rest"
+    bound = float(np.linalg.norm(h_s0) / moment) if (moment is not None and stops_satellite) else None
+    if spec.kind == "wheels" and target == "rest":
+        _check_capacity(stack, h0, spec)
+    if horizon is None:
+        horizon = max(60.0, 5 * max(estimate, bound or 0.0))
+    horizon = _positive("horizon", horizon)
+    if bound is not None and horizon < bound:
+        raise UserError(f"infeasible: horizon {horizon:g} s is shorter than the bound |h_s| / tau_b = {bound:.4g} s")
+
+    if law == "optimal":
+        from .optimal_law import run_optimal
+
+        return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started)
+    controller: HoldLaw | QPLaw = (HoldLaw(stack, q0, kp, damping_ratio) if law == "hold"
+                                   else QPLaw(stack, bounds, control_step, target_v, law))
+    if law == "aghili":
+        sat = stack.satellite_frame
+
+        def within(q, v):
+            return float(np.abs(stack.frame_velocity(sat, q, v)[3:]).max()) <= tolerance
+    else:
+        def within(q, v):
+            return float(np.abs(v[target_v]).max()) <= tolerance
+
+    sim = sc.spec.simulation
+    samples = run_law(stack, controller, q0, v0, control_step, horizon, within, SETTLE, sim.rtol, sim.atol,
+                      thrusters=spec.kind == "thrusters")
+    if samples.reached is None:
+        from ..errors import NotConverged
+
+        y = samples.V[-1, target_v]
+        raise NotConverged(f"law {law} did not bring the target within tolerance {tolerance:g} rad/s in the horizon "
+                           f"{horizon:g} s: residual max |rate| = {np.abs(y).max():.3g} rad/s")
+    return build_result(sc, stack, capture, law, spec, "satellite" if law == "aghili" else target, tolerance,
+                        samples.reached, bound, estimate, samples, bounds, target_v, controller.solve_s,
+                        time.perf_counter() - started)
+
+
+def _check_capacity(stack, h0, spec) -> None:
+    """At rest the wheels hold the whole angular momentum: more than they can is infeasible."""
+    cap = np.asarray(spec.wheel_capacity)
+    need = abs(h0[2]) if stack.planar else float(np.linalg.norm(h0))
+    most = cap[0] if stack.planar else float(np.linalg.norm(cap))
+    if need > most:
+        raise UserError(f"infeasible: the stack's angular momentum {need:.4g} N m s exceeds what the wheels hold at "
+                        f"rest ({most:.4g} N m s: base.wheel_capacity)")
+
+
+def build_result(sc, stack, capture, law, spec, target, tolerance, reached, bound, estimate, samples, bounds,
+                 target_v, solve_s, wall_s, gap=None) -> Detumble:
+    """The Detumble of a run: its grasp wrenches at each step's start and end, momenta, excursions."""
+    T, Q, V, U = samples.t, samples.Q, samples.V, samples.U
+    grasp, grasp_end = np.empty((len(T), 6)), np.empty((len(T), 6))
+    h = np.empty((len(T), 3))
+    R0 = stack.base_rotation(Q[0])
+    excursion = 0.0
+    for i, (q, v, u) in enumerate(zip(Q, V, U)):
+        W, w0 = stack.grasp_map(q, v)
+        grasp[i] = W @ stack.forward_dynamics(q, v, u) + w0
+        # the end of the step before: the force held over it
+        u_before = U[i - 1] if i else u
+        grasp_end[i] = W @ stack.forward_dynamics(q, v, u_before) + w0
+        h[i] = stack.momentum(q, v)[1]
+        Rrel = R0.T @ stack.base_rotation(q)
+        excursion = max(excursion, float(np.arccos(np.clip((np.trace(Rrel) - 1) / 2, -1, 1))))
+    wheel = np.array([stack.wheel_momentum(q, v) for q, v in zip(Q, V)]).reshape(len(T), -1)
+    q_T, v_T = Q[-1], V[-1]
+    Minv = stack.mass_matrix_inverse(q_T)
+    W = np.linalg.inv(Minv[np.ix_(target_v, target_v)])
+    return Detumble(
+        law=law, actuation=spec, target=target, tolerance=tolerance, time_to_rest=reached, bound=bound,
+        estimate=estimate, t=T, q=Q, v=V, u=U, grasp=grasp, grasp_end=grasp_end, angular_momentum=h,
+        wheel_momentum=wheel, thrust=samples.thrust, joint_names=stack.arm_joints,
+        joint_torque_limit=bounds.joint_torque, grasp_force_limit=bounds.grasp_force,
+        grasp_moment_limit=bounds.grasp_moment, arm_v=stack.arm_v, target_v=target_v,
+        final_satellite_angular_velocity=stack.satellite_angular_velocity(q_T, v_T),
+        end_momentum=float(np.linalg.norm(W @ v_T[target_v])), base_attitude_excursion=excursion,
+        stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap,
+        source=(capture, sc.system, sc.vms, sc.spec.path))

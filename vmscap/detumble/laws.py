@@ -1,0 +1,186 @@
+"""Detumbling laws on the stack: each gives the generalized force (nv,) at a state.
+
+- `HoldLaw`: the thesis's computed torque (4.30) holding the arm at its capture angles (continuous,
+  evaluated inside the integrator's right-hand side), `control.ComputedTorque` on the stack.
+- `QPLaw` (``qp``): a small QP per control step (proxsuite), the force held over the step: the
+  target velocities y = S v (the arm's joint rates to rigidise; with base actuators also the base's
+  angular velocity, to rest) driven dead-beat, y + dt S q-ddot = 0, in the metric
+  W = (S M^-1 S^T)^-1 of their generalized momenta. With the base free and S the arm's joints, W is
+  the Schur complement M~ of (4.25), the arm's free-floating inertia H*, and W S q-ddot = u - C~
+  (4.24): the objective decouples per joint, each saturating at its limit until its momentum
+  (H* q-dot)_j is spent: the joint-momentum estimate max_j |(H* q-dot_0)_j| / tau_j.
+- ``aghili``: Aghili 2009's law: the moment on the target opposes its angular momentum about its
+  centre of mass at the bound's magnitude (`aghili_moment`), tracked by the arm in the same QP
+  (the force holds the satellite's centre of mass to the stack's).
+
+Every QP has the box of the actuators (`Stack.force_box`), the wheels' capacity over the step, and
+the grasp's force and moment bounds as norm balls, imposed by cutting planes (each violated
+direction added as a half-space and the QP solved again): the norm bound holds to 1e-9 at the step's
+start. A QP that has no solution is an infeasible bound (a user error naming it).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control import ComputedTorque, Gains, hold
+from ..errors import UserError
+
+#: Cutting planes per norm bound and step, at most.
+MAX_CUTS = 12
+LAWS = ("hold", "qp", "aghili", "optimal")
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The detumbling's limits: joint torques (per arm joint, N m), the grasp's force (N) and moment
+    (N m) norms (None: unbounded)."""
+
+    joint_torque: np.ndarray
+    grasp_force: float | None = None
+    grasp_moment: float | None = None
+
+
+def aghili_moment(h, bound: float, norm: str = "2", dt: float | None = None) -> np.ndarray:
+    """The moment that stops a body's angular momentum h about its centre of mass in least time
+    when the moment is bounded (Aghili, ICRA 2009): n = -tau h / |h| for a norm bound |n| <= tau,
+    reached in |h_0| / tau; n_i = -tau sign(h_i) for a per-axis box, in ||h_0||_inf / tau. With dt,
+    the last step is dead-beat (|h| / dt below the bound): the body lands at rest, no chatter."""
+    h = np.asarray(h, float)
+    if norm == "inf":
+        step = np.abs(h) / dt if dt else np.full_like(h, np.inf)
+        return -np.sign(h) * np.minimum(bound, step)
+    size = float(np.linalg.norm(h))
+    if size == 0.0:
+        return np.zeros_like(h)
+    magnitude = bound if not dt else min(bound, size / dt)
+    return -magnitude * h / size
+
+
+class HoldLaw:
+    """(4.30) on the stack's arm joints, holding their capture angles (K_d = 2 xi sqrt(K_p), 4.34)."""
+
+    sampled = False
+    name = "hold"
+
+    def __init__(self, stack, q0, kp: float = 1.0, damping_ratio: float = 1.0):
+        self.stack = stack
+        gains = Gains.from_damping(kp, damping_ratio, len(stack.arm_v))
+        self.law = ComputedTorque(stack, stack.arm_v, gains, hold(np.asarray(q0)[stack.arm_q]),
+                                  configuration=stack.arm_q)
+        self.solve_s = 0.0
+
+    def __call__(self, t: float, q, v) -> np.ndarray:
+        u = np.zeros(self.stack.nv)
+        u[self.stack.arm_v] = self.law(t, q, v)
+        return u
+
+
+class QPLaw:
+    """``qp`` or ``aghili``: a QP per control step of `dt` seconds (the module's docstring)."""
+
+    sampled = True
+
+    def __init__(self, stack, bounds: Bounds, dt: float, target: np.ndarray, name: str = "qp"):
+        self.stack, self.bounds, self.dt, self.name = stack, bounds, dt, name
+        self.target = np.asarray(target, int)
+        self.lower, self.upper = stack.force_box(bounds.joint_torque)
+        self.act = stack.actuated(bounds.joint_torque)
+        self.solve_s = 0.0
+        self.solves = 0
+        if name == "aghili" and bounds.grasp_moment is None:
+            raise UserError("--law aghili: the law applies the grasp-moment bound: give --grasp-moment-limit")
+
+    def _objective(self, q, v, B, a0, G, wc) -> tuple[np.ndarray, np.ndarray]:
+        """(A, b) of the least-squares objective |A u - b|^2."""
+        S, dt = self.target, self.dt
+        Minv_SS = self._Minv[np.ix_(S, S)]
+        W = np.linalg.inv(Minv_SS)  # the targets' momentum metric, (S M^-1 S^T)^-1
+        A, b = W @ B[S], -W @ (a0[S] + v[S] / dt)
+        if self.name != "aghili":
+            return A, b
+        stack, bound = self.stack, self.bounds
+        tau_b = float(bound.grasp_moment)  # checked in __init__
+        h = stack.satellite_angular_momentum(q, v)
+        n_d = aghili_moment(h, tau_b, dt=dt)
+        # the satellite's centre held to the stack's: its relative velocity damped over a second
+        c_s, v_s = stack.satellite_centre(q, v)
+        _, v_g = stack.centre_of_mass(q, v)
+        m = stack.satellite_body.mass
+        f_d = -m * (v_s - v_g) / 1.0
+        f_scale = bound.grasp_force or max(1.0, m * 0.01)
+        # the moment first; the force next; the arm's own rates last (a small weight: the
+        # redundant directions)
+        rows = [G[3:] / tau_b, G[:3] / f_scale, 1e-3 * A / max(np.abs(A).max(), 1e-300)]
+        rhs = [(n_d - wc[3:]) / tau_b, (f_d - wc[:3]) / f_scale, 1e-3 * b / max(np.abs(A).max(), 1e-300)]
+        return np.vstack(rows), np.concatenate(rhs)
+
+    def __call__(self, t: float, q, v) -> np.ndarray:
+        started = time.perf_counter()
+        stack, act = self.stack, self.act
+        self._Minv = Minv = stack.mass_matrix_inverse(q)
+        a0 = stack.free_accelerations(q, v)
+        B = Minv[:, act]
+        W_g, w0 = stack.grasp_map(q, v)
+        G, wc = W_g @ B, W_g @ a0 + w0  # the grasp wrench, affine in u
+        A, b = self._objective(q, v, B, a0, G, wc)
+        lo, hi = self.lower[act].copy(), self.upper[act].copy()
+        if stack.wheel_axes:  # each wheel's momentum stays within its capacity over the step
+            h_w = stack.wheel_momentum(q, v)
+            cap = np.asarray(stack.actuation.wheel_capacity)
+            at = np.searchsorted(act, stack.wheel_v)
+            lo[at] = np.maximum(lo[at], np.minimum(0.0, (-cap - h_w) / self.dt))
+            hi[at] = np.minimum(hi[at], np.maximum(0.0, (cap - h_w) / self.dt))
+        u = self._solve(A, b, lo, hi, G, wc, t)
+        out = np.zeros(stack.nv)
+        out[act] = u
+        self.solve_s += time.perf_counter() - started
+        self.solves += 1
+        return out
+
+    def _solve(self, A, b, lo, hi, G, wc, t) -> np.ndarray:
+        """min |A u - b|^2 + eps |u|^2 in the box, the grasp's norm bounds by cutting planes."""
+        import proxsuite
+
+        n = A.shape[1]
+        H = A.T @ A
+        H += 1e-8 * max(np.trace(H) / n, 1e-300) * np.eye(n)  # unique where the targets leave u free
+        g = -A.T @ b
+        cuts: list[tuple[np.ndarray, float]] = []
+        parts = [(slice(0, 3), self.bounds.grasp_force, "force"), (slice(3, 6), self.bounds.grasp_moment, "moment")]
+        for _ in range(MAX_CUTS):
+            C = np.vstack([np.eye(n), *[c for c, _ in cuts]]) if cuts else np.eye(n)
+            upper = np.concatenate([hi, [r for _, r in cuts]])
+            lower = np.concatenate([lo, np.full(len(cuts), -1e20)])
+            qp = proxsuite.proxqp.dense.QP(n, 0, C.shape[0])
+            qp.settings.eps_abs = 1e-12
+            qp.settings.eps_rel = 0.0
+            qp.init(H, g, None, None, C, lower, upper)
+            qp.solve()
+            info = qp.results.info
+            solved = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+            # out of iterations on a feasible point (a flat objective): the constraints hold, take it
+            feasible = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED and info.pri_res <= 1e-9 * (
+                1 + float(np.abs(upper[np.isfinite(upper)]).max()))
+            if not (solved or feasible):
+                which = " and ".join(k for _, bound, k in parts if bound is not None)
+                raise UserError(f"infeasible bound: at t = {t:.4g} s no actuator forces within their limits keep the "
+                                f"grasp {which or 'wrench'} within its bound (the QP: {info.status.name}, primal "
+                                f"residual {info.pri_res:.3g})")
+            u = qp.results.x.copy()
+            added = False
+            for rows, bound, _ in parts:
+                if bound is None:
+                    continue
+                w = G[rows] @ u + wc[rows]
+                size = float(np.linalg.norm(w))
+                if size > bound * (1 + 1e-9):
+                    d = w / size  # the half-space d . w <= bound: tangent to the ball where w left it
+                    cuts.append((d @ G[rows], bound - d @ wc[rows]))
+                    added = True
+            if not added:
+                return u
+        return u

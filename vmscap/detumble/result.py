@@ -1,0 +1,150 @@
+"""The result of a detumbling: a frozen `Detumble`, its JSON summary, figures and replay."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..results import frozen_arrays, plain
+
+
+def _finite_or_none(x) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+@dataclass(frozen=True, eq=False)
+class Detumble:
+    """A detumbling run, re-simulated in vmscap's integrator.
+
+    time_to_rest (s): the first time from which the target velocities stayed within `tolerance`
+    (rad/s; the arm's joint rates to rigidise, with the base's angular velocity to rest, the
+    satellite's angular velocity for Aghili's law); `bound`: the closed-form lower bound on it where
+    one exists (|h_s| / tau_b, the satellite's angular momentum about its centre over the grasp-moment
+    bound: Aghili 2009), `estimate`: max_j |(H* q-dot_0)_j| / tau_j (H* the arm's free-floating
+    inertia; an estimate, not a bound). Arrays at the control steps: t (N,), q, v (the stack's
+    coordinates: the post-capture tree's, then the wheels'), u (the generalized force held from each
+    sample), grasp (N, 6) and grasp_end (N, 6): the grasp wrench at each step's start and end (world
+    axes, moment about the satellite's centre), angular_momentum (N, 3): the stack's, body + wheels,
+    about the world origin; wheel_momentum (N, n_wheels); thrust (N, 8): the thrusters' integrals.
+    """
+
+    law: str
+    actuation: Any  # config.actuation.ActuationSpec
+    target: str  # "rigidise", "rest", "satellite"
+    tolerance: float
+    time_to_rest: float | None
+    bound: float | None
+    estimate: float
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    grasp: np.ndarray
+    grasp_end: np.ndarray
+    angular_momentum: np.ndarray
+    wheel_momentum: np.ndarray
+    thrust: np.ndarray
+    joint_names: tuple[str, ...]
+    joint_torque_limit: np.ndarray
+    grasp_force_limit: float | None
+    grasp_moment_limit: float | None
+    arm_v: np.ndarray
+    target_v: np.ndarray
+    final_satellite_angular_velocity: np.ndarray
+    end_momentum: float  # |W y| of the target velocities at the end (N m s): the tolerance in momentum
+    base_attitude_excursion: float  # rad: the base's largest rotation from its capture attitude
+    stack_mass: float
+    solve_s: float
+    wall_s: float
+    resimulation_gap: float | None = None  # plan vs re-simulation (the optimal law); None: no plan
+    source: Any = None  # (post-capture model, system, vms, scenario path): what replay() needs
+
+    def __post_init__(self):
+        frozen_arrays(self)
+
+    @property
+    def final_joint_rates(self) -> np.ndarray:
+        return self.v[-1, self.arm_v]
+
+    @property
+    def joint_torque(self) -> np.ndarray:
+        """(N, n_arm): the arm's torques held from each sample."""
+        return self.u[:, self.arm_v]
+
+    @property
+    def peak_joint_torque(self) -> np.ndarray:
+        return np.abs(self.joint_torque).max(axis=0)
+
+    @property
+    def peak_grasp_force(self) -> float:
+        return float(max(np.linalg.norm(w[:, :3], axis=1).max() for w in (self.grasp, self.grasp_end)))
+
+    @property
+    def peak_grasp_moment(self) -> float:
+        return float(max(np.linalg.norm(w[:, 3:], axis=1).max() for w in (self.grasp, self.grasp_end)))
+
+    @property
+    def thruster_impulse(self) -> dict:
+        """The thrusters' impulse (N s) and angular impulse about the world origin (N m s), world axes."""
+        return {"force": self.thrust[-1, :3], "moment": self.thrust[-1, 3:6]}
+
+    @property
+    def propellant_delta_v(self) -> float:
+        """Propellant-equivalent delta-v (m/s): the thrust's integral of |F| plus |moment| / arm
+        (the couples' thrust), over the stack's mass."""
+        arm = self.actuation.thruster_arm
+        return float((self.thrust[-1, 6] + self.thrust[-1, 7] / arm) / self.stack_mass)
+
+    def to_dict(self) -> dict:
+        h = self.angular_momentum
+        out = {
+            "law": self.law,
+            "actuation": self.actuation.kind,
+            "target": self.target,
+            "tolerance": self.tolerance,
+            "time_to_rest": _finite_or_none(self.time_to_rest),
+            "bound": _finite_or_none(self.bound),
+            "estimate": float(self.estimate),
+            "final_joint_rates": dict(zip(self.joint_names, plain(self.final_joint_rates))),
+            "final_satellite_angular_velocity": plain(self.final_satellite_angular_velocity),
+            "angular_momentum": {"before": plain(h[0]), "after": plain(h[-1])},
+            "end_momentum": self.end_momentum,
+            "peak_joint_torque": dict(zip(self.joint_names, plain(self.peak_joint_torque))),
+            "joint_torque_limit": dict(zip(self.joint_names, plain(self.joint_torque_limit))),
+            "peak_grasp_force": self.peak_grasp_force,
+            "peak_grasp_moment": self.peak_grasp_moment,
+            "grasp_force_limit": self.grasp_force_limit,
+            "grasp_moment_limit": self.grasp_moment_limit,
+            "base_attitude_excursion": self.base_attitude_excursion,
+            "resimulation_gap": self.resimulation_gap,
+            "solve_s": self.solve_s,
+            "wall_s": self.wall_s,
+            "t_final": float(self.t[-1]),
+        }
+        if self.actuation.kind == "wheels":
+            out["peak_wheel_momentum"] = plain(np.abs(self.wheel_momentum).max(axis=0))
+            out["wheel_capacity"] = list(self.actuation.wheel_capacity)
+        if self.actuation.kind == "thrusters":
+            out["thruster_impulse"] = plain(self.thruster_impulse)
+            out["propellant_delta_v"] = self.propellant_delta_v
+        return out
+
+    def plot(self, path: str | Path | None = None):
+        """Rates, torques against their limits, grasp wrench against its bounds, momentum."""
+        from .figures import plot_detumble
+
+        return plot_detumble(self, path)
+
+    def trajectory(self):
+        """The run as a `Trajectory` of the post-capture model (the wheels' angles left out)."""
+        from ..simulate import sample
+
+        model, system, vms, scenario = self.source
+        return sample(model, system, vms, self.t, self.q[:, :model.nq], self.v[:, :model.nv], scenario=scenario)
+
+    def replay(self, path: str | Path, title: str = "vmscap detumble") -> Path:
+        """A self-contained HTML animation of the run (meshcat)."""
+        return self.trajectory().replay(path, title)
