@@ -103,7 +103,8 @@ class QPLaw:
         if self.name != "aghili":
             return A, b
         stack, bound = self.stack, self.bounds
-        tau_b = float(bound.grasp_moment)  # checked in __init__
+        assert bound.grasp_moment is not None  # aghili's, checked in __init__
+        tau_b = bound.grasp_moment
         h = stack.satellite_angular_momentum(q, v)
         n_d = aghili_moment(h, tau_b, dt=dt)
         # the satellite's centre held to the stack's: its relative velocity damped over a second
