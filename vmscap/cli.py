@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    from .detumble.cli import add_parser as add_detumble
+
+    add_detumble(subs, numbers, _scenario_argument)
     for command in subs.choices.values():
         add_option(command)
     return parser
@@ -549,7 +552,13 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
+def cmd_detumble(args) -> int:
+    from .detumble.cli import run
+
+    return run(args, _load, _check_outputs, _check_file, print_json, output_set)
+
+
+COMMANDS = {"detumble": cmd_detumble, "impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
             "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes}
 
 

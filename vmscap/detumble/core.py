@@ -132,7 +132,8 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if law == "optimal":
         from .optimal_law import run_optimal
 
-        return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started)
+        return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started, estimate,
+                           bound)
     controller: HoldLaw | QPLaw = (HoldLaw(stack, q0, kp, damping_ratio) if law == "hold"
                                    else QPLaw(stack, bounds, control_step, target_v, law))
     if law == "aghili":
@@ -155,7 +156,7 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
                            f"{horizon:g} s: residual max |rate| = {np.abs(y).max():.3g} rad/s")
     return build_result(sc, stack, capture, law, spec, "satellite" if law == "aghili" else target, tolerance,
                         samples.reached, bound, estimate, samples, bounds, target_v, controller.solve_s,
-                        time.perf_counter() - started)
+                        time.perf_counter() - started, violations=getattr(controller, "violations", 0))
 
 
 def _check_capacity(stack, h0, spec) -> None:
@@ -169,7 +170,7 @@ def _check_capacity(stack, h0, spec) -> None:
 
 
 def build_result(sc, stack, capture, law, spec, target, tolerance, reached, bound, estimate, samples, bounds,
-                 target_v, solve_s, wall_s, gap=None) -> Detumble:
+                 target_v, solve_s, wall_s, gap=None, violations: int = 0) -> Detumble:
     """The Detumble of a run: its grasp wrenches at each step's start and end, momenta, excursions."""
     T, Q, V, U = samples.t, samples.Q, samples.V, samples.U
     grasp, grasp_end = np.empty((len(T), 6)), np.empty((len(T), 6))
@@ -197,5 +198,5 @@ def build_result(sc, stack, capture, law, spec, target, tolerance, reached, boun
         grasp_moment_limit=bounds.grasp_moment, arm_v=stack.arm_v, target_v=target_v,
         final_satellite_angular_velocity=stack.satellite_angular_velocity(q_T, v_T),
         end_momentum=float(np.linalg.norm(W @ v_T[target_v])), base_attitude_excursion=excursion,
-        stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap,
+        stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap, bound_violations=violations,
         source=(capture, sc.system, sc.vms, sc.spec.path))

@@ -15,7 +15,7 @@
 
 Every QP has the box of the actuators (`Stack.force_box`), the wheels' capacity over the step, and
 the grasp's force and moment bounds as norm balls, imposed by cutting planes (each violated
-direction added as a half-space and the QP solved again): the norm bound holds to 1e-9 at the step's
+direction added as a half-space and the QP solved again): the norm bound holds to 1e-6 at the step's
 start. A QP that has no solution is an infeasible bound (a user error naming it).
 """
 
@@ -29,8 +29,13 @@ import numpy as np
 from ..control import ComputedTorque, Gains, hold
 from ..errors import UserError
 
-#: Cutting planes per norm bound and step, at most.
+#: Cutting planes per norm bound and step, at most, and the excess over a bound they leave (a
+#: tighter one stacks near-parallel cuts that the QP solver reads as infeasible).
 MAX_CUTS = 12
+CUT_TOLERANCE = 1e-6
+#: Aghili's law: the weight of the arm's own rates (their dead-beat stop) beside the moment's
+#: tracking: the redundant directions, kept from whirling the arm.
+ARM_WEIGHT = 1e-3
 LAWS = ("hold", "qp", "aghili", "optimal")
 
 
@@ -58,6 +63,17 @@ def aghili_moment(h, bound: float, norm: str = "2", dt: float | None = None) -> 
         return np.zeros_like(h)
     magnitude = bound if not dt else min(bound, size / dt)
     return -magnitude * h / size
+
+
+def _feasible(C, lower, upper, n: int) -> bool:
+    """Whether box and cuts leave any u, by HiGHS's LP: the check behind an "infeasible" verdict
+    (proxsuite's infeasibility test misfires on stacks of near-parallel cuts)."""
+    from scipy.optimize import linprog
+
+    rows = C[n:]
+    result = linprog(np.zeros(n), A_ub=np.vstack([rows, -rows]), b_ub=np.concatenate([upper[n:], -lower[n:]]),
+                     bounds=list(zip(lower[:n], upper[:n])), method="highs")
+    return bool(result.status == 0)
 
 
 class HoldLaw:
@@ -91,6 +107,7 @@ class QPLaw:
         self.act = stack.actuated(bounds.joint_torque)
         self.solve_s = 0.0
         self.solves = 0
+        self.violations = 0  # steps where no force met the grasp's bounds (the least wrench taken)
         if name == "aghili" and bounds.grasp_moment is None:
             raise UserError("--law aghili: the law applies the grasp-moment bound: give --grasp-moment-limit")
 
@@ -106,7 +123,7 @@ class QPLaw:
         assert bound.grasp_moment is not None  # aghili's, checked in __init__
         tau_b = bound.grasp_moment
         h = stack.satellite_angular_momentum(q, v)
-        n_d = aghili_moment(h, tau_b, dt=dt)
+        n_d = aghili_moment(h, tau_b * (1 - 10 * CUT_TOLERANCE), dt=dt)  # inside the ball the cuts keep
         # the satellite's centre held to the stack's: its relative velocity damped over a second
         c_s, v_s = stack.satellite_centre(q, v)
         _, v_g = stack.centre_of_mass(q, v)
@@ -115,8 +132,9 @@ class QPLaw:
         f_scale = bound.grasp_force or max(1.0, m * 0.01)
         # the moment first; the force next; the arm's own rates last (a small weight: the
         # redundant directions)
-        rows = [G[3:] / tau_b, G[:3] / f_scale, 1e-3 * A / max(np.abs(A).max(), 1e-300)]
-        rhs = [(n_d - wc[3:]) / tau_b, (f_d - wc[:3]) / f_scale, 1e-3 * b / max(np.abs(A).max(), 1e-300)]
+        k = ARM_WEIGHT / max(float(np.abs(A).max()), 1e-300)
+        rows = [G[3:] / tau_b, G[:3] / f_scale, k * A]
+        rhs = [(n_d - wc[3:]) / tau_b, (f_d - wc[:3]) / f_scale, k * b]
         return np.vstack(rows), np.concatenate(rhs)
 
     def __call__(self, t: float, q, v) -> np.ndarray:
@@ -155,10 +173,14 @@ class QPLaw:
         for _ in range(MAX_CUTS):
             C = np.vstack([np.eye(n), *[c for c, _ in cuts]]) if cuts else np.eye(n)
             upper = np.concatenate([hi, [r for _, r in cuts]])
-            lower = np.concatenate([lo, np.full(len(cuts), -1e20)])
+            # a one-sided cut as a wide two-sided row: proxsuite's infeasibility test misreads
+            # -1e20 beside rows of order one
+            width = 1e3 * (1.0 + float(np.abs(upper).max()))
+            lower = np.concatenate([lo, upper[n:] - width])
             qp = proxsuite.proxqp.dense.QP(n, 0, C.shape[0])
-            qp.settings.eps_abs = 1e-12
+            qp.settings.eps_abs = 1e-9
             qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = 10_000
             qp.init(H, g, None, None, C, lower, upper)
             qp.solve()
             info = qp.results.info
@@ -166,6 +188,18 @@ class QPLaw:
             # out of iterations on a feasible point (a flat objective): the constraints hold, take it
             feasible = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED and info.pri_res <= 1e-9 * (
                 1 + float(np.abs(upper[np.isfinite(upper)]).max()))
+            if not (solved or feasible) and cuts and (t > 0 or _feasible(C, lower, upper, n)):
+                # the state drifted over the held step to where no force meets the bound: the
+                # least wrench the actuators can make instead (the result's peaks show the excess)
+                for rows, bound, _ in parts:
+                    if bound is not None:
+                        A = np.vstack([A, 1e3 * G[rows] / bound])
+                        b = np.concatenate([b, -1e3 * wc[rows] / bound])
+                H = A.T @ A + 1e-8 * max(np.trace(A.T @ A) / n, 1e-300) * np.eye(n)
+                g = -A.T @ b
+                cuts = []
+                self.violations += 1
+                continue
             if not (solved or feasible):
                 which = " and ".join(k for _, bound, k in parts if bound is not None)
                 raise UserError(f"infeasible bound: at t = {t:.4g} s no actuator forces within their limits keep the "
@@ -178,7 +212,7 @@ class QPLaw:
                     continue
                 w = G[rows] @ u + wc[rows]
                 size = float(np.linalg.norm(w))
-                if size > bound * (1 + 1e-9):
+                if size > bound * (1 + CUT_TOLERANCE):
                     d = w / size  # the half-space d . w <= bound: tangent to the ball where w left it
                     cuts.append((d @ G[rows], bound - d @ wc[rows]))
                     added = True

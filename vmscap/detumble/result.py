@@ -60,6 +60,7 @@ class Detumble:
     solve_s: float
     wall_s: float
     resimulation_gap: float | None = None  # plan vs re-simulation (the optimal law); None: no plan
+    bound_violations: int = 0  # control steps where no force met the grasp's bounds (the least wrench taken)
     source: Any = None  # (post-capture model, system, vms, scenario path): what replay() needs
 
     def __post_init__(self):
@@ -120,6 +121,7 @@ class Detumble:
             "grasp_moment_limit": self.grasp_moment_limit,
             "base_attitude_excursion": self.base_attitude_excursion,
             "resimulation_gap": self.resimulation_gap,
+            "bound_violations": self.bound_violations,
             "solve_s": self.solve_s,
             "wall_s": self.wall_s,
             "t_final": float(self.t[-1]),

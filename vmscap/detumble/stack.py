@@ -143,6 +143,10 @@ class Stack(Multibody):
         """ABA at zero generalized force: the drift the actuators act against."""
         return pin.aba(self._model, self._data, np.asarray(q, float), np.asarray(v, float), np.zeros(self.nv)).copy()
 
+    def difference(self, q0, q1) -> np.ndarray:
+        """q1 (-) q0 on the configuration manifold (Pinocchio's `difference`), (nv,)."""
+        return pin.difference(self._model, np.asarray(q0, float), np.asarray(q1, float))
+
     def frame_placement_of_joint(self, joint: int, q) -> np.ndarray:
         """A joint frame's origin in the world."""
         pin.forwardKinematics(self._model, self._data, np.asarray(q, float))
