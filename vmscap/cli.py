@@ -558,7 +558,8 @@ def cmd_detumble(args) -> int:
     return run(args, _load, _check_outputs, _check_file, print_json, output_set)
 
 
-COMMANDS = {"detumble": cmd_detumble, "impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
+COMMANDS = {"detumble": cmd_detumble, "impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify,
+            "replay": cmd_replay,
             "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes}
 
 
