@@ -153,7 +153,8 @@ class QPLaw:
             at = np.searchsorted(act, stack.wheel_v)
             lo[at] = np.maximum(lo[at], np.minimum(0.0, (-cap - h_w) / self.dt))
             hi[at] = np.minimum(hi[at], np.maximum(0.0, (cap - h_w) / self.dt))
-        u = self._solve(A, b, lo, hi, G, wc, t)
+        # onto the box: the QP solver meets it to its tolerance (1e-9), the actuators exactly
+        u = np.clip(self._solve(A, b, lo, hi, G, wc, t), lo, hi)
         out = np.zeros(stack.nv)
         out[act] = u
         self.solve_s += time.perf_counter() - started
