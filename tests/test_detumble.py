@@ -22,6 +22,7 @@ from vmscap.cli import main
 from vmscap.config.actuation import ActuationSpec
 from vmscap.detumble import aghili_moment
 from vmscap.detumble.run import run_law
+from vmscap.detumble.stack import Stack
 from vmscap.engine import Multibody
 from vmscap.errors import NotConverged, UserError
 
@@ -112,9 +113,6 @@ def _locked_inertia(stack, q):
 
 def test_free_floating_rigidise_leaves_the_stack_turning_at_i_sys_inverse_h(space):
     result = space.detumble("qp", joint_torque_limit=5.0, tolerance=1e-9)
-    stack = result.source[0]
-    from vmscap.detumble.stack import Stack
-
     stack = Stack(space.captured("weld"), space.vms, space.spec.actuation)
     q, v = result.q[-1], result.v[-1]
     I_sys, centre = _locked_inertia(stack, q)
@@ -131,15 +129,13 @@ def test_free_floating_rigidise_leaves_the_stack_turning_at_i_sys_inverse_h(spac
 def test_joint_limited_rigidising_near_the_joint_momentum_estimate(vyas):
     result = vyas.detumble("qp", actuation="none")
     assert result.time_to_rest == pytest.approx(result.estimate, rel=0.10)
-    stack_M = result  # the estimate recomputed from the capture state, independently of the law
-    from vmscap.detumble.stack import Stack
-
+    # the estimate recomputed from the capture state by (4.25)'s Schur complement, not M^-1's block
     stack = Stack(vyas.captured("weld"), vyas.vms, ActuationSpec())
     M = stack.mass_matrix(result.q[0])
     a = stack.arm_v
     t = np.setdiff1d(np.arange(stack.nv), a)
     H_star = M[np.ix_(a, a)] - M[np.ix_(a, t)] @ np.linalg.solve(M[np.ix_(t, t)], M[np.ix_(t, a)])  # (4.25)
-    assert stack_M.estimate == pytest.approx(np.max(np.abs(H_star @ result.v[0, a]) / 0.5), rel=1e-12)
+    assert result.estimate == pytest.approx(np.max(np.abs(H_star @ result.v[0, a]) / 0.5), rel=1e-12)
 
 
 # --- wheels and thrusters ------------------------------------------------------------------------
@@ -160,11 +156,10 @@ def test_wheels_conserve_body_plus_wheel_momentum_and_stop_the_stack(space):
 
 def test_thrusters_change_momentum_by_their_integrated_wrench(vyas):
     result = vyas.detumble("qp")
-    stack = result.source[0]
-    from vmscap.detumble.stack import Stack
 
     stack = Stack(vyas.captured("weld"), vyas.vms, vyas.spec.actuation)
-    h, p0, p1 = result.angular_momentum, stack.momentum(result.q[0], result.v[0])[0], stack.momentum(result.q[-1], result.v[-1])[0]
+    h = result.angular_momentum
+    p0, p1 = stack.momentum(result.q[0], result.v[0])[0], stack.momentum(result.q[-1], result.v[-1])[0]
     impulse = result.thruster_impulse
     assert np.abs(h[-1] - h[0] - impulse["moment"]).max() <= 1e-9 * np.linalg.norm(h[0])
     # against the largest impulse the force limit allows over the run (the capture leaves p ~ 0)

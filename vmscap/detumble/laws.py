@@ -32,6 +32,8 @@ from ..errors import UserError
 #: Cutting planes per norm bound and step, at most, and the excess over a bound they leave (a
 #: tighter one stacks near-parallel cuts that the QP solver reads as infeasible).
 MAX_CUTS = 12
+#: The target rates are aimed at zero over this many control steps (1: dead-beat).
+SPREAD = 1.0
 CUT_TOLERANCE = 1e-6
 #: Aghili's law: the weight of the arm's own rates (their dead-beat stop) beside the moment's
 #: tracking: the redundant directions, kept from whirling the arm.
@@ -103,20 +105,29 @@ class QPLaw:
     def __init__(self, stack, bounds: Bounds, dt: float, target: np.ndarray, name: str = "qp"):
         self.stack, self.bounds, self.dt, self.name = stack, bounds, dt, name
         self.target = np.asarray(target, int)
+        parts = (stack.arm_v, stack.base_angular, stack.base_linear)
+        self.groups = [np.intersect1d(self.target, p) for p in parts if np.intersect1d(self.target, p).size]
         self.lower, self.upper = stack.force_box(bounds.joint_torque)
         self.act = stack.actuated(bounds.joint_torque)
         self.solve_s = 0.0
         self.solves = 0
         self.violations = 0  # steps where no force met the grasp's bounds (the least wrench taken)
+        self.dissipative = name == "qp"  # aghili's moment must be applied, whatever the arm's power
         if name == "aghili" and bounds.grasp_moment is None:
             raise UserError("--law aghili: the law applies the grasp-moment bound: give --grasp-moment-limit")
 
     def _objective(self, q, v, B, a0, G, wc) -> tuple[np.ndarray, np.ndarray]:
         """(A, b) of the least-squares objective |A u - b|^2."""
-        S, dt = self.target, self.dt
-        Minv_SS = self._Minv[np.ix_(S, S)]
-        W = np.linalg.inv(Minv_SS)  # the targets' momentum metric, (S M^-1 S^T)^-1
-        A, b = W @ B[S], -W @ (a0[S] + v[S] / dt)
+        dt = self.dt
+        # one block per group of targets (the arm's joints; the base's rotation; its translation),
+        # each in its own momentum metric (S M^-1 S^T)^-1: one coupled metric lets the arm whirl to
+        # turn the base faster than the wheels or thrusters would
+        rows, rhs = [], []
+        for S in self.groups:
+            W = np.linalg.inv(self._Minv[np.ix_(S, S)])
+            rows.append(W @ B[S])
+            rhs.append(-W @ (a0[S] + v[S] / (SPREAD * dt)))
+        A, b = np.vstack(rows), np.concatenate(rhs)
         if self.name != "aghili":
             return A, b
         stack, bound = self.stack, self.bounds
@@ -154,22 +165,26 @@ class QPLaw:
             lo[at] = np.maximum(lo[at], np.minimum(0.0, (-cap - h_w) / self.dt))
             hi[at] = np.minimum(hi[at], np.maximum(0.0, (cap - h_w) / self.dt))
         # onto the box: the QP solver meets it to its tolerance (1e-9), the actuators exactly
-        u = np.clip(self._solve(A, b, lo, hi, G, wc, t), lo, hi)
+        u = np.clip(self._solve(A, b, lo, hi, G, wc, t, np.asarray(v, float)[act]), lo, hi)
         out = np.zeros(stack.nv)
         out[act] = u
         self.solve_s += time.perf_counter() - started
         self.solves += 1
         return out
 
-    def _solve(self, A, b, lo, hi, G, wc, t) -> np.ndarray:
-        """min |A u - b|^2 + eps |u|^2 in the box, the grasp's norm bounds by cutting planes."""
+    def _solve(self, A, b, lo, hi, G, wc, t, rates) -> np.ndarray:
+        """min |A u - b|^2 + eps |u|^2 in the box, the grasp's norm bounds by cutting planes, and the
+        actuators' power rates . u <= 0: the stack's kinetic energy changes by exactly that power (no
+        external force but the thrusters'), so it never grows. Without it a saturated joint lets the
+        others' dead-beat pump the arm (the Panda's light links under 87 N m run away)."""
         import proxsuite
 
         n = A.shape[1]
         H = A.T @ A
         H += 1e-8 * max(np.trace(H) / n, 1e-300) * np.eye(n)  # unique where the targets leave u free
         g = -A.T @ b
-        cuts: list[tuple[np.ndarray, float]] = []
+        power = (rates, 0.0)
+        cuts: list[tuple[np.ndarray, float]] = [power] if self.dissipative else []
         parts = [(slice(0, 3), self.bounds.grasp_force, "force"), (slice(3, 6), self.bounds.grasp_moment, "moment")]
         for _ in range(MAX_CUTS):
             C = np.vstack([np.eye(n), *[c for c, _ in cuts]]) if cuts else np.eye(n)
@@ -198,7 +213,7 @@ class QPLaw:
                         b = np.concatenate([b, -1e3 * wc[rows] / bound])
                 H = A.T @ A + 1e-8 * max(np.trace(A.T @ A) / n, 1e-300) * np.eye(n)
                 g = -A.T @ b
-                cuts = []
+                cuts = [power] if self.dissipative else []
                 self.violations += 1
                 continue
             if not (solved or feasible):
