@@ -113,6 +113,9 @@ class QPLaw:
         self.solves = 0
         self.violations = 0  # steps where no force met the grasp's bounds (the least wrench taken)
         self.dissipative = name == "qp"  # aghili's moment must be applied, whatever the arm's power
+        # the arm's joints among the actuated: the power held <= 0 is theirs (wheels stopping the
+        # base spin up, their energy grows; thrusters' work is external)
+        self._arm = np.isin(self.act, stack.arm_v).astype(float)
         if name == "aghili" and bounds.grasp_moment is None:
             raise UserError("--law aghili: the law applies the grasp-moment bound: give --grasp-moment-limit")
 
@@ -165,7 +168,7 @@ class QPLaw:
             lo[at] = np.maximum(lo[at], np.minimum(0.0, (-cap - h_w) / self.dt))
             hi[at] = np.minimum(hi[at], np.maximum(0.0, (cap - h_w) / self.dt))
         # onto the box: the QP solver meets it to its tolerance (1e-9), the actuators exactly
-        u = np.clip(self._solve(A, b, lo, hi, G, wc, t, np.asarray(v, float)[act]), lo, hi)
+        u = np.clip(self._solve(A, b, lo, hi, G, wc, t, self._arm * np.asarray(v, float)[act]), lo, hi)
         out = np.zeros(stack.nv)
         out[act] = u
         self.solve_s += time.perf_counter() - started
@@ -174,18 +177,23 @@ class QPLaw:
 
     def _solve(self, A, b, lo, hi, G, wc, t, rates) -> np.ndarray:
         """min |A u - b|^2 + eps |u|^2 in the box, the grasp's norm bounds by cutting planes, and the
-        actuators' power rates . u <= 0: the stack's kinetic energy changes by exactly that power (no
-        external force but the thrusters'), so it never grows. Without it a saturated joint lets the
-        others' dead-beat pump the arm (the Panda's light links under 87 N m run away)."""
+        arm joints' power rates . u <= 0: with the base free the stack's kinetic energy changes by
+        exactly that power, so it never grows. Without it a saturated joint lets the others'
+        dead-beat pump the arm (the Panda's light links under 87 N m run away)."""
         import proxsuite
 
         n = A.shape[1]
         H = A.T @ A
         H += 1e-8 * max(np.trace(H) / n, 1e-300) * np.eye(n)  # unique where the targets leave u free
         g = -A.T @ b
-        power = (rates, 0.0)
-        cuts: list[tuple[np.ndarray, float]] = [power] if self.dissipative else []
+        # rows of unit norm: the solver's equilibration divides by a row's size (a vanishing one,
+        # the arm's rates at rest, turns into noise)
+        size = float(np.linalg.norm(rates))
+        keep = self.dissipative and size > 1e-12
+        power = (rates / max(size, 1e-300), 0.0)
+        cuts: list[tuple[np.ndarray, float]] = [power] if keep else []
         parts = [(slice(0, 3), self.bounds.grasp_force, "force"), (slice(3, 6), self.bounds.grasp_moment, "moment")]
+        u = np.clip(np.zeros(n), lo, hi)  # no force, if the solver never answers (said below)
         for _ in range(MAX_CUTS):
             C = np.vstack([np.eye(n), *[c for c, _ in cuts]]) if cuts else np.eye(n)
             upper = np.concatenate([hi, [r for _, r in cuts]])
@@ -213,7 +221,7 @@ class QPLaw:
                         b = np.concatenate([b, -1e3 * wc[rows] / bound])
                 H = A.T @ A + 1e-8 * max(np.trace(A.T @ A) / n, 1e-300) * np.eye(n)
                 g = -A.T @ b
-                cuts = [power] if self.dissipative else []
+                cuts = [power] if keep else []
                 self.violations += 1
                 continue
             if not (solved or feasible):
@@ -230,7 +238,9 @@ class QPLaw:
                 size = float(np.linalg.norm(w))
                 if size > bound * (1 + CUT_TOLERANCE):
                     d = w / size  # the half-space d . w <= bound: tangent to the ball where w left it
-                    cuts.append((d @ G[rows], bound - d @ wc[rows]))
+                    row = d @ G[rows]
+                    scale = max(float(np.linalg.norm(row)), 1e-300)
+                    cuts.append((row / scale, (bound - d @ wc[rows]) / scale))
                     added = True
             if not added:
                 return u
