@@ -15,7 +15,10 @@ PACKAGE = ROOT / "vmscap"
 #: implicit integrator's and the fit's, `vmscap.sensitivity`, whose satellite inertia is set in a
 #: model copy per state).
 PINOCCHIO = {"vmscap.engine", "vmscap.model.build", "vmscap.model.robots", "vmscap.model.urdf", "vmscap.replay",
-             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity"}
+             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity",
+             # the URDF's limits as Pinocchio stores them; detumbling's stack model (its engine-level
+             # module) and crocoddyl's minimum-time law
+             "vmscap.model.limits", "vmscap.detumble.stack", "vmscap.detumble.optimal"}
 
 
 def _modules() -> dict[str, Path]:

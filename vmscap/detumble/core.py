@@ -16,7 +16,7 @@ import numpy as np
 from ..config.actuation import ACTUATIONS, REQUIRED
 from ..errors import UserError
 from .laws import LAWS, Bounds, HoldLaw, QPLaw
-from .result import Detumble
+from .result import Detumble, build_result
 from .run import run_law
 from .stack import Stack
 
@@ -167,36 +167,3 @@ def _check_capacity(stack, h0, spec) -> None:
     if need > most:
         raise UserError(f"infeasible: the stack's angular momentum {need:.4g} N m s exceeds what the wheels hold at "
                         f"rest ({most:.4g} N m s: base.wheel_capacity)")
-
-
-def build_result(sc, stack, capture, law, spec, target, tolerance, reached, bound, estimate, samples, bounds,
-                 target_v, solve_s, wall_s, gap=None, violations: int = 0) -> Detumble:
-    """The Detumble of a run: its grasp wrenches at each step's start and end, momenta, excursions."""
-    T, Q, V, U = samples.t, samples.Q, samples.V, samples.U
-    grasp, grasp_end = np.empty((len(T), 6)), np.empty((len(T), 6))
-    h = np.empty((len(T), 3))
-    R0 = stack.base_rotation(Q[0])
-    excursion = 0.0
-    for i, (q, v, u) in enumerate(zip(Q, V, U)):
-        W, w0 = stack.grasp_map(q, v)
-        grasp[i] = W @ stack.forward_dynamics(q, v, u) + w0
-        # the end of the step before: the force held over it
-        u_before = U[i - 1] if i else u
-        grasp_end[i] = W @ stack.forward_dynamics(q, v, u_before) + w0
-        h[i] = stack.momentum(q, v)[1]
-        Rrel = R0.T @ stack.base_rotation(q)
-        excursion = max(excursion, float(np.arccos(np.clip((np.trace(Rrel) - 1) / 2, -1, 1))))
-    wheel = np.array([stack.wheel_momentum(q, v) for q, v in zip(Q, V)]).reshape(len(T), -1)
-    q_T, v_T = Q[-1], V[-1]
-    Minv = stack.mass_matrix_inverse(q_T)
-    W = np.linalg.inv(Minv[np.ix_(target_v, target_v)])
-    return Detumble(
-        law=law, actuation=spec, target=target, tolerance=tolerance, time_to_rest=reached, bound=bound,
-        estimate=estimate, t=T, q=Q, v=V, u=U, grasp=grasp, grasp_end=grasp_end, angular_momentum=h,
-        wheel_momentum=wheel, thrust=samples.thrust, joint_names=stack.arm_joints,
-        joint_torque_limit=bounds.joint_torque, grasp_force_limit=bounds.grasp_force,
-        grasp_moment_limit=bounds.grasp_moment, arm_v=stack.arm_v, target_v=target_v,
-        final_satellite_angular_velocity=stack.satellite_angular_velocity(q_T, v_T),
-        end_momentum=float(np.linalg.norm(W @ v_T[target_v])), base_attitude_excursion=excursion,
-        stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap, bound_violations=violations,
-        source=(capture, sc.system, sc.vms, sc.spec.path))

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.figure import Figure
 
-from ..figures import _figure, _save
+from ..safeio import atomic_path
 
 
 def plot_detumble(result, path=None):
     """Four panels against time: the target velocities (with the tolerance), the arm's torques over
     their limits, the grasp wrench's magnitudes (with their bounds), the stack's angular momentum
     (body + wheels; and the wheels')."""
-    fig, axes = _figure(4, 1, figsize=(7.5, 10), sharex=True)
+    fig = Figure(figsize=(7.5, 10))
+    axes = fig.subplots(4, 1, sharex=True)
     t = result.t
     ax = axes[0]
     for i in result.target_v:
@@ -46,4 +48,7 @@ def plot_detumble(result, path=None):
     ax.legend(fontsize=6, ncol=3)
     axes[0].set_title(f"Detumbling: law {result.law}, actuation {result.actuation.kind}")
     fig.tight_layout()
-    return _save(fig, path)
+    if path is not None:  # whole or not at all, as vmscap.figures writes
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120, format="png")
+    return fig

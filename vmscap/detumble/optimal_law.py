@@ -39,7 +39,7 @@ def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, hor
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
-    from .core import build_result
+    from .result import build_result
     from .run import Samples
 
     lower, upper = stack.force_box(bounds.joint_torque)
