@@ -208,6 +208,7 @@ def test_detumble_json_has_the_issues_keys(capsys, tmp_path):
     (["--tolerance", "0"], "--tolerance"),
     (["--law", "aghili", "--actuation", "none"], "--grasp-moment-limit"),
     (["--actuation", "wheels"], "wheel_torque"),
+    (["--target", "rest", "--actuation", "none"], "unactuated base cannot stop"),
 ])
 def test_bad_input_is_one_line_exit_2(capsys, args, needle):
     code = main(["detumble", str(VYAS), *args])
@@ -231,3 +232,20 @@ def test_a_law_that_misses_the_horizon_says_so_exit_3(vyas):
     with pytest.raises(NotConverged, match="residual") as info:
         vyas.detumble("hold", actuation="none", horizon=0.2)
     assert info.value.exit_code == 3
+
+
+@pytest.mark.parametrize("lines,needle", [
+    ('actuation = "jets"', "base.actuation"),
+    ('actuation = "wheels"\nwheel_torque = 1.0', "base.wheel_capacity"),
+    ('actuation = "wheels"\nwheel_torque = 0.0\nwheel_capacity = 1.0', "base.wheel_torque"),
+    ('actuation = "thrusters"\nthruster_force = [1.0, 2.0, 3.0]\nthruster_torque = 1.0', "base.thruster_force"),
+    ('actuation = "thrusters"\nthruster_force = nan\nthruster_torque = 1.0', "base.thruster_force"),
+    ('mass = 100.0', "base"),  # a planar VMS's base is its URDF's: only actuators here
+])
+def test_base_actuation_keys_are_checked(tmp_path, lines, needle):
+    text = VYAS.read_text().replace("../", str(SCENARIOS.parent) + "/")
+    start, end = text.index("[base]"), text.index("[initial]")
+    path = tmp_path / "case.toml"
+    path.write_text(text[:start] + "[base]\n" + lines + "\n\n" + text[end:])
+    with pytest.raises(UserError, match=needle.replace(".", r"\.")):
+        vmscap.Scenario.load(path)

@@ -23,6 +23,8 @@ def add_parser(subs, numbers, scenario_argument) -> None:
                      help="N m, one value or one per arm joint (default: the URDF's effort limits)")
     det.add_argument("--grasp-moment-limit", type=float, metavar="N", help="bound on the grasp's moment, N m")
     det.add_argument("--grasp-force-limit", type=float, metavar="F", help="bound on the grasp's force, N")
+    det.add_argument("--target", choices=("rigidise", "rest"), help="rigidise (stop the joint rates; the default with "
+                     "an unactuated base) or rest (the base's rotation too: needs wheels or thrusters)")
     det.add_argument("--tolerance", type=float, default=1e-3, metavar="RATE",
                      help="end tolerance on the target's rates, rad/s (default 1e-3)")
     det.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -40,7 +42,7 @@ def run(args, load, check_outputs, check_file, print_json, output_set) -> int:
     limit = args.joint_torque_limit
     result = sc.detumble(args.law, actuation=args.actuation, joint_torque_limit=limit,
                          grasp_moment_limit=args.grasp_moment_limit, grasp_force_limit=args.grasp_force_limit,
-                         tolerance=args.tolerance)
+                         tolerance=args.tolerance, target=args.target)
     written = []
     with output_set() as files:
         if args.out is not None:

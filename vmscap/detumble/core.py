@@ -100,7 +100,7 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if target not in ("rigidise", "rest"):
         raise UserError(f"target = {target!r}: expected 'rigidise' or 'rest'")
     if target == "rest" and spec.kind == "none":
-        raise UserError("target rest: an unactuated base cannot stop the stack (no joint torque changes its angular "
+        raise UserError("--target rest: an unactuated base cannot stop the stack (no joint torque changes its angular "
                         "momentum): give [base] actuation = \"wheels\" or \"thrusters\", or rigidise")
     if law == "hold" and target == "rest":
         target = "rigidise"  # (4.30) drives the arm only: the base's actuators stay idle
