@@ -249,3 +249,13 @@ def test_base_actuation_keys_are_checked(tmp_path, lines, needle):
     path.write_text(text[:start] + "[base]\n" + lines + "\n\n" + text[end:])
     with pytest.raises(UserError, match=needle.replace(".", r"\.")):
         vmscap.Scenario.load(path)
+
+
+@pytest.mark.parametrize("guess", [25.0, 100.0])
+def test_a_wrong_satellite_mass_in_the_law_still_rigidises_the_plant(vyas, guess):
+    """The law's stack holds half or twice the true 50 kg; the plant (the true stack) still comes to
+    rest, and the plant's momentum is still conserved (the law's model error is no external force)."""
+    result = vyas.detumble("qp", actuation="none", guess_mass=guess)
+    assert np.abs(result.v[-1, result.target_v]).max() <= 1e-3
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])

@@ -27,6 +27,8 @@ def add_parser(subs, numbers, scenario_argument) -> None:
                      "an unactuated base) or rest (the base's rotation too: needs wheels or thrusters)")
     det.add_argument("--tolerance", type=float, default=1e-3, metavar="RATE",
                      help="end tolerance on the target's rates, rad/s (default 1e-3)")
+    det.add_argument("--guess-mass", type=float, metavar="M", help="the satellite's mass inside the law, kg (default: "
+                     "the true one): how far off it may be")
     det.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     det.add_argument("--out", type=Path, metavar="DIR", help="write detumble.png and trajectory.csv into DIR")
     det.add_argument("--replay", type=Path, metavar="HTML", help="write a self-contained HTML animation (meshcat)")
@@ -42,7 +44,7 @@ def run(args, load, check_outputs, check_file, print_json, output_set) -> int:
     limit = args.joint_torque_limit
     result = sc.detumble(args.law, actuation=args.actuation, joint_torque_limit=limit,
                          grasp_moment_limit=args.grasp_moment_limit, grasp_force_limit=args.grasp_force_limit,
-                         tolerance=args.tolerance, target=args.target)
+                         tolerance=args.tolerance, target=args.target, guess_mass=args.guess_mass)
     written = []
     with output_set() as files:
         if args.out is not None:

@@ -73,13 +73,14 @@ def _actuation(scenario, kind: str | None):
 def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_torque_limit=None,
              grasp_moment_limit=None, grasp_force_limit=None, tolerance: float = TOLERANCE,
              target: str | None = None, control_step: float = CONTROL_STEP, horizon: float | None = None,
-             kp: float = 1.0, damping_ratio: float = 1.0) -> Detumble:
+             kp: float = 1.0, damping_ratio: float = 1.0, guess_mass: float | None = None) -> Detumble:
     """Detumble the scenario's captured satellite (a weld) with a law: `hold` (4.30), `qp`,
     `aghili`, or `optimal` (crocoddyl's minimum time, `vmscap.detumble.optimal`).
 
     target: "rigidise" (stop the arm's joint rates; the default with an unactuated base) or "rest"
     (the base's rotation too; the default with wheels or thrusters). horizon: the longest run (s;
-    default 5 x the larger of the estimate and the bound, at least 60 s)."""
+    default 5 x the larger of the estimate and the bound, at least 60 s). guess_mass: the satellite's
+    mass inside the law (kg; default the true one); the plant keeps the scenario's."""
     started = time.perf_counter()
     if law not in LAWS:
         raise UserError(f"--law = {law!r}: expected one of {', '.join(LAWS)}")
@@ -134,8 +135,14 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
 
         return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started, estimate,
                            bound)
-    controller: HoldLaw | QPLaw = (HoldLaw(stack, q0, kp, damping_ratio) if law == "hold"
-                                   else QPLaw(stack, bounds, control_step, target_v, law))
+    # the controller's own stack: the plant's, or one holding a guessed satellite mass (the
+    # identified one, chapter 5): the law then acts on what it believes, the plant moves as it is
+    model = stack
+    if guess_mass is not None:
+        guess = sc.with_satellite(inertia=sc.guessed(_positive("--guess-mass", guess_mass)))
+        model = Stack(guess.captured("weld"), guess.vms, spec)
+    controller: HoldLaw | QPLaw = (HoldLaw(model, q0, kp, damping_ratio) if law == "hold"
+                                   else QPLaw(model, bounds, control_step, target_v, law))
     if law == "aghili":
         sat = stack.satellite_frame
 
