@@ -70,6 +70,14 @@ _FREE_V = ("vx", "vy", "vz", "wx", "wy", "wz")
 _BALL_Q, _BALL_V = ("qx", "qy", "qz", "qw"), ("wx", "wy", "wz")
 
 
+def cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors written out: numpy's `cross` costs tens of microseconds a call (axis
+    handling), more than the dynamics, where one is taken per sample or per right-hand side."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def yaw(rotation: np.ndarray) -> float:
     """Angle of a rotation about z, in (-pi, pi]."""
     return math.atan2(rotation[1, 0], rotation[0, 0])
@@ -484,10 +492,20 @@ class Multibody:
     def body_wrench_many(self, frame: int, body: BodyInertia, Q, V, A) -> np.ndarray:
         """`body_wrench_map` applied to the accelerations: (N, 6) wrenches (force; moment about the
         body's centre of mass; world axes) at the rows of (Q, V, A)."""
+        model, data = self._model, self._data
+        joint = model.frames[frame].parentJoint
+        # the body's inertia in its joint's frame: the joint's own velocity and acceleration serve
+        Y = model.frames[frame].placement.act(pin.Inertia(body.mass, np.asarray(body.com, float),
+                                                          np.asarray(body.rotational, float)))
         out = np.empty((len(Q), 6))
         for i, (q, v, a) in enumerate(zip(Q, V, A)):
-            W, w0 = self.body_wrench_map(frame, body, q, v)
-            out[i] = W @ a + w0
+            # the same Newton-Euler step with the accelerations in: one forward pass, no matrices
+            pin.forwardKinematics(model, data, q, v, a)
+            oMi, twist = data.oMi[joint], data.v[joint]
+            f = oMi.act(Y * data.a[joint] + twist.cross(Y * twist))
+            centre = oMi.act(Y.lever)
+            out[i, :3] = f.linear
+            out[i, 3:] = f.angular - cross3(centre, f.linear)  # about the centre, not the world origin
         return out
 
     def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine import cross3
 from ..errors import SimulationError
 from ..rk import StepFailure, dop853
 
@@ -69,7 +70,7 @@ def run_law(stack, law, q0, v0, dt: float, horizon: float, within, settle: float
         if extra:
             F, tau = thrust_wrench(stack, q, u)
             r = stack.frame_placement_of_joint(stack.base_joint, q)
-            out[nq + nv:] = np.concatenate([F, tau + np.cross(r, F), [np.linalg.norm(F), np.linalg.norm(tau)]])
+            out[nq + nv:] = np.concatenate([F, tau + cross3(r, F), [np.linalg.norm(F), np.linalg.norm(tau)]])
         return out
 
     T, X, U = [0.0], [x.copy()], []

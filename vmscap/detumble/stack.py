@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config.actuation import ActuationSpec
-from ..engine import LWA, VMS, Multibody
+from ..engine import LWA, VMS, Multibody, cross3
 
 WHEEL_JOINTS = {"x": pin.JointModelRX, "y": pin.JointModelRY, "z": pin.JointModelRZ}
 
@@ -168,4 +168,4 @@ class Stack(Multibody):
         oMf = pin.updateFramePlacement(self._model, self._data, self.satellite_frame)
         twist = pin.getFrameVelocity(self._model, self._data, self.satellite_frame, LWA)
         r = oMf.rotation @ self.satellite_body.com
-        return oMf.translation + r, twist.linear + np.cross(twist.angular, r)
+        return oMf.translation + r, twist.linear + cross3(twist.angular, r)
