@@ -197,6 +197,15 @@ def main() -> None:
                                                     max(1, args.repeat // 3)),
         note=f"{mass:.2f} kg (least_squares from vmscap's start, not timed)")
 
+    # detumbling (vmscap.detumble): the torque-limited QP law against (4.30), and Vyas et al.'s system
+    for label, case, law, options in (("space robot, joints 5 N m", "space_robot_capture", "qp", {"joint_torque_limit": 5.0}),
+                                      ("space robot, joints 5 N m", "space_robot_capture", "hold", {"joint_torque_limit": 5.0}),
+                                      ("Vyas et al. 2022, thrusters", "vyas_detumble", "qp", {})):
+        dsc = vmscap.Scenario.load(scenarios / f"{case}.toml")
+        done = dsc.detumble(law, **options)
+        row(f"detumble {law}: {label}", "vmscap", timed(lambda: dsc.detumble(law, **options), max(1, args.repeat // 3)),
+            note=f"rest at {done.time_to_rest:.3g} s simulated (estimate {done.estimate:.3g} s)")
+
     # a batch of capture cases: impact + 10 s response + nonlinear identification, sigma = 0.005 rad
     from vmscap import sweep
 
