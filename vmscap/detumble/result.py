@@ -141,11 +141,24 @@ class Detumble:
         return plot_detumble(self, path)
 
     def trajectory(self):
-        """The run as a `Trajectory` of the post-capture model (the wheels' angles left out)."""
-        from ..simulate import sample
+        """The run as a `Trajectory` of the post-capture model (the wheels' angles left out), with
+        the arm's torques and this run's grasp wrench (at each step's start: the wheels' and
+        thrusters' forces in, which the post-capture model alone does not know)."""
+        from dataclasses import replace
+
+        from ..simulate import Sampled, sample
 
         model, system, vms, scenario = self.source
-        return sample(model, system, vms, self.t, self.q[:, :model.nq], self.v[:, :model.nv], scenario=scenario)
+        Q, V = self.q[:, :model.nq], self.v[:, :model.nv]
+        grasp = self.grasp
+
+        class _Run(Sampled):
+            def grasp(self, torque=None):
+                return grasp
+
+        traj = sample(model, system, vms, self.t, Q, V, scenario=scenario, actuated=self.joint_names,
+                      torques=lambda: self.joint_torque, torque_index=self.arm_v)
+        return replace(traj, source=_Run(model, system, Q, V, None, self.arm_v))
 
     def replay(self, path: str | Path, title: str = "vmscap detumble") -> Path:
         """A self-contained HTML animation of the run (meshcat)."""
