@@ -196,7 +196,9 @@ def test_detumble_json_has_the_issues_keys(capsys, tmp_path):
         assert key in data
     assert set(data["angular_momentum"]) == {"before", "after"}
     assert list(data["joint_torque_limit"].values()) == [0.5, 0.5, 0.5]  # the URDF's effort
-    assert (tmp_path / "detumble.png").stat().st_size > 1000 and (tmp_path / "trajectory.csv").is_file()
+    assert (tmp_path / "detumble.png").stat().st_size > 1000
+    header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert "grasp_force_x" in header and header[-3:] == ["torque_q1", "torque_q2", "torque_q3"]
 
 
 @pytest.mark.parametrize("args,needle", [
