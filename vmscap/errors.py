@@ -99,3 +99,8 @@ class NotConverged(VmscapError):
     """A solver or a law that did not reach its goal: said with the reason and the best residual."""
 
     exit_code = 3
+
+
+class LimitWarning(UserWarning):
+    """A run whose joint rates or torques exceeded the URDF's velocity or effort limits (`[control]
+    limits = "warn"`): the motion is the unbounded law's, which the real arm could not follow."""

@@ -10,6 +10,7 @@ and the models its URDFs give; every entry point runs the same code.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
@@ -21,7 +22,7 @@ from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
 from .config.spec import CLI_LABELS
 from .control import ControlLoop, Gains, hold
 from .engine import VMS, Satellite, System
-from .errors import ScenarioError
+from .errors import LimitWarning, ScenarioError
 from .impact import ImpactResult, impact
 from .inertia import BodyInertia
 from .kinematics import PLANE, SPACE, Kinematics
@@ -30,7 +31,7 @@ from .modes import link_beams, modes
 from .paths import default_scenario
 from .reduced import ReducedVMS, system_for
 from .simulate import integrate, sample, time_grid
-from .trajectory import Trajectory
+from .trajectory import Trajectory, check_column_names
 
 #: How far the satellite's given contact point may be from the end-effector at capture (m).
 CONTACT_TOLERANCE = 1e-6
@@ -88,11 +89,14 @@ class Scenario:
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
+        """Build the case of a validated spec: the URDFs loaded, the satellite placed on the
+        end-effector (eq. 4.20), the states checked."""
         kin = PLANE if spec.planar else SPACE
         path = spec.path
         vms = VMS(build_vms(spec.vms, kin, path), kin)
         satellite = Satellite(build_satellite(spec.satellite, kin, path), kin)
         _check_ee_frame(vms, spec)
+        check_column_names(vms, kin, spec.vms.urdf or spec.vms.arm)
         check_mass(path, "satellite.mass", satellite.mass, vms.total_mass)
         if spec.control is not None and spec.control.guess_mass is not None:
             check_mass(path, "control.guess_mass", spec.control.guess_mass, vms.total_mass)
@@ -118,14 +122,17 @@ class Scenario:
 
     @property
     def p0(self) -> np.ndarray:
+        """The VMS's configuration at the capture (in the plane p = (x_b, y_b, theta0, q1, q2))."""
         return self.q0[: self.vms.nq]
 
     @property
     def psi0(self) -> np.ndarray:
+        """The satellite's configuration at the capture (in the plane psi = (x_O, y_O, theta_O))."""
         return self.q0[self.vms.nq:]
 
     @property
     def pdot0(self) -> np.ndarray:
+        """The VMS's generalized velocity before the impact (a free-flyer's LOCAL one in space)."""
         return self.v0[: self.vms.nv]
 
     @property
@@ -140,10 +147,12 @@ class Scenario:
 
     @property
     def velocity_names(self) -> tuple[str, ...]:
+        """The names of the VMS's velocity coordinates, in order."""
         return self.vms.velocity_names
 
     @property
     def satellite_velocity_names(self) -> tuple[str, ...]:
+        """The names of the satellite twist's components (x_O_dot, ... in the plane)."""
         return self.kinematics.satellite_twist_names
 
     # --- variants ---
@@ -214,13 +223,35 @@ class Scenario:
 
     # --- the entry points ---
 
+    def check_joint_limits(self) -> None:
+        """The arm's configuration at the capture within its URDF's position limits (`<limit lower
+        upper>`): a `ScenarioError` naming the joint, its value and the limit. The impact is
+        impulsive, so this is also the configuration the motion after it starts from."""
+        found = self._variants.get("joint limits")
+        if found is None:  # Pinocchio's lookups cost a millisecond; a fit checks at every run
+            limits = self.vms.joint_limits()
+            found = self._variants["joint limits"] = (limits, [self.vms.joint_index(n)[0] for n in limits.names])
+        limits, index = found
+        beyond = limits.outside(self.p0[index])
+        if beyond is None:
+            return
+        j, side, bound = beyond
+        key = "initial.vms_position" if self.kinematics.planar else "initial.arm_position"
+        offset = 0 if self.kinematics.planar else self.vms.base_q.stop
+        word = "below its lower" if side == "lower" else "above its upper"
+        raise ScenarioError(self.spec.path, f"{key}[{index[j] - offset}]", f"joint {limits.names[j]!r} is {word} "
+                            f"limit {bound:.6g} (the URDF's <limit {side}>)", float(self.p0[index[j]]))
+
     def impact(self, capture: str | None = None, restitution: float | None = None) -> ImpactResult:
         """The impact map of a capture model (default: the scenario's), eqs. (4.9)-(4.11) for pinv."""
+        self.check_joint_limits()
         sim = self.spec.with_simulation(capture=capture, restitution=restitution).simulation
         return impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
 
     def captured(self, capture: str | None = None) -> PostCapture:
-        """The post-capture dynamics of a capture model, built at the capture configuration."""
+        """The post-capture dynamics of a capture model, built at the capture configuration (within
+        the joints' limits: `check_joint_limits`)."""
+        self.check_joint_limits()
         sim = self.spec.with_simulation(capture=capture).simulation
         return captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
 
@@ -256,7 +287,8 @@ class Scenario:
         target = (np.array([self.p0[self.vms.joint_index(n)[0]] for n in names])
                   if control.desired_position is None else np.array(control.desired_position))
         gains = Gains.from_damping(control.kp, control.damping_ratio, len(names))
-        return ControlLoop(plant, model, names, gains, desired or hold(target))
+        return ControlLoop(plant, model, names, gains, desired or hold(target), self.vms.joint_limits(names).effort,
+                           control.limits)
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
             control: ControlSpec | bool | None = None, progress=None, desired=None, budget: int | None = None,
@@ -266,6 +298,7 @@ class Scenario:
         sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
         if control is None:
             control = self.spec.control
+        self.check_joint_limits()
         hit = impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
         dynamics = captured_dynamics(self.vms, self.satellite, self.p0, self.psi0, sim.capture)
         loop = self.controller(dynamics, None if control is True else control, desired) if control else None
@@ -290,9 +323,14 @@ class Scenario:
         if loop is None:
             return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path)
         desired_q = loop.law.desired_positions(t)
-        return sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
+        traj = sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
                       actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q,
-                      torque_index=loop.torque_index)
+                      limit_mode=loop.limits, torque_index=loop.torque_index)
+        if loop.limits == "warn":
+            text = traj.limit_warning()
+            if text is not None:
+                warnings.warn(text, LimitWarning, stacklevel=2)
+        return traj
 
     def detumble(self, law: str = "qp", **options):
         """Stop the captured satellite within the hardware's limits (`vmscap.detumble.detumble`):

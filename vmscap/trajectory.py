@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UserError
 from .impact import ImpactResult
 from .kinematics import PLANE, Kinematics
 from .results import frozen_arrays, plain, readonly
@@ -40,6 +41,34 @@ def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple
     return [n if n not in configuration_names else f"{n}_dot" for n in velocity_names]
 
 
+def column_names(vms, kinematics: Kinematics, torques: bool = True) -> list[str]:
+    """Every column a trajectory CSV of this VMS holds, in `Trajectory.columns`' order (`torques`:
+    a controller's torque on each joint)."""
+    names = ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
+             *kinematics.satellite_pose_names, *kinematics.satellite_twist_names, "kinetic_energy",
+             *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
+    return names + [f"torque_{n}" for n in vms.joint_names] if torques else names
+
+
+def check_column_names(vms, kinematics: Kinematics, where) -> None:
+    """A joint's name becomes CSV column names (its angle, `_dot`, `torque_`), read back by name: it
+    must hold no comma, quote or blank at its ends (nor split a `--channels` list), and no two
+    columns may share a name (a joint `t` or `x_O`, or `spacecraft_x` beside a free-flyer
+    `spacecraft`, would make a reader take the wrong column). One line naming the joint."""
+    for name in vms.joint_names:
+        if not name or name != name.strip() or any(c in name for c in ',"\'') or not name.isprintable():
+            raise UserError(f"{where}: joint {name!r}: a trajectory CSV column cannot hold that name (a comma, "
+                            "quote, blank end or control character); rename the joint")
+    seen: set[str] = set()
+    for column in column_names(vms, kinematics):
+        if column in seen:
+            named = [n for n in vms.joint_names if column in (n, f"{n}_dot", f"torque_{n}")]  # before a prefix
+            joint = next(iter(named + [n for n in vms.joint_names if column.startswith(f"{n}_")]), column)
+            raise UserError(f"{where}: joint {joint!r}: two trajectory CSV columns would be named {column!r} (a name "
+                            "vmscap gives another column); rename the joint")
+        seen.add(column)
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """Post-capture motion sampled at times `t` (s, from the impact).
@@ -50,7 +79,9 @@ class Trajectory:
     (psi: (x_O, y_O, theta_O), or a free-flyer's pose) and `satellite_twist` (world axes; in the
     plane psi-dot), `kinetic_energy` (N,), `linear_momentum` and `angular_momentum` (N, 3) about the
     world origin. `torque` (N, k) holds the actuator torques on the coordinates `actuated` when a
-    controller ran, `desired` (N, k) what it held them to.
+    controller ran, `desired` (N, k) what it held them to. `limits` (a `JointLimits` of the arm's
+    and the actuated joints) gives `position_spans`, `velocity_peaks`, `effort_peaks` and, for a loop whose
+    `limit_mode` is "saturate", the `saturation` intervals.
     """
 
     capture: str
@@ -66,6 +97,8 @@ class Trajectory:
     torques: Any = None  # () -> (N, k) actuator torques, computed when first asked for; None: no controller
     desired: np.ndarray | None = None
     scenario: Path | None = None  # the scenario file that made it (replay rebuilds its geometry from it)
+    limits: Any = None  # the joints' `model.limits.JointLimits` (None: not known, e.g. read from CSV)
+    limit_mode: str = "ignore"  # the loop's `[control] limits`
 
     def __post_init__(self):
         frozen_arrays(self)
@@ -119,14 +152,17 @@ class Trajectory:
 
     @property
     def vms_position(self) -> np.ndarray:
+        """(N, nq_vms): the VMS's configuration at each sample (in the plane p)."""
         return self._vms[0]
 
     @property
     def vms_velocity(self) -> np.ndarray:
+        """(N, nv_vms): the VMS's generalized velocity (in the plane p-dot; a free-flyer's LOCAL one)."""
         return self._vms[1]
 
     @property
     def satellite_position(self) -> np.ndarray:
+        """The satellite's configuration at each sample (in the plane psi; a free-flyer's pose)."""
         return self._satellite[0]
 
     @property
@@ -136,22 +172,27 @@ class Trajectory:
 
     @property
     def vms_twist(self) -> np.ndarray:
+        """The base's world-axis twist and the joints' rates at each sample."""
         return self._world[0]
 
     @property
     def satellite_twist(self) -> np.ndarray:
+        """The satellite's world-axis twist at each sample (in the plane psi-dot)."""
         return self._world[1]
 
     @property
     def kinetic_energy(self) -> np.ndarray:
+        """(N,): the kinetic energy of VMS and satellite (J)."""
         return self._diagnostics[0]
 
     @property
     def linear_momentum(self) -> np.ndarray:
+        """(N, 3): the total linear momentum (N s)."""
         return self._diagnostics[1]
 
     @property
     def angular_momentum(self) -> np.ndarray:
+        """(N, 3): the total angular momentum about the world origin (N m s)."""
         return self._diagnostics[2]
 
     # the plane's names, as the thesis writes them
@@ -161,11 +202,59 @@ class Trajectory:
 
     @property
     def psidot(self) -> np.ndarray:
+        """The thesis's psi-dot: the satellite's world-axis twist (`satellite_twist`)."""
         return self.satellite_twist
+
+    # --- against the joints' limits (`vmscap.saturation`) ---
+
+    def position_spans(self) -> dict:
+        """Per joint of `limits`: the range its position swept (rad or m) against its position limits
+        (the start is checked before the impact, `Scenario.check_joint_limits`; the motion is not)."""
+        from .saturation import spans
+
+        if self.limits is None:
+            return {}
+        columns = [self.coordinate_names.index(n) for n in self.limits.names]
+        return spans(self.vms_position[:, columns], self.limits.names, self.limits.lower, self.limits.upper)
+
+    def velocity_peaks(self) -> dict:
+        """Per joint of `limits`: the peak |rate| (rad/s or m/s), when, against its velocity limit."""
+        from .saturation import peaks
+
+        if self.limits is None:
+            return {}
+        columns = [self.velocity_names.index(n) for n in self.limits.names]
+        return peaks(self.t, self.vms_twist[:, columns], self.limits.names, self.limits.velocity)
+
+    def effort_peaks(self) -> dict:
+        """Per actuated joint: the peak |torque| (N m or N), when, against its effort limit."""
+        from .saturation import limits_of, peaks
+
+        if self.limits is None or self.torque is None:
+            return {}
+        return peaks(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
+
+    @property
+    def saturation(self) -> dict[str, list[list[float]]] | None:
+        """Per actuated joint with an effort limit: the [t_start, t_end] intervals (at the output
+        samples) where a saturating loop held its torque at the limit; None unless it saturated."""
+        from .saturation import limits_of, saturated
+
+        if self.limit_mode != "saturate" or self.limits is None or self.torque is None:
+            return None
+        return saturated(self.t, self.torque, self.actuated, limits_of(self.limits, self.actuated).effort)
+
+    def limit_warning(self) -> str | None:
+        """One line naming every position, velocity or effort limit the run exceeded (None: it kept
+        within all)."""
+        from .saturation import warning
+
+        return warning(self.velocity_peaks(), self.effort_peaks(), self.position_spans())
 
     # --- views ---
 
     def actuated_index(self) -> list[int]:
+        """The actuated coordinates' columns in `vms_position`."""
         return [self.coordinate_names.index(a) for a in self.actuated]
 
     def peaks(self) -> dict[str, tuple[float, float]]:
@@ -180,10 +269,7 @@ class Trajectory:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Header names and the matching (N, k) table written by `to_csv`."""
-        kin = self.kinematics
-        names = ["t", *self.coordinate_names, *velocity_columns(self.velocity_names, self.coordinate_names),
-                 *kin.satellite_pose_names, *kin.satellite_twist_names, "kinetic_energy",
-                 *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
+        names = column_names(self, self.kinematics, torques=False)
         blocks = [self.t[:, None], self.vms_position, self.vms_twist, self.satellite_position, self.satellite_twist,
                   self.kinetic_energy[:, None], self.linear_momentum, self.angular_momentum]
         if self.grasp_wrench is not None:
@@ -199,6 +285,13 @@ class Trajectory:
         names, table = self.columns()
         lines = [",".join(names)] + [",".join(f"{x:.17g}" for x in row) for row in table]
         return atomic_write(Path(path), "\n".join(lines) + "\n")
+
+    def to_parquet(self, path: str | Path) -> Path:
+        """Write the trajectory as Parquet, the CSV's columns as float64 (atomic write): a long
+        run's table, read back bit for bit."""
+        from .tables import write_array
+
+        return write_array(Path(path), *self.columns())
 
     def to_dict(self) -> dict:
         """The `vmscap simulate --json` summary: final states (the one twist convention), energy,
@@ -219,6 +312,13 @@ class Trajectory:
             peaks = self.peaks()
             out["peak_deviation"] = {name: dev for name, (dev, _) in peaks.items()}
             out["peak_time"] = {name: t for name, (_, t) in peaks.items()}
+        if self.limits is not None:
+            out["position_limits"] = {name: r.to_dict() for name, r in self.position_spans().items()}
+            out["velocity_limits"] = {name: p.to_dict() for name, p in self.velocity_peaks().items()}
+            if self.torque is not None:
+                out["effort_limits"] = {name: p.to_dict() for name, p in self.effort_peaks().items()}
+            if self.saturation is not None:
+                out["saturation"] = self.saturation
         return out
 
     def plot(self, path: str | Path | None = None, **options):
@@ -305,25 +405,33 @@ def find_peak(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(spline(best)), float(best)
 
 
-def read_csv(path: str | Path, scenario) -> Trajectory:
-    """A trajectory written by `to_csv`, its columns found by name and checked against the
-    scenario's: t (finite, strictly increasing), the VMS's coordinates and rates, the satellite's
-    pose and twist must be there; energy and momenta are recomputed when missing."""
+def needed_columns(scenario) -> list[str]:
+    """The columns a trajectory table of this scenario must have (`read_csv` finds them by name)."""
+    vms, kin = scenario.vms, scenario.kinematics
+    return ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
+            *kin.satellite_pose_names, *kin.satellite_twist_names]
+
+
+def read_header(path: str | Path) -> list[str]:
+    """The column names of a trajectory table (a CSV's first line, a Parquet file's schema)."""
+    from .safeio import read_input
+
+    if Path(path).suffix.lower() == ".parquet":
+        from .tables import read
+
+        return list(read(path))
+    text = read_input(Path(path), "CSV")
+    return [h.strip() for h in text.split("\n", 1)[0].split(",")]
+
+
+def _csv_table(path: Path) -> tuple[list[str], np.ndarray]:
     from .errors import UserError
     from .safeio import read_input
 
-    path = Path(path)
     lines = [ln for ln in read_input(path, "CSV").splitlines() if ln.strip()]
     if len(lines) < 3:
         raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
     header = [h.strip() for h in lines[0].split(",")]
-    vms, kin = scenario.vms, scenario.kinematics
-    vel = velocity_columns(vms.velocity_names, vms.coordinate_names)
-    needed = ["t", *vms.coordinate_names, *vel, *kin.satellite_pose_names, *kin.satellite_twist_names]
-    missing = [n for n in needed if n not in header]
-    if missing:
-        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory is not this scenario's "
-                        f"(its VMS has coordinates {', '.join(vms.coordinate_names)})")
     rows = []
     for k, line in enumerate(lines[1:], start=2):
         cells = line.split(",")
@@ -333,7 +441,38 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
             rows.append([float(c) for c in cells])
         except ValueError:
             raise UserError(f"{path}: line {k}: a value is not a number") from None
-    table = np.array(rows)
+    return header, np.array(rows)
+
+
+def _parquet(path: Path) -> tuple[list[str], np.ndarray]:
+    from .errors import UserError
+    from .tables import read_array
+
+    header, table = read_array(path)
+    if len(table) < 2:
+        raise UserError(f"{path}: expected at least two samples, got {len(table)}")
+    return header, table
+
+
+def read_csv(path: str | Path, scenario) -> Trajectory:
+    """A trajectory written by `to_csv` (or `to_parquet`: a `.parquet` path), its columns found by
+    name and checked against the scenario's: t (finite, strictly increasing), the VMS's coordinates
+    and rates, the satellite's pose and twist must be there; energy and momenta are recomputed when
+    missing."""
+    from .errors import UserError
+
+    path = Path(path)
+    if path.suffix.lower() == ".parquet":
+        header, table = _parquet(path)
+    else:
+        header, table = _csv_table(path)
+    vms, kin = scenario.vms, scenario.kinematics
+    vel = velocity_columns(vms.velocity_names, vms.coordinate_names)
+    needed = needed_columns(scenario)
+    missing = [n for n in needed if n not in header]
+    if missing:
+        raise UserError(f"{path}: line 1: missing column {missing[0]!r}: this trajectory is not this scenario's "
+                        f"(its VMS has coordinates {', '.join(vms.coordinate_names)})")
     bad = np.argwhere(~np.isfinite(table))
     if bad.size:
         raise UserError(f"{path}: line {bad[0][0] + 2}: column {header[bad[0][1]]} is not finite")
