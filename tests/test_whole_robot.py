@@ -97,4 +97,4 @@ def test_the_commands_run_on_it(tmp_path, capsys):
     assert out["control"]["actuated"] == [f"joint{i}" for i in range(1, 8)]
     assert {p.name for p in (tmp_path / "run").iterdir()} == {"trajectory.csv", "trajectory.json", "coordinates.png",
                                                               "satellite.png", "energy_momentum.png",
-                                                              "end_effector.png", "torques.png"}
+                                                              "end_effector.png", "torques.png", "grasp.png"}
