@@ -300,7 +300,8 @@ def cmd_simulate(args) -> int:
     elastic = bool(sc.vms.built.elastic)
     plots = ["damping.png" if several else "coordinates.png", *figures.SIMULATION_FIGURES] + \
         (["torques.png"] if controlled else []) + (["deflection.png"] if elastic else [])
-    plots += [] if sc.spec.simulation.capture == "pinv" else ["grasp.png"]  # pinv has no satellite body
+    # the grasp's wrench needs a satellite body in a rigid tree (not the pinv map, not flexible links)
+    plots += [] if sc.spec.simulation.capture == "pinv" or elastic else ["grasp.png"]
     _check_outputs(args.out, table_files + sidecars + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
