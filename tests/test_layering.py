@@ -15,7 +15,9 @@ PACKAGE = ROOT / "vmscap"
 #: implicit integrator's and the fit's, `vmscap.sensitivity`, whose satellite inertia is set in a
 #: model copy per state).
 PINOCCHIO = {"vmscap.engine", "vmscap.replay",
-             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity"}
+             "vmscap.segments", "vmscap.urdfcheck", "vmscap.reduced", "vmscap.derivatives", "vmscap.sensitivity",
+             # detumbling's stack model (its engine-level module) and crocoddyl's minimum-time law
+             "vmscap.detumble.stack", "vmscap.detumble.optimal"}
 #: Packages whose every module is engine layer: URDF and robot-data -> Pinocchio models, limits, registry.
 PINOCCHIO_PACKAGES = ("vmscap.model",)
 

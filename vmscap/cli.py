@@ -152,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     rob = subs.add_parser("robots", help="the robot-data arms vmscap has checked: DoF, joints, end-effector, status")
     rob.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    from .detumble.cli import add_parser as add_detumble
+
+    add_detumble(subs, numbers, _scenario_argument)
     for command in subs.choices.values():
         add_option(command)
     return parser
@@ -301,6 +304,8 @@ def cmd_simulate(args) -> int:
     elastic = bool(sc.vms.built.elastic)
     plots = ["damping.png" if several else "coordinates.png", *figures.SIMULATION_FIGURES] + \
         (["torques.png"] if controlled else []) + (["deflection.png"] if elastic else [])
+    # the grasp's wrench needs a satellite body in a rigid tree (not the pinv map, not flexible links)
+    plots += [] if sc.spec.simulation.capture == "pinv" or elastic else ["grasp.png"]
     _check_outputs(args.out, table_files + sidecars + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
@@ -329,6 +334,8 @@ def cmd_simulate(args) -> int:
             if elastic:
                 figures.plot_tip_deflections(runs, files.path(args.out / "deflection.png"), labels,
                                              sc.vms.arm_joints, sc.spec.vms.ee_frame)
+            if "grasp.png" in plots:
+                figures.plot_grasp(runs, files.path(args.out / "grasp.png"), labels)
             written += [str(args.out / name) for name in table_files + sidecars + plots]
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))
@@ -350,6 +357,9 @@ def cmd_simulate(args) -> int:
         print(f"{head}after {traj.t[-1]:g} s   q = {_vec(traj.p[-1])}")
         for name, (dev, t) in traj.peaks().items():
             print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
+        peak = traj.peak_grasp()
+        if peak is not None:
+            print(f"    grasp    peak force {peak[0]:.6g} N, peak moment {peak[1]:.6g} N m (about the satellite's centre)")
         for name, spans in (traj.saturation or {}).items():
             if spans:
                 print(f"    {name:8s} saturated " + ", ".join(f"[{a:.4g}, {b:.4g}] s" for a, b in spans))
@@ -624,8 +634,14 @@ def cmd_robots(args) -> int:
     return 0
 
 
-COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
-            "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes, "robots": cmd_robots,
+def cmd_detumble(args) -> int:
+    from .detumble.cli import run
+
+    return run(args, _load, _check_outputs, _check_file, print_json, output_set)
+
+
+COMMANDS = {"detumble": cmd_detumble, "impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify,
+            "replay": cmd_replay, "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes, "robots": cmd_robots,
             "plan": cmd_plan}
 
 

@@ -170,6 +170,11 @@ class ControlLoop:
         #: where some actuator has a bound
         self.effort = self.bounds if limits == "saturate" and np.any(np.isfinite(self.bounds)) else None
 
+    @property
+    def torque_index(self) -> np.ndarray:
+        """Where u acts in the plant's v."""
+        return self._plant_idx
+
     def control(self, t: float, q, v) -> np.ndarray:
         """u (k,) on the actuated coordinates, from the plant's state (clamped at the effort)."""
         u = self._law(t, q, v)

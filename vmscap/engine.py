@@ -72,6 +72,14 @@ _FREE_V = ("vx", "vy", "vz", "wx", "wy", "wz")
 _BALL_Q, _BALL_V = ("qx", "qy", "qz", "qw"), ("wx", "wy", "wz")
 
 
+def cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors written out: numpy's `cross` costs tens of microseconds a call (axis
+    handling), more than the dynamics, where one is taken per sample or per right-hand side."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def yaw(rotation: np.ndarray) -> float:
     """Angle of a rotation about z, in (-pi, pi]."""
     return math.atan2(rotation[1, 0], rotation[0, 0])
@@ -461,6 +469,50 @@ class Multibody:
             position[i], rotation[i] = oMf.translation, oMf.rotation
             twist[i] = pin.getFrameVelocity(model, data, frame, LWA).vector
         return position, rotation, twist
+
+    def body_wrench_map(self, frame: int, body: BodyInertia, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """(W (6, nv), w0 (6,)) with w = W q-ddot + w0 the Newton-Euler wrench on a body rigidly
+        attached at `frame` (`body` its inertia in that frame): the force m a_c and the moment
+        I omega-dot + omega x I omega about its centre of mass, world axes. Pinocchio's spatial
+        algebra in the frame, f = Y a + v x* Y v (Featherstone, eq. 2.47; RNEA's body step),
+        with a = J q-ddot + a_drift affine in the accelerations; then shifted to the centre of mass
+        and turned into world axes."""
+        model, data = self._model, self._data
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
+        oMf = pin.updateFramePlacement(model, data, frame)
+        J = pin.computeFrameJacobian(model, data, q, frame, LOCAL)
+        twist = pin.getFrameVelocity(model, data, frame, LOCAL)
+        drift = pin.getFrameAcceleration(model, data, frame, LOCAL).vector
+        Y = pin.Inertia(body.mass, np.asarray(body.com, float), np.asarray(body.rotational, float))
+        Ym = Y.matrix()
+        bias = Ym @ drift + twist.cross(Y * twist).vector  # v x* (Y v): the gyroscopic terms
+        R, c = oMf.rotation, np.asarray(body.com, float)
+        # rows (force; moment about the centre of mass) in world axes: n_c = R (n_o - c x f)
+        T = np.zeros((6, 6))
+        T[:3, :3] = R
+        T[3:, 3:] = R
+        T[3:, :3] = -R @ np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+        return T @ Ym @ J, T @ bias
+
+    def body_wrench_many(self, frame: int, body: BodyInertia, Q, V, A) -> np.ndarray:
+        """`body_wrench_map` applied to the accelerations: (N, 6) wrenches (force; moment about the
+        body's centre of mass; world axes) at the rows of (Q, V, A)."""
+        model, data = self._model, self._data
+        joint = model.frames[frame].parentJoint
+        # the body's inertia in its joint's frame: the joint's own velocity and acceleration serve
+        Y = model.frames[frame].placement.act(pin.Inertia(body.mass, np.asarray(body.com, float),
+                                                          np.asarray(body.rotational, float)))
+        out = np.empty((len(Q), 6))
+        for i, (q, v, a) in enumerate(zip(Q, V, A)):
+            # the same Newton-Euler step with the accelerations in: one forward pass, no matrices
+            pin.forwardKinematics(model, data, q, v, a)
+            oMi, twist = data.oMi[joint], data.v[joint]
+            f = oMi.act(Y * data.a[joint] + twist.cross(Y * twist))
+            centre = oMi.act(Y.lever)
+            out[i, :3] = f.linear
+            out[i, 3:] = f.angular - cross3(centre, f.linear)  # about the centre, not the world origin
+        return out
 
     def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float) -> tuple[np.ndarray, np.ndarray]:
         """Velocity after an impulsive constraint J v+ = -e J v-, and the impulse, by Pinocchio."""

@@ -355,12 +355,19 @@ class Scenario:
         desired_q = loop.law.desired_positions(t)
         traj = sample(dynamics, self.system, self.vms, t, Q, V, hit=hit, psi0=self.psi0, scenario=self.spec.path,
                       actuated=loop.actuated, torques=lambda: loop.control_many(t, Q, V), desired=desired_q,
-                      limit_mode=loop.limits)
+                      limit_mode=loop.limits, torque_index=loop.torque_index)
         if loop.limits == "warn":
             text = traj.limit_warning()
             if text is not None:
                 warnings.warn(text, LimitWarning, stacklevel=2)
         return traj
+
+    def detumble(self, law: str = "qp", **options):
+        """Stop the captured satellite within the hardware's limits (`vmscap.detumble.detumble`):
+        a frozen `Detumble` with to_dict(), plot(), replay()."""
+        from .detumble import detumble
+
+        return detumble(self, law, **options)
 
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""
