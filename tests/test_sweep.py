@@ -212,7 +212,8 @@ def test_the_lock_is_the_kernel_s_not_a_file_s(tmp_path, capsys):
     (out / LOCK).write_text("999999\n")
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     capsys.readouterr()
-    with open(out / LOCK) as fh:  # and a live holder does block, whoever it is
+    assert not (out / LOCK).exists()  # gone with its holder
+    with open(out / LOCK, "a") as fh:  # and a live holder does block, whoever it is
         fcntl.flock(fh, fcntl.LOCK_EX)
         assert_one_line_error(main(["sweep", str(spec), "--out", str(out), "--quiet"]), *capsys.readouterr(),
                               ["another sweep"])

@@ -106,7 +106,7 @@ class BatchLoop:
         self.calls, self.budget = 0, evaluation_budget(10.0)
 
     def _model(self, key):
-        sc = self.scenario.with_satellite(inertia=BodyInertia.from_dynamic_parameters(key))
+        sc = self.scenario.trial_satellite(inertia=BodyInertia.from_dynamic_parameters(key))
         return sc.captured(self.capture)
 
     @property
@@ -117,7 +117,7 @@ class BatchLoop:
         """(q, v) just after each case's impact, (N, nq + nv)."""
         rows = []
         for twist, theta in zip(self.cases.velocity, self.cases.inertia):
-            sc = self.scenario.with_satellite(inertia=BodyInertia.from_dynamic_parameters(theta), velocity=twist)
+            sc = self.scenario.trial_satellite(inertia=BodyInertia.from_dynamic_parameters(theta), velocity=twist)
             q, v = self._plant[tuple(theta)].initial_state(sc.impact(self.capture, restitution))
             rows.append(np.concatenate([q, v]))
         return np.array(rows)

@@ -72,6 +72,9 @@ class ScenarioError(UserError):
 
 def _short(value, limit: int = 60) -> str:
     """The value as the user wrote it, cut so that the message stays on one line."""
+    if isinstance(value, int) and abs(value) >= 10**60:
+        # repr() of an integer of thousands of digits raises ValueError (Python's digit limit)
+        return f"<an integer of about {int(abs(value).bit_length() * 0.30103) + 1} digits>"
     text = one_line(repr(value))
     return text if len(text) <= limit else text[: limit - 3] + "..."
 

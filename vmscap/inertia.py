@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config.values import as_array, as_float, check_inertia
+
 PARAMETER_NAMES = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
 _UPPER = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
 
@@ -25,15 +27,25 @@ class BodyInertia:
     rotational: np.ndarray
 
     def __post_init__(self):
-        for name in ("com", "rotational"):
-            array = np.array(getattr(self, name), float)
+        # a value the dynamics can be built from: finite, the right shapes, a positive mass. Not
+        # necessarily a rigid body's (a fit's trial steps pass through others; `with_satellite`
+        # asks for a physical one)
+        object.__setattr__(self, "mass", as_float(None, "BodyInertia.mass", self.mass, positive=True))
+        for name, shape in (("com", (3,)), ("rotational", (3, 3))):
+            array = as_array(None, f"BodyInertia.{name}", getattr(self, name), shape)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
-        object.__setattr__(self, "mass", float(self.mass))
 
     def scaled_to(self, mass: float) -> "BodyInertia":
         """The same shape (centre of mass, inertia per kg) at another mass."""
+        mass = as_float(None, "mass", mass, positive=True)
         return BodyInertia(mass, self.com, self.rotational * (mass / self.mass))
+
+    def check_physical(self, key: str = "inertia") -> "BodyInertia":
+        """This inertia if a rigid body has it (symmetric, positive definite, the triangle
+        inequality), else a ScenarioError naming `key`."""
+        check_inertia(None, key, self.rotational.tolist(), self.rotational)
+        return self
 
     def about_origin(self) -> np.ndarray:
         """The rotational inertia about the body frame's origin (parallel axes)."""

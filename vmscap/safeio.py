@@ -35,9 +35,9 @@ from .errors import UserError
 #: Size caps (bytes) of the files vmscap reads, by kind: far above any real one (the shipped
 #: URDFs are a few kB, example-robot-data's meshes a few MB, a 10 s trajectory at 1 ms ~6 MB),
 #: far below what would exhaust the memory of the parsers that follow (a CSV cell becomes a float
-#: object, a URDF a tree of elements).
+#: object, a URDF a tree of elements). A sweep's journal: ~1 kB a case, a million cases.
 LIMITS = {"scenario": 1 << 20, "sweep": 1 << 20, "URDF": 16 << 20, "mesh": 64 << 20, "texture": 64 << 20,
-          "CSV": 64 << 20}
+          "CSV": 64 << 20, "journal": 1 << 30}
 _KINDS = {stat.S_IFDIR: "a directory", stat.S_IFIFO: "a FIFO (named pipe)", stat.S_IFCHR: "a character device",
           stat.S_IFBLK: "a block device", stat.S_IFSOCK: "a socket"}
 _OS_REASONS = {errno.ENOENT: "no such file", errno.ELOOP: "a symbolic link loop (too many levels of links)",

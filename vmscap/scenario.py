@@ -18,10 +18,12 @@ import numpy as np
 
 from .capture import PostCapture, captured_dynamics
 from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
-from .config.spec import CLI_LABELS
+from .config.spec import CLI_LABELS, MAX_DURATION, MAX_SAMPLES
+from .config.values import as_array, as_callable, as_count, as_float, as_times, fail, unit_quaternion
+from .config.values import velocity as speeds
 from .control import ControlLoop, Gains, hold
 from .engine import VMS, Satellite, System
-from .errors import ScenarioError
+from .errors import ScenarioError, VmscapError
 from .impact import ImpactResult, impact
 from .inertia import BodyInertia
 from .kinematics import PLANE, SPACE, Kinematics
@@ -84,6 +86,8 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path | None = None) -> "Scenario":
         """Load a scenario file, planar or 3D (default: the thesis's Simulation 1 shipped with vmscap)."""
+        if path is not None and not isinstance(path, (str, Path)):
+            fail(None, "path", path, "expected a file name (str or Path)")
         return cls.from_spec(load_spec(Path(default_scenario() if path is None else path)))
 
     @classmethod
@@ -163,7 +167,7 @@ class Scenario:
     def at_configuration(self, vms_position) -> "Scenario":
         """The same case captured in another VMS configuration (the satellite placed by eq. 4.20,
         its contact frame on the end-effector's)."""
-        q_vms = np.asarray(vms_position, float)
+        q_vms = self.vms_configuration("vms_position", vms_position)
         ee_pos, ee_rot = self.vms.frame_placement(self.vms.ee_frame, q_vms)
         q_sat = self.satellite.pose_at(ee_pos, ee_rot)
         twist = self.satellite_twist
@@ -179,14 +183,29 @@ class Scenario:
         """The same case with another satellite: a mass (kg; the inertia tensor scales with it), or a
         whole inertia (`BodyInertia` in the satellite's body frame), and/or a pre-impact twist
         (world axes: (x_O-dot, y_O-dot, theta_O-dot) in the plane, (v, omega) in space)."""
+        if inertia is not None:
+            if not isinstance(inertia, BodyInertia):
+                fail(None, "inertia", inertia, "expected a BodyInertia")
+            inertia.check_physical()
+            check_mass(self.spec.path, "inertia.mass", inertia.mass, self.vms.total_mass)
+        if velocity is not None:
+            names = self.kinematics.satellite_twist_names
+            velocity = speeds(None, "velocity", velocity, len(names), f" ({', '.join(names)})")
+        return self.trial_satellite(mass, velocity, inertia)
+
+    def trial_satellite(self, mass: float | None = None, velocity=None, inertia: BodyInertia | None = None
+                        ) -> "Scenario":
+        """`with_satellite` for a fit's trial steps: the inertia need not be a rigid body's (a step
+        may pass through inertias none has, `identify.parameters`) and the twist is only finite (a
+        runaway trial may spin faster than a scenario may ask); the mass is checked as there."""
         sc = self
         if mass is not None and inertia is None and mass != self.satellite.mass:
             checked = self.spec.with_satellite_mass(mass).satellite.mass  # validates the mass
             check_mass(self.spec.path, "satellite.mass", float(mass), self.vms.total_mass)
             inertia = self.satellite.inertia.scaled_to(float(mass if checked is None else checked))
         if inertia is not None:
-            if not (inertia.mass > 0 and np.all(np.isfinite(inertia.rotational)) and np.all(np.isfinite(inertia.com))):
-                raise ValueError(f"not an inertia: mass {inertia.mass!r}, tensor {inertia.rotational!r}")
+            if not isinstance(inertia, BodyInertia):
+                fail(None, "inertia", inertia, "expected a BodyInertia")
             key = tuple(inertia.dynamic_parameters())
             built = self._variants.get(key)
             if built is None:
@@ -199,10 +218,7 @@ class Scenario:
             spec = replace(self.spec, satellite=replace(self.spec.satellite, mass=inertia.mass))
             sc = replace(sc, spec=spec, satellite=built[0], system=built[1])
         if velocity is not None:
-            velocity = np.asarray(velocity, float)
-            size = self.kinematics.twist_size
-            if velocity.shape != (size,) or not np.all(np.isfinite(velocity)):
-                raise ValueError(f"satellite velocity must be {size} finite numbers, got {velocity!r}")
+            velocity = as_array(None, "velocity", velocity, (self.kinematics.twist_size,))
             v_sat = self.satellite.local_velocity(self.psi0, velocity)
             sc = replace(sc, v0=np.concatenate([self.pdot0, v_sat]))
         return sc
@@ -210,6 +226,8 @@ class Scenario:
     def guessed(self, mass: float) -> BodyInertia:
         """The controller's satellite for a guessed mass: the scenario's satellite shape (centre of
         mass, inertia per kg) at that mass."""
+        mass = as_float(None, "mass", mass, positive=True)
+        check_mass(self.spec.path, "guess_mass", mass, self.vms.total_mass)
         return (self.nominal or self.satellite.inertia).scaled_to(mass)
 
     # --- the entry points ---
@@ -227,6 +245,8 @@ class Scenario:
     def actuated(self, control: ControlSpec) -> tuple[str, ...]:
         """The coordinates a [control] actuates (default: the arm's joints), checked."""
         path = self.spec.path
+        if not isinstance(control, ControlSpec):
+            fail(None, "control", control, "expected a ControlSpec")
         joints = tuple(n for n in self.vms.velocity_names if n in self.vms.joint_names)
         names = control.actuated if control.actuated is not None else self.vms.arm_joints
         unknown = [a for a in names if a not in joints]
@@ -245,6 +265,8 @@ class Scenario:
 
         desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates; default: hold the
         capture configuration (or control.desired_position) at rest, as the thesis does."""
+        if not all(hasattr(plant, a) for a in ("capture", "actuated_inverse_dynamics", "initial_state")):
+            fail(None, "plant", plant, "expected a post-capture model (Scenario.captured)")
         control = control or self.spec.control or ControlSpec()
         names = self.actuated(control)
         capture = control.model or plant.capture
@@ -255,7 +277,12 @@ class Scenario:
             model = captured_dynamics(guess.vms, guess.satellite, self.p0, self.psi0, capture)
         target = (np.array([self.p0[self.vms.joint_index(n)[0]] for n in names])
                   if control.desired_position is None else np.array(control.desired_position))
+        if len(target) != len(names):
+            fail(self.spec.path, "control.desired_position", list(target),
+                 f"expected one value per actuated coordinate ({len(names)})")
         gains = Gains.from_damping(control.kp, control.damping_ratio, len(names))
+        if desired is not None:
+            check_desired(desired, len(names))
         return ControlLoop(plant, model, names, gains, desired or hold(target))
 
     def run(self, times=None, capture: str | None = None, restitution: float | None = None,
@@ -264,6 +291,16 @@ class Scenario:
         """Impact and post-capture integration without post-processing (`simulate` makes a
         Trajectory of it). times: default every output_step up to duration. budget: as `integrate`'s."""
         sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
+        if times is not None:
+            times = as_times(None, "times", times, MAX_DURATION, MAX_SAMPLES + 1)
+        if budget is not None:
+            budget = as_count(None, "budget", budget, 1)
+        if progress is not None:
+            as_callable(None, "progress", progress, "progress(t) of the time reached")
+        if control is not None and not isinstance(control, (bool, ControlSpec)):
+            fail(None, "control", control, "expected None, True, False or a ControlSpec")
+        if desired is not None and not control and not (control is None and self.spec.control):
+            fail(None, "desired", desired, "is a controller's motion, but no controller runs (control=True)")
         if control is None:
             control = self.spec.control
         hit = impact(self.system, self.q0, self.v0, sim.capture, sim.restitution)
@@ -295,7 +332,34 @@ class Scenario:
 
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""
-        return self.vms.generalized_jacobian_at(self.p0 if q_vms is None else np.asarray(q_vms, float))
+        return self.vms.generalized_jacobian_at(self.p0 if q_vms is None else self.vms_configuration("q_vms", q_vms))
+
+    def vms_configuration(self, key: str, value) -> np.ndarray:
+        """A VMS configuration given through the API, checked before Pinocchio sees it: one finite
+        number per coordinate, and in space the base's quaternion of unit norm."""
+        names = self.vms.coordinate_names
+        what = f" (one per VMS coordinate: {', '.join(names)})" if len(names) <= 12 else " (one per VMS coordinate)"
+        q = as_array(None, key, value, (self.vms.nq,), what)
+        if not self.kinematics.planar:
+            unit_quaternion(None, key, q[self.vms.base_q][3:7].tolist(), q[self.vms.base_q][3:7])
+        return q
+
+
+def check_desired(desired, k: int) -> None:
+    """desired(t) -> (q_d, q_d-dot, q_d-ddot), each k finite numbers: asked once at t = 0, before
+    the integration would fail on it deep inside the controller."""
+    as_callable(None, "desired", desired, "desired(t) -> (q_d, q_d-dot, q_d-ddot)")
+    try:
+        values = desired(0.0)
+        parts = list(values)
+    except VmscapError:
+        raise
+    except Exception as exc:  # the user's function: whatever it raises is their argument's fault
+        fail(None, "desired", desired, f"desired(0.0) failed: {type(exc).__name__}: {exc}")
+    if len(parts) != 3:
+        fail(None, "desired(0.0)", values, "expected three vectors (q_d, q_d-dot, q_d-ddot)")
+    for name, part in zip(("q_d", "q_d-dot", "q_d-ddot"), parts):
+        as_array(None, f"desired(0.0) {name}", part, (k,), " (one per actuated coordinate)")
 
 
 def _check_ee_frame(vms: VMS, spec: ScenarioSpec) -> None:

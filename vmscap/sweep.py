@@ -452,30 +452,53 @@ def _identify_case(base, sc, meas, guess, method, fit) -> dict:
 @contextlib.contextmanager
 def locked(out: Path):
     """Hold the sweep folder `out` exclusively (flock on `out/.lock`, which holds our pid): a second
-    sweep on it is refused, naming the holder. Yields the folders this call created."""
+    sweep on it is refused, naming the holder. Yields the folders this call created.
+
+    The lock file lives while its holder does: removed on the way out (run or refused), while
+    still held. A sweep that opened it just before goes on to lock a file no longer in the folder:
+    it sees that (the name is not its inode) and opens the folder's again."""
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {shown(out)}: exists and is not a folder")
     created = make_folder(out)
+    path = out / LOCK
+    for _ in range(100):  # each turn means another sweep ended in between: a bounded race
+        fd = _open_lock(out, path)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+            os.close(fd)
+            raise UserError(f"--out {shown(out)}: another sweep (pid {holder}) is running in this folder; "
+                            "wait for it or use another --out") from None
+        try:
+            current = os.stat(path, follow_symlinks=False).st_ino
+        except FileNotFoundError:
+            current = None
+        if current == os.fstat(fd).st_ino:
+            break
+        os.close(fd)
+    else:  # pragma: no cover - a hundred sweeps ending in the same instant
+        raise UserError(f"--out {shown(out)}: its {LOCK} keeps changing; another sweep is starting here")
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield created
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()  # still held: no one else can be using it
+        os.close(fd)
+
+
+def _open_lock(out: Path, path: Path) -> int:
     try:
         # O_NOFOLLOW: a link planted in the folder does not make us truncate the file it points at
-        fd = os.open(out / LOCK, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
     except OSError as exc:
         raise UserError(f"--out {shown(out)}: cannot write its {LOCK} ({exc.strerror})") from None
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)
         raise UserError(f"--out {shown(out)}: its {LOCK} is not a regular file")
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
-            raise UserError(f"--out {shown(out)}: another sweep (pid {holder}) is running in this folder; "
-                            "wait for it or use another --out") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield created
-    finally:
-        os.close(fd)
+    return fd
 
 
 def read_journal(sweep: Sweep, out: Path) -> tuple[dict[int, dict], bool]:
@@ -486,21 +509,26 @@ def read_journal(sweep: Sweep, out: Path) -> tuple[dict[int, dict], bool]:
     dropped, and its case, if it has none yet, runs again."""
     path = out / JOURNAL
     done: dict[int, dict] = {}
-    if not path.exists():
+    if not os.path.lexists(path):
         return done, False
+    # through the safe reader: a journal that is a FIFO would hang the resume, one linked to
+    # /dev/zero would be read until memory runs out
+    data = read_input(path, "journal", binary=True)
     dirty = False
-    with open(path, "rb") as fh:
-        for raw in fh:
-            try:
-                row = json.loads(raw) if raw.endswith(b"\n") else None
-            except (json.JSONDecodeError, UnicodeDecodeError):
-                row = None
-            i = row.get("case") if isinstance(row, dict) else None
-            if (isinstance(row, dict) and isinstance(i, int) and not isinstance(i, bool) and 0 <= i < sweep.count
-                    and i not in done and all(row.get(k) == v for k, v in sweep.case(i).items())):
-                done[i] = row
-            else:
-                dirty = True
+    *complete, rest = data.split(b"\n")
+    if rest:
+        dirty = True  # a line a kill cut short
+    for raw in complete:
+        try:
+            row = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            row = None
+        i = row.get("case") if isinstance(row, dict) else None
+        if (isinstance(row, dict) and isinstance(i, int) and not isinstance(i, bool) and 0 <= i < sweep.count
+                and i not in done and all(row.get(k) == v for k, v in sweep.case(i).items())):
+            done[i] = row
+        else:
+            dirty = True
     return done, dirty
 
 
@@ -599,11 +627,11 @@ def _no_case(out: Path) -> bool:
 
 def _undo(out: Path, created) -> None:
     """Remove what a sweep that ran no case made: its sweep.json and empty journal, and the folder
-    if this run created it (the lock file goes with the folder only: another sweep may have it open)."""
+    if this run created it (with the lock file, which this run holds: `locked`)."""
     for name in (META, JOURNAL):
         (out / name).unlink(missing_ok=True)
     if created:
-        (out / LOCK).unlink(missing_ok=True)
+        (out / LOCK).unlink(missing_ok=True)  # held by this run (`locked`)
         for folder in created:
             with contextlib.suppress(OSError):
                 folder.rmdir()
@@ -703,8 +731,12 @@ def connect(address: str):
     import asyncio
 
     try:
-        asyncio.run(_probe(address))
+        # the whole exchange under one timeout: Dask's own covers the TCP connection, not the
+        # handshake after it, and a server that accepts but never answers would hang us for ever
+        asyncio.run(asyncio.wait_for(_probe(address), PROBE_S))
         return Client(address, timeout="5s", set_as_default=False)
+    except asyncio.TimeoutError:
+        raise UserError(f"--scheduler {address}: no answer within {PROBE_S:g} s (is it a Dask scheduler?)") from None
     except Exception as exc:  # noqa: BLE001 - e.g. a MemoryError reading a non-Dask server's bytes as a length
         raise UserError(f"--scheduler {address}: cannot connect ({failure(exc)[:200]})") from None
 

@@ -23,10 +23,15 @@ from typing import Any
 
 import numpy as np
 
+from .config.values import as_file_name, as_options, fail
+from .errors import UserError
 from .impact import ImpactResult
 from .kinematics import PLANE, Kinematics
 from .results import frozen_arrays, plain, readonly
 from .safeio import atomic_write
+
+#: What `Trajectory.plot` passes on to `figures.plot_coordinates`.
+PLOT_OPTIONS = ("labels", "title")
 
 
 def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple[str, ...]) -> list[str]:
@@ -164,9 +169,10 @@ class Trajectory:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the trajectory as CSV with a header row naming every column (atomic write)."""
+        path = as_file_name(None, "path", path)
         names, table = self.columns()
         lines = [",".join(names)] + [",".join(f"{x:.17g}" for x in row) for row in table]
-        return atomic_write(Path(path), "\n".join(lines) + "\n")
+        return atomic_write(path, "\n".join(lines) + "\n")
 
     def to_dict(self) -> dict:
         """The `vmscap simulate --json` summary: final states (the one twist convention), energy,
@@ -190,21 +196,26 @@ class Trajectory:
         """The coordinates against time (Figs 4.2, 4.3): the figure, written to `path` if given."""
         from .figures import plot_coordinates
 
-        return plot_coordinates(self, path, **options)
+        path = None if path is None else as_file_name(None, "path", path)
+        return plot_coordinates(self, path, **as_options(None, "plot", options, PLOT_OPTIONS))
 
     def plot_torques(self, path: str | Path | None = None, **options):
         """The controller's torques against time (controlled runs only)."""
         from .figures import plot_torques
 
         if self.torques is None:
-            raise ValueError("this trajectory ran without a controller: no torques to plot")
-        return plot_torques(self, path, **options)
+            raise UserError("this trajectory ran without a controller: no torques to plot")
+        path = None if path is None else as_file_name(None, "path", path)
+        return plot_torques(self, path, **as_options(None, "plot_torques", options, ("labels",)))
 
     def replay(self, path: str | Path, title: str = "vmscap replay") -> Path:
         """A self-contained HTML animation of this trajectory (meshcat), with the geometry of the
         scenario's combined model that made it."""
         from .replay import write_html
 
+        path = as_file_name(None, "path", path)
+        if not isinstance(title, str):
+            fail(None, "title", title, "expected a string")
         return write_html(self, self.source.system, path, title)
 
 

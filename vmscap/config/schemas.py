@@ -35,12 +35,15 @@ from .values import (
     as_float,
     as_str,
     as_vector,
+    check_inertia,
     check_tables,
     fail,
     read_toml,
     require,
     resolve_file,
     scalar_or_vector,
+    unit_quaternion,
+    velocity,
 )
 
 ROBOT_PREFIX = "example-robot-data:"
@@ -50,18 +53,6 @@ PIECES_PER_MODE = 4
 FLEXIBLE_KEYS = ("model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio")
 #: Bounds that keep a user's number from exhausting the machine (the message gives the bound).
 MAX_MODES, MAX_SEGMENTS = 12, 200
-#: The largest speed (m/s) or spin (rad/s) a scenario may give a body: far above a capture's (a few
-#: m/s, the thesis's 1 m/s), far below what leaves floating point in the energies.
-MAX_SPEED = 1e4
-
-
-def velocity(path, key, value, length: int | None = None, what: str = "") -> tuple[float, ...]:
-    """A vector of speeds and spins, each within MAX_SPEED."""
-    out = as_vector(path, key, value, length, what)
-    for i, x in enumerate(out):
-        if abs(x) > MAX_SPEED:
-            fail(path, f"{key}[{i}]", x, f"expected |value| <= {MAX_SPEED:g} (m/s, rad/s)")
-    return out
 
 PLANAR = {
     "vms": {"urdf", "ee_frame"},
@@ -137,9 +128,7 @@ def _parse_plane(data: dict, path: Path) -> ScenarioSpec:
 def quaternion_pose(path, key, value) -> tuple[float, ...]:
     """x, y, z, qx, qy, qz, qw with a unit quaternion (to 1e-9: a pose, not a direction)."""
     pose = as_vector(path, key, value, 7, " (x, y, z, qx, qy, qz, qw)")
-    norm = float(np.linalg.norm(pose[3:]))
-    if abs(norm - 1.0) > 1e-9:
-        fail(path, key, list(value), f"the quaternion (qx, qy, qz, qw) has norm {norm:.9g}; expected a unit quaternion")
+    unit_quaternion(path, key, list(value), pose[3:])
     return pose
 
 
@@ -149,13 +138,7 @@ def inertia_matrix(path, key, value) -> tuple[tuple[float, ...], ...]:
     if not isinstance(value, list) or len(value) != 3:
         fail(path, key, value, "expected a 3x3 matrix [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]")
     I = np.array([as_vector(path, f"{key}[{i}]", row, 3) for i, row in enumerate(value)])
-    if not np.allclose(I, I.T, rtol=1e-12, atol=1e-12 * np.abs(I).max()):
-        fail(path, key, value, "not symmetric")
-    eig = np.linalg.eigvalsh(I)
-    if eig[0] <= 0:
-        fail(path, key, value, f"not positive definite (eigenvalues {', '.join(f'{e:.4g}' for e in eig)})")
-    if eig[2] > eig[0] + eig[1] + 1e-9 * eig[2]:
-        fail(path, key, value, "violates the triangle inequality of a rigid body's principal moments")
+    check_inertia(path, key, value, I)
     return tuple(tuple(float(x) for x in row) for row in I)
 
 

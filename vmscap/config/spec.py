@@ -222,7 +222,7 @@ def parse_control(table: dict, path, labels: dict | None = None, planar: bool = 
         guess_mass=None if table.get("guess_mass") is None else as_float(path, key("guess_mass"), table["guess_mass"],
                                                                          positive=True),
         model=model,
-        desired_position=None if desired is None else as_vector(path, key("desired_position"), list(desired)),
+        desired_position=None if desired is None else as_vector(path, key("desired_position"), desired),
     )
 
 

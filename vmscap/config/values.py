@@ -7,8 +7,12 @@ expected: `file: key = value: expected ...`, one line.
 from __future__ import annotations
 
 import math
+import numbers
+import os
 import sys
 from pathlib import Path
+
+import numpy as np
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -18,13 +22,22 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 from ..errors import ScenarioError
 from ..safeio import read_input
 
+#: The largest speed (m/s) or spin (rad/s) a scenario may give a body: far above a capture's (a few
+#: m/s, the thesis's 1 m/s), far below what leaves floating point in the energies.
+MAX_SPEED = 1e4
+
 
 def fail(path, key, value, expected):
     raise ScenarioError(path, key, expected, value)
 
 
+def _is_number(value) -> bool:
+    """A real number, numpy's scalars included (the API's callers pass them); a bool is not one."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def as_float(path, key, value, *, positive=False, nonnegative=False, low=None, high=None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_number(value):
         fail(path, key, value, "expected a number")
     try:
         value = float(value)
@@ -46,12 +59,36 @@ def as_float(path, key, value, *, positive=False, nonnegative=False, low=None, h
 
 
 def as_vector(path, key, value, length: int | None = None, what: str = "") -> tuple[float, ...]:
+    if isinstance(value, np.ndarray) and value.ndim == 1:  # the API's callers pass arrays
+        value = value.tolist()
     if not isinstance(value, (list, tuple)):
         fail(path, key, value, "expected a list of numbers")
     out = tuple(as_float(path, f"{key}[{i}]", x) for i, x in enumerate(value))
     if length is not None and len(out) != length:
         fail(path, key, list(value), f"expected {length} numbers{what}, got {len(out)}")
     return out
+
+
+def velocity(path, key, value, length: int | None = None, what: str = "") -> tuple[float, ...]:
+    """A vector of speeds and spins, each within MAX_SPEED."""
+    out = as_vector(path, key, value, length, what)
+    for i, x in enumerate(out):
+        if abs(x) > MAX_SPEED:
+            fail(path, f"{key}[{i}]", x, f"expected |value| <= {MAX_SPEED:g} (m/s, rad/s)")
+    return out
+
+
+def check_inertia(path, key, value, I: np.ndarray) -> None:
+    """A finite 3x3 inertia about the centre of mass: symmetric, positive definite, and a rigid
+    body's (each principal moment at most the sum of the other two); `value` is what the message
+    shows. Without it the mass matrix is indefinite and the energies NaN."""
+    if not np.allclose(I, I.T, rtol=1e-12, atol=1e-12 * np.abs(I).max()):
+        fail(path, key, value, "not symmetric")
+    eig = np.linalg.eigvalsh(I)
+    if eig[0] <= 0:
+        fail(path, key, value, f"not positive definite (eigenvalues {', '.join(f'{e:.4g}' for e in eig)})")
+    if eig[2] > eig[0] + eig[1] + 1e-9 * eig[2]:
+        fail(path, key, value, "violates the triangle inequality of a rigid body's principal moments")
 
 
 def as_str(path, key, value) -> str:
@@ -76,14 +113,83 @@ def as_choice(path, key, value, choices, why: str = "") -> str:
 
 
 def as_count(path, key, value, minimum: int, maximum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or value < minimum:
         fail(path, key, value, f"expected an integer >= {minimum}")
     if maximum is not None and value > maximum:
         fail(path, key, value, f"expected an integer <= {maximum}")
+    return int(value)
+
+
+def as_array(path, key, value, shape: tuple[int, ...], what: str = "") -> np.ndarray:
+    """A finite float array of exactly `shape` (a list, a tuple or an array): the API's vectors and
+    matrices, checked before numpy broadcasts them or Pinocchio sees a wrong size."""
+    expected = "x".join(map(str, shape))
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") and not isinstance(value, np.ndarray):
+        fail(path, key, value, f"expected {expected} numbers{what}")
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):  # ragged, strings, an integer beyond float
+        fail(path, key, value, f"expected {expected} finite numbers{what}")
+    if array.shape != shape:
+        got = "x".join(map(str, array.shape)) or "a scalar"
+        fail(path, key, value, f"expected {expected} numbers{what}, got {got}")
+    if not np.all(np.isfinite(array)):
+        fail(path, key, value, f"expected {expected} finite numbers{what}")
+    return array
+
+
+def as_times(path, key, value, high: float, samples: int) -> np.ndarray:
+    """Sample times from the impact (s): finite, >= 0, strictly increasing, at most `high`, at most
+    `samples` of them. Out of order, a state would be labelled with another time's."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__"):
+        fail(path, key, value, "expected a list of times (s)")
+    if len(value) > samples:
+        fail(path, key, f"<{len(value)} times>", f"expected at most {samples} times")
+    times = as_array(path, key, value, (len(value),), " (s)")
+    if len(times) == 0:
+        fail(path, key, value, "expected at least one time")
+    if times[0] < 0 or times[-1] > high:
+        fail(path, key, value, f"expected times in [0, {high:g}] s from the impact")
+    if np.any(np.diff(times) <= 0):
+        i = int(np.argmax(np.diff(times) <= 0))
+        fail(path, key, value, f"expected strictly increasing times; t[{i + 1}] = {times[i + 1]:g} follows "
+             f"t[{i}] = {times[i]:g}")
+    return times
+
+
+def unit_quaternion(path, key, value, quaternion) -> None:
+    """(qx, qy, qz, qw) of unit norm (to 1e-9: a pose, not a direction); `value` is what the
+    message shows."""
+    norm = float(np.linalg.norm(quaternion))
+    if abs(norm - 1.0) > 1e-9:
+        fail(path, key, value, f"the quaternion (qx, qy, qz, qw) has norm {norm:.9g}; expected a unit quaternion")
+
+
+def as_file_name(path, key, value) -> Path:
+    """A file name the API is given (str or os.PathLike, not empty)."""
+    if not isinstance(value, (str, os.PathLike)) or not str(value):
+        fail(path, key, value, "expected a file name (str or Path)")
+    return Path(value)
+
+
+def as_options(path, key, options: dict, allowed) -> dict:
+    """Keyword options of a function that passes them on: unknown ones refused by name."""
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        fail(path, f"{key}({unknown[0]}=...)", options[unknown[0]],
+             "unknown option; expected one of " + ", ".join(sorted(allowed)))
+    return options
+
+
+def as_callable(path, key, value, what: str):
+    if not callable(value):
+        fail(path, key, value, f"expected a function {what}")
     return value
 
 
 def scalar_or_vector(path, key, value, **checks) -> float | tuple[float, ...]:
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
     if isinstance(value, (list, tuple)):
         if not value:
             fail(path, key, value, "expected a number or a non-empty list of numbers")
@@ -99,6 +205,8 @@ def read_toml(path: Path, what: str = "scenario") -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, None, f"invalid TOML: {exc}") from None
+    except ValueError as exc:  # an integer beyond Python's digit limit (4300): the parser's int() refuses it
+        raise ScenarioError(path, None, f"invalid TOML: {str(exc).split(':')[0]} (a number too long to be one)") from None
 
 
 def resolve_file(path: Path, key: str, value) -> Path:

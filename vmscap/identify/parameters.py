@@ -72,7 +72,7 @@ class MassAndTwist:
         return bool(theta[0] > 0 and np.all(np.isfinite(theta)))
 
     def scenario(self, base, theta):
-        return base.with_satellite(mass=float(theta[0]), velocity=np.asarray(theta[1:], float))
+        return base.trial_satellite(mass=float(theta[0]), velocity=np.asarray(theta[1:], float))
 
     def cases(self, base, thetas, guess_mass) -> Cases:
         return Cases.of(base, velocity=thetas[:, 1:], mass=thetas[:, 0], guess_mass=guess_mass, n=len(thetas))
@@ -122,7 +122,7 @@ class InertiaAndTwist:
         return bool(np.all(np.isfinite(theta)) and theta[0] > 0)
 
     def scenario(self, base, theta):
-        return base.with_satellite(inertia=BodyInertia.from_dynamic_parameters(theta[:10]),
+        return base.trial_satellite(inertia=BodyInertia.from_dynamic_parameters(theta[:10]),
                                    velocity=np.asarray(theta[10:], float))
 
     def cases(self, base, thetas, guess_mass) -> Cases:
