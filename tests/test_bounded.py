@@ -8,6 +8,7 @@ import os
 import socket
 import time
 
+import numpy as np
 import pytest
 from conftest import SCENARIOS, assert_one_line_error
 
@@ -74,3 +75,62 @@ def test_a_journal_that_is_not_a_file_and_a_refused_sweep_leave_the_folder_as_it
     assert_one_line_error(code, *capsys.readouterr(), ["holds another sweep"])
     assert not (out / LOCK).exists()
     assert journal.read_bytes() == kept  # the earlier sweep's results untouched
+
+
+FLEXIBLE = (SCENARIOS / "thesis_sim1_flexible.toml").read_text().replace('"../', f'"{SCENARIOS.parent}/')
+
+
+def flexible_with(tmp_path, line: str):
+    """The flexible thesis scenario with one [flexible] key set to `line`."""
+    key = line.split(" =")[0]
+    lines = [ln for ln in FLEXIBLE.splitlines() if not ln.startswith(key + " ")]
+    at = next(n for n, ln in enumerate(lines) if ln.startswith("[flexible]"))
+    path = tmp_path / "flexible.toml"
+    path.write_text("\n".join([*lines[: at + 1], line, *lines[at + 1:]]) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("line, words", [
+    ("linear_density = 1e-300", ["flexible.linear_density = 1e-300", "[1e-06, 100000]"]),  # hung `modes`
+    ("linear_density = 1e-12", ["flexible.linear_density = 1e-12"]),  # an internal error after numpy's warnings
+    ("linear_density = [53.67, 1e-12]", ["flexible.linear_density[1] = 1e-12"]),
+    ("damping_ratio = 1e300", ["flexible.damping_ratio = 1e+300", "[0, 10]"]),
+    ("flexural_rigidity = 1e300", ["flexible.flexural_rigidity = 1e+300"]),
+    ("flexural_rigidity = 1e-300", ["flexible.flexural_rigidity = 1e-300"]),
+    # within the bounds, but not the URDF's link: mode shapes of one beam, masses of another
+    ("linear_density = 60.0", ["flexible.linear_density = 60.0", "300 kg over 5.59 m", "53.667"]),
+    ("linear_density = [53.67, 40.0]", ["flexible.linear_density[1] = 40.0", "link 2"]),
+])
+def test_flexible_values_out_of_physics_are_refused(tmp_path, capsys, line, words):
+    started = time.monotonic()
+    code = main(["modes", str(flexible_with(tmp_path, line))])
+    assert_one_line_error(code, *capsys.readouterr(), words)
+    assert time.monotonic() - started < 60.0
+
+
+def test_flexible_values_at_their_bounds_give_the_closed_form(tmp_path, capsys):
+    """At the bounds the modes are still the beam's: omega = beta^2 sqrt(EI / rho), eq. (4.56)'s
+    roots unchanged by EI (they depend on the tip ratios M, J alone)."""
+    import json
+
+    out = {}
+    for EI in (1e-6, 1.14e7, 1e14):
+        assert main(["modes", str(flexible_with(tmp_path, f"flexural_rigidity = {EI!r}")), "--json"]) == 0
+        out[EI] = json.loads(capsys.readouterr().out)["links"]
+    for EI, links in out.items():
+        for link, reference in zip(links, out[1.14e7]):
+            assert link["beta_l"] == pytest.approx(reference["beta_l"], rel=1e-12)
+            beta = np.array(link["beta_l"]) / link["length"]
+            np.testing.assert_allclose(link["omega"], beta**2 * np.sqrt(EI / 53.67), rtol=1e-12)
+
+
+def test_the_frequency_equation_s_root_search_is_bounded():
+    """Tip ratios beyond floating point (what rho = 1e-300 made) end the search with one line."""
+    from vmscap.errors import UserError
+    from vmscap.modes import roots
+
+    started = time.monotonic()
+    with pytest.raises(UserError, match="no 2 roots in floating point"):
+        roots(1e303, 1e303, 2)
+    assert time.monotonic() - started < 30.0
+    assert roots(0.0, 0.0, 1)[0] == pytest.approx(1.8751040687, rel=1e-9)  # the clamped-free beam's

@@ -67,7 +67,15 @@ def roots(M: float, J: float, n: int) -> np.ndarray:
     hi = np.pi
     while len(found) < n:
         grid = np.linspace(hi - np.pi if found or hi > np.pi else 1e-9, hi, GRID_PER_PI + 1)
-        values = frequency_function(grid, M, J)
+        with np.errstate(over="ignore", invalid="ignore"):  # told below, in one line
+            values = frequency_function(grid, M, J)
+        # roots come about pi apart; none that far, or a value beyond floating point: M or J have
+        # left it (rho = 1e-300 searched for ever)
+        if hi > (n + 64) * np.pi or not np.all(np.isfinite(values)):
+            from .errors import UserError
+
+            raise UserError(f"the frequency equation (4.56) has no {n} roots in floating point for tip ratios "
+                            f"M = {M:.3g}, J = {J:.3g} (eq. 4.55): the link's density and the tip's mass are too far apart")
         for a, b, fa, fb in zip(grid, grid[1:], values, values[1:]):
             if fa == 0.0:
                 found.append(float(a))

@@ -416,8 +416,29 @@ def _vector(path, key, values, names, rigid_names) -> np.ndarray:
 def flexible_vms(rigid: VMS, satellite: Satellite, flexible, path) -> VMS:
     """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data;
     assumed modes in the reduced coordinates of their chain (`vmscap.reduced`)."""
+    check_density(rigid, flexible, path)
     mode_sets = None
     if flexible.model in ("assumed-modes", "tip-lumped"):
         mode_sets = [modes(beam, flexible.modes) for beam in link_beams(rigid, satellite, flexible)]
     built = build_flexible_vms(rigid.built, flexible, mode_sets, path)
     return VMS(built, rigid.kinematics) if built.reduction is None else ReducedVMS(built, rigid.kinematics)
+
+
+#: How far rho l may differ from the URDF link's mass (relative): Table 4.4's 53.67 kg/m over
+#: 5.59 m is 300.02 kg for the URDF's 300 kg (7e-5).
+DENSITY_TOLERANCE = 1e-3
+
+
+def check_density(rigid: VMS, flexible, path) -> None:
+    """The [flexible] linear density and the URDF say the same thing twice: rho l is the link's
+    mass. They must agree, or the mode shapes come from one beam and the masses from another."""
+    links = rigid.arm_links()
+    if len(links) != 2:
+        return  # the flexible model refuses this arm itself, by name (`modes.link_beams`)
+    for i, (length, mass, _) in enumerate(links):
+        rho = flexible.per_link("linear_density", i)
+        if abs(rho * length - mass) > DENSITY_TOLERANCE * mass:
+            key = "flexible.linear_density" if len(flexible.linear_density) == 1 else f"flexible.linear_density[{i}]"
+            raise ScenarioError(path, key, f"rho l = {rho * length:.6g} kg, but the URDF's link {i + 1} has "
+                                f"{mass:.6g} kg over {length:.6g} m: expected rho = m / l = {mass / length:.6g} kg/m "
+                                f"(within {DENSITY_TOLERANCE:.1%})", rho)

@@ -53,6 +53,12 @@ PIECES_PER_MODE = 4
 FLEXIBLE_KEYS = ("model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio")
 #: Bounds that keep a user's number from exhausting the machine (the message gives the bound).
 MAX_MODES, MAX_SEGMENTS = 12, 200
+#: Physical bounds of the [flexible] numbers. EI (N m^2): a thread's 1e-6 to a bridge girder's
+#: 1e14 (the thesis's links 1.14e7); rho (kg/m): a thread's 1e-6 to a solid steel beam's 1e5 (the
+#: thesis's 53.67); beyond, the frequency equation's tip ratios (4.55) and the modes leave floating
+#: point (rho = 1e-300 never brackets a root). The modal damping ratio: 0 (none) to 10 (a mode
+#: ten times overdamped is a drag, not a vibration; 1e300 overflowed the damping constants).
+FLEXIBLE_BOUNDS = {"flexural_rigidity": (1e-6, 1e14), "linear_density": (1e-6, 1e5), "damping_ratio": (0.0, 10.0)}
 
 PLANAR = {
     "vms": {"urdf", "ee_frame"},
@@ -215,7 +221,8 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
     default = FlexibleSpec()
     per_link = {}
     for k in ("flexural_rigidity", "linear_density"):
-        value = scalar_or_vector(path, key(k), table.get(k, getattr(default, k)[0]), positive=True)
+        low, high = FLEXIBLE_BOUNDS[k]
+        value = scalar_or_vector(path, key(k), table.get(k, getattr(default, k)[0]), positive=True, low=low, high=high)
         per_link[k] = value if isinstance(value, tuple) else (value,)
         if len(per_link[k]) not in (1, 2):
             fail(path, key(k), list(per_link[k]), "expected one value, or one per link (2)")
@@ -224,7 +231,7 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
         modes=as_count(path, key("modes"), table.get("modes", default.modes), 1, MAX_MODES),
         segments=as_count(path, key("segments"), table.get("segments", default.segments), 2, MAX_SEGMENTS),
         damping_ratio=as_float(path, key("damping_ratio"), table.get("damping_ratio", default.damping_ratio),
-                               nonnegative=True),
+                               low=0.0, high=FLEXIBLE_BOUNDS["damping_ratio"][1]),
         **per_link,
     )
     if spec.model == "assumed-modes" and spec.segments < PIECES_PER_MODE * spec.modes:
