@@ -134,3 +134,32 @@ def test_the_frequency_equation_s_root_search_is_bounded():
         roots(1e303, 1e303, 2)
     assert time.monotonic() - started < 30.0
     assert roots(0.0, 0.0, 1)[0] == pytest.approx(1.8751040687, rel=1e-9)  # the clamped-free beam's
+
+
+def test_a_whole_fit_and_a_whole_command_are_capped(tmp_path, capsys, monkeypatch):
+    """The caps stop the work with one line saying what ran out and what to reduce (a 20 000 s
+    record ran for ten minutes: no cap but each integration's). The caps lowered to 0 s here:
+    the first check stops the work, exit 2, nothing written."""
+    import vmscap.cli as cli
+    import vmscap.identify as identification
+    from vmscap import Scenario
+    from vmscap.identify import identify, simulate_measurements
+    from vmscap.procs import WallTimeExceeded
+
+    sc = Scenario.load(SCENARIOS / "thesis_sim1_control.toml")
+    meas = simulate_measurements(sc, guess_mass=2000.0, noise=0.0, seed=1)
+    monkeypatch.setattr(identification, "FIT_WALL_S", 0.0)
+    started = time.monotonic()
+    with pytest.raises(WallTimeExceeded) as info:
+        identify(sc, meas, 2000.0, "nonlinear")
+    assert time.monotonic() - started < 60.0
+    text = str(info.value)
+    assert len(text.splitlines()) == 1 and "identify stopped after 0 s" in text and "shorter record" in text, text
+    monkeypatch.setattr(identification, "FIT_WALL_S", 300.0)
+    assert abs(identify(sc, meas, 2000.0, "nonlinear").mass - 3000.0) < 1.0  # under the cap: the fit is the fit's
+
+    monkeypatch.setattr(cli, "COMMAND_WALL_S", 0.0)
+    out = tmp_path / "out"
+    code = main(["simulate", str(SCENARIOS / "thesis_sim1_control.toml"), "--duration", "200", "--out", str(out)])
+    assert_one_line_error(code, *capsys.readouterr(), ["vmscap simulate stopped after 0 s", "shorter duration"])
+    assert not out.exists()

@@ -17,7 +17,7 @@ from pathlib import Path
 from .config import CAPTURE_MODELS
 from .errors import UserError, VmscapError, one_line
 from .paths import add_option, allowing
-from .procs import stop_signals
+from .procs import stop_signals, wall_time
 from .safeio import check_writable, output_set, shown
 
 #: Option names of the overrides, for messages.
@@ -565,6 +565,11 @@ def _warning_kinds(heard: dict) -> list[tuple[str, list[int], int]]:
     return [(group[0][0], sorted(c for _, cs in group for c in cs), len(group)) for group in kinds.values()]
 
 
+#: Wall time one command may take (s), checked where the work is (integrations, fits): a capture
+#: takes seconds, the thesis's tables minutes; an hour is more than a session gives.
+COMMAND_WALL_S = 3600.0
+
+
 def main(argv=None) -> int:
     """Every message is one line (`errors.one_line`: a newline in a key, a path or a value is
     shown as \\n); SIGTERM and SIGHUP stop a command as Ctrl-C does (`procs.stop_signals`)."""
@@ -578,7 +583,12 @@ def main(argv=None) -> int:
             if args.command is None:  # `vmscap` alone: what it does and how to start
                 parser.print_help()
                 return 0
-            with allowing(getattr(args, "allow_path", None)):
+            # a sweep is exempt: it runs as long as its cases, journaled and resumable, each case's
+            # fit under its own cap
+            cap = (contextlib.nullcontext() if args.command == "sweep" else
+                   wall_time(COMMAND_WALL_S, f"vmscap {args.command}", "ask for less: a shorter duration or record, "
+                             "a coarser output_step, fewer modes or segments"))
+            with allowing(getattr(args, "allow_path", None)), cap:
                 return COMMANDS[args.command](args)
     except VmscapError as exc:
         _say(f"vmscap: error: {exc}")

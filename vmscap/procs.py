@@ -6,16 +6,26 @@ which runs no cleanup at all, still takes them along; on other systems the paren
 all there is. In vmscap itself SIGTERM and SIGHUP (the terminal closing) stop a command the way
 Ctrl-C does (`stop_signals`): the `finally` blocks run, the children are stopped, no output is
 half written.
+
+Wall time. A command and a fit each run under a cap (`wall_time`): the loops that can run long
+(an integration's right-hand sides, a fit's residuals) ask `check_wall_time()`, which stops the
+work with a one-line error saying what ran out and what to reduce.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import signal
 import sys
 import threading
+import time
 from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Callable
+
+from .errors import UserError
 
 _PR_SET_PDEATHSIG = 1
 
@@ -80,3 +90,44 @@ def ignore_stop_signals() -> None:
     decides."""
     for sig in (signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)
+
+
+class WallTimeExceeded(UserError):
+    """A command or a fit took longer than its cap: the message says which and what to reduce."""
+
+
+#: The caps in force, innermost last: (deadline on time.monotonic(), seconds, what, what to reduce)
+_CAPS: ContextVar[tuple] = ContextVar("vmscap_wall_time", default=())
+
+
+@contextmanager
+def wall_time(seconds: float, what: str, reduce: str):
+    """Within the block, `check_wall_time()` raises WallTimeExceeded once `seconds` have passed:
+    "{what} stopped after {seconds} s of wall time: {reduce}". Caps nest; the earliest counts."""
+    token = _CAPS.set((*_CAPS.get(), (time.monotonic() + seconds, seconds, what, reduce)))
+    try:
+        yield
+    finally:
+        _CAPS.reset(token)
+
+
+def capped(seconds: Callable[[], float], what: str, reduce: str):
+    """A function run under `wall_time(seconds(), what, reduce)`: the cap read at each call (a
+    module constant, which a test may lower)."""
+    def decorate(function):
+        @functools.wraps(function)
+        def wrapper(*args, **kwargs):
+            with wall_time(seconds(), what, reduce):
+                return function(*args, **kwargs)
+        return wrapper
+    return decorate
+
+
+def check_wall_time() -> None:
+    caps = _CAPS.get()
+    if not caps:
+        return
+    now = time.monotonic()
+    for deadline, seconds, what, reduce in caps:
+        if now > deadline:
+            raise WallTimeExceeded(f"{what} stopped after {seconds:g} s of wall time (its cap): {reduce}")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .paths import shipped_scenario
+from .procs import WallTimeExceeded
 from .safeio import atomic_write
 from .scenario import Scenario
 
@@ -223,6 +224,8 @@ def figures(out_dir: Path, progress=None) -> list[tuple[str, str, str]]:
                 for m in masses:
                     try:
                         masses[m][CONFIG_LABELS[q2]].append(identify(sc, meas, g, m).mass)
+                    except WallTimeExceeded:
+                        raise
                     except VmscapError:  # a joint that does not move, a method without a root: a gap
                         masses[m][CONFIG_LABELS[q2]].append(np.nan)
                 est = identify(sc, meas, g, "coupled-continuous").velocity.values

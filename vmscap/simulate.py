@@ -19,6 +19,7 @@ from . import stiff
 from .engine import System
 from .errors import SimulationError
 from .impact import ImpactResult
+from .procs import check_wall_time
 from .rk import StepFailure, dop853
 from .trajectory import Trajectory, energy_and_momenta
 
@@ -99,8 +100,10 @@ def integrate(dynamics, q0, v0, times, rtol: float, atol: float, torque: TorqueL
         calls[0] += 1
         if calls[0] > budget:
             raise _RunAway(t, x)
-        if calls[0] % 1000 == 0 and time.monotonic() - started > MAX_WALL_S:
-            raise _RunAway(t, x, slow=True)
+        if calls[0] % 100 == 0:
+            if time.monotonic() - started > MAX_WALL_S:
+                raise _RunAway(t, x, slow=True)
+            check_wall_time()  # the command's and the fit's caps, which many integrations share
         q, v = x[:n], x[n:]
         out[:n] = v if euclidean else rate(q, v)
         out[n:] = accelerations(t, q, v)

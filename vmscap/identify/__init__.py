@@ -18,6 +18,7 @@ import numpy as np
 
 from ..config import ControlSpec
 from ..errors import NotIdentifiable, PoorFitWarning, SimulationError, UserError, VmscapError
+from ..procs import WallTimeExceeded, capped
 from . import coupled, decoupled
 from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
 from .estimate import NOISE_FACTOR, RESOLUTION, Estimate, fit_std, noise_floor, rates_at_impact, require_motion
@@ -34,6 +35,13 @@ __all__ = ["METHODS", "Estimate", "LinearModel", "Measurements", "identify", "li
            "simulate_measurements"]
 
 
+#: Wall time one identification may take (s), all its starts and integrations together: the
+#: thesis's fit takes 1.5 s, a 3D inertia fit tens of seconds; minutes mean a record too long (a
+#: 20 000 s one ran for ten minutes) or too finely sampled for a session.
+FIT_WALL_S = 300.0
+
+
+@capped(lambda: FIT_WALL_S, "identify", "a shorter record, or fewer samples of it (--data), or a guess closer to the truth")
 def identify(scenario, meas: Measurements, guess_mass: float, method: str = "nonlinear", *,
              capture: str | None = None, control: ControlSpec | None = None, points: int = 5,
              initial_rates: str = "data", resolution: float = RESOLUTION, parameters: str | None = None,
@@ -166,6 +174,8 @@ def _linear_start(scenario, meas, guess_mass, control, capture, rates, moved, po
         model = linearise(scenario, guess_mass, control, capture)
         start_rates = {**rates, **coupled.fitted_rates(model, coarse.t, {n: coarse.channel(n) for n in model.names},
                                                        start_mass)}
+    except WallTimeExceeded:
+        raise
     except VmscapError:
         pass  # no linear estimate: the guessed mass and the rates read off the data are a start too
     start_velocity = retrieve_velocity(scenario, start_mass, capture, start_rates).values

@@ -52,6 +52,7 @@ import numpy as np
 
 from ..batch import run_cases
 from ..errors import NotIdentifiable, SimulationError, VmscapError
+from ..procs import WallTimeExceeded, check_wall_time
 from ..variational import ClosedLoopSensitivities, supported
 from . import together
 from .velocity import RANK_TOLERANCE as VELOCITY_RANK_TOLERANCE
@@ -141,6 +142,7 @@ class OutputError:
                 self.meas.t.tobytes(), tuple(sorted(self.parameters.tolerances.items())), self.parameters.names)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
+        check_wall_time()  # the fit's cap (`identify`): a failed run below is a residual, this is not
         if not self.parameters.valid(theta):
             return np.full(self.meas.values.shape, np.inf)
         self.calls += 1
@@ -150,6 +152,8 @@ class OutputError:
             sc = self.parameters.scenario(self.scenario, theta)
             Q = sc.run(times=self.meas.t, capture=self.capture, control=self.control, budget=self.budget,
                        **self.parameters.tolerances).q
+        except WallTimeExceeded:
+            raise
         except (VmscapError, np.linalg.LinAlgError):
             return np.full(self.meas.values.shape, np.inf)
         return Q[:, self.index]
@@ -165,8 +169,11 @@ class OutputError:
         if not self.parameters.valid(theta):
             return failed
         self.calls += 1
+        check_wall_time()
         try:
             run = self._run(theta[None], True)
+        except WallTimeExceeded:
+            raise
         except (VmscapError, np.linalg.LinAlgError):
             return failed
         assert run.dq is not None
@@ -219,6 +226,7 @@ class OutputError:
         if self.capture == "pinv" or not all(self.parameters.valid(th) for th in thetas):
             return np.array([self(th) for th in thetas])
         self.calls += len(thetas)
+        check_wall_time()
         try:
             if self.analytic:  # one shared model whatever the satellites
                 Q = self._run(thetas, False).q
@@ -226,6 +234,8 @@ class OutputError:
                 cases = self.parameters.cases(self.scenario, thetas, self.control.guess_mass)
                 Q = run_cases(self.scenario, cases, times=self.meas.t, capture=self.capture, control=self.control,
                               **self.parameters.tolerances).q
+        except WallTimeExceeded:
+            raise
         except (VmscapError, np.linalg.LinAlgError):
             return np.full((len(thetas), self.data.size), np.inf)
         return Q[:, :, self.index].transpose(1, 0, 2).reshape(len(thetas), -1) - self.data
