@@ -196,6 +196,9 @@ def _check_outputs(out: Path | None, files, force: bool) -> None:
         return
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
+    folders = [n for n in files if (out / n).is_dir()]
+    if folders:  # --force overwrites files, never a folder: refused before the work, nothing written
+        raise UserError(f"--out {out}: {folders[0]} is a folder; remove it or use another --out")
     clash = [n for n in files if (out / n).exists()]
     if clash and not force:
         raise UserError(f"--out {out}: {clash[0]} exists; use --force to overwrite")

@@ -69,8 +69,14 @@ def stop_signals():
         yield
         return
 
+    stopping = []
+
     def handler(signum, frame):
-        raise Interrupted(signum)
+        # once: a signal repeated while the first one's stop runs would cut its cleanup short
+        # (SIGTERM every half millisecond left stage folders behind)
+        if not stopping:
+            stopping.append(signum)
+            raise Interrupted(signum)
 
     saved = {}
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
@@ -82,6 +88,19 @@ def stop_signals():
     finally:
         for sig, old in saved.items():
             signal.signal(sig, old)
+
+
+@contextmanager
+def signals_deferred():
+    """SIGINT, SIGTERM and SIGHUP held back within the block, delivered as it ends: for the few
+    system calls that must not be cut apart (a stage folder and its lock, a commit's renames, a
+    cleanup), however often the signal comes. SIGKILL cannot be held; nothing else is."""
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def ignore_stop_signals() -> None:

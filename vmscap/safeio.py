@@ -17,6 +17,7 @@ exactly the temporaries of runs that died.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import json
@@ -31,6 +32,7 @@ from pathlib import Path
 from typing import Literal, NoReturn, overload
 
 from .errors import UserError
+from .procs import signals_deferred
 
 #: Size caps (bytes) of the files vmscap reads, by kind: far above any real one (the shipped
 #: URDFs are a few kB, example-robot-data's meshes a few MB, a 10 s trajectory at 1 ms ~6 MB),
@@ -133,14 +135,16 @@ def _stale(path: Path) -> bool:
         return False
     if not _owned(st) or stat.S_ISLNK(st.st_mode):
         return False
-    target = path / ".lock" if stat.S_ISDIR(st.st_mode) else path
+    # a stage folder is locked itself (an earlier version's by a `.lock` inside it): a folder
+    # whose lock nobody holds is a dead run's, however it died, and goes at once
+    target = path / ".lock" if stat.S_ISDIR(st.st_mode) and os.path.lexists(path / ".lock") else path
     try:
         fd = os.open(target, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
     except OSError:
-        # a stage folder without its lock: its run died between the two (or is in between now:
-        # a minute spares it)
-        return stat.S_ISDIR(st.st_mode) and time.time() - st.st_mtime > 60
+        return False
     try:
+        if stat.S_ISDIR(os.fstat(fd).st_mode):
+            return _lock(fd, wait=False)
         return stat.S_ISREG(os.fstat(fd).st_mode) and _lock(fd, wait=False)
     finally:
         os.close(fd)  # the probe's lock goes with it
@@ -201,11 +205,12 @@ def atomic_path(path: str | Path):
     created = make_folder(path.parent)
     remove_stale_files(path.parent, path.name)
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{_TAG}", suffix=".part" + path.suffix)
+        with signals_deferred():  # never a temporary unlocked while its writer lives
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{_TAG}", suffix=".part" + path.suffix)
+            _lock(fd)
     except OSError as exc:
         _remove_empty(created)
         raise UserError(f"{shown(path)}: cannot write ({exc.strerror})") from None
-    _lock(fd)
     done = False
     try:
         yield Path(tmp)
@@ -239,7 +244,29 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
 # --- sets of files ---------------------------------------------------------------------------
 
 _STAGE = ".vmscap-stage-"
+#: A stage being made: created, locked, then renamed to its `_STAGE` name (signals held), so that
+#: a stage never exists unlocked while its run lives. One left behind was cut by SIGKILL in those
+#: microseconds; a minute spares a live one.
+_NEW = ".vmscap-new-"
 _MANIFEST = ".commit"
+
+
+@contextmanager
+def _folders_locked(targets):
+    """Hold the folders of `targets` (flock on each folder itself, in one order: no deadlock) while
+    a set moves into them: two commits into one folder come one after the other, each whole."""
+    folders = sorted({Path(t).parent for t in targets})
+    fds = []
+    try:
+        for folder in folders:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+            fds.append(fd)
+            _lock(fd)
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)
 
 
 def _anchor(folder: Path) -> Path:
@@ -263,7 +290,8 @@ def check_writable(target: str | Path, option: str = "", folder: bool = False) -
     head = f"{option} {shown(target)}" if option else shown(target)
     anchor = _anchor(Path(target) if folder else Path(target).parent)
     try:
-        os.rmdir(tempfile.mkdtemp(dir=anchor, prefix=f"{_TAG}probe-"))
+        with signals_deferred():  # a signal between the two would leave the probe behind
+            os.rmdir(tempfile.mkdtemp(dir=anchor, prefix=f"{_TAG}probe-"))
     except OSError as exc:
         raise UserError(f"{head}: cannot write in {shown(anchor)} ({exc.strerror})") from None
 
@@ -303,13 +331,17 @@ class OutputSet:
             for folder in dict.fromkeys((anchor, anchor.parent)):
                 remove_stale_stages(folder)
             stage = anchor / f"{_STAGE}{self.token}"
-            try:
-                stage.mkdir(mode=0o700)
-                fd = os.open(stage / ".lock", os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600)
-            except OSError as exc:
-                shutil.rmtree(stage, ignore_errors=True)
-                raise UserError(f"{shown(target)}: cannot write in {shown(anchor)} ({exc.strerror})") from None
-            _lock(fd)
+            with signals_deferred():  # never a stage without its lock, whatever signal comes
+                fresh = None
+                try:
+                    fresh = tempfile.mkdtemp(dir=anchor, prefix=_NEW)
+                    fd = os.open(fresh, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+                    _lock(fd)
+                    os.rename(fresh, stage)
+                except OSError as exc:
+                    if fresh is not None:
+                        shutil.rmtree(fresh, ignore_errors=True)
+                    raise UserError(f"{shown(target)}: cannot write in {shown(anchor)} ({exc.strerror})") from None
             self._stages[anchor] = (stage, fd)
         return self._stages[anchor][0]
 
@@ -329,27 +361,58 @@ class OutputSet:
         missing = [t for _, s, t in self._files if not s.is_file()]
         if missing:
             raise RuntimeError(f"output set: {missing[0]} was never written")
-        atomic_write(home / _MANIFEST, json.dumps({"token": self.token, "files": entries}))
-        _roll_forward(home)
-        self.close()
+        targets = [t for _, _, t in self._files]
+        # the targets' folders held, and no signal between the manifest and the last rename: the
+        # set arrives whole, after or before another's, never mixed with it
+        with signals_deferred(), _folders_locked(targets):
+            taken = next((t for t in targets if os.path.isdir(t) and not os.path.islink(t)), None)
+            if taken is not None:  # refused before anything moves: no file of the set arrives
+                raise UserError(f"{shown(taken)}: is a folder; cannot write the file there")
+            atomic_write(home / _MANIFEST, json.dumps({"token": self.token, "files": entries}))
+            _roll_forward(home, locked=True)
+            self.close()
 
     def close(self) -> None:
-        """Remove the stages (what is still in them was not committed) and release their locks."""
-        for stage, fd in self._stages.values():
-            shutil.rmtree(stage, ignore_errors=True)
-            os.close(fd)
-        self._stages.clear()
+        """Remove the stages (what is still in them was not committed) and release their locks:
+        the folder while still locked, so that no one sees it unlocked and half removed."""
+        with signals_deferred():
+            for stage, fd in self._stages.values():
+                shutil.rmtree(stage, ignore_errors=True)
+                os.close(fd)
+            self._stages.clear()
+
+    def shown(self, message: str) -> str:
+        """`message` with every staged path replaced by its target: a message names the user's
+        file, never the hidden stage."""
+        for _, staged, target in sorted(self._files, key=lambda f: -len(str(f[1]))):
+            message = message.replace(str(staged), str(target))
+        for anchor, (stage, _) in self._stages.items():
+            message = message.replace(str(stage), str(anchor))
+        return message
 
 
-def _roll_forward(home: Path) -> None:
+def _roll_forward(home: Path, locked: bool = False) -> None:
     """Move the files a manifest lists into place. Only folders named like this stage, owned by
     this user, and only paths inside their own anchor: a manifest planted by someone else moves
-    nothing of theirs over anything of ours."""
+    nothing of theirs over anything of ours. A dead run's set (`locked` False: its targets' folders
+    are taken here) is finished late only if no file of it was written since its manifest: the
+    whole set or none of it, never a mix of two runs'."""
     try:
         manifest = json.loads((home / _MANIFEST).read_text())
         token = manifest["token"]
         entries = [(Path(a), Path(r)) for a, r in manifest["files"]]
+        since = os.stat(home / _MANIFEST).st_mtime
     except (OSError, ValueError, KeyError, TypeError):
+        return
+    if not locked:
+        entries = [(a, r) for a, r in entries if not r.is_absolute() and ".." not in r.parts]
+        with _folders_locked([a / r for a, r in entries]):
+            newer = False
+            for anchor, rel in entries:
+                with contextlib.suppress(OSError):
+                    newer = newer or os.stat(anchor / rel).st_mtime > since
+            if not newer:
+                _roll_forward(home, locked=True)
         return
     for anchor, rel in entries:
         stage = anchor / f"{_STAGE}{token}"
@@ -364,11 +427,6 @@ def _roll_forward(home: Path) -> None:
         staged, target = stage / rel, anchor / rel
         if not staged.is_file() or staged.is_symlink():
             continue
-        try:  # finished late, never over a newer result written since
-            if os.stat(target).st_mtime > os.stat(staged).st_mtime:
-                continue
-        except OSError:
-            pass
         target.parent.mkdir(parents=True, exist_ok=True)
         os.replace(staged, target)
 
@@ -378,6 +436,7 @@ def remove_stale_stages(anchor: Path) -> None:
     the final moves), removed otherwise."""
     try:
         stages = sorted(Path(anchor).glob(f"{_STAGE}*"))
+        fresh = sorted(Path(anchor).glob(f"{_NEW}*"))
     except OSError:
         return
     for stage in stages:
@@ -385,6 +444,11 @@ def remove_stale_stages(anchor: Path) -> None:
             if (stage / _MANIFEST).is_file():
                 _roll_forward(stage)
             shutil.rmtree(stage, ignore_errors=True)
+    for folder in fresh:
+        with contextlib.suppress(OSError):
+            st = os.lstat(folder)
+            if stat.S_ISDIR(st.st_mode) and _owned(st) and time.time() - st.st_mtime > 60 and _stale(folder):
+                shutil.rmtree(folder, ignore_errors=True)
 
 
 @contextmanager
@@ -396,10 +460,19 @@ def output_set():
     try:
         yield files
         files.commit()
+    except UserError as exc:  # e.g. a staged file's atomic_write: said of its target
+        text = files.shown(str(exc))
+        if text == str(exc):
+            raise
+        raise UserError(text) from None
     except OSError as exc:
         target = next((t for _, s, t in files._files if str(exc.filename or "").startswith(str(s))), None)
+        if target is None and exc.filename is None and files._files:
+            # a write that failed (ENOSPC, EIO) has no file name: the set's folder is what failed
+            folders = {t.parent for _, _, t in files._files}
+            target = folders.pop() if len(folders) == 1 else files._files[0][2]
         if target is None:
             raise
-        raise UserError(f"{shown(target)}: cannot write ({exc.strerror})") from None
+        raise UserError(f"{shown(target)}: cannot write ({exc.strerror or type(exc).__name__})") from None
     finally:
         files.close()

@@ -25,7 +25,7 @@ at once in constant memory and a resumed sweep sees the very cases it began.
 
 The output folder holds `sweep.json` (what the sweep is), `cases.jsonl` (one line per finished
 case, written by the parent alone and flushed as each case ends), `.lock` (held by the sweep
-running there: a second one is refused) and, when every case is done, `sweep.csv`. Started again
+running there, and removed by it as it ends: a second one is refused) and, when every case is done, `sweep.csv`. Started again
 on the same folder, a sweep reads the finished cases (`read_journal`: the first complete line of a
 case that is this sweep's case counts, the same rule for the resume and for the table), and runs
 only the rest: killed at any point, it loses no case and repeats none.
@@ -487,6 +487,9 @@ def locked(out: Path):
         with contextlib.suppress(FileNotFoundError):
             path.unlink()  # still held: no one else can be using it
         os.close(fd)
+        for folder in created:  # made by this run and left empty (refused, or its disk full)
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def _open_lock(out: Path, path: Path) -> int:
@@ -646,20 +649,32 @@ def _run(sweep, out, done, workers, client, progress, roots) -> dict:
     heard: dict[str, list[int]] = {}
     start = time.perf_counter()
     fd = os.open(out / JOURNAL, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o644)
-    with open(fd, "a") as journal:
+    try:
         for row in _execute(sweep, done, workers, client, roots):
-            journal.write(json.dumps(row) + "\n")  # one write of one line: a kill cuts at most this one
-            journal.flush()
+            _append(fd, out / JOURNAL, (json.dumps(row) + "\n").encode())
             done[row["case"]] = row
             ran += 1
             for text in row.get("warnings") or ():
                 heard.setdefault(text, []).append(row["case"])
             if progress:
                 progress(1)
+    finally:
+        os.close(fd)
     table = write_table(sweep, out, done)
     failed = sum(1 for r in done.values() if r.get("status") != "ok")
     return {"cases": total, "ran": ran, "resumed": total - todo, "failed": failed,
             "wall_s": time.perf_counter() - start, "table": str(table), "warnings": heard}
+
+
+def _append(fd: int, path: Path, line: bytes) -> None:
+    """One journal line, unbuffered (a kill cuts at most this one, and nothing waits in a buffer to
+    fail again at close); a full disk is a one-line error that keeps what was journaled."""
+    try:
+        while line:
+            line = line[os.write(fd, line):]
+    except OSError as exc:
+        raise UserError(f"{shown(path)}: cannot write ({exc.strerror}); the cases written so far are kept: "
+                        "free space and run the sweep again to resume") from None
 
 
 def _todo(sweep: Sweep, done):
