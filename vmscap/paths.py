@@ -66,8 +66,11 @@ def robot_data_roots() -> tuple[Path, ...]:
 
 
 def user_roots() -> tuple[Path, ...]:
-    """The folders the user allowed: `--allow-path` (via `allowing`) and VMSCAP_ALLOW_PATH."""
-    env = tuple(Path(p).resolve() for p in os.environ.get(ENVIRONMENT, "").split(":") if p)
+    """The folders the user allowed: `--allow-path` (via `allowing`) and VMSCAP_ALLOW_PATH, whose
+    entries are checked as the option's are (an empty one, "a::b" or a trailing ":", would
+    otherwise mean the current folder)."""
+    text = os.environ.get(ENVIRONMENT, "")
+    env = check_roots(text.split(":"), ENVIRONMENT) if text else ()
     return tuple(dict.fromkeys([*(r for block in _USER for r in block), *env]))
 
 
@@ -78,6 +81,8 @@ def check_roots(folders, option: str = "--allow-path") -> tuple[Path, ...]:
 
     out = []
     for folder in folders or ():
+        if not str(folder).strip():  # Path("") is ".": an empty name would allow the current folder
+            raise UserError(f"{option} {folder!r}: an empty folder name; name the folder (\".\" for this one)")
         path = Path(folder)
         try:
             ok = path.is_dir()

@@ -29,7 +29,7 @@ from .inertia import BodyInertia
 from .kinematics import PLANE, SPACE, Kinematics
 from .model import build_flexible_vms, build_satellite, build_vms, with_inertia
 from .modes import link_beams, modes
-from .paths import default_scenario
+from .paths import default_scenario, using_roots
 from .reduced import ReducedVMS, system_for
 from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory
@@ -92,6 +92,13 @@ class Scenario:
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
+        """The scenario of a spec; the meshes its URDFs name may also lie in the scenario's folder
+        (as the README and the refusal's message say)."""
+        with using_roots(() if spec.path is None else (Path(spec.path).resolve().parent,)):
+            return cls._built(spec)
+
+    @classmethod
+    def _built(cls, spec: ScenarioSpec) -> "Scenario":
         kin = PLANE if spec.planar else SPACE
         path = spec.path
         vms = VMS(build_vms(spec.vms, kin, path), kin)
