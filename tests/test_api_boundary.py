@@ -74,6 +74,7 @@ BAD_ARGUMENTS = [
     ("controller of no plant", lambda sc: sc.controller(5), ("plant",)),
     ("actuated of no spec", lambda sc: sc.actuated("x"), ("control",)),
     ("load of a number", lambda sc: Scenario.load(5), ("path",)),
+    ("load of a name holding NUL", lambda sc: Scenario.load("a\x00.toml"), ("path", "NUL")),
     ("BodyInertia mass a string", lambda sc: BodyInertia("x", np.zeros(3), np.eye(3)), ("mass",)),
     ("BodyInertia mass NaN", lambda sc: BodyInertia(NAN, np.zeros(3), np.eye(3)), ("mass", "finite")),
     ("BodyInertia com short", lambda sc: BodyInertia(1.0, np.zeros(2), np.eye(3)), ("com", "3 numbers")),
@@ -97,6 +98,9 @@ def short(sim1):
 BAD_OUTPUTS = [
     ("CSV to a number", lambda traj: traj.to_csv(5), ("path",)),
     ("plot with an unknown option", lambda traj: traj.plot(foo=1), ("foo", "unknown option")),
+    ("plot with labels not strings", lambda traj: traj.plot(labels=True), ("labels", "one string")),
+    ("plot with a title not a string", lambda traj: traj.plot(title=5), ("title",)),
+    ("CSV to a name holding NUL", lambda traj: traj.to_csv("a\x00b.csv"), ("path", "NUL")),
     ("torques of a free run", lambda traj: traj.plot_torques(), ("no torques",)),
     ("replay to a number", lambda traj: traj.replay(5), ("path",)),
     ("replay with a title not a string", lambda traj: traj.replay("x.html", title=5), ("title",)),

@@ -1,7 +1,7 @@
 """Fuzzed inputs: mutated scenario files, sweep files, measurement and trajectory CSVs (planar and
-3D), URDFs and file names give a result or vmscap's own one-line error (exit 2 or 3) -- never a
-traceback, a hang or a crash. The example counts are bounded for CI; HYPOTHESIS_PROFILE=nightly
-runs more."""
+3D), URDFs, file names and the Python API's arguments give a result (finite in every number) or
+vmscap's own one-line error (exit 2 or 3) -- never a traceback, a hang or a crash. The example
+counts are bounded for CI; HYPOTHESIS_PROFILE=nightly runs more."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import pytest
 from conftest import ROOT, SCENARIOS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -186,3 +187,122 @@ def _trajectory_3d(factory):
 
         _CACHE["t3"] = (Scenario.load(SCENARIOS / "thesis_sim1_3d.toml"), (out / "trajectory.csv").read_text())
     return _CACHE["t3"]
+
+
+# --- the Python API ------------------------------------------------------------------------------
+
+#: Values no argument should take, and some it may: every call gives a result or vmscap's error.
+ODD = st.one_of(
+    st.none(), st.booleans(), st.sampled_from([float("nan"), float("inf"), -float("inf"), 1e300, -1e300, 0.0, -1.0,
+                                               1e-300, 10**5000, -(10**400)]),
+    st.integers(-10, 10), st.text(max_size=4), st.just({}), st.just(object()),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+    st.lists(st.lists(st.floats(-2, 2), max_size=3), max_size=3),
+)
+#: Numbers that keep an accepted call short (a duration of seconds, not of days).
+SMALL = st.floats(-0.5, 1.0)
+
+
+def _finite(value, seen=None) -> None:
+    """No NaN anywhere in what the API returned (arrays, numbers, tuples, dataclass fields)."""
+    import dataclasses
+
+    import numpy as np
+
+    if isinstance(value, (float, np.floating)):
+        assert np.isfinite(value), value
+    elif isinstance(value, np.ndarray) and value.dtype.kind in "fc":
+        assert np.all(np.isfinite(value)), value
+    elif isinstance(value, (tuple, list)):
+        for item in value:
+            _finite(item)
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            if f.name not in ("source", "torques", "spec", "vms", "satellite", "system", "kinematics", "nominal",
+                              "_variants", "model", "loop"):
+                _finite(getattr(value, f.name))
+
+
+def _api_call(call):
+    """The call's result, every number in it finite; or vmscap's one-line error."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            result = call()
+        except VmscapError as exc:
+            assert len(str(exc).splitlines()) == 1, str(exc)
+            return None
+    _finite(result)
+    return result
+
+
+@pytest.fixture(scope="module")
+def api_scenario():
+    from vmscap.scenario import Scenario
+
+    return Scenario.load(SCENARIOS / "thesis_sim1.toml")
+
+
+def _vector(n):
+    return st.one_of(ODD, st.lists(SMALL, min_size=n, max_size=n), st.lists(SMALL, max_size=n + 2))
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_api_arguments(api_scenario, data):
+    """Every public entry point of Scenario, BodyInertia and Trajectory with drawn arguments."""
+    import numpy as np
+
+    from vmscap.inertia import BodyInertia
+
+    sc = api_scenario
+    short = dict(output_step=0.05)
+    calls = {
+        "run": lambda: sc.run(times=data.draw(st.one_of(ODD, st.lists(SMALL, max_size=5))), control=data.draw(
+            st.sampled_from([None, False, True, "x", 3])), budget=data.draw(st.one_of(st.none(), ODD))),
+        "simulate": lambda: sc.simulate(duration=data.draw(st.one_of(ODD, st.floats(0.01, 0.3))), **short,
+                                        capture=data.draw(st.one_of(st.none(), st.sampled_from(["weld", "hinge", "pinv"]),
+                                                                    ODD)),
+                                        restitution=data.draw(st.one_of(st.none(), ODD, st.floats(0, 1)))),
+        "simulate desired": lambda: sc.simulate(duration=0.1, control=True, desired=data.draw(st.one_of(
+            ODD, st.just(lambda t: (np.zeros(2), np.zeros(2), np.zeros(2))), st.just(lambda t: t),
+            st.just(lambda t: (np.full(2, np.nan),) * 3)))),
+        "impact": lambda: sc.impact(data.draw(st.one_of(st.none(), ODD)), data.draw(st.one_of(st.none(), ODD))),
+        "with_satellite": lambda: sc.with_satellite(mass=data.draw(st.one_of(st.none(), ODD, st.floats(100, 1e4))),
+                                                    velocity=data.draw(st.one_of(st.none(), _vector(3)))).impact(),
+        "with_satellite inertia": lambda: sc.with_satellite(inertia=BodyInertia(
+            data.draw(st.one_of(ODD, st.floats(1, 1e4))), data.draw(_vector(3)),
+            data.draw(st.one_of(ODD, st.lists(_vector(3), min_size=3, max_size=3))))).impact(),
+        "with_control": lambda: sc.with_control(kp=data.draw(st.one_of(st.none(), ODD)),
+                                                damping_ratio=data.draw(st.one_of(st.none(), ODD)),
+                                                guess_mass=data.draw(st.one_of(st.none(), ODD)),
+                                                desired_position=data.draw(st.one_of(st.none(), _vector(2)))),
+        "with_simulation": lambda: sc.with_simulation(**{data.draw(st.sampled_from(
+            ["duration", "output_step", "rtol", "atol", "integrator", "capture", "restitution", "other"])): data.draw(ODD)}),
+        "at_configuration": lambda: sc.at_configuration(data.draw(_vector(5))).impact(),
+        "generalized_jacobian": lambda: sc.generalized_jacobian(data.draw(st.one_of(st.none(), _vector(5)))),
+        "guessed": lambda: sc.guessed(data.draw(st.one_of(ODD, st.floats(1, 1e4)))),
+        "captured": lambda: sc.captured(data.draw(st.one_of(st.none(), ODD))).coordinate_names,
+        "controller": lambda: sc.controller(data.draw(st.one_of(ODD, st.just(sc.captured()))), data.draw(
+            st.one_of(st.none(), ODD))),
+        "scaled_to": lambda: sc.satellite.inertia.scaled_to(data.draw(ODD)),
+        "load": lambda: type(sc).load(data.draw(st.one_of(ODD, st.just(SCENARIOS / "thesis_sim2.toml")))),
+    }
+    name = data.draw(st.sampled_from(sorted(calls)))
+    _api_call(calls[name])
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzzed_trajectory_api(api_scenario, data, tmp_path_factory):
+    """A trajectory's writers and plots with drawn arguments: a file, or vmscap's error."""
+    traj = _CACHE.get("api_traj")
+    if traj is None:
+        traj = _CACHE["api_traj"] = api_scenario.simulate(duration=0.2, output_step=0.1, control=False)
+    folder = tmp_path_factory.mktemp("api")
+    target = data.draw(st.one_of(ODD, st.just(folder / "t.csv"), st.just(folder)))
+    _api_call(lambda: traj.to_csv(target))
+    _api_call(lambda: traj.plot(None, **data.draw(st.dictionaries(st.sampled_from(["labels", "title", "other"]), ODD,
+                                                                  max_size=1))))

@@ -19,7 +19,7 @@ import numpy as np
 from .capture import PostCapture, captured_dynamics
 from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
 from .config.spec import CLI_LABELS, MAX_DURATION, MAX_SAMPLES
-from .config.values import as_array, as_callable, as_count, as_float, as_times, fail, unit_quaternion
+from .config.values import as_array, as_callable, as_count, as_file_name, as_float, as_times, fail, unit_quaternion
 from .config.values import velocity as speeds
 from .control import ControlLoop, Gains, hold
 from .engine import VMS, Satellite, System
@@ -86,9 +86,7 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path | None = None) -> "Scenario":
         """Load a scenario file, planar or 3D (default: the thesis's Simulation 1 shipped with vmscap)."""
-        if path is not None and not isinstance(path, (str, Path)):
-            fail(None, "path", path, "expected a file name (str or Path)")
-        return cls.from_spec(load_spec(Path(default_scenario() if path is None else path)))
+        return cls.from_spec(load_spec(default_scenario() if path is None else as_file_name(None, "path", path)))
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":

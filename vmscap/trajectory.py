@@ -197,7 +197,7 @@ class Trajectory:
         from .figures import plot_coordinates
 
         path = None if path is None else as_file_name(None, "path", path)
-        return plot_coordinates(self, path, **as_options(None, "plot", options, PLOT_OPTIONS))
+        return plot_coordinates(self, path, **_plot_options("plot", options, PLOT_OPTIONS))
 
     def plot_torques(self, path: str | Path | None = None, **options):
         """The controller's torques against time (controlled runs only)."""
@@ -206,7 +206,7 @@ class Trajectory:
         if self.torques is None:
             raise UserError("this trajectory ran without a controller: no torques to plot")
         path = None if path is None else as_file_name(None, "path", path)
-        return plot_torques(self, path, **as_options(None, "plot_torques", options, ("labels",)))
+        return plot_torques(self, path, **_plot_options("plot_torques", options, ("labels",)))
 
     def replay(self, path: str | Path, title: str = "vmscap replay") -> Path:
         """A self-contained HTML animation of this trajectory (meshcat), with the geometry of the
@@ -217,6 +217,18 @@ class Trajectory:
         if not isinstance(title, str):
             fail(None, "title", title, "expected a string")
         return write_html(self, self.source.system, path, title)
+
+
+def _plot_options(key: str, options: dict, allowed) -> dict:
+    """A plot's options, checked: known ones, `labels` one string for the one run, `title` a string."""
+    as_options(None, key, options, allowed)
+    labels, title = options.get("labels"), options.get("title")
+    if labels is not None and (not isinstance(labels, (list, tuple)) or len(labels) != 1
+                               or not all(isinstance(x, str) for x in labels)):
+        fail(None, f"{key}(labels=...)", labels, "expected a list of one string (one run)")
+    if "title" in options and not isinstance(title, str):
+        fail(None, f"{key}(title=...)", title, "expected a string")
+    return options
 
 
 class Columns:

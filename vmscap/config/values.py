@@ -169,6 +169,8 @@ def as_file_name(path, key, value) -> Path:
     """A file name the API is given (str or os.PathLike, not empty)."""
     if not isinstance(value, (str, os.PathLike)) or not str(value):
         fail(path, key, value, "expected a file name (str or Path)")
+    if "\x00" in str(value):  # no system call takes it
+        fail(path, key, value, "a file name holds no NUL character")
     return Path(value)
 
 
