@@ -127,6 +127,17 @@ CASES = [
     ("K_p zero on a 3D scenario", None, None, ["simulate", f"{MODELS}/scenarios/panda_capture.toml", "--kp", "0"]),
     ("a 3D scenario with a planar key", (MODELS / "scenarios" / "panda_capture.toml").read_text().replace('"../', f'"{MODELS}/').replace(
         "[initial]", "[initial]\nvms_position = [0.0]"), None, ["impact"]),
+    ("flexible linear density of 1e-300", SIM1.replace("[control]", "[flexible]\nlinear_density = 1e-300\n\n[control]"),
+     None, ["modes"]),
+    ("flexible linear density not the URDF link's mass over length",
+     SIM1.replace("[control]", "[flexible]\nlinear_density = 60.0\n\n[control]"), None, ["modes"]),
+    ("flexible damping ratio of 1e300", SIM1.replace("[control]", "[flexible]\ndamping_ratio = 1e300\n\n[control]"),
+     None, ["modes"]),
+    ("an integer of 5001 digits", SIM1.replace("mass = 3000.0", "mass = " + "9" * 5001), None, ["impact"]),
+    ("desired position a scalar", SIM1.replace("kp = 1.0", "kp = 1.0\ndesired_position = 5"), None, ["simulate"]),
+    ("--allow-path empty", None, None, ["impact", "--allow-path", ""]),
+    ("--out holding a folder named as a figure", None, None, ["simulate", "--out", "{dir}/out", "--force"],
+     lambda folder: (folder / "out" / "coordinates.png").mkdir(parents=True)),
     ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
 ]
 
@@ -150,7 +161,7 @@ def run_case(scenario, data, argv, setup=None) -> tuple[int, str, list[str]]:
         err = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             code = main(args)
-        shown = [a.replace(str(folder) + "/", "").replace(str(MODELS) + "/", "models/") for a in args]
+        shown = [a.replace(str(folder) + "/", "").replace(str(MODELS) + "/", "models/") or "''" for a in args]
         lines = [ln for ln in err.getvalue().strip().splitlines() if not ln.startswith("vmscap: warning:")]
         message = "\n".join(lines).replace(str(folder) + "/", "").replace(str(folder), ".").replace(
             str(MODELS) + "/", "models/").replace(f"pid {os.getpid()}", "pid PID")

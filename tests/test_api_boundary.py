@@ -160,7 +160,7 @@ def test_scenario_files_with_huge_integers_and_scalar_vectors(tmp_path, capsys):
     from vmscap.cli import main
 
     text = (SCENARIOS / "thesis_sim1_control.toml").read_text().replace('"../', f'"{SCENARIOS.parent}/')
-    for line, word in (("desired_position = 5", "desired_position"), ("guess_mass = " + "9" * 5001, "too long")):
+    for line, word in (("desired_position = 5", "desired_position"), ("guess_mass = " + "9" * 5001, "4300 digits")):
         path = tmp_path / "s.toml"
         path.write_text(text.replace("[control]", "[control]\n" + line, 1))
         assert main(["impact", str(path)]) == 2

@@ -207,8 +207,10 @@ def read_toml(path: Path, what: str = "scenario") -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, None, f"invalid TOML: {exc}") from None
-    except ValueError as exc:  # an integer beyond Python's digit limit (4300): the parser's int() refuses it
-        raise ScenarioError(path, None, f"invalid TOML: {str(exc).split(':')[0]} (a number too long to be one)") from None
+    except ValueError:  # an integer beyond Python's digit limit (4300): the parser's int() refuses it
+        limit = getattr(sys, "get_int_max_str_digits", lambda: 4300)()
+        raise ScenarioError(path, None, f"invalid TOML: an integer of more than {limit} digits, "
+                            "which no physical value needs") from None
 
 
 def resolve_file(path: Path, key: str, value) -> Path:
