@@ -10,6 +10,7 @@ from conftest import SCENARIOS
 
 from vmscap import BodyInertia, Scenario, UserError
 from vmscap.errors import VmscapError
+from vmscap.trajectory import read_csv
 
 NAN = float("nan")
 GOOD = BodyInertia(3000.0, np.zeros(3), np.diag([21.6, 21.6, 21.6]))
@@ -74,6 +75,10 @@ BAD_ARGUMENTS = [
     ("controller of no plant", lambda sc: sc.controller(5), ("plant",)),
     ("actuated of no spec", lambda sc: sc.actuated("x"), ("control",)),
     ("load of a number", lambda sc: Scenario.load(5), ("path",)),
+    ("labels not a dict", lambda sc: sc.with_simulation(labels=5, duration=1.0), ("labels",)),
+    ("control labels not a dict", lambda sc: sc.with_control(labels=5, kp=1.0), ("labels",)),
+    ("trajectory CSV of a number", lambda sc: read_csv(5, sc), ("path",)),
+    ("trajectory CSV of no scenario", lambda sc: read_csv(SCENARIOS / "thesis_sim1.toml", 5), ("scenario",)),
     ("load of a name holding NUL", lambda sc: Scenario.load("a\x00.toml"), ("path", "NUL")),
     ("BodyInertia mass a string", lambda sc: BodyInertia("x", np.zeros(3), np.eye(3)), ("mass",)),
     ("BodyInertia mass NaN", lambda sc: BodyInertia(NAN, np.zeros(3), np.eye(3)), ("mass", "finite")),

@@ -159,11 +159,11 @@ class Scenario:
 
     def with_simulation(self, labels: dict | None = None, **changes) -> "Scenario":
         """The same case with simulation settings changed (capture, restitution, duration, ...)."""
-        return replace(self, spec=self.spec.with_simulation(labels, **changes))
+        return replace(self, spec=self.spec.with_simulation(_labels(labels), **changes))
 
     def with_control(self, labels: dict | None = None, **changes) -> "Scenario":
         """The same case with control settings changed (actuated, kp, damping_ratio, guess_mass, ...)."""
-        spec = self.spec.with_control(labels, **changes)
+        spec = self.spec.with_control(_labels(labels), **changes)
         if changes.get("guess_mass") is not None:
             key = {**CLI_LABELS, **(labels or {})}.get("guess_mass", "control.guess_mass")
             check_mass(self.spec.path, key, float(changes["guess_mass"]), self.vms.total_mass)
@@ -282,9 +282,6 @@ class Scenario:
             model = captured_dynamics(guess.vms, guess.satellite, self.p0, self.psi0, capture)
         target = (np.array([self.p0[self.vms.joint_index(n)[0]] for n in names])
                   if control.desired_position is None else np.array(control.desired_position))
-        if len(target) != len(names):
-            fail(self.spec.path, "control.desired_position", list(target),
-                 f"expected one value per actuated coordinate ({len(names)})")
         gains = Gains.from_damping(control.kp, control.damping_ratio, len(names))
         if desired is not None:
             check_desired(desired, len(names))
@@ -348,6 +345,13 @@ class Scenario:
         if not self.kinematics.planar:
             unit_quaternion(None, key, q[self.vms.base_q][3:7].tolist(), q[self.vms.base_q][3:7])
         return q
+
+
+def _labels(labels) -> dict | None:
+    """The names settings go by in messages (a command line's options): a dict of strings."""
+    if labels is not None and (not isinstance(labels, dict) or not all(isinstance(v, str) for v in labels.values())):
+        fail(None, "labels", labels, "expected a dict of setting -> the name its messages use")
+    return labels
 
 
 def check_desired(desired, k: int) -> None:

@@ -288,7 +288,9 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
     from .errors import UserError
     from .safeio import read_input
 
-    path = Path(path)
+    path = as_file_name(None, "path", path)
+    if not all(hasattr(scenario, a) for a in ("vms", "kinematics", "system")):
+        fail(None, "scenario", scenario, "expected a Scenario")
     lines = [ln for ln in read_input(path, "CSV").splitlines() if ln.strip()]
     if len(lines) < 3:
         raise UserError(f"{path}: expected a header row and at least two samples, got {len(lines)} lines")
