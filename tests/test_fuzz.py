@@ -303,6 +303,13 @@ def test_fuzzed_trajectory_api(api_scenario, data, tmp_path_factory):
         traj = _CACHE["api_traj"] = api_scenario.simulate(duration=0.2, output_step=0.1, control=False)
     folder = tmp_path_factory.mktemp("api")
     target = data.draw(st.one_of(ODD, st.just(folder / "t.csv"), st.just(folder)))
-    _api_call(lambda: traj.to_csv(target))
+    if isinstance(target, str):  # a drawn name stays inside the test's folder, never "/x" or the checkout
+        target = target.replace("/", "_").replace("\\", "_")
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        _api_call(lambda: traj.to_csv(target))
+    finally:
+        os.chdir(cwd)
     _api_call(lambda: traj.plot(None, **data.draw(st.dictionaries(st.sampled_from(["labels", "title", "other"]), ODD,
                                                                   max_size=1))))
