@@ -42,7 +42,7 @@ def test_a_scheduler_that_accepts_but_never_answers(tmp_path, capsys, monkeypatc
         took = time.monotonic() - started
     finally:
         server.close()
-    assert_one_line_error(code, *capsys.readouterr(), [f"--scheduler {address}", "no answer within 1 s"])
+    assert_one_line_error(code, *capsys.readouterr(), [f"--scheduler {address}", "no answer within 3 s"])
     assert took < 15.0, took
     assert not (tmp_path / "out").exists()
 

@@ -746,12 +746,14 @@ def connect(address: str):
     import asyncio
 
     try:
-        # the whole exchange under one timeout: Dask's own covers the TCP connection, not the
-        # handshake after it, and a server that accepts but never answers would hang us for ever
-        asyncio.run(asyncio.wait_for(_probe(address), PROBE_S))
+        # the whole exchange under one timeout: Dask's own covers the TCP connection (and says
+        # why it failed: refused, unreachable), not the handshake after it, and a server that
+        # accepts but never answers would hang us for ever
+        asyncio.run(asyncio.wait_for(_probe(address), 2 * PROBE_S + 1))
         return Client(address, timeout="5s", set_as_default=False)
     except asyncio.TimeoutError:
-        raise UserError(f"--scheduler {address}: no answer within {PROBE_S:g} s (is it a Dask scheduler?)") from None
+        raise UserError(f"--scheduler {address}: no answer within {2 * PROBE_S + 1:g} s (is it a Dask "
+                        "scheduler?)") from None
     except Exception as exc:  # noqa: BLE001 - e.g. a MemoryError reading a non-Dask server's bytes as a length
         raise UserError(f"--scheduler {address}: cannot connect ({failure(exc)[:200]})") from None
 
