@@ -19,16 +19,18 @@ import numpy as np
 
 from .capture import PostCapture, captured_dynamics
 from .config import ControlSpec, ScenarioSpec, check_control_lengths, load_spec
-from .config.spec import CLI_LABELS
+from .config.spec import CLI_LABELS, MAX_DURATION, MAX_SAMPLES
+from .config.values import as_array, as_callable, as_count, as_file_name, as_float, as_times, fail, unit_quaternion
+from .config.values import velocity as speeds
 from .control import ControlLoop, Gains, hold
 from .engine import VMS, Satellite, System
-from .errors import LimitWarning, ScenarioError
+from .errors import LimitWarning, ScenarioError, VmscapError
 from .impact import ImpactResult, impact
 from .inertia import BodyInertia
 from .kinematics import PLANE, SPACE, Kinematics
 from .model import build_flexible_vms, build_satellite, build_vms, with_inertia
 from .modes import link_beams, modes
-from .paths import default_scenario
+from .paths import default_scenario, using_roots
 from .reduced import ReducedVMS, system_for
 from .simulate import integrate, sample, time_grid
 from .trajectory import Trajectory, check_column_names
@@ -85,12 +87,17 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path | None = None) -> "Scenario":
         """Load a scenario file, planar or 3D (default: the thesis's Simulation 1 shipped with vmscap)."""
-        return cls.from_spec(load_spec(Path(default_scenario() if path is None else path)))
+        return cls.from_spec(load_spec(default_scenario() if path is None else as_file_name(None, "path", path)))
 
     @classmethod
     def from_spec(cls, spec: ScenarioSpec) -> "Scenario":
-        """Build the case of a validated spec: the URDFs loaded, the satellite placed on the
-        end-effector (eq. 4.20), the states checked."""
+        """The scenario of a spec; the meshes its URDFs name may also lie in the scenario's folder
+        (as the README and the refusal's message say)."""
+        with using_roots(() if spec.path is None else (Path(spec.path).resolve().parent,)):
+            return cls._built(spec)
+
+    @classmethod
+    def _built(cls, spec: ScenarioSpec) -> "Scenario":
         kin = PLANE if spec.planar else SPACE
         path = spec.path
         vms = VMS(build_vms(spec.vms, kin, path), kin)
@@ -159,11 +166,11 @@ class Scenario:
 
     def with_simulation(self, labels: dict | None = None, **changes) -> "Scenario":
         """The same case with simulation settings changed (capture, restitution, duration, ...)."""
-        return replace(self, spec=self.spec.with_simulation(labels, **changes))
+        return replace(self, spec=self.spec.with_simulation(_labels(labels), **changes))
 
     def with_control(self, labels: dict | None = None, **changes) -> "Scenario":
         """The same case with control settings changed (actuated, kp, damping_ratio, guess_mass, ...)."""
-        spec = self.spec.with_control(labels, **changes)
+        spec = self.spec.with_control(_labels(labels), **changes)
         if changes.get("guess_mass") is not None:
             key = {**CLI_LABELS, **(labels or {})}.get("guess_mass", "control.guess_mass")
             check_mass(self.spec.path, key, float(changes["guess_mass"]), self.vms.total_mass)
@@ -172,7 +179,7 @@ class Scenario:
     def at_configuration(self, vms_position) -> "Scenario":
         """The same case captured in another VMS configuration (the satellite placed by eq. 4.20,
         its contact frame on the end-effector's)."""
-        q_vms = np.asarray(vms_position, float)
+        q_vms = self.vms_configuration("vms_position", vms_position)
         ee_pos, ee_rot = self.vms.frame_placement(self.vms.ee_frame, q_vms)
         q_sat = self.satellite.pose_at(ee_pos, ee_rot)
         twist = self.satellite_twist
@@ -218,14 +225,29 @@ class Scenario:
         """The same case with another satellite: a mass (kg; the inertia tensor scales with it), or a
         whole inertia (`BodyInertia` in the satellite's body frame), and/or a pre-impact twist
         (world axes: (x_O-dot, y_O-dot, theta_O-dot) in the plane, (v, omega) in space)."""
+        if inertia is not None:
+            if not isinstance(inertia, BodyInertia):
+                fail(None, "inertia", inertia, "expected a BodyInertia")
+            inertia.check_physical()
+            check_mass(self.spec.path, "inertia.mass", inertia.mass, self.vms.total_mass)
+        if velocity is not None:
+            names = self.kinematics.satellite_twist_names
+            velocity = speeds(None, "velocity", velocity, len(names), f" ({', '.join(names)})")
+        return self.trial_satellite(mass, velocity, inertia)
+
+    def trial_satellite(self, mass: float | None = None, velocity=None, inertia: BodyInertia | None = None
+                        ) -> "Scenario":
+        """`with_satellite` for a fit's trial steps: the inertia need not be a rigid body's (a step
+        may pass through inertias none has, `identify.parameters`) and the twist is only finite (a
+        runaway trial may spin faster than a scenario may ask); the mass is checked as there."""
         sc = self
         if mass is not None and inertia is None and mass != self.satellite.mass:
             checked = self.spec.with_satellite_mass(mass).satellite.mass  # validates the mass
             check_mass(self.spec.path, "satellite.mass", float(mass), self.vms.total_mass)
             inertia = self.satellite.inertia.scaled_to(float(mass if checked is None else checked))
         if inertia is not None:
-            if not (inertia.mass > 0 and np.all(np.isfinite(inertia.rotational)) and np.all(np.isfinite(inertia.com))):
-                raise ValueError(f"not an inertia: mass {inertia.mass!r}, tensor {inertia.rotational!r}")
+            if not isinstance(inertia, BodyInertia):
+                fail(None, "inertia", inertia, "expected a BodyInertia")
             key = tuple(inertia.dynamic_parameters())
             built = self._variants.get(key)
             if built is None:
@@ -238,10 +260,7 @@ class Scenario:
             spec = replace(self.spec, satellite=replace(self.spec.satellite, mass=inertia.mass))
             sc = replace(sc, spec=spec, satellite=built[0], system=built[1])
         if velocity is not None:
-            velocity = np.asarray(velocity, float)
-            size = self.kinematics.twist_size
-            if velocity.shape != (size,) or not np.all(np.isfinite(velocity)):
-                raise ValueError(f"satellite velocity must be {size} finite numbers, got {velocity!r}")
+            velocity = as_array(None, "velocity", velocity, (self.kinematics.twist_size,))
             v_sat = self.satellite.local_velocity(self.psi0, velocity)
             sc = replace(sc, v0=np.concatenate([self.pdot0, v_sat]))
         return sc
@@ -249,6 +268,8 @@ class Scenario:
     def guessed(self, mass: float) -> BodyInertia:
         """The controller's satellite for a guessed mass: the scenario's satellite shape (centre of
         mass, inertia per kg) at that mass."""
+        mass = as_float(None, "mass", mass, positive=True)
+        check_mass(self.spec.path, "guess_mass", mass, self.vms.total_mass)
         return (self.nominal or self.satellite.inertia).scaled_to(mass)
 
     # --- the entry points ---
@@ -288,6 +309,8 @@ class Scenario:
     def actuated(self, control: ControlSpec) -> tuple[str, ...]:
         """The coordinates a [control] actuates (default: the arm's joints), checked."""
         path = self.spec.path
+        if not isinstance(control, ControlSpec):
+            fail(None, "control", control, "expected a ControlSpec")
         joints = tuple(n for n in self.vms.velocity_names if n in self.vms.joint_names)
         names = control.actuated if control.actuated is not None else self.vms.arm_joints
         unknown = [a for a in names if a not in joints]
@@ -306,6 +329,8 @@ class Scenario:
 
         desired(t) -> (q_d, q_d-dot, q_d-ddot) on the actuated coordinates; default: hold the
         capture configuration (or control.desired_position) at rest, as the thesis does."""
+        if not all(hasattr(plant, a) for a in ("capture", "actuated_inverse_dynamics", "initial_state")):
+            fail(None, "plant", plant, "expected a post-capture model (Scenario.captured)")
         control = control or self.spec.control or ControlSpec()
         names = self.actuated(control)
         capture = control.model or plant.capture
@@ -317,6 +342,8 @@ class Scenario:
         target = (np.array([self.p0[self.vms.joint_index(n)[0]] for n in names])
                   if control.desired_position is None else np.array(control.desired_position))
         gains = Gains.from_damping(control.kp, control.damping_ratio, len(names))
+        if desired is not None:
+            check_desired(desired, len(names))
         return ControlLoop(plant, model, names, gains, desired or hold(target), self.vms.joint_limits(names).effort,
                            control.limits)
 
@@ -326,6 +353,16 @@ class Scenario:
         """Impact and post-capture integration without post-processing (`simulate` makes a
         Trajectory of it). times: default every output_step up to duration. budget: as `integrate`'s."""
         sim = self.spec.with_simulation(capture=capture, restitution=restitution, **settings).simulation
+        if times is not None:
+            times = as_times(None, "times", times, MAX_DURATION, MAX_SAMPLES + 1)
+        if budget is not None:
+            budget = as_count(None, "budget", budget, 1)
+        if progress is not None:
+            as_callable(None, "progress", progress, "progress(t) of the time reached")
+        if control is not None and not isinstance(control, (bool, ControlSpec)):
+            fail(None, "control", control, "expected None, True, False or a ControlSpec")
+        if desired is not None and not control and not (control is None and self.spec.control):
+            fail(None, "desired", desired, "is a controller's motion, but no controller runs (control=True)")
         if control is None:
             control = self.spec.control
         self.check_joint_limits()
@@ -371,7 +408,41 @@ class Scenario:
 
     def generalized_jacobian(self, q_vms=None) -> np.ndarray:
         """Umetani-Yoshida's generalized Jacobian of the end-effector (twist rows x arm joints)."""
-        return self.vms.generalized_jacobian_at(self.p0 if q_vms is None else np.asarray(q_vms, float))
+        return self.vms.generalized_jacobian_at(self.p0 if q_vms is None else self.vms_configuration("q_vms", q_vms))
+
+    def vms_configuration(self, key: str, value) -> np.ndarray:
+        """A VMS configuration given through the API, checked before Pinocchio sees it: one finite
+        number per coordinate, and in space the base's quaternion of unit norm."""
+        names = self.vms.coordinate_names
+        what = f" (one per VMS coordinate: {', '.join(names)})" if len(names) <= 12 else " (one per VMS coordinate)"
+        q = as_array(None, key, value, (self.vms.nq,), what)
+        if not self.kinematics.planar:
+            unit_quaternion(None, key, q[self.vms.base_q][3:7].tolist(), q[self.vms.base_q][3:7])
+        return q
+
+
+def _labels(labels) -> dict | None:
+    """The names settings go by in messages (a command line's options): a dict of strings."""
+    if labels is not None and (not isinstance(labels, dict) or not all(isinstance(v, str) for v in labels.values())):
+        fail(None, "labels", labels, "expected a dict of setting -> the name its messages use")
+    return labels
+
+
+def check_desired(desired, k: int) -> None:
+    """desired(t) -> (q_d, q_d-dot, q_d-ddot), each k finite numbers: asked once at t = 0, before
+    the integration would fail on it deep inside the controller."""
+    as_callable(None, "desired", desired, "desired(t) -> (q_d, q_d-dot, q_d-ddot)")
+    try:
+        values = desired(0.0)
+        parts = list(values)
+    except VmscapError:
+        raise
+    except Exception as exc:  # the user's function: whatever it raises is their argument's fault
+        fail(None, "desired", desired, f"desired(0.0) failed: {type(exc).__name__}: {exc}")
+    if len(parts) != 3:
+        fail(None, "desired(0.0)", values, "expected three vectors (q_d, q_d-dot, q_d-ddot)")
+    for name, part in zip(("q_d", "q_d-dot", "q_d-ddot"), parts):
+        as_array(None, f"desired(0.0) {name}", part, (k,), " (one per actuated coordinate)")
 
 
 def _check_ee_frame(vms: VMS, spec: ScenarioSpec) -> None:
@@ -428,8 +499,29 @@ def _vector(path, key, values, names, rigid_names) -> np.ndarray:
 def flexible_vms(rigid: VMS, satellite: Satellite, flexible, path) -> VMS:
     """The VMS with the [flexible] table's links: their modes from the captured arm's boundary data;
     assumed modes in the reduced coordinates of their chain (`vmscap.reduced`)."""
+    check_density(rigid, flexible, path)
     mode_sets = None
     if flexible.model in ("assumed-modes", "tip-lumped"):
         mode_sets = [modes(beam, flexible.modes) for beam in link_beams(rigid, satellite, flexible)]
     built = build_flexible_vms(rigid.built, flexible, mode_sets, path)
     return VMS(built, rigid.kinematics) if built.reduction is None else ReducedVMS(built, rigid.kinematics)
+
+
+#: How far rho l may differ from the URDF link's mass (relative): Table 4.4's 53.67 kg/m over
+#: 5.59 m is 300.02 kg for the URDF's 300 kg (7e-5).
+DENSITY_TOLERANCE = 1e-3
+
+
+def check_density(rigid: VMS, flexible, path) -> None:
+    """The [flexible] linear density and the URDF say the same thing twice: rho l is the link's
+    mass. They must agree, or the mode shapes come from one beam and the masses from another."""
+    links = rigid.arm_links()
+    if len(links) != 2:
+        return  # the flexible model refuses this arm itself, by name (`modes.link_beams`)
+    for i, (length, mass, _) in enumerate(links):
+        rho = flexible.per_link("linear_density", i)
+        if abs(rho * length - mass) > DENSITY_TOLERANCE * mass:
+            key = "flexible.linear_density" if len(flexible.linear_density) == 1 else f"flexible.linear_density[{i}]"
+            raise ScenarioError(path, key, f"rho l = {rho * length:.6g} kg, but the URDF's link {i + 1} has "
+                                f"{mass:.6g} kg over {length:.6g} m: expected rho = m / l = {mass / length:.6g} kg/m "
+                                f"(within {DENSITY_TOLERANCE:.1%})", rho)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .config.values import as_file_name, as_options, fail
 from .errors import UserError
 from .impact import ImpactResult
 from .kinematics import PLANE, Kinematics
@@ -33,6 +34,8 @@ from .safeio import atomic_write
 
 #: The grasp wrench's CSV columns: force, then moment about the satellite's centre of mass (world axes).
 GRASP_COLUMNS = [*(f"grasp_force_{a}" for a in "xyz"), *(f"grasp_moment_{a}" for a in "xyz")]
+#: What `Trajectory.plot` passes on to `figures.plot_coordinates`.
+PLOT_OPTIONS = ("labels", "title")
 
 
 def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple[str, ...]) -> list[str]:
@@ -282,16 +285,17 @@ class Trajectory:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the trajectory as CSV with a header row naming every column (atomic write)."""
+        path = as_file_name(None, "path", path)
         names, table = self.columns()
         lines = [",".join(names)] + [",".join(f"{x:.17g}" for x in row) for row in table]
-        return atomic_write(Path(path), "\n".join(lines) + "\n")
+        return atomic_write(path, "\n".join(lines) + "\n")
 
     def to_parquet(self, path: str | Path) -> Path:
         """Write the trajectory as Parquet, the CSV's columns as float64 (atomic write): a long
         run's table, read back bit for bit."""
         from .tables import write_array
 
-        return write_array(Path(path), *self.columns())
+        return write_array(as_file_name(None, "path", path), *self.columns())
 
     def to_dict(self) -> dict:
         """The `vmscap simulate --json` summary: final states (the one twist convention), energy,
@@ -325,30 +329,48 @@ class Trajectory:
         """The coordinates against time (Figs 4.2, 4.3): the figure, written to `path` if given."""
         from .figures import plot_coordinates
 
-        return plot_coordinates(self, path, **options)
+        path = None if path is None else as_file_name(None, "path", path)
+        return plot_coordinates(self, path, **_plot_options("plot", options, PLOT_OPTIONS))
 
     def plot_grasp(self, path: str | Path | None = None, **options):
         """The grasp wrench (force, moment about the satellite's centre of mass) against time."""
         from .figures import plot_grasp
 
         if self.grasp_wrench is None:
-            raise ValueError("this trajectory has no grasp wrench (the pinv map has no satellite body)")
-        return plot_grasp(self, path, **options)
+            raise UserError("this trajectory has no grasp wrench (the pinv map has no satellite body)")
+        path = None if path is None else as_file_name(None, "path", path)
+        return plot_grasp(self, path, **_plot_options("plot_grasp", options, ("labels", "limits")))
 
     def plot_torques(self, path: str | Path | None = None, **options):
         """The controller's torques against time (controlled runs only)."""
         from .figures import plot_torques
 
         if self.torques is None:
-            raise ValueError("this trajectory ran without a controller: no torques to plot")
-        return plot_torques(self, path, **options)
+            raise UserError("this trajectory ran without a controller: no torques to plot")
+        path = None if path is None else as_file_name(None, "path", path)
+        return plot_torques(self, path, **_plot_options("plot_torques", options, ("labels",)))
 
     def replay(self, path: str | Path, title: str = "vmscap replay") -> Path:
         """A self-contained HTML animation of this trajectory (meshcat), with the geometry of the
         scenario's combined model that made it."""
         from .replay import write_html
 
+        path = as_file_name(None, "path", path)
+        if not isinstance(title, str):
+            fail(None, "title", title, "expected a string")
         return write_html(self, self.source.system, path, title)
+
+
+def _plot_options(key: str, options: dict, allowed) -> dict:
+    """A plot's options, checked: known ones, `labels` one string for the one run, `title` a string."""
+    as_options(None, key, options, allowed)
+    labels, title = options.get("labels"), options.get("title")
+    if labels is not None and (not isinstance(labels, (list, tuple)) or len(labels) != 1
+                               or not all(isinstance(x, str) for x in labels)):
+        fail(None, f"{key}(labels=...)", labels, "expected a list of one string (one run)")
+    if "title" in options and not isinstance(title, str):
+        fail(None, f"{key}(title=...)", title, "expected a string")
+    return options
 
 
 class Columns:
@@ -461,7 +483,9 @@ def read_csv(path: str | Path, scenario) -> Trajectory:
     missing."""
     from .errors import UserError
 
-    path = Path(path)
+    path = as_file_name(None, "path", path)
+    if not all(hasattr(scenario, a) for a in ("vms", "kinematics", "system")):
+        fail(None, "scenario", scenario, "expected a Scenario")
     if path.suffix.lower() == ".parquet":
         header, table = _parquet(path)
     else:

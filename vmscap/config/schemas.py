@@ -38,12 +38,15 @@ from .values import (
     as_float,
     as_str,
     as_vector,
+    check_inertia,
     check_tables,
     fail,
     read_toml,
     require,
     resolve_file,
     scalar_or_vector,
+    unit_quaternion,
+    velocity,
 )
 
 ROBOT_PREFIX = "example-robot-data:"
@@ -53,18 +56,12 @@ PIECES_PER_MODE = 4
 FLEXIBLE_KEYS = ("model", "modes", "segments", "flexural_rigidity", "linear_density", "damping_ratio")
 #: Bounds that keep a user's number from exhausting the machine (the message gives the bound).
 MAX_MODES, MAX_SEGMENTS = 12, 200
-#: The largest speed (m/s) or spin (rad/s) a scenario may give a body: far above a capture's (a few
-#: m/s, the thesis's 1 m/s), far below what leaves floating point in the energies.
-MAX_SPEED = 1e4
-
-
-def velocity(path, key, value, length: int | None = None, what: str = "") -> tuple[float, ...]:
-    """A vector of speeds and spins, each within MAX_SPEED."""
-    out = as_vector(path, key, value, length, what)
-    for i, x in enumerate(out):
-        if abs(x) > MAX_SPEED:
-            fail(path, f"{key}[{i}]", x, f"expected |value| <= {MAX_SPEED:g} (m/s, rad/s)")
-    return out
+#: Physical bounds of the [flexible] numbers. EI (N m^2): a thread's 1e-6 to a bridge girder's
+#: 1e14 (the thesis's links 1.14e7); rho (kg/m): a thread's 1e-6 to a solid steel beam's 1e5 (the
+#: thesis's 53.67); beyond, the frequency equation's tip ratios (4.55) and the modes leave floating
+#: point (rho = 1e-300 never brackets a root). The modal damping ratio: 0 (none) to 10 (a mode
+#: ten times overdamped is a drag, not a vibration; 1e300 overflowed the damping constants).
+FLEXIBLE_BOUNDS = {"flexural_rigidity": (1e-6, 1e14), "linear_density": (1e-6, 1e5), "damping_ratio": (0.0, 10.0)}
 
 PLANAR = {
     "base": set(ACTUATION_KEYS),  # the base's actuators (`config.actuation`); its body is the URDF's
@@ -150,9 +147,7 @@ def _actuation(path, data: dict, planar: bool) -> ActuationSpec:
 def quaternion_pose(path, key, value) -> tuple[float, ...]:
     """x, y, z, qx, qy, qz, qw with a unit quaternion (to 1e-9: a pose, not a direction)."""
     pose = as_vector(path, key, value, 7, " (x, y, z, qx, qy, qz, qw)")
-    norm = float(np.linalg.norm(pose[3:]))
-    if abs(norm - 1.0) > 1e-9:
-        fail(path, key, list(value), f"the quaternion (qx, qy, qz, qw) has norm {norm:.9g}; expected a unit quaternion")
+    unit_quaternion(path, key, list(value), pose[3:])
     return pose
 
 
@@ -162,13 +157,7 @@ def inertia_matrix(path, key, value) -> tuple[tuple[float, ...], ...]:
     if not isinstance(value, list) or len(value) != 3:
         fail(path, key, value, "expected a 3x3 matrix [[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]")
     I = np.array([as_vector(path, f"{key}[{i}]", row, 3) for i, row in enumerate(value)])
-    if not np.allclose(I, I.T, rtol=1e-12, atol=1e-12 * np.abs(I).max()):
-        fail(path, key, value, "not symmetric")
-    eig = np.linalg.eigvalsh(I)
-    if eig[0] <= 0:
-        fail(path, key, value, f"not positive definite (eigenvalues {', '.join(f'{e:.4g}' for e in eig)})")
-    if eig[2] > eig[0] + eig[1] + 1e-9 * eig[2]:
-        fail(path, key, value, "violates the triangle inequality of a rigid body's principal moments")
+    check_inertia(path, key, value, I)
     return tuple(tuple(float(x) for x in row) for row in I)
 
 
@@ -251,7 +240,8 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
     default = FlexibleSpec()
     per_link = {}
     for k in ("flexural_rigidity", "linear_density"):
-        value = scalar_or_vector(path, key(k), table.get(k, getattr(default, k)[0]), positive=True)
+        low, high = FLEXIBLE_BOUNDS[k]
+        value = scalar_or_vector(path, key(k), table.get(k, getattr(default, k)[0]), positive=True, low=low, high=high)
         per_link[k] = value if isinstance(value, tuple) else (value,)
         if len(per_link[k]) not in (1, 2):
             fail(path, key(k), list(per_link[k]), "expected one value, or one per link (2)")
@@ -260,7 +250,7 @@ def parse_flexible(table: dict, path, labels: dict | None = None) -> FlexibleSpe
         modes=as_count(path, key("modes"), table.get("modes", default.modes), 1, MAX_MODES),
         segments=as_count(path, key("segments"), table.get("segments", default.segments), 2, MAX_SEGMENTS),
         damping_ratio=as_float(path, key("damping_ratio"), table.get("damping_ratio", default.damping_ratio),
-                               nonnegative=True),
+                               low=0.0, high=FLEXIBLE_BOUNDS["damping_ratio"][1]),
         **per_link,
     )
     if spec.model == "assumed-modes" and spec.segments < PIECES_PER_MODE * spec.modes:
