@@ -564,10 +564,14 @@ class VMS(Multibody):
         return tuple(n for n in self.velocity_names[self.base_v.stop:] if n not in self.built.elastic)
 
     def reference_configuration(self) -> np.ndarray:
-        """The robot's reference configuration (robot-data's q0 for the arm; the neutral elsewhere)."""
+        """The robot's reference configuration (robot-data's q0 for the arm; the neutral elsewhere),
+        within the URDF's position limits: robot-data's q0 is a posture, not a checked one (Kinova's
+        puts joint 3 at -pi/2, below its 0.33 rad limit), and a start beyond a limit is refused."""
         q = pin.neutral(self._model)
         if self.built.reference is not None:
-            q[self.base_q.stop:] = self.built.reference
+            arm = slice(self.base_q.stop, self._model.nq)
+            q[arm] = np.clip(self.built.reference, self._model.lowerPositionLimit[arm],
+                             self._model.upperPositionLimit[arm])
         return q
 
     def ee_jacobian(self, p) -> np.ndarray:

@@ -60,7 +60,7 @@ class JointLimits:
 
 
 def _open(values: np.ndarray, none_at: float) -> np.ndarray:
-    return np.where(np.abs(values) >= none_at, np.inf * np.sign(values), values)
+    return np.where(np.abs(values) >= none_at, np.copysign(np.inf, values), values)
 
 
 def joint_limits(model: pin.Model, names) -> JointLimits:
