@@ -20,7 +20,7 @@ from ..config import ControlSpec
 from ..errors import NotIdentifiable, PoorFitWarning, SimulationError, UserError, VmscapError
 from . import coupled, decoupled
 from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
-from .estimate import NOISE_FACTOR, RESOLUTION, Estimate, fit_std, noise_floor, rates_at_impact, require_motion
+from .estimate import NOISE_FACTOR, RESOLUTION, Estimate, fit_std, noise_floor, rates_at_impact, reachable_floor, require_motion
 from .linearised import LinearModel, linearise
 from .nonlinear import continued_fit, velocity_estimate
 from .nonlinear import fit as nonlinear_fit
@@ -52,10 +52,16 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     at the guessed mass); the lowest minimum wins and `details["starts"]` lists each one's.
 
     `nonlinear` starts in the plane from the linear estimate (`_linear_start`), in space from the
-    controller's model. A fit whose residual is not down to the data's noise (`noise_floor`, by
-    NOISE_FACTOR) has found a worse minimum, or started where the model runs away: the same start
-    then goes by continuation in time (`nonlinear.continued_fit`), and the lower minimum wins; if
-    that one too stays above the noise, a PoorFitWarning says so (`details["residual_over_noise"]`).
+    controller's model. A fit whose residual is not down to what the data reach
+    (`reachable_floor`, by NOISE_FACTOR: their noise, or noise-free the fit's own accuracy on the
+    signal's size, not the sensor's resolution) has found a worse minimum, or started where the
+    model runs away: the same start then goes by continuation in time (`nonlinear.continued_fit`),
+    and the fit runs again from either side of the best one along its least determined direction
+    (`WEAK_STEP`; in 3D also whenever the data resolve a minimum that far along it), and the lowest
+    minimum wins. Another minimum that fits as well (`RIVAL_CHI2`) makes the parameters it differs
+    in marginal, their standard deviations spanning both (`details["rival_minima"]`). A residual
+    above the sensor's noise (`noise_floor`) from every start, or above what the data reach, gives
+    a PoorFitWarning (`details["residual_over_noise"]`, `["residual_over_reachable"]`).
     Not a start at the guessed mass: there the controller is exact and the twist's sensitivities
     degenerate, and from the hinge's guess 500 kg it lands in the same worse minimum.
     `details["starts"]` lists every start with its cost and which won.
@@ -103,26 +109,46 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     attempts = [_attempt(name, theta, lambda theta=theta: nonlinear_fit(scenario, meas, control, capture, theta, param))
                 for name, theta in candidates]
     floor = noise_floor(meas, resolution)
+    reach = reachable_floor(meas, param.tolerances, resolution)
     best = _best(attempts)
-    if best is None or best.details["residual_rms"] > NOISE_FACTOR * floor:
-        # not down to the noise: a worse minimum (or a start the model runs away from); the same
-        # start by continuation in time, which keeps out of the valleys a long record has
-        attempts.append(_attempt("continuation", theta0, lambda: continued_fit(scenario, meas, control, capture,
-                                                                               theta0, param),
-                                 (SimulationError, NotIdentifiable)))
-        best = _best(attempts)
+    # Not down to what the data reach: a worse minimum (or a start the model runs away from). Two
+    # further tries, each only while still not: the same start by continuation in time, which keeps
+    # out of the valleys a long record has (a hinged satellite's whirl in the plane); and a start
+    # either side of the best fit along the direction the joints barely see, where a wrong twist's
+    # valley runs (3D: the right one a fraction of a scale unit along it, past a low ridge). Each
+    # dimension first tries what its landscape needs.
+    # In 3D the weakest-direction starts run also when the data would tell a minimum there from this
+    # one (the standard deviation along it below the step): one at 1e-6 rad of a 0.02 rad motion
+    # fits as well as the truth under an encoder's quantisation, yet chi^2 tells them apart.
+    tries = (_continuation, _weakest) if planar else (_weakest, _continuation)
+    for more in tries:
+        resolved = not planar and more is _weakest and best is not None and best.weakest_std < WEAK_STEP
+        if best is None or best.details["residual_rms"] > NOISE_FACTOR * reach or resolved:
+            attempts += more(best, lambda theta: nonlinear_fit(scenario, meas, control, capture, theta, param),
+                             lambda: continued_fit(scenario, meas, control, capture, theta0, param), theta0)
+            best = _best(attempts)
     if best is None:
         raise next(a["failure"] for a in attempts if a["failure"] is not None)
-    result = best
+    result, rivals = _undecided(best, attempts, reach, param.scale(scenario, best.theta))
     ratio = result.details["residual_rms"] / floor
     details.update(result.details, start=next(a["theta0"] for a in attempts if a["fit"] is best), noise_floor=floor,
-                   residual_over_noise=ratio)
+                   residual_over_noise=ratio, reachable_floor=reach,
+                   residual_over_reachable=result.details["residual_rms"] / reach)
     if ratio > NOISE_FACTOR:
         warnings.warn(f"nonlinear: the residual, {result.details['residual_rms']:.3g} rad rms, stays at {ratio:.3g} x "
                       f"the data's noise ({floor:.3g} rad) from every start: a worse minimum, or a model that did not "
                       "make the data; the standard deviations do not hold", PoorFitWarning, stacklevel=2)
+    elif result.details["residual_rms"] > NOISE_FACTOR * reach:
+        weak = ", ".join(n for n, v in result.details["verdict"].items() if v == "marginal")
+        warnings.warn(f"nonlinear: the residual, {result.details['residual_rms']:.3g} rad rms, is below the sensor's "
+                      f"floor ({floor:.3g} rad) but {result.details['residual_rms'] / reach:.3g} x what these data "
+                      f"reach ({reach:.3g} rad) from every start: another minimum may fit as well, and {weak} cannot "
+                      "be told from it; the standard deviations do not hold", PoorFitWarning, stacklevel=2)
+    if rivals:
+        details["rival_minima"] = rivals
     details["starts"] = [{"start": a["name"], "theta0": a["theta0"].tolist(),
                           "mass": None if a["fit"] is None else float(a["fit"].theta[0]),
+                          "theta": None if a["fit"] is None else a["fit"].theta.tolist(),
                           "cost": None if a["fit"] is None else a["fit"].details["cost"],
                           "residual_rms": None if a["fit"] is None else a["fit"].details["residual_rms"],
                           "chosen": a["fit"] is best, **({} if a["failure"] is None else {"error": str(a["failure"])})}
@@ -136,8 +162,73 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
                     for i, name in enumerate(param.names[:10])}
         inertia = param.inertia(scenario, result.theta) if all(result.reported(i) for i in range(10)) else None
         details["physical"] = bool(inertia is not None and inertia.is_physical())
-    return Estimate("nonlinear", float(result.theta[0]), std[0], velocity_estimate(result, param, meas.names),
-                    time.perf_counter() - start, details, inertia, inertial, marginal)
+    velocity = velocity_estimate(result, param, meas.names)
+    if rivals:
+        told = "; ".join(filter(None, (velocity.note, f"{', '.join(r['differ'] for r in rivals)}: another minimum fits "
+                                       "the data as well (details['rival_minima']); the standard deviations span both")))
+        velocity = replace(velocity, note=told)
+    return Estimate("nonlinear", float(result.theta[0]), std[0], velocity, time.perf_counter() - start, details,
+                    inertia, inertial, marginal)
+
+
+#: The weakest-direction starts lie this far either side of the best fit, in the fit's scaled units
+#: (the wrong twists of the rebuilt whole-robot case sat 0.24-0.53 of them from the truth along it).
+WEAK_STEP = 0.5
+#: Two minima are different where a parameter differs by more than this many combined standard
+#: deviations (and more than 1e-6 of its scale: round-off).
+DIFFERENT = 3.0
+#: Another minimum fits the data as well as the best if its cost exceeds the best's by less than
+#: this many variances of the data's noise: the likelihood-ratio statistic of the two, 3 sigma for
+#: one degree of freedom.
+RIVAL_CHI2 = 9.0
+
+
+def _undecided(best, attempts, reach: float, scale) -> tuple:
+    """The best fit, with the verdict on what it cannot tell: a parameter in which another minimum
+    that fits the data as well (its cost within RIVAL_CHI2 noise variances of the best's, the noise
+    the best's residual or what the data reach, the larger) differs is marginal, its standard
+    deviation widened to span both; and if no start reached the data's floor, the parameters that
+    carry the fit's least determined direction are marginal (an undiscovered minimum lies most
+    likely along it). Also the rivals, as plain numbers for `details`."""
+    sigma2 = max(reach, best.details["residual_rms"]) ** 2  # the noise the data have, at least what they reach
+    std = best.std.copy()
+    weak = set()
+    rivals = []
+    names = best.details["parameters"]
+    for a in attempts:
+        other = a["fit"]
+        if other is None or other is best or other.details["cost"] - best.details["cost"] > RIVAL_CHI2 * sigma2:
+            continue
+        gap = np.abs(other.theta - best.theta)
+        spread = DIFFERENT * np.hypot(np.nan_to_num(best.std), np.nan_to_num(other.std))
+        differ = [i for i in range(len(gap)) if best.reported(i) and gap[i] > max(spread[i], 1e-6 * scale[i])]
+        if differ:
+            weak.update(differ)
+            std[differ] = np.hypot(std[differ], gap[differ])
+            rivals.append({"start": a["name"], "theta": other.theta.tolist(),
+                           "residual_rms": other.details["residual_rms"], "differ": ", ".join(names[i] for i in differ)})
+    if best.details["residual_rms"] > NOISE_FACTOR * reach and best.weakest is not None:
+        w = np.abs(best.weakest / scale)
+        weak.update(i for i in range(len(w)) if best.reported(i) and w[i] >= 0.5 * w.max())
+    if not weak:
+        return best, rivals
+    verdict = {n: ("marginal" if i in weak else v) for i, (n, v) in enumerate(best.details["verdict"].items())}
+    marginal = tuple(bool(best.marginal and best.marginal[i]) or i in weak for i in range(len(names)))
+    identifiable = tuple(ok and i not in weak for i, ok in enumerate(best.identifiable))
+    return replace(best, std=std, identifiable=identifiable, marginal=marginal,
+                   details={**best.details, "verdict": verdict}), rivals
+
+
+def _continuation(best, fit_from, continued, theta0) -> list[dict]:
+    return [_attempt("continuation", theta0, continued, (SimulationError, NotIdentifiable))]
+
+
+def _weakest(best, fit_from, continued, theta0) -> list[dict]:
+    if best is None or best.weakest is None:
+        return []
+    thetas = {f"weakest direction {sign:+g}": best.theta + sign * WEAK_STEP * best.weakest for sign in (-1.0, 1.0)}
+    return [_attempt(name, theta, lambda theta=theta: fit_from(theta), (SimulationError, NotIdentifiable))
+            for name, theta in thetas.items()]
 
 
 def _attempt(name: str, theta0, run, failures=(SimulationError,)) -> dict:

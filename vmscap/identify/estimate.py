@@ -24,6 +24,10 @@ MOTION_FACTOR = 6.0
 #: a worse minimum (or a model that did not make them). The floor's own estimate is good to a few
 #: per cent over a thousand samples, and at the right minimum the rms is the noise's to ~3 %.
 NOISE_FACTOR = 1.5
+#: The fit's own runs reproduce the motion that made noise-free data to this many times their
+#: tolerances (rtol on the joints' excursion, atol): measured at the true parameters, 0.002-0.05 of
+#: it on the plane's captures and the 3D whole robots, so a factor of 100 to spare.
+MODEL_ACCURACY = 100.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +74,22 @@ def noise_floor(meas: Measurements, resolution: float = RESOLUTION) -> float:
     (`noise_level`, all channels pooled) or the sensor's quantisation, resolution / sqrt(12),
     whichever is larger."""
     return max(noise_level(meas.values), resolution / np.sqrt(12.0))
+
+
+def reachable_floor(meas: Measurements, tolerances: dict, resolution: float = RESOLUTION) -> float:
+    """The rms residual the right parameters reach on these data: their white noise, or for
+    noise-free data the accuracy of the fit's own runs (MODEL_ACCURACY times the tolerances, rtol
+    taken on the signal's own size, its rms excursion from the first sample); for data on the
+    sensor's grid (every value a multiple of `resolution`), its quantisation, resolution / sqrt(12),
+    which the fourth differences underestimate where a joint moves less than a step per sample.
+    Unlike `noise_floor`, not the resolution otherwise: noise-free data are not quantised, and a fit
+    that leaves 1e-6 rad of a 0.02 rad motion unexplained has not found the parameters that made it,
+    however far below an encoder's step that is."""
+    excursion = float(np.sqrt(np.mean((meas.values - meas.values[0]) ** 2)))
+    model = MODEL_ACCURACY * max(tolerances["rtol"] * excursion, tolerances["atol"])
+    steps = meas.values / resolution
+    quantised = resolution / np.sqrt(12.0) if np.all(np.abs(steps - np.round(steps)) < 1e-6) else 0.0
+    return max(noise_level(meas.values), model, quantised)
 
 
 def motion_floor(y: np.ndarray, resolution: float = RESOLUTION) -> float:

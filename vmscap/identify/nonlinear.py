@@ -369,6 +369,8 @@ class ParameterFit:
     coupling: dict
     details: dict
     marginal: tuple[bool, ...] = ()
+    weakest: np.ndarray | None = None  # the reported parameters' least determined direction, in theta's units
+    weakest_std: float = np.inf  # the standard deviation along it, in its units
 
     def reported(self, i: int) -> bool:
         """Whether parameter i gets a number: determined or marginal."""
@@ -442,6 +444,9 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
     std = np.full(n, np.nan)
     with np.errstate(divide="ignore"):
         std[free] = scale[free] * np.sqrt(sigma2 * np.sum((Vt.T / s) ** 2, axis=1))
+    weakest = np.zeros(n)
+    weakest[free] = scale[free] * Vt[-1]
+    weakest_std = float(np.sqrt(sigma2) / s[-1]) if s[-1] > 0 else np.inf
     s_all = np.linalg.svd(J_all * parameters.scale(scenario, theta), compute_uv=False)
     verdict = {names[i]: "not identifiable" if i in hidden else "marginal" if i in marginal else "identifiable"
                for i in everything}
@@ -450,7 +455,7 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
                "capture": capture, "channels": list(meas.names), "parameters": list(names), "verdict": verdict,
                "singular_values": (s_all / s_all[0]).tolist()}
     return ParameterFit(theta, std, tuple(verdict[names[i]] == "identifiable" for i in everything), coupling, details,
-                        tuple(i in marginal for i in everything))
+                        tuple(i in marginal for i in everything), weakest, weakest_std)
 
 
 def _not_identifiable(hidden, parameters) -> None:
