@@ -158,3 +158,17 @@ def test_bad_identify_options(argv, words, capsys):
 def test_scenario_without_control_table(capsys):
     code, _, err = run(capsys, "identify", str(SCENARIOS / "thesis_sim1.toml"), "--guess-mass", "2000")
     assert code == 2 and "[control]" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("terminal, flags, shown", [(True, (), True), (True, ("--json",), False),
+                                                    (True, ("--quiet",), False), (False, (), False)])
+def test_the_progress_bar_counts_the_model_runs_on_a_terminal_only(terminal, flags, shown, capsys, monkeypatch):
+    """On a terminal the nonlinear fit shows a counter of its model runs on stderr, naming the start
+    (its length is not known beforehand); --json, --quiet or stderr not a terminal: nothing there."""
+    import sys
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: terminal)
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", *flags)
+    assert code == 0, err
+    assert ("identify: " in err and "model runs" in err and "linear estimate" in err) is shown, err
+    assert "model runs" not in out

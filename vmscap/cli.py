@@ -102,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="sensor resolution: motion below 6 x max(noise, resolution) is no information (default 1e-5)")
     idf.add_argument("--save-data", type=Path, metavar="FILE", help="write the simulated measurements as CSV")
     idf.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    idf.add_argument("--quiet", action="store_true", help="no progress bar")
 
     mds = subs.add_parser("modes", help="natural frequencies and mode shapes of the flexible links (§4.2)")
     mds.add_argument("scenario", help="planar scenario TOML with a [flexible] table")
@@ -216,12 +217,15 @@ def _vec(x) -> str:
     return "[" + ", ".join(f"{v: .6g}" for v in x) + "]"
 
 
-def progress_bar(total: float, quiet: bool, desc: str):
-    """A tqdm bar on a terminal's stderr; nothing when --quiet or not on a terminal."""
+def progress_bar(total: float | None, quiet: bool, desc: str):
+    """A tqdm bar on a terminal's stderr; nothing when --quiet or not on a terminal. A total of None:
+    a counter of runs, for work whose length is not known beforehand."""
     from tqdm import tqdm
 
+    shape = "{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]" if total is not None else \
+        "{desc}: {n} model runs [{elapsed}, {rate_fmt}{postfix}]"
     return tqdm(total=total, desc=desc, disable=quiet or not sys.stderr.isatty(), file=sys.stderr, leave=False,
-                bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]")
+                bar_format=shape, unit="run")
 
 
 def _print_impact(hit, sc) -> None:
@@ -351,8 +355,14 @@ def cmd_identify(args) -> int:
             meas = simulate_measurements(sc, guess, channels=args.channels, noise=args.noise, seed=args.seed)
             if args.save_data is not None:
                 meas.to_csv(files.path(args.save_data))
-        est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
-                       resolution=args.resolution, parameters=args.parameters)
+        # the fit's length is not known beforehand: the bar counts the model's runs, naming the start
+        with progress_bar(None, args.quiet or args.json, "identify") as bar:
+            def heard(start: str, runs: int) -> None:
+                bar.set_postfix_str(start, refresh=False)
+                bar.update(runs)
+
+            est = identify(sc, meas, guess, args.method, points=args.points, initial_rates=args.initial_rates,
+                           resolution=args.resolution, parameters=args.parameters, progress=heard)
     result = est.to_dict()
     result["guess_mass"] = guess
     result["data"] = meas.source

@@ -37,7 +37,7 @@ __all__ = ["METHODS", "Estimate", "LinearModel", "Measurements", "identify", "li
 def identify(scenario, meas: Measurements, guess_mass: float, method: str = "nonlinear", *,
              capture: str | None = None, control: ControlSpec | None = None, points: int = 5,
              initial_rates: str = "data", resolution: float = RESOLUTION, parameters: str | None = None,
-             starts=()) -> Estimate:
+             starts=(), progress=None) -> Estimate:
     """Estimate the satellite's mass (and velocity, and in space its inertia) from measurements after
     the capture.
 
@@ -64,7 +64,8 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     a PoorFitWarning (`details["residual_over_noise"]`, `["residual_over_reachable"]`).
     Not a start at the guessed mass: there the controller is exact and the twist's sensitivities
     degenerate, and from the hinge's guess 500 kg it lands in the same worse minimum.
-    `details["starts"]` lists every start with its cost and which won.
+    `details["starts"]` lists every start with its cost and which won. progress(start, n): hears
+    the name of the start running and every n runs of the model (a progress bar's feed).
     """
     planar = scenario.kinematics.planar
     if method not in METHODS:
@@ -106,7 +107,9 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
         extra = theta0.copy()
         extra[:10] = inertia.dynamic_parameters()
         candidates.append(("given", extra))
-    attempts = [_attempt(name, theta, lambda theta=theta: nonlinear_fit(scenario, meas, control, capture, theta, param))
+    heard = (lambda name: None) if progress is None else (lambda name: lambda n: progress(name, n))
+    attempts = [_attempt(name, theta, lambda theta=theta, name=name: nonlinear_fit(scenario, meas, control, capture,
+                                                                                  theta, param, heard(name)))
                 for name, theta in candidates]
     floor = noise_floor(meas, resolution)
     reach = reachable_floor(meas, param.tolerances, resolution)
@@ -117,15 +120,19 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     # either side of the best fit along the direction the joints barely see, where a wrong twist's
     # valley runs (3D: the right one a fraction of a scale unit along it, past a low ridge). Each
     # dimension first tries what its landscape needs.
-    # In 3D the weakest-direction starts run also when the data would tell a minimum there from this
-    # one (the standard deviation along it below the step): one at 1e-6 rad of a 0.02 rad motion
-    # fits as well as the truth under an encoder's quantisation, yet chi^2 tells them apart.
+    # In 3D the weakest-direction starts run also where the joints barely see that direction
+    # (BARELY_SEEN) and the data would tell a minimum there from this one (the standard deviation
+    # along it below the step): one at 1e-6 rad of a 0.02 rad motion fits as well as the truth under
+    # an encoder's quantisation, yet chi^2 tells them apart.
     tries = (_continuation, _weakest) if planar else (_weakest, _continuation)
     for more in tries:
-        resolved = not planar and more is _weakest and best is not None and best.weakest_std < WEAK_STEP
+        resolved = (not planar and more is _weakest and best is not None and best.weakest_seen < BARELY_SEEN
+                    and best.weakest_std < WEAK_STEP)
         if best is None or best.details["residual_rms"] > NOISE_FACTOR * reach or resolved:
-            attempts += more(best, lambda theta: nonlinear_fit(scenario, meas, control, capture, theta, param),
-                             lambda: continued_fit(scenario, meas, control, capture, theta0, param), theta0)
+            attempts += more(best, lambda theta, name: nonlinear_fit(scenario, meas, control, capture, theta, param,
+                                                                     heard(name)),
+                             lambda: continued_fit(scenario, meas, control, capture, theta0, param,
+                                                   progress=heard("continuation")), theta0)
             best = _best(attempts)
     if best is None:
         raise next(a["failure"] for a in attempts if a["failure"] is not None)
@@ -174,6 +181,10 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
 #: The weakest-direction starts lie this far either side of the best fit, in the fit's scaled units
 #: (the wrong twists of the rebuilt whole-robot case sat 0.24-0.53 of them from the truth along it).
 WEAK_STEP = 0.5
+#: A direction whose singular value is below this fraction of the largest is one the joints barely
+#: see (the rebuilt whole-robot case's wrong twists: 4e-4 to 2e-3; the shipped UR5 and space robot's
+#: weakest, 0.06 and 0.02).
+BARELY_SEEN = 1e-2
 #: Two minima are different where a parameter differs by more than this many combined standard
 #: deviations (and more than 1e-6 of its scale: round-off).
 DIFFERENT = 3.0
@@ -227,7 +238,7 @@ def _weakest(best, fit_from, continued, theta0) -> list[dict]:
     if best is None or best.weakest is None:
         return []
     thetas = {f"weakest direction {sign:+g}": best.theta + sign * WEAK_STEP * best.weakest for sign in (-1.0, 1.0)}
-    return [_attempt(name, theta, lambda theta=theta: fit_from(theta), (SimulationError, NotIdentifiable))
+    return [_attempt(name, theta, lambda theta=theta, name=name: fit_from(theta, name), (SimulationError, NotIdentifiable))
             for name, theta in thetas.items()]
 
 

@@ -101,9 +101,10 @@ class OutputError:
     batches of thetas share one Pinocchio model per role whatever their satellites. Otherwise (pinv,
     flexible links) Jacobians are differences of runs."""
 
-    def __init__(self, scenario, meas, control, capture: str, parameters):
+    def __init__(self, scenario, meas, control, capture: str, parameters, progress=None):
         self.scenario, self.meas, self.control, self.capture = scenario, meas, control, capture
         self.parameters = parameters
+        self.progress = progress  # hears progress(n) after every n runs of the model
         self.index = [scenario.vms.coordinate_names.index(n) for n in meas.names]
         self.data = meas.values.ravel()
         self.calls = 0
@@ -112,6 +113,11 @@ class OutputError:
         self.budget = run_budget(len(meas.t), rigid)
         self._loop: ClosedLoopSensitivities | None = None
         self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None  # the last jacobian's theta, r, J
+
+    def _count(self, runs: int) -> None:
+        self.calls += runs
+        if self.progress is not None:
+            self.progress(runs)
 
     def _sensitivities(self) -> ClosedLoopSensitivities:
         if self._loop is None:
@@ -143,7 +149,7 @@ class OutputError:
     def predict(self, theta: np.ndarray) -> np.ndarray:
         if not self.parameters.valid(theta):
             return np.full(self.meas.values.shape, np.inf)
-        self.calls += 1
+        self._count(1)
         try:
             if self.analytic:  # no model to build for this theta (in space, building one costs seconds)
                 return self._run(np.asarray(theta, float)[None], False).q[:, 0, self.index]
@@ -164,7 +170,7 @@ class OutputError:
         failed = np.full(self.data.size, np.inf), np.full((self.data.size, len(theta)), np.nan)
         if not self.parameters.valid(theta):
             return failed
-        self.calls += 1
+        self._count(1)
         try:
             run = self._run(theta[None], True)
         except (VmscapError, np.linalg.LinAlgError):
@@ -218,7 +224,7 @@ class OutputError:
         thetas = np.asarray(thetas, float)
         if self.capture == "pinv" or not all(self.parameters.valid(th) for th in thetas):
             return np.array([self(th) for th in thetas])
-        self.calls += len(thetas)
+        self._count(len(thetas))
         try:
             if self.analytic:  # one shared model whatever the satellites
                 Q = self._run(thetas, False).q
@@ -371,6 +377,7 @@ class ParameterFit:
     marginal: tuple[bool, ...] = ()
     weakest: np.ndarray | None = None  # the reported parameters' least determined direction, in theta's units
     weakest_std: float = np.inf  # the standard deviation along it, in its units
+    weakest_seen: float = 1.0  # its singular value relative to the largest: how much the joints see of it
 
     def reported(self, i: int) -> bool:
         """Whether parameter i gets a number: determined or marginal."""
@@ -381,7 +388,7 @@ class ParameterFit:
 PASSES = 3
 
 
-def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterFit:
+def fit(scenario, meas, control, capture: str, theta0, parameters, progress=None) -> ParameterFit:
     """The nonlinear output-error fit of `parameters` from theta0, with identifiability.
 
     The null directions of the sensitivities decide which parameters the data determine (they
@@ -390,9 +397,10 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
     solution follows if the solution's null set differs, and the last solution's structure is the
     verdict. A start whose twist is zero (a satellite "at rest", nothing known) fits the twist
     first, the inertia held: until the satellite moves relative to the arm, nothing tells its
-    inertia. Raises SimulationError when the model runs away from the start itself.
+    inertia. Raises SimulationError when the model runs away from the start itself. progress(n)
+    hears every n runs of the model.
     """
-    f = OutputError(scenario, meas, control, capture, parameters)
+    f = OutputError(scenario, meas, control, capture, parameters, progress)
     theta0 = np.array(theta0, float)
     n = len(theta0)
     everything = np.arange(n)
@@ -447,6 +455,7 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
     weakest = np.zeros(n)
     weakest[free] = scale[free] * Vt[-1]
     weakest_std = float(np.sqrt(sigma2) / s[-1]) if s[-1] > 0 else np.inf
+    weakest_seen = float(s[-1] / s[0]) if s[0] > 0 else 0.0
     s_all = np.linalg.svd(J_all * parameters.scale(scenario, theta), compute_uv=False)
     verdict = {names[i]: "not identifiable" if i in hidden else "marginal" if i in marginal else "identifiable"
                for i in everything}
@@ -455,7 +464,8 @@ def fit(scenario, meas, control, capture: str, theta0, parameters) -> ParameterF
                "capture": capture, "channels": list(meas.names), "parameters": list(names), "verdict": verdict,
                "singular_values": (s_all / s_all[0]).tolist()}
     return ParameterFit(theta, std, tuple(verdict[names[i]] == "identifiable" for i in everything), coupling, details,
-                        tuple(i in marginal for i in everything), weakest, weakest_std)
+                        tuple(i in marginal for i in everything), weakest, weakest_std,
+                        weakest_seen)
 
 
 def _not_identifiable(hidden, parameters) -> None:
@@ -505,7 +515,8 @@ WINDOW = 0.3
 MIN_WINDOW = 20
 
 
-def continued_fit(scenario, meas, control, capture: str, theta0, parameters, fraction: float = WINDOW) -> ParameterFit:
+def continued_fit(scenario, meas, control, capture: str, theta0, parameters, fraction: float = WINDOW,
+                  progress=None) -> ParameterFit:
     """The fit from theta0 by continuation in time: the twist (the inertia held), then every
     parameter, on the first `fraction` of the record, then the whole record from there. Early on,
     the motion is nearly linear in the parameters and a start some way off still lies in the
@@ -515,13 +526,13 @@ def continued_fit(scenario, meas, control, capture: str, theta0, parameters, fra
     k = meas.t <= meas.t[0] + fraction * (meas.t[-1] - meas.t[0])
     if np.sum(k) >= MIN_WINDOW:
         short = replace(meas, t=meas.t[k], values=meas.values[k])
-        f = OutputError(scenario, short, control, capture, parameters)
+        f = OutputError(scenario, short, control, capture, parameters, progress)
         twist = np.arange(len(theta))[parameters.twist]
         prefit = levenberg_marquardt(f, theta, parameters.scale(scenario, theta), twist, max_iter=8, tol=1e-4)
         if np.all(np.isfinite(prefit.residual)):
             theta = prefit.theta
         try:
-            theta = fit(scenario, short, control, capture, theta, parameters).theta
+            theta = fit(scenario, short, control, capture, theta, parameters, progress).theta
         except (NotIdentifiable, SimulationError):
             pass  # the window alone tells too little, or runs away from there: the whole record from theta
-    return fit(scenario, meas, control, capture, theta, parameters)
+    return fit(scenario, meas, control, capture, theta, parameters, progress)
