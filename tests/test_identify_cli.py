@@ -172,3 +172,81 @@ def test_the_progress_bar_counts_the_model_runs_on_a_terminal_only(terminal, fla
     assert code == 0, err
     assert ("identify: " in err and "model runs" in err and "linear estimate" in err) is shown, err
     assert "model runs" not in out
+
+
+@pytest.mark.parametrize("channels", ["q1_dot", "torque_q1", "q1,q1", "x_O"])
+@pytest.mark.parametrize("data", [False, True])
+def test_channels_are_resolved_against_the_scenario_s_coordinates(channels, data, capsys, tmp_path):
+    """A rate, a torque, a channel named twice or the satellite's coordinate: one line naming it and
+    listing the valid ones (or saying twice), simulated or from a trajectory CSV that holds such
+    columns."""
+    source = []
+    if data:
+        assert run(capsys, "simulate", SIM1, "--guess-mass", "2000", "--out", str(tmp_path / "run"), "--quiet")[0] == 0
+        source = ["--data", str(tmp_path / "run" / "trajectory.csv")]
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--channels", channels, *source)
+    first = channels.split(",")[0]
+    assert_one_line_error(code, out, err, [repr(first), "twice" if "," in channels else "x_b, y_b, theta0, q1, q2"])
+
+
+def test_a_file_without_an_actuated_joint_is_refused_by_name(capsys, tmp_path):
+    """`t,q1` without q2: the default channels are the actuated joints, so q2 is missing; with
+    --channels q1 the linearised methods still need q2 (their equations couple both)."""
+    path = _csv(tmp_path, "t,q1\n" + "".join(f"{0.01 * k},{0.001 * k}\n" for k in range(50)))
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", path)
+    assert_one_line_error(code, out, err, ["'q2'", "actuated arm joints (q1, q2)", "--channels"])
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", path, "--channels", "q1",
+                         "--method", "coupled-discrete")
+    assert_one_line_error(code, out, err, ["coupled-discrete", "lack the actuated joint q2"])
+
+
+def test_a_trajectory_csv_is_read_on_the_actuated_joints_by_default(capsys, tmp_path):
+    """The README's promise: without --channels, a trajectory CSV's measured channels are the
+    actuated arm joints, not every coordinate it holds: the weld's spin is then unseen, as
+    `SEEN` in the honesty tests has it for the arm's joints."""
+    assert run(capsys, "simulate", SIM1, "--guess-mass", "2000", "--out", str(tmp_path / "run"), "--quiet")[0] == 0
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data",
+                         str(tmp_path / "run" / "trajectory.csv"), "--json")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["details"]["channels"] == ["q1", "q2"]
+    assert result["observable"]["theta_O_dot"] is False and result["mass"] == pytest.approx(3000.0, rel=1e-6)
+
+
+def test_a_csv_from_another_capture_configuration_is_refused(capsys, tmp_path):
+    """Measurements simulated with the arm 0.5 rad away at the impact (q1 = 0.5 instead of 0): their
+    first sample is not this scenario's capture state, and the fit would model the wrong capture."""
+    import vmscap
+    from vmscap.identify import simulate_measurements
+
+    sc = vmscap.Scenario.load(SIM1)
+    there = sc.p0.copy()
+    there[3] += 0.5
+    path = simulate_measurements(sc.at_configuration(there), 2000.0).to_csv(tmp_path / "elsewhere.csv")
+    code, out, err = run(capsys, "identify", SIM1, "--guess-mass", "2000", "--data", str(path))
+    assert_one_line_error(code, out, err, ["elsewhere.csv", "q1 = 0.5", "capture configuration"])
+
+
+def test_the_python_api_checks_its_arguments():
+    """identify and simulate_measurements refuse what the CLI refuses, with vmscap's one-line error:
+    N_p = 0 (it gave 29.13 +- 0.0 kg, true 3000), negative noise, a negative seed, a capture model,
+    measurements that are not Measurements, a start that is no inertia."""
+    import vmscap
+    from vmscap.errors import UserError
+    from vmscap.identify import identify, simulate_measurements
+
+    sc = vmscap.Scenario.load(SIM1)
+    meas = simulate_measurements(sc, 2000.0)
+    calls = [(lambda: identify(sc, meas, 2000.0, "coupled-discrete", points=0), "--points"),
+             (lambda: identify(sc, meas, 2000.0, "coupled-discrete", points=2.5), "--points"),
+             (lambda: identify(sc, meas, 2000.0, "coupled-discrete", resolution=-1.0), "--resolution"),
+             (lambda: identify(sc, meas, 2000.0, capture="glue"), "--capture"),
+             (lambda: identify(sc, meas.values, 2000.0), "Measurements"),
+             (lambda: identify(sc, meas, 2000.0, starts=[3000.0]), "BodyInertia"),
+             (lambda: simulate_measurements(sc, 2000.0, noise=-1), "noise"),
+             (lambda: simulate_measurements(sc, 2000.0, noise=float("nan")), "noise"),
+             (lambda: simulate_measurements(sc, 2000.0, noise=0.005, seed=-1), "seed")]
+    for call, word in calls:
+        with pytest.raises(UserError) as caught:
+            call()
+        assert word in str(caught.value) and "\n" not in str(caught.value)

@@ -16,10 +16,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..config import ControlSpec
-from ..errors import NotIdentifiable, PoorFitWarning, SimulationError, UserError, VmscapError
+from ..config import CAPTURE_MODELS, ControlSpec, as_count, as_float
+from ..errors import NotIdentifiable, PoorFitWarning, ScenarioError, SimulationError, UserError, VmscapError
+from ..inertia import BodyInertia
 from . import coupled, decoupled
-from .data import Measurements, controller_with_guess, read_csv, simulate_measurements
+from .data import Measurements, check_capture_state, controller_with_guess, read_csv, resolve_channels, simulate_measurements
 from .estimate import NOISE_FACTOR, RESOLUTION, Estimate, fit_std, noise_floor, rates_at_impact, reachable_floor, require_motion
 from .linearised import LinearModel, linearise
 from .nonlinear import continued_fit, velocity_estimate
@@ -68,8 +69,23 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     the name of the start running and every n runs of the model (a progress bar's feed).
     """
     planar = scenario.kinematics.planar
-    if method not in METHODS:
+    if not isinstance(meas, Measurements):
+        raise UserError(f"identify: measurements must be a Measurements (simulate_measurements, read_csv), "
+                        f"got {type(meas).__name__}")
+    if not isinstance(method, str) or method not in METHODS:
         raise UserError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
+    if capture is not None and capture not in CAPTURE_MODELS:
+        raise UserError(f"--capture {capture!r}: expected one of {', '.join(CAPTURE_MODELS)}")
+    try:
+        as_count(None, "--points", points, 1, 1000)
+        as_float(None, "--resolution", resolution, positive=True)
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
+    starts = tuple(starts)
+    if not all(isinstance(inertia, BodyInertia) for inertia in starts):
+        raise UserError("identify: starts must be BodyInertia values (the satellite's inertia to start from)")
+    resolve_channels(scenario, meas.names)
+    check_capture_state(scenario, meas)
     if not planar and method != "nonlinear":
         raise UserError(f"--method {method}: the thesis's linearised methods are planar; a 3D scenario is "
                         "identified by `nonlinear`")
@@ -283,6 +299,10 @@ def _coarse(meas: Measurements, samples: int = 101) -> Measurements:
 def _linear_estimate(scenario, meas, guess_mass, control, capture, method, rates, moved, points, fit_rates=False,
                      rough=False):
     model = linearise(scenario, guess_mass, control, capture)
+    missing = [n for n in model.names if n not in meas.names]
+    if missing:  # the linearised model's equations couple every actuated joint
+        raise UserError(f"{method}: the measurements ({', '.join(meas.names)}) lack the actuated joint "
+                        f"{', '.join(missing)}, which the linearised model needs; measure it, or use nonlinear")
     t = meas.t
     if method in decoupled.METHODS:
         y = {n: meas.channel(n) for n in model.names if n in moved}

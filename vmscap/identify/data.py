@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import ControlSpec, as_float
+from ..config import ControlSpec, as_count, as_float
 from ..errors import ScenarioError, UserError
 from ..results import frozen_arrays
 from ..safeio import atomic_write, read_input
@@ -58,8 +58,13 @@ def simulate_measurements(scenario, guess_mass: float, *, channels=None, noise: 
     channels: VMS coordinates to measure (default: the actuated ones that are not the base's).
     """
     control = controller_with_guess(scenario, guess_mass, control)
-    names = tuple(channels) if channels else default_channels(scenario, control)
-    _check_channels(scenario, names)
+    names = resolve_channels(scenario, channels) if channels is not None else default_channels(scenario, control)
+    noise = check_noise(noise)
+    if seed is not None:
+        try:
+            as_count(None, "seed", seed, 0, 2**63 - 1)
+        except ScenarioError as exc:
+            raise UserError(str(exc)) from None
     run = scenario.run(times=times, capture=capture, control=control)
     return measure(scenario, run.model, run.t, run.q, run.v, names, noise, seed)
 
@@ -95,17 +100,58 @@ def default_channels(scenario, control: ControlSpec) -> tuple[str, ...]:
     return tuple(a for a in scenario.actuated(control) if a not in base)
 
 
-def _check_channels(scenario, names) -> None:
+def resolve_channels(scenario, names) -> tuple[str, ...]:
+    """Measurement channels checked against the scenario's VMS coordinates: at least one, each a
+    configuration coordinate (not a rate, a torque or the satellite's), none twice."""
     known = scenario.vms.coordinate_names
+    names = (names,) if isinstance(names, str) else tuple(names)
+    if not names:
+        raise UserError(f"no measurement channel given; expected some of {', '.join(known)}")
     for n in names:
-        if n not in known:
+        if not isinstance(n, str) or n not in known:
             raise UserError(f"measurement channel {n!r} is not a VMS coordinate; expected some of {', '.join(known)}")
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:
+        raise UserError(f"measurement channel {twice!r} is named twice in {','.join(names)}; name each once")
+    return names
 
 
-def read_csv(path: str | Path, scenario=None, channels=None) -> Measurements:
+#: How far (rad or m) a channel's first sample may lie from the scenario's capture configuration
+#: (besides MOTION_FACTOR times its noise): a few degrees; data of another capture (another arm
+#: configuration) are further off, and fitted to this one's model give a confident wrong mass.
+CAPTURE_TOLERANCE = 0.05
+
+
+def check_capture_state(scenario, meas: Measurements) -> None:
+    """Refuse measurements whose first sample (the impact, t = 0) is not the scenario's capture
+    configuration: each channel within CAPTURE_TOLERANCE, or MOTION_FACTOR times its noise."""
+    from .estimate import MOTION_FACTOR  # estimate reads this module's Measurements
+
+    names = scenario.vms.coordinate_names
+    for j, n in enumerate(meas.names):
+        y = meas.values[:, j]
+        expected = float(scenario.p0[names.index(n)])
+        allowed = max(CAPTURE_TOLERANCE, MOTION_FACTOR * noise_level(y[:, None]))
+        if not abs(y[0] - expected) <= allowed:
+            raise UserError(f"{meas.source}: the first sample's {n} = {y[0]:.6g} is {abs(y[0] - expected):.3g} from "
+                            f"the scenario's capture configuration ({n} = {expected:.6g}, allowed {allowed:.3g}): "
+                            "data of another capture? the fit would model this one's")
+
+
+def check_noise(noise) -> float:
+    """The standard deviation of simulated noise: a finite number >= 0."""
+    try:
+        return as_float(None, "noise", noise, nonnegative=True)
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
+
+
+def read_csv(path: str | Path, scenario=None, channels=None, control: ControlSpec | None = None) -> Measurements:
     """A user's measurements: header `t,q1,q2,...` (VMS configuration coordinates), t from 0,
     increasing. A `vmscap simulate` trajectory CSV will do: its other columns (rates, the
-    satellite, energy, momenta, torques) are ignored, by name. `channels` picks some columns."""
+    satellite, energy, momenta, torques) are ignored, by name. `channels` picks some columns;
+    without, a scenario's are the actuated arm joints (`default_channels`, of `control` or the
+    scenario's [control]), as a robot's encoders measure them, not every coordinate the file has."""
     path = Path(path)
     text = read_input(path, "CSV")
     rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
@@ -127,7 +173,18 @@ def read_csv(path: str | Path, scenario=None, channels=None) -> Measurements:
             if n not in known and n not in ignored:
                 raise UserError(f"{path}: line 1: column {n!r} is not a VMS coordinate; expected some of "
                                 f"{', '.join(known)}")
-        wanted = [n for n in names if n in known] if channels is None else list(channels)
+        control = control or scenario.spec.control
+        if channels is not None:
+            wanted = list(resolve_channels(scenario, channels))
+        elif control is not None:
+            wanted = list(default_channels(scenario, control))
+            for n in wanted:
+                if n not in names:
+                    raise UserError(f"{path}: line 1: no column {n!r}: the default channels are the actuated arm "
+                                    f"joints ({', '.join(wanted)}); give --channels to use the file's "
+                                    f"{', '.join(c for c in names if c in known) or 'none'}")
+        else:
+            wanted = [n for n in names if n in known]
         for n in wanted:
             if n not in names:
                 raise UserError(f"{path}: line 1: no column {n!r} (its columns: {', '.join(names)})")
