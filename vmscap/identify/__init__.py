@@ -136,14 +136,16 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     # either side of the best fit along the direction the joints barely see, where a wrong twist's
     # valley runs (3D: the right one a fraction of a scale unit along it, past a low ridge). Each
     # dimension first tries what its landscape needs.
-    # In 3D the weakest-direction starts run also where the joints barely see that direction
-    # (BARELY_SEEN) and the data would tell a minimum there from this one (the standard deviation
-    # along it below the step): one at 1e-6 rad of a 0.02 rad motion fits as well as the truth under
-    # an encoder's quantisation, yet chi^2 tells them apart.
+    # In 3D the weakest-direction starts run also where that direction is mostly the twist, the
+    # joints barely see it (BARELY_SEEN), and the data would tell a minimum there from this one (the
+    # standard deviation along it below the step): one at 1e-6 rad of a 0.02 rad motion fits as well
+    # as the truth under an encoder's quantisation, yet chi^2 tells them apart. (The 10-parameter
+    # fit's weakest direction is inertial: on the UR5 and the Panda noise-free the starts found the
+    # same minimum again, at two fits' cost.)
     tries = (_continuation, _weakest) if planar else (_weakest, _continuation)
     for more in tries:
         resolved = (not planar and more is _weakest and best is not None and best.weakest_seen < BARELY_SEEN
-                    and best.weakest_std < WEAK_STEP)
+                    and best.weakest_twist >= 0.5 and best.weakest_std < WEAK_STEP)
         if best is None or best.details["residual_rms"] > NOISE_FACTOR * reach or resolved:
             attempts += more(best, lambda theta, name: nonlinear_fit(scenario, meas, control, capture, theta, param,
                                                                      heard(name)),

@@ -378,6 +378,7 @@ class ParameterFit:
     weakest: np.ndarray | None = None  # the reported parameters' least determined direction, in theta's units
     weakest_std: float = np.inf  # the standard deviation along it, in its units
     weakest_seen: float = 1.0  # its singular value relative to the largest: how much the joints see of it
+    weakest_twist: float = 0.0  # the share of the twist in it (of its squared norm, in scaled units)
 
     def reported(self, i: int) -> bool:
         """Whether parameter i gets a number: determined or marginal."""
@@ -456,6 +457,7 @@ def fit(scenario, meas, control, capture: str, theta0, parameters, progress=None
     weakest[free] = scale[free] * Vt[-1]
     weakest_std = float(np.sqrt(sigma2) / s[-1]) if s[-1] > 0 else np.inf
     weakest_seen = float(s[-1] / s[0]) if s[0] > 0 else 0.0
+    weakest_twist = float(sum(Vt[-1][j] ** 2 for j, i in enumerate(free) if i in twist))
     s_all = np.linalg.svd(J_all * parameters.scale(scenario, theta), compute_uv=False)
     verdict = {names[i]: "not identifiable" if i in hidden else "marginal" if i in marginal else "identifiable"
                for i in everything}
@@ -465,7 +467,7 @@ def fit(scenario, meas, control, capture: str, theta0, parameters, progress=None
                "singular_values": (s_all / s_all[0]).tolist()}
     return ParameterFit(theta, std, tuple(verdict[names[i]] == "identifiable" for i in everything), coupling, details,
                         tuple(i in marginal for i in everything), weakest, weakest_std,
-                        weakest_seen)
+                        weakest_seen, weakest_twist)
 
 
 def _not_identifiable(hidden, parameters) -> None:
