@@ -136,16 +136,16 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     # either side of the best fit along the direction the joints barely see, where a wrong twist's
     # valley runs (3D: the right one a fraction of a scale unit along it, past a low ridge). Each
     # dimension first tries what its landscape needs.
-    # In 3D the weakest-direction starts run also where that direction is mostly the twist, the
-    # joints barely see it (BARELY_SEEN), and the data would tell a minimum there from this one (the
-    # standard deviation along it below the step): one at 1e-6 rad of a 0.02 rad motion fits as well
-    # as the truth under an encoder's quantisation, yet chi^2 tells them apart. (The 10-parameter
-    # fit's weakest direction is inertial: on the UR5 and the Panda noise-free the starts found the
-    # same minimum again, at two fits' cost.)
+    # The weakest-direction starts only where that direction is mostly the twist and the joints
+    # barely see it (`_weakest`); in 3D then also when the data would tell a minimum there from this
+    # one (the standard deviation along it below the step): one at 1e-6 rad of a 0.02 rad motion
+    # fits as well as the truth under an encoder's quantisation, yet chi^2 tells them apart. (The
+    # 10-parameter fit's weakest direction is inertial: on the UR5 and the Panda noise-free the
+    # starts found the same minimum again, at two fits' cost; in random_captures' case 61, a planar
+    # hinge that whirls, they added minutes and the fit stayed above the noise all the same.)
     tries = (_continuation, _weakest) if planar else (_weakest, _continuation)
     for more in tries:
-        resolved = (not planar and more is _weakest and best is not None and best.weakest_seen < BARELY_SEEN
-                    and best.weakest_twist >= 0.5 and best.weakest_std < WEAK_STEP)
+        resolved = not planar and more is _weakest and best is not None and best.weakest_std < WEAK_STEP
         if best is None or best.details["residual_rms"] > NOISE_FACTOR * reach or resolved:
             attempts += more(best, lambda theta, name: nonlinear_fit(scenario, meas, control, capture, theta, param,
                                                                      heard(name)),
@@ -253,8 +253,8 @@ def _continuation(best, fit_from, continued, theta0) -> list[dict]:
 
 
 def _weakest(best, fit_from, continued, theta0) -> list[dict]:
-    if best is None or best.weakest is None:
-        return []
+    if best is None or best.weakest is None or best.weakest_seen >= BARELY_SEEN or best.weakest_twist < 0.5:
+        return []  # not a twist direction the joints barely see: no second valley found along such
     thetas = {f"weakest direction {sign:+g}": best.theta + sign * WEAK_STEP * best.weakest for sign in (-1.0, 1.0)}
     return [_attempt(name, theta, lambda theta=theta, name=name: fit_from(theta, name), (SimulationError, NotIdentifiable))
             for name, theta in thetas.items()]
