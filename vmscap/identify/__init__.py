@@ -57,10 +57,11 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     (`reachable_floor`, by NOISE_FACTOR: their noise, or noise-free the fit's own accuracy on the
     signal's size, not the sensor's resolution) has found a worse minimum, or started where the
     model runs away: the same start then goes by continuation in time (`nonlinear.continued_fit`),
-    and the fit runs again from either side of the best one along its least determined direction
-    (`WEAK_STEP`; in 3D also whenever the data resolve a minimum that far along it), and the lowest
-    minimum wins. Another minimum that fits as well (`RIVAL_CHI2`) makes the parameters it differs
-    in marginal, their standard deviations spanning both (`details["rival_minima"]`). A residual
+    and in 3D the fit runs again (first) from either side of the best one along its least determined
+    direction if that is a twist direction the joints barely see (`WEAK_STEP`, `BARELY_SEEN`; also
+    whenever the data resolve a minimum that far along it), and the lowest minimum wins. Another
+    minimum that fits as well (`RIVAL_CHI2`) makes the parameters it differs in marginal, their
+    standard deviations spanning both (`details["rival_minima"]`). A residual
     above the sensor's noise (`noise_floor`) from every start, or above what the data reach, gives
     a PoorFitWarning (`details["residual_over_noise"]`, `["residual_over_reachable"]`).
     Not a start at the guessed mass: there the controller is exact and the twist's sensitivities
@@ -134,16 +135,16 @@ def identify(scenario, meas: Measurements, guess_mass: float, method: str = "non
     # further tries, each only while still not: the same start by continuation in time, which keeps
     # out of the valleys a long record has (a hinged satellite's whirl in the plane); and a start
     # either side of the best fit along the direction the joints barely see, where a wrong twist's
-    # valley runs (3D: the right one a fraction of a scale unit along it, past a low ridge). Each
-    # dimension first tries what its landscape needs.
+    # valley runs (the right one a fraction of a scale unit along it, past a low ridge), first.
     # The weakest-direction starts only where that direction is mostly the twist and the joints
-    # barely see it (`_weakest`); in 3D then also when the data would tell a minimum there from this
+    # barely see it (`_weakest`); then also when the data would tell a minimum there from this
     # one (the standard deviation along it below the step): one at 1e-6 rad of a 0.02 rad motion
     # fits as well as the truth under an encoder's quantisation, yet chi^2 tells them apart. (The
     # 10-parameter fit's weakest direction is inertial: on the UR5 and the Panda noise-free the
-    # starts found the same minimum again, at two fits' cost; in random_captures' case 61, a planar
-    # hinge that whirls, they added minutes and the fit stayed above the noise all the same.)
-    tries = (_continuation, _weakest) if planar else (_weakest, _continuation)
+    # starts found the same minimum again, at two fits' cost.) Not in the plane: there the honesty
+    # tests' coverage holds with the continuation alone, and in random_captures' case 61, a hinge
+    # that whirls, the starts took the case from 90 s to 6 min and stayed above the noise all the same.
+    tries = (_continuation,) if planar else (_weakest, _continuation)
     for more in tries:
         resolved = not planar and more is _weakest and best is not None and best.weakest_std < WEAK_STEP
         if best is None or best.details["residual_rms"] > NOISE_FACTOR * reach or resolved:
