@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from .config import CAPTURE_MODELS
+from .config import CAPTURE_MODELS, LIMIT_MODES
 from .errors import UserError, VmscapError, one_line
 from .paths import add_option, allowing
 from .procs import stop_signals
@@ -59,8 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
     _common(sim)
     sim.add_argument("--duration", type=float, metavar="T", help="seconds after the impact (default: the scenario's)")
     sim.add_argument("--out", type=Path, metavar="DIR",
-                     help="write trajectory.csv and coordinates.png (and torques.png, or damping.png with several "
-                          "damping ratios) into DIR")
+                     help="write trajectory.csv, its provenance trajectory.json and the figures (coordinates.png, or "
+                          "damping.png with several damping ratios; satellite.png, energy_momentum.png, "
+                          "end_effector.png; torques.png with a controller) into DIR")
+    sim.add_argument("--format", choices=("csv", "parquet"),
+                     help="the trajectory table's format (default: CSV, and Parquet beside it past 1e5 samples)")
     sim.add_argument("--force", action="store_true", help="overwrite existing files in --out and --replay")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.add_argument("--replay", type=Path, metavar="HTML",
@@ -73,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--damping-ratio", type=numbers, metavar="XI[,XI...]",
                      help="damping ratio xi >= 0, K_d = 2 xi sqrt(K_p); several values compare runs (Figs 4.5, 4.6)")
     ctl.add_argument("--guess-mass", type=float, metavar="M", help="satellite mass inside the controller, kg (> 0)")
+    ctl.add_argument("--limits", choices=LIMIT_MODES,
+                     help="the URDF's effort and velocity limits: ignore them (default), warn when the run exceeds "
+                          "them, or saturate the torques at the effort")
 
     idf = subs.add_parser("identify", help="recover the satellite's mass, velocity (and in 3D inertia) from the joint motion",
                           description="Identify the satellite after the capture from the measured joint angles: "
@@ -126,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
     rpl = subs.add_parser("replay", help="animate a trajectory CSV in the browser (meshcat)")
-    rpl.add_argument("trajectory", type=Path, help="trajectory.csv written by `vmscap simulate --out`")
+    rpl.add_argument("trajectory", type=Path, help="trajectory.csv (or .parquet) written by `vmscap simulate --out`")
     _scenario_argument(rpl)
     rpl.add_argument("--out", type=Path, metavar="HTML", help="write a self-contained HTML file")
     rpl.add_argument("--serve", action="store_true",
@@ -141,6 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help="overwrite existing files in --out")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rob = subs.add_parser("robots", help="the robot-data arms vmscap has checked: DoF, joints, end-effector, status")
+    rob.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     for command in subs.choices.values():
         add_option(command)
     return parser
@@ -174,10 +182,10 @@ def _load(args, default: str = "thesis_sim1.toml"):
 
 def _default_note(args, sc) -> None:
     """Without a scenario the commands run the thesis's Simulation 1: say so, and how to get the
-    thesis's own numbers."""
+    thesis's own numbers, on stderr (stdout is the result, which a user may pipe)."""
     if args.scenario is None and not args.json:
-        print(f"scenario: the thesis's Simulation 1 ({sc.spec.path.name}, shipped with vmscap), "
-              f"{sc.spec.simulation.capture} capture; `--capture pinv` gives the thesis's own numbers (§4.1.1)")
+        _say(f"scenario: the thesis's Simulation 1 ({sc.spec.path.name}, shipped with vmscap), "
+             f"{sc.spec.simulation.capture} capture; `--capture pinv` gives the thesis's own numbers (§4.1.1)")
 
 
 def print_json(result: dict) -> None:
@@ -258,13 +266,25 @@ def _title(sc, traj) -> str:
     return f"{name}: {traj.capture} capture, {traj.t[-1]:g} s" + (", controlled" if traj.torques is not None else "")
 
 
+def _control_summary(sc, traj) -> dict:
+    """The controller's settings, as `simulate --json` and the trajectory's sidecar give them."""
+    c = sc.spec.control
+    return {"actuated": list(traj.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
+            "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
+            "model": c.model or traj.capture, "limits": c.limits}
+
+
 def cmd_simulate(args) -> int:
+    from . import figures, provenance, tables
+    from .simulate import time_grid
+
     ratios = args.damping_ratio or [None]
     several = len(ratios) > 1
     changes = {"actuated": args.actuated, "kp": args.kp, "guess_mass": args.guess_mass,
-               "damping_ratio": ratios[0]}
+               "damping_ratio": ratios[0], "limits": args.limits}
     if args.no_control and any(v is not None for v in changes.values()):
-        raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio or --guess-mass")
+        raise UserError("--no-control cannot be combined with --actuated, --kp, --damping-ratio, --guess-mass or "
+                        "--limits")
     sc = _load(args)
     if not args.no_control:
         sc = sc.with_control(**changes)
@@ -272,9 +292,16 @@ def cmd_simulate(args) -> int:
     if several and not controlled:
         raise UserError("--damping-ratio with several values needs a controller: add [control] or --actuated")
     tags = [f"_xi{xi:g}" if several else "" for xi in ratios]
-    csvs = [f"trajectory{tag}.csv" for tag in tags]
-    plots = ["damping.png" if several else "coordinates.png"] + (["torques.png"] if controlled else [])
-    _check_outputs(args.out, csvs + plots, args.force)
+    samples = len(time_grid(sc.spec.simulation.duration, sc.spec.simulation.output_step))
+    # a long run is also a Parquet table: a CSV of 1e5 rows and more is slow to read
+    formats = [args.format] if args.format else ["csv", "parquet"] if samples > tables.PARQUET_ROWS else ["csv"]
+    stems = [f"trajectory{tag}" for tag in tags]
+    sidecars = [f"{stem}.json" for stem in stems]
+    table_files = [f"{stem}.{kind}" for stem in stems for kind in formats]
+    elastic = bool(sc.vms.built.elastic)
+    plots = ["damping.png" if several else "coordinates.png", *figures.SIMULATION_FIGURES] + \
+        (["torques.png"] if controlled else []) + (["deflection.png"] if elastic else [])
+    _check_outputs(args.out, table_files + sidecars + plots, args.force)
     _check_file(args.replay, ".html", args.force)
     runs = []
     duration = sc.spec.simulation.duration
@@ -287,26 +314,29 @@ def cmd_simulate(args) -> int:
     written = []
     with output_set() as files:  # the CSVs, the figures and the replay appear together or not at all
         if args.out is not None:
-            from .figures import plot_coordinates, plot_torques
-
             labels = [rf"$\xi$ = {xi:g}" for xi in ratios] if several else None
             title = "Damping-ratio comparison (Figs 4.5, 4.6)" if several else "Displacement from the capture configuration"
-            for traj, name in zip(runs, csvs):
-                traj.to_csv(files.path(args.out / name))
-            plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
+            for xi, traj, stem, sidecar in zip(ratios, runs, stems, sidecars):
+                for kind in formats:
+                    (traj.to_csv if kind == "csv" else traj.to_parquet)(files.path(args.out / f"{stem}.{kind}"))
+                control = _control_summary(sc.with_control(damping_ratio=xi), traj) if controlled else None
+                provenance.write_sidecar(files.path(args.out / sidecar), traj, traj.columns()[0], control,
+                                         table=args.out / f"{stem}.{formats[0]}")
+            figures.plot_coordinates(runs, files.path(args.out / plots[0]), labels, title=title)
+            figures.write_simulation_figures(runs, lambda name: files.path(args.out / name), labels)
             if controlled:
-                plot_torques(runs, files.path(args.out / "torques.png"), labels)
-            written += [str(args.out / name) for name in csvs + plots]
+                figures.plot_torques(runs, files.path(args.out / "torques.png"), labels)
+            if elastic:
+                figures.plot_tip_deflections(runs, files.path(args.out / "deflection.png"), labels,
+                                             sc.vms.arm_joints, sc.spec.vms.ee_frame)
+            written += [str(args.out / name) for name in table_files + sidecars + plots]
         if args.replay is not None:
             first.replay(files.path(args.replay), title=_title(sc, first))
             written.append(str(args.replay))
     result = {"capture": first.capture, **first.to_dict(), "elastic_coordinates": list(sc.vms.built.elastic),
               "impact": first.impact.to_dict()}
     if controlled:
-        c = sc.spec.control
-        result["control"] = {"actuated": list(first.actuated), "kp": c.kp, "damping_ratio": c.damping_ratio,
-                             "guess_mass": c.guess_mass if c.guess_mass is not None else sc.satellite.mass,
-                             "model": c.model or first.capture}
+        result["control"] = _control_summary(sc, first)
     if several:
         result["runs"] = [{"damping_ratio": xi, **t.to_dict()} for xi, t in zip(ratios, runs)]
     result["files"] = written
@@ -320,6 +350,9 @@ def cmd_simulate(args) -> int:
         print(f"{head}after {traj.t[-1]:g} s   q = {_vec(traj.p[-1])}")
         for name, (dev, t) in traj.peaks().items():
             print(f"    {name:8s} peak deviation {dev: .6g} at t = {t:.4g} s")
+        for name, spans in (traj.saturation or {}).items():
+            if spans:
+                print(f"    {name:8s} saturated " + ", ".join(f"[{a:.4g}, {b:.4g}] s" for a, b in spans))
     for path in written:
         print(f"wrote {path}")
     return 0
@@ -398,16 +431,35 @@ def cmd_identify(args) -> int:
     return 0
 
 
-def cmd_replay(args) -> int:
-    from .trajectory import read_csv
+def _replayed(args):
+    """The scenario and the trajectory of `replay`: the scenario named, else the one the table's
+    sidecar names, else the default; a table that is not the default's says what to pass."""
+    from . import provenance
+    from .trajectory import needed_columns, read_csv, read_header
 
+    defaulted = args.scenario is None
+    if defaulted:
+        found = provenance.scenario_of(args.trajectory)
+        if found is not None:
+            args.scenario, defaulted = str(found), False
+    sc = _load(args)
+    if defaulted:
+        missing = [n for n in needed_columns(sc) if n not in read_header(args.trajectory)]
+        if missing:
+            raise UserError(f"{args.trajectory}: no scenario given, no {provenance.sidecar_path(args.trajectory).name} "
+                            f"beside it, and it is not the default scenario's ({sc.spec.path.name}: no column "
+                            f"{missing[0]!r}): pass the scenario that wrote it: vmscap replay {args.trajectory} "
+                            "SCENARIO.toml")
+    return sc, read_csv(args.trajectory, sc)
+
+
+def cmd_replay(args) -> int:
     if args.out is None and not args.serve:
         raise UserError("replay: give --out FILE.html or --serve")
     if args.out is not None and args.serve:
         raise UserError("replay: --out and --serve exclude each other")
     _check_file(args.out, ".html", args.force)
-    sc = _load(args)
-    traj = read_csv(args.trajectory, sc)
+    sc, traj = _replayed(args)
     if args.serve:
         from .replay import serve
 
@@ -548,11 +600,32 @@ def cmd_sweep(args) -> int:
     else:
         print(f"{summary['cases']} cases ({summary['resumed']} already done, {summary['ran']} run in "
               f"{summary['wall_s']:.1f} s, {summary['failed']} failed): wrote {summary['table']}")
+        for cause, count in summary["failures"].items():
+            print(f"    failed: {count} x {cause}")
+        if summary["poor_fits"]:
+            print(f"    ok but a poor fit (PoorFitWarning: its standard deviations do not hold): {summary['poor_fits']}")
+        for path in summary["files"][1:]:
+            print(f"wrote {path}")
+    return 0
+
+
+def cmd_robots(args) -> int:
+    from .model.registry import REGISTRY
+
+    if args.json:
+        print_json({"robots": [entry.to_dict() for entry in REGISTRY]})
+        return 0
+    rows = [("robot", "DoF", "joints", "ee_frame", "status")]
+    rows += [(e.name, str(e.dof) if e.joints else "-", e.joint_types or "-", e.ee_frame or "-", e.status)
+             for e in REGISTRY]
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    for row in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[4])
     return 0
 
 
 COMMANDS = {"impact": cmd_impact, "simulate": cmd_simulate, "identify": cmd_identify, "replay": cmd_replay,
-            "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes}
+            "reproduce": cmd_reproduce, "sweep": cmd_sweep, "modes": cmd_modes, "robots": cmd_robots}
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

@@ -21,7 +21,9 @@ from .errors import UserError
 from .inertia import BodyInertia
 from .kinematics import PLANE, JointLayout, Kinematics
 from .model import SatelliteModel, VmsModel, combined_model
+from .model.joints import joint_kind
 from .model.limits import JointLimits, joint_limits
+from .model.urdf import find_frame
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
@@ -60,8 +62,8 @@ def joint_layout(model: pin.Model) -> JointLayout:
             sq.append(joint.idx_q)
             sv.append(joint.idx_v)
         else:
-            raise UserError(f"joint {model.names[joint.id]!r} is a {kind}: vmscap handles free-flyer, spherical, "
-                            "revolute and prismatic joints")
+            raise UserError(f"joint {model.names[joint.id]!r} is a {joint_kind(joint)} joint: vmscap handles "
+                            "free-flyer, spherical, revolute, continuous and prismatic joints")
     return JointLayout(model.nq, model.nv, tuple(free), tuple(ball), tuple(sq), tuple(sv))
 
 
@@ -243,7 +245,11 @@ class Multibody:
         return joint.idx_q, joint.idx_v
 
     def frame_id(self, name: str) -> int:
-        return self._model.getFrameId(name)
+        """The frame a name means (a link before its joint's frame of the same name)."""
+        frame = find_frame(self._model, name)
+        if frame is None:
+            raise KeyError(name)
+        return frame
 
     def configuration_rate(self, q, v) -> np.ndarray:
         """q-dot = T(q) v (v itself without quaternions); one state or rows of states."""
@@ -490,6 +496,7 @@ class VMS(Multibody):
         #: the base's coordinates in v and in q
         self.base_v = slice(0, last.idx_v + last.nv)
         self.base_q = slice(0, last.idx_q + last.nq)
+        self._limits: dict = {}  # names (None: the arm's) -> JointLimits
 
     @property
     def total_mass(self) -> float:
@@ -543,9 +550,13 @@ class VMS(Multibody):
         """Umetani-Yoshida's generalized Jacobian of the end-effector, the kinematics' rows."""
         return self.generalized_jacobian(q, self.ee_frame, self.base_v, self.kinematics.twist_rows)
 
-    def joint_limits(self) -> JointLimits:
-        """The arm joints' position, velocity and effort limits (`model.limits`; inf where none)."""
-        return joint_limits(self._model, self.arm_joints)
+    def joint_limits(self, names=None) -> JointLimits:
+        """The position, velocity and effort limits (`model.limits`; inf where none) of the named
+        one-degree-of-freedom joints (default: the arm's)."""
+        key = None if names is None else tuple(names)
+        if key not in self._limits:  # Pinocchio's lookups cost ~1 ms; every controller asks
+            self._limits[key] = joint_limits(self._model, self.arm_joints if names is None else names)
+        return self._limits[key]
 
 
 class Satellite(Multibody):
