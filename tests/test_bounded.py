@@ -14,6 +14,7 @@ from conftest import SCENARIOS, assert_one_line_error
 
 from vmscap.cli import main
 from vmscap.sweep import JOURNAL, LOCK, META, TABLE
+from vmscap.sweep_results import OUTPUTS
 
 SCENARIO = SCENARIOS / "thesis_sim1_control.toml"
 
@@ -55,7 +56,8 @@ def test_a_journal_that_is_not_a_file_and_a_refused_sweep_leave_the_folder_as_it
     out = tmp_path / "out"
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     capsys.readouterr()
-    assert {p.name for p in out.iterdir()} == {META, JOURNAL, TABLE}  # no lock left by a run
+    finished = {META, JOURNAL, TABLE, *OUTPUTS}  # the table with its summary, figures and Parquet copy
+    assert {p.name for p in out.iterdir()} == finished  # no lock left by a run
 
     journal = out / JOURNAL
     kept = journal.read_bytes()
@@ -66,7 +68,7 @@ def test_a_journal_that_is_not_a_file_and_a_refused_sweep_leave_the_folder_as_it
         code = main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"])
         assert_one_line_error(code, *capsys.readouterr(), [str(journal), word])
         assert time.monotonic() - started < 30.0
-        assert {p.name for p in out.iterdir()} == {META, JOURNAL, TABLE}
+        assert {p.name for p in out.iterdir()} == finished
     journal.unlink()
     journal.write_bytes(kept)
 

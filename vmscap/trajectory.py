@@ -44,12 +44,14 @@ def velocity_columns(velocity_names: tuple[str, ...], configuration_names: tuple
     return [n if n not in configuration_names else f"{n}_dot" for n in velocity_names]
 
 
-def column_names(vms, kinematics: Kinematics, torques: bool = True) -> list[str]:
-    """Every column a trajectory CSV of this VMS holds, in `Trajectory.columns`' order (`torques`:
-    a controller's torque on each joint)."""
+def column_names(vms, kinematics: Kinematics, torques: bool = True, grasp: bool = True) -> list[str]:
+    """Every column a trajectory CSV of this VMS may hold, in `Trajectory.columns`' order (`grasp`:
+    the grasp wrench of a weld or hinge; `torques`: a controller's torque on each joint)."""
     names = ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
              *kinematics.satellite_pose_names, *kinematics.satellite_twist_names, "kinetic_energy",
              *(f"linear_momentum_{a}" for a in "xyz"), *(f"angular_momentum_{a}" for a in "xyz")]
+    if grasp:
+        names += GRASP_COLUMNS
     return names + [f"torque_{n}" for n in vms.joint_names] if torques else names
 
 
@@ -140,10 +142,12 @@ class Trajectory:
 
     @property
     def grasp_force(self) -> np.ndarray | None:
+        """(N, 3): the force the end-effector applies to the satellite (N, world axes); None for pinv."""
         return None if self.grasp_wrench is None else self.grasp_wrench[:, :3]
 
     @property
     def grasp_moment(self) -> np.ndarray | None:
+        """(N, 3): the moment it applies about the satellite's centre of mass (N m, world axes)."""
         return None if self.grasp_wrench is None else self.grasp_wrench[:, 3:]
 
     def peak_grasp(self) -> tuple[float, float] | None:
@@ -272,7 +276,7 @@ class Trajectory:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Header names and the matching (N, k) table written by `to_csv`."""
-        names = column_names(self, self.kinematics, torques=False)
+        names = column_names(self, self.kinematics, torques=False, grasp=False)
         blocks = [self.t[:, None], self.vms_position, self.vms_twist, self.satellite_position, self.satellite_twist,
                   self.kinetic_energy[:, None], self.linear_momentum, self.angular_momentum]
         if self.grasp_wrench is not None:

@@ -17,7 +17,7 @@ from ..errors import ScenarioError, UserError
 from ..results import frozen_arrays
 from ..safeio import atomic_write, read_input
 from ..scenario import check_mass
-from ..trajectory import velocity_columns
+from ..trajectory import column_names
 
 #: The fewest samples a file may hold: enough for a rate at t = 0 and a fit.
 MIN_SAMPLES = 20
@@ -119,6 +119,11 @@ def resolve_channels(scenario, names) -> tuple[str, ...]:
     return names
 
 
+#: A joint moved if its largest excursion exceeds this many times max(noise level, resolution):
+#: noise alone, over a thousand samples, reaches about 4.6 sigma from the first one (`estimate`);
+#: a channel's first sample may lie this many times its noise off the capture configuration.
+MOTION_FACTOR = 6.0
+
 #: How far (rad or m) a channel's first sample may lie from the scenario's capture configuration
 #: (besides MOTION_FACTOR times its noise): a few degrees; data of another capture (another arm
 #: configuration) are further off, and fitted to this one's model give a confident wrong mass.
@@ -128,8 +133,6 @@ CAPTURE_TOLERANCE = 0.05
 def check_capture_state(scenario, meas: Measurements) -> None:
     """Refuse measurements whose first sample (the impact, t = 0) is not the scenario's capture
     configuration: each channel within CAPTURE_TOLERANCE, or MOTION_FACTOR times its noise."""
-    from .estimate import MOTION_FACTOR  # estimate reads this module's Measurements
-
     names = scenario.vms.coordinate_names
     for j, n in enumerate(meas.names):
         y = meas.values[:, j]
@@ -222,11 +225,7 @@ def read_csv(path: str | Path, scenario=None, channels=None, control: ControlSpe
 
 def trajectory_columns(scenario) -> list[str]:
     """Every column a `vmscap simulate` trajectory CSV of this scenario may hold."""
-    vms, kin = scenario.vms, scenario.kinematics
-    return ["t", *vms.coordinate_names, *velocity_columns(vms.velocity_names, vms.coordinate_names),
-            *kin.satellite_pose_names, *kin.satellite_twist_names, "kinetic_energy",
-            *(f"{m}_momentum_{a}" for m in ("linear", "angular") for a in "xyz"),
-            *(f"torque_{n}" for n in vms.joint_names)]
+    return column_names(scenario.vms, scenario.kinematics)
 
 
 def check_guess(guess_mass, key: str = "--guess-mass") -> float:

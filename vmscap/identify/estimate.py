@@ -11,15 +11,12 @@ import numpy as np
 from ..errors import NotIdentifiable
 from ..inertia import BodyInertia
 from ..results import plain
-from .data import Measurements, initial_rates, noise_level
+from .data import MOTION_FACTOR, Measurements, initial_rates, noise_level
 from .velocity import VelocityEstimate
 
 #: Default sensor resolution (rad): about a 19-bit absolute encoder. Noise-free data are read as
 #: if measured with it, so that micro-radian motion is not taken for information.
 RESOLUTION = 1e-5
-#: A joint moved if its largest excursion exceeds this many times max(noise level, resolution):
-#: noise alone, over a thousand samples, reaches about 4.6 sigma from the first one.
-MOTION_FACTOR = 6.0
 #: A fit whose residual's rms exceeds this many times the noise floor has not explained the data:
 #: a worse minimum (or a model that did not make them). The floor's own estimate is good to a few
 #: per cent over a thousand samples, and at the right minimum the rms is the noise's to ~3 %.
