@@ -39,7 +39,7 @@ import crocoddyl
 import numpy as np
 import pinocchio as pin
 
-from ..errors import VmscapError
+from ..errors import NotConverged, UserError
 from ..rk import dop853
 
 _TARGETS = ("rigidise", "rest")
@@ -48,12 +48,10 @@ _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backward pass (see `_solve`)
 
 
-class OptimalControlError(VmscapError):
+class OptimalControlError(NotConverged):
     """The optimal-control search found no plan: the reason and the best plan's residual (the largest
     target rate left at the end of the horizon, in rad/s or m/s). Exit 3, like any result vmscap cannot
-    vouch for."""
-
-    exit_code = 3
+    vouch for (`NotConverged`'s code)."""
 
     def __init__(self, reason: str, residual: float, horizon: float):
         self.reason, self.residual, self.horizon = reason, float(residual), float(horizon)
@@ -445,12 +443,12 @@ def _check_inputs(model: pin.Model, q0, v0, lower, upper, **positive) -> None:
                               ("upper", upper, model.nv)):
         arr = np.asarray(value, float)
         if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be {size} finite numbers, got {np.asarray(value).tolist()!r}")
+            raise UserError(f"{name} must be {size} finite numbers, got {np.asarray(value).tolist()!r}")
     if np.any(np.asarray(lower, float) > 0) or np.any(np.asarray(upper, float) < 0):
-        raise ValueError("the box must hold zero on every dof (lower <= 0 <= upper): zero is doing nothing")
+        raise UserError("the box must hold zero on every dof (lower <= 0 <= upper): zero is doing nothing")
     for name, value in positive.items():
         if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+            raise UserError(f"{name} must be a finite number > 0, got {value!r}")
 
 
 def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigidise", arm_v=(),
@@ -477,7 +475,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     Raises OptimalControlError when even `horizon_cap` does not reach the target.
     """
     if target not in _TARGETS:
-        raise ValueError(f"target must be one of {_TARGETS}, got {target!r}")
+        raise UserError(f"target must be one of {_TARGETS}, got {target!r}")
     _check_inputs(model, q0, v0, lower, upper, tolerance=tolerance, horizon_cap=horizon_cap, node_dt=node_dt,
                   time_tolerance=time_tolerance)
     bounded = grasp_moment_limit is not None or grasp_force_limit is not None
@@ -493,12 +491,12 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
                   if lim is not None]
         if grasp_frame is None:
-            raise ValueError("a grasp wrench bound needs grasp_frame, the satellite's frame")
+            raise UserError("a grasp wrench bound needs grasp_frame, the satellite's frame")
         inertia = grasp_inertia if grasp_inertia is not None else cmodel.frames[grasp_frame].inertia
         if not inertia.mass > 0:
-            raise ValueError("the grasp frame carries no inertia: give grasp_inertia, the satellite's at that frame")
+            raise UserError("the grasp frame carries no inertia: give grasp_inertia, the satellite's at that frame")
         if any(not lim > 0 for _, lim in limits):
-            raise ValueError(f"grasp wrench limits must be > 0, got {dict(limits)}")
+            raise UserError(f"grasp wrench limits must be > 0, got {dict(limits)}")
         prob.grasp_limits = np.array([lim for _, lim in limits], float)
         prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
                                  prob.grasp_limits)

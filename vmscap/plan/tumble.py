@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import UserError
 from ..kinematics import quaternion_of, rotation_of
 from ..results import frozen_arrays
 from ..rk import dop853
@@ -175,7 +176,7 @@ def propagate(state: TargetState, times, sensitivities: bool = False, rtol: floa
     """The torque-free motion from `state` sampled at `times` (s, increasing, none before state.t)."""
     times = np.asarray(times, float)
     if times.ndim != 1 or len(times) == 0 or np.any(np.diff(times) < 0) or times[0] < state.t - 1e-12:
-        raise ValueError("times must increase from the state's instant")
+        raise UserError("times must increase from the state's instant")
     n = len(times)
     com = state.com + np.outer(times - state.t, state.com_velocity)
     if state.planar:  # about z at a constant rate: the plane's torque-free motion
