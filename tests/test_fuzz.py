@@ -203,24 +203,28 @@ ODD = st.one_of(
 SMALL = st.floats(-0.5, 1.0)
 
 
-def _finite(value, seen=None) -> None:
-    """No NaN anywhere in what the API returned (arrays, numbers, tuples, dataclass fields)."""
+def _finite(value, limits: bool = False) -> None:
+    """No NaN anywhere in what the API returned (arrays, numbers, tuples, dataclass fields), and no
+    infinity either but in joint limits, where +-inf is the documented "the URDF states none"."""
     import dataclasses
 
     import numpy as np
 
+    from vmscap.model.limits import JointLimits
+
+    ok = (lambda x: ~np.isnan(x)) if limits else np.isfinite
     if isinstance(value, (float, np.floating)):
-        assert np.isfinite(value), value
+        assert ok(value), value
     elif isinstance(value, np.ndarray) and value.dtype.kind in "fc":
-        assert np.all(np.isfinite(value)), value
+        assert np.all(ok(value)), value
     elif isinstance(value, (tuple, list)):
         for item in value:
-            _finite(item)
+            _finite(item, limits)
     elif dataclasses.is_dataclass(value) and not isinstance(value, type):
         for f in dataclasses.fields(value):
             if f.name not in ("source", "torques", "spec", "vms", "satellite", "system", "kinematics", "nominal",
                               "_variants", "model", "loop"):
-                _finite(getattr(value, f.name))
+                _finite(getattr(value, f.name), limits or isinstance(value, JointLimits))
 
 
 def _api_call(call):
