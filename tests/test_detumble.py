@@ -261,3 +261,28 @@ def test_a_wrong_satellite_mass_in_the_law_still_rigidises_the_plant(vyas, guess
     assert np.abs(result.v[-1, result.target_v]).max() <= 1e-3
     h = result.angular_momentum
     assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+
+
+def test_the_optimal_law_is_given_the_bounds_and_the_satellite_s_inertia(vyas, monkeypatch):
+    """`Scenario.detumble("optimal", ...)` hands the solver the stack's box, the grasp bounds and the
+    satellite's inertia at its frame (without it a grasp bound had no body to bound: a UserError).
+    The solver itself is proven in test_detumble_optimal; here only what reaches it."""
+    import vmscap.detumble.optimal as optimal
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(model, q0, v0, lower, upper, **kw):
+        seen.update(kw, lower=np.asarray(lower), upper=np.asarray(upper))
+        raise Stop
+
+    monkeypatch.setattr(optimal, "plan_min_time", fake)
+    with pytest.raises(Stop):
+        vyas.detumble("optimal", actuation="none", grasp_moment_limit=0.1, grasp_force_limit=5.0)
+    assert seen["grasp_moment_limit"] == 0.1 and seen["grasp_force_limit"] == 5.0
+    body = seen["grasp_inertia"]
+    assert body.mass == pytest.approx(50.0) and np.allclose(np.diag(body.rotational)[2], 3.0)  # Vyas's target
+    assert np.all(seen["upper"][:3] == 0) and np.all(seen["lower"][:3] == 0)  # the free-floating base: no force
+    assert np.allclose(seen["upper"][3:], 0.5) and np.allclose(seen["lower"][3:], -0.5)  # the joints' 0.5 N m

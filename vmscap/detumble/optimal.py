@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import NotConverged, UserError
+from ..inertia import BodyInertia
 from ..rk import dop853
 
 _TARGETS = ("rigidise", "rest")
@@ -454,7 +455,7 @@ def _check_inputs(model: pin.Model, q0, v0, lower, upper, **positive) -> None:
 def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigidise", arm_v=(),
                   tolerance: float = 1e-3, horizon_cap: float = 60.0, node_dt: float = 0.05,
                   grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
-                  grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | None = None,
+                  grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | BodyInertia | None = None,
                   time_tolerance: float = 2e-3, stall_window: int = 40,
                   max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6)) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
@@ -493,6 +494,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         if grasp_frame is None:
             raise UserError("a grasp wrench bound needs grasp_frame, the satellite's frame")
         inertia = grasp_inertia if grasp_inertia is not None else cmodel.frames[grasp_frame].inertia
+        if isinstance(inertia, BodyInertia):  # plain data from the layers above: Pinocchio's here
+            inertia = pin.Inertia(inertia.mass, np.asarray(inertia.com, float), np.asarray(inertia.rotational, float))
         if not inertia.mass > 0:
             raise UserError("the grasp frame carries no inertia: give grasp_inertia, the satellite's at that frame")
         if any(not lim > 0 for _, lim in limits):

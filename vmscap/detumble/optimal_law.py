@@ -45,7 +45,8 @@ def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, hor
     lower, upper = stack.force_box(bounds.joint_torque)
     plan = plan_min_time(stack.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
                          tolerance=tolerance, horizon_cap=horizon, node_dt=0.05, grasp_frame=stack.satellite_frame,
-                         grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force)
+                         grasp_inertia=stack.satellite_body, grasp_moment_limit=bounds.grasp_moment,
+                         grasp_force_limit=bounds.grasp_force)
     if not plan.converged:
         raise NotConverged(f"law optimal: the minimum-time solver did not converge after {plan.iterations} iterations "
                            f"(best plan's residual {plan.residual:.3g})")
