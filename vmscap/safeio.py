@@ -476,3 +476,16 @@ def output_set():
         raise UserError(f"{shown(target)}: cannot write ({exc.strerror or type(exc).__name__})") from None
     finally:
         files.close()
+
+
+def read_csv_rows(path: Path, expected: str) -> tuple[list[str], list[list[str]]]:
+    """A CSV the user named, read as `read_input` reads it: its header's names (stripped) and its
+    non-blank rows; an empty file is one line saying what was `expected` instead."""
+    import csv
+
+    from .errors import UserError
+
+    rows = [r for r in csv.reader(read_input(path, "CSV").splitlines()) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise UserError(f"{path}: empty file; expected {expected}")
+    return [h.strip() for h in rows[0]], rows[1:]

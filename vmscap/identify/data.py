@@ -5,7 +5,6 @@ The time origin is the impact: the first sample is at t = 0, in the capture conf
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -15,7 +14,7 @@ import numpy as np
 from ..config import ControlSpec, as_count, as_float
 from ..errors import ScenarioError, UserError
 from ..results import frozen_arrays
-from ..safeio import atomic_write, read_input
+from ..safeio import atomic_write, read_csv_rows
 from ..scenario import check_mass
 from ..trajectory import column_names
 
@@ -159,11 +158,7 @@ def read_csv(path: str | Path, scenario=None, channels=None, control: ControlSpe
     without, a scenario's are the actuated arm joints (`default_channels`, of `control` or the
     scenario's [control]), as a robot's encoders measure them, not every coordinate the file has."""
     path = Path(path)
-    text = read_input(path, "CSV")
-    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
-    if not rows:
-        raise UserError(f"{path}: empty file; expected a header row t,q1,q2,... and samples")
-    header = [h.strip() for h in rows[0]]
+    header, rows = read_csv_rows(path, "a header row t,q1,q2,... and samples")
     if header[0] != "t":
         raise UserError(f"{path}: line 1: expected a header row starting with 't' (e.g. t,q1,q2), got {','.join(header)[:60]!r}")
     names = tuple(header[1:])
@@ -196,7 +191,7 @@ def read_csv(path: str | Path, scenario=None, channels=None, control: ControlSpe
                 raise UserError(f"{path}: line 1: no column {n!r} (its columns: {', '.join(names)})")
         keep = [0, *(header.index(n) for n in wanted)]
     data = []
-    for lineno, row in enumerate(rows[1:], start=2):
+    for lineno, row in enumerate(rows, start=2):
         if len(row) != len(header):
             raise UserError(f"{path}: line {lineno}: expected {len(header)} values, got {len(row)}")
         values = []

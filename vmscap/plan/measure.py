@@ -8,7 +8,6 @@ trajectory CSV names the satellite's pose (`x_O, y_O, z_O, qx_O, qy_O, qz_O, qw_
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,7 @@ import numpy as np
 from ..errors import UserError
 from ..kinematics import quaternion_of, rotation_of
 from ..results import frozen_arrays
-from ..safeio import atomic_write, read_input
+from ..safeio import atomic_write, read_csv_rows
 from ..simulate import integrate
 from . import so3
 
@@ -106,11 +105,7 @@ def read_poses(path, kinematics) -> PoseMeasurements:
     pose (`x_O, y_O, z_O, qx_O, qy_O, qz_O, qw_O`; the plane's `x_O, y_O, theta_O`), in any order;
     other columns are ignored. t in seconds from the scenario's capture instant, increasing."""
     path = Path(path)
-    text = read_input(path, "CSV")
-    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
-    if not rows:
-        raise UserError(f"{path}: empty file; expected a header row naming t and the satellite's pose")
-    header = [h.strip() for h in rows[0]]
+    header, rows = read_csv_rows(path, "a header row naming t and the satellite's pose")
     wanted = ["t", *kinematics.satellite_pose_names]
     missing = [w for w in wanted if w not in header]
     if missing:
@@ -118,8 +113,8 @@ def read_poses(path, kinematics) -> PoseMeasurements:
     if len(set(header)) != len(header):
         raise UserError(f"{path}: line 1: a column is named twice")
     index = [header.index(w) for w in wanted]
-    table = np.empty((len(rows) - 1, len(wanted)))
-    for lineno, row in enumerate(rows[1:], start=2):
+    table = np.empty((len(rows), len(wanted)))
+    for lineno, row in enumerate(rows, start=2):
         if len(row) != len(header):
             raise UserError(f"{path}: line {lineno}: expected {len(header)} values, got {len(row)}")
         for k, i in enumerate(index):
