@@ -1,0 +1,48 @@
+"""Vyas et al. 2022's detumbling problem from their own post-capture state (`vyas_post_capture.toml`).
+
+Independent truth: their published solution (asr-trajopt-trajstab, `asr_paper_system/detumbleTraj.pkl`):
+its first node is the state written here (their axes, mapped into vmscap's plane as
+`models/vyas_planar.urdf` says), and it is a control, within the same limits, that ends with every rate
+within 1e-3 after 4.095 s. So the minimum time to bring every rate within 1e-3 can be no longer than
+theirs (up to the 0.1 N m s joint damping their model has and vmscap's does not, a few per cent of the
+0.5 N m the joints may apply).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SCENARIOS
+
+import vmscap
+
+#: Their node 0: base angular and linear velocity, joint rates, in their (x, y, z); their time to rest.
+THEIR_OMEGA, THEIR_V = np.array([0.0, 0.0042, 0.0]), np.array([-0.0124, 0.0, -0.0052])
+THEIR_RATES = np.array([0.0635, -0.1353, 0.1669])
+THEIR_TIME = 100 * 0.04095046720067808
+
+
+def _to_plane(a):
+    """Their (x, y, z) is (x, z, -y) here."""
+    return np.array([a[0], a[2], -a[1]])
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return vmscap.Scenario.load(SCENARIOS / "vyas_post_capture.toml")
+
+
+def test_the_capture_leaves_the_stack_in_their_state(scenario):
+    hit = scenario.impact("weld")
+    assert np.max(np.abs(hit.impulse)) < 1e-12  # the target already moves with the end-effector
+    theirs = np.concatenate([_to_plane(THEIR_V)[:2], [_to_plane(THEIR_OMEGA)[2]], -THEIR_RATES])
+    np.testing.assert_allclose(hit.vms_velocity, theirs, rtol=0, atol=1e-12)
+
+
+def test_the_minimum_time_is_no_longer_than_their_solution(scenario):
+    result = scenario.detumble("optimal", tolerance=1e-3)
+    d = result.to_dict()
+    assert d["time_to_rest"] <= THEIR_TIME
+    assert max(abs(r) for r in d["final_joint_rates"].values()) <= 1e-3
+    assert d["resimulation_gap"] <= 1e-4
+    assert all(abs(t) <= 0.5 * (1 + 1e-9) for t in d["peak_joint_torque"].values())
