@@ -1,5 +1,6 @@
 """The README's figures, made again from the shipped scenarios: the space robot (3D) after its
-weld capture, and the thesis's Simulation 1 (its Figs 4.2/4.3, free motion).
+weld capture and detumbled by the `qp` law within +-5 N m, and the thesis's Simulation 1 (its Figs
+4.2/4.3, free motion).
 
     python scripts/readme_figures.py [DIR]       # default: docs/figures
 
@@ -21,13 +22,15 @@ DPI = 80
 
 def main(out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    space = vmscap.Scenario.load(ROOT / "models" / "scenarios" / "space_robot_capture.toml").simulate()
+    robot = vmscap.Scenario.load(ROOT / "models" / "scenarios" / "space_robot_capture.toml")
+    space = robot.simulate()
     plane = vmscap.Scenario.load(ROOT / "models" / "scenarios" / "thesis_sim1.toml").simulate()
     made = {
         "space_robot_coordinates.png": figures.plot_coordinates(space),
         "space_robot_satellite.png": figures.plot_satellite(space),
         "space_robot_energy_momentum.png": figures.plot_energy_momentum(space),
         "space_robot_end_effector.png": figures.plot_end_effector_path(space),
+        "space_robot_detumble.png": robot.detumble("qp", joint_torque_limit=5.0).plot(),
         "thesis_sim1_coordinates.png": figures.plot_coordinates(plane, title="Simulation 1, weld capture, free motion"),
     }
     written = []
