@@ -21,7 +21,7 @@ import numpy as np
 from .engine import VMS, FrameTerms, Partition, Satellite, spd_solve
 from .impact import ImpactResult
 from .kinematics import quaternion_of
-from .reduced import captured_multibody
+from .reduced import Reduced, captured_multibody
 
 
 class PostCapture(Protocol):
@@ -168,12 +168,18 @@ class TreeCapture:
         return psi, self.satellite.local_velocity(psi, twist[:, list(self.kinematics.twist_rows)])
 
 
+    @property
+    def has_grasp_wrench(self) -> bool:
+        """Whether `grasp_wrench_many` can answer: the satellite body's Newton-Euler needs the tree's own
+        accelerations, which a reduced flexible chain (`vmscap.reduced`) does not give."""
+        return not isinstance(self.tree, Reduced)
+
     def grasp_wrench_many(self, Q, V, TAU) -> np.ndarray:
         """The wrench the end-effector applies to the satellite at each row of (Q, V, TAU): (N, 6),
         force then moment about the satellite's centre of mass, world axes. The grasp is the only
         load on the satellite, so it is the satellite body's Newton-Euler wrench (m a_c and the rate
         of its angular momentum about its centre of mass) from the tree's accelerations."""
-        if type(self.tree).__name__ == "Reduced":
+        if not self.has_grasp_wrench:
             raise ValueError("the grasp wrench needs the tree in its own coordinates (not a reduced flexible chain)")
         Q, V = np.asarray(Q, float), np.asarray(V, float)
         A = np.array([self.tree.forward_dynamics(q, v, tau) for q, v, tau in zip(Q, V, np.asarray(TAU, float))])

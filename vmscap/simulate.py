@@ -176,14 +176,14 @@ class Sampled:
 
     def grasp(self, torque) -> np.ndarray | None:
         """The grasp wrench (N, 6) under the controller's torques (N, k) (None: free motion); None
-        for a model that is no tree (the thesis's pinv map ties the satellite kinematically)."""
-        wrench = getattr(self.dynamics, "grasp_wrench_many", None)
-        if wrench is None or type(getattr(self.dynamics, "tree", None)).__name__ == "Reduced":
+        for a model that is no tree (the thesis's pinv map ties the satellite kinematically) or whose
+        tree is a reduced flexible chain (`TreeCapture.has_grasp_wrench`)."""
+        if not getattr(self.dynamics, "has_grasp_wrench", False):
             return None
         TAU = np.zeros_like(self.V)
         if torque is not None:
             TAU[:, self.torque_index] = torque
-        return wrench(self.Q, self.V, TAU)
+        return self.dynamics.grasp_wrench_many(self.Q, self.V, TAU)
 
 
 def sample(dynamics, system: System, vms, t, Q, V, hit: ImpactResult | None = None, psi0=None,
