@@ -46,3 +46,39 @@ def test_the_minimum_time_is_no_longer_than_their_solution(scenario):
     assert max(abs(r) for r in d["final_joint_rates"].values()) <= 1e-3
     assert d["resimulation_gap"] <= 1e-4
     assert all(abs(t) <= 0.5 * (1 + 1e-9) for t in d["peak_joint_torque"].values())
+
+
+@pytest.mark.parametrize("guess", [25.0, 100.0])
+def test_an_optimal_plan_for_a_wrong_satellite_mass_still_brings_the_plant_to_rest(guess):
+    """The plan is made for half or twice the true 50 kg (vyas_detumble.toml, free-floating); the plant,
+    with the true mass, ends the plan's horizon short of rest and the qp law finishes: the joints come
+    within tolerance, the plant's momentum is conserved (the model's error is no external force), the
+    torques stay within 0.5 N m. With the true mass the plan alone reaches it."""
+    sc = vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
+    exact = sc.detumble("optimal", actuation="none")
+    assert exact.time_to_rest <= exact.plan_horizon + 1e-9
+    result = sc.detumble("optimal", actuation="none", guess_mass=guess)
+    assert result.time_to_rest is not None and result.plan_horizon is not None
+    assert np.abs(result.v[-1, result.target_v]).max() <= 1e-3
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+    assert result.peak_joint_torque.max() <= 0.5 * (1 + 1e-9)
+
+
+def test_the_optimal_plan_is_made_for_the_guessed_mass(monkeypatch):
+    import vmscap.detumble.optimal as optimal
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(model, q0, v0, lower, upper, **kw):
+        seen.update(kw)
+        raise Stop
+
+    monkeypatch.setattr(optimal, "plan_min_time", fake)
+    sc = vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
+    with pytest.raises(Stop):
+        sc.detumble("optimal", actuation="none", guess_mass=80.0)
+    assert seen["grasp_inertia"].mass == pytest.approx(80.0)

@@ -130,17 +130,17 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if bound is not None and horizon < bound:
         raise UserError(f"infeasible: horizon {horizon:g} s is shorter than the bound |h_s| / tau_b = {bound:.4g} s")
 
-    if law == "optimal":
-        from .optimal_law import run_optimal
-
-        return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started, estimate,
-                           bound)
     # the controller's own stack: the plant's, or one holding a guessed satellite mass (the
     # identified one, chapter 5): the law then acts on what it believes, the plant moves as it is
     model = stack
     if guess_mass is not None:
         guess = sc.with_satellite(inertia=sc.guessed(_positive("--guess-mass", guess_mass)))
         model = Stack(guess.captured("weld"), guess.vms, spec)
+    if law == "optimal":
+        from .optimal_law import run_optimal
+
+        return run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon,
+                           started, estimate, bound)
     controller: HoldLaw | QPLaw = (HoldLaw(model, q0, kp, damping_ratio) if law == "hold"
                                    else QPLaw(model, bounds, control_step, target_v, law))
     if law == "aghili":

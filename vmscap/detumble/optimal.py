@@ -349,6 +349,11 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     solver.setCallbacks([watch])
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
+    if not np.all(np.isfinite(np.array(xs0))):
+        # a guess stretched from a shorter horizon can run the free motion away (held torques, longer): start
+        # from doing nothing instead, which is always a finite rollout
+        us0 = [np.zeros_like(u) for u in us0]
+        xs0 = problem.rollout(us0)
     try:
         solver.solve(xs0, us0, max_iterations, False)
     except _Enough:
@@ -360,19 +365,33 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # 1e-2): the bare gains of a minimum-time plan reach 1e4 near its end, where a sampled feedback that
     # strong turns the 1e-5 between RK4 nodes and the true motion into 1e-3 (seen on the space robot); the
     # regularised ones stay near 1e2 and the re-simulation on the plan
-    solver.calcDiff()
-    solver.preg = FEEDBACK_REGULARISATION  # crocoddyl's primal regularisation: on Quu and Vxx both
-    solver.backwardPass()
-    K = np.array(solver.K)
+    K = _feedback_gains(solver, prob.state.ndx)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
-    in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible
+    in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible \
+        and bool(np.all(np.isfinite(K)))
     if holds is not None:
         in_box = in_box and holds(xs, us)
     # converged: the target reached by a dynamically feasible plan (the callback stops at half the
     # tolerance; a solve that stalls between half and all of it has reached it too)
     converged = watch.reached or (solver.isFeasible and residual <= tolerance)
     return _Solve(horizon, xs, us, K, residual, in_box, bool(converged), int(solver.iter) + 1)
+
+
+def _feedback_gains(solver, ndx: int) -> np.ndarray:
+    """The gains of a regularised backward pass about the solver's plan (crocoddyl's primal regularisation,
+    on Quu and Vxx both, raised by decades while a Quu is not positive definite); NaN gains when none
+    holds, which the caller's re-simulation cannot mistake for a plan (a solve that ran away: its horizon
+    is then not feasible either)."""
+    solver.calcDiff()
+    for preg in FEEDBACK_REGULARISATION * 10.0 ** np.arange(5):
+        solver.preg = float(preg)
+        try:
+            solver.backwardPass()
+        except Exception:  # crocoddyl's "backward_error": a Quu not positive definite
+            continue
+        return np.array(solver.K)
+    return np.full((len(solver.us), len(solver.us[0]), ndx), np.nan)
 
 
 def _grasp_peaks(prob: _Problem, xs, us) -> np.ndarray:
@@ -420,8 +439,9 @@ def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
     """The joint-momentum estimate of the time to stop the target dofs: max_j |(H* v)_j| / tau_j over them,
     H* the inertia of the driven dofs with the undriven ones (box [0, 0]: a free-floating base) eliminated,
     H* = H_dd - H_fd^T H_ff^-1 H_fd (Nenchev & Yoshida 1999's generalized inertia; Aghili 2009's |h| / tau for
-    a lone body). An estimate, not a bound: the velocity terms move each dof's momentum too. inf when a
-    target dof has no actuation and is moving."""
+    a lone body). An estimate, not a bound: the velocity terms move each dof's momentum too. A moving target
+    dof without actuation of its own counts its generalized momentum over the largest reach of the driven
+    dofs that are not targets (a base's rotation stopped by its wheels); inf when there are none."""
     data = model.createData()
     M = pin.crba(model, data, np.asarray(q0, float))
     M = np.triu(M) + np.triu(M, 1).T
@@ -434,8 +454,16 @@ def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
     p = H @ v0[driven]
     reach = np.maximum(np.abs(lower[driven]), np.abs(upper[driven]))
     times = [abs(p[i]) / reach[i] for i, j in enumerate(driven) if j in set(rows.tolist())]
-    stuck = [j for j in rows if j in set(free.tolist()) and abs(v0[j]) > 0]
-    return float("inf") if stuck else max(times, default=0.0)
+    stuck = [j for j in rows if j in set(free.tolist())]
+    # a target dof nothing drives (a base turned by wheels) is stopped through the dofs that are driven
+    # but are not targets (the wheels, which take its momentum): its generalized momentum over their reach
+    carriers = [i for i, j in enumerate(driven) if j not in set(rows.tolist())]
+    if stuck and any(abs(v0[j]) > 0 for j in stuck):
+        if not carriers:
+            return float("inf")
+        p_stuck = (M @ v0)[stuck]
+        times.append(float(np.max(np.abs(p_stuck))) / float(np.max(reach[carriers])))
+    return max(times, default=0.0)
 
 
 def _check_inputs(model: pin.Model, q0, v0, lower, upper, **positive) -> None:
@@ -457,7 +485,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                   grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
                   grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | BodyInertia | None = None,
                   time_tolerance: float = 2e-3, stall_window: int = 40,
-                  max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6)) -> OptimalPlan:
+                  max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6),
+                  target_v=None) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
@@ -473,6 +502,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     `grasp_frame` (the satellite's; its inertia there is `grasp_inertia`, or the frame's own) makes each
     horizon's cost carry a barrier on it (`GraspWrench`), starting `margin` inside the bound; a horizon is
     feasible only if the bound holds at every node.
+    target_v: the velocity dofs to stop, when the target's own rows are not the ones meant (with wheels,
+    "rest" is the base's rotation and the arm's rates: the wheels keep spinning with the momentum, and
+    the base's translation, which no wheel changes, keeps its velocity).
     Raises OptimalControlError when even `horizon_cap` does not reach the target.
     """
     if target not in _TARGETS:
@@ -485,7 +517,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     nv = cmodel.nv
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
-    rows = _target_rows(cmodel, target, arm_v)
+    rows = _target_rows(cmodel, target, arm_v) if target_v is None else np.unique(np.asarray(target_v, int))
     prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows)
     if bounded:

@@ -2,7 +2,15 @@
 re-simulated in vmscap's integrator: each node's control held over the node plus the solver's
 feedback, u = u_k - K_k (x (-) x_k) (crocoddyl's convention: the state's difference on its manifold,
 Pinocchio's `difference` for q), clipped to the actuators' box. The gap between plan and
-re-simulation is reported in units of the state's scale."""
+re-simulation is reported in units of the state's scale.
+
+The plan is made on the law's model of the stack, which holds a guessed satellite mass when one is
+given (the identified one, chapter 5); the plant keeps the true one. A minimum-time plan saturates
+the box, so its feedback has no authority left to absorb a wrong mass: the plant then ends the
+horizon short of rest, and the `qp` law, on the same model and limits and at its own control step,
+finishes the job from there (`plan_horizon` says where the plan ended; a time to rest past it is
+the qp law's share).
+"""
 
 from __future__ import annotations
 
@@ -11,7 +19,8 @@ import time
 import numpy as np
 
 from ..errors import NotConverged, UserError
-from .run import run_law
+from .laws import QPLaw
+from .run import run_law, then
 
 
 class _Replayed:
@@ -33,40 +42,56 @@ class _Replayed:
         return np.clip(u, self.lower, self.upper)
 
 
-def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started, estimate, bound):
+def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started,
+                estimate, bound):
+    """Plan on `model` (the law's stack), re-simulate on `stack` (the plant) until the target rates have
+    stayed within `tolerance` for the settling time, or `horizon`."""
     try:
         from .optimal import plan_min_time
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
+    from .core import CONTROL_STEP, SETTLE
     from .result import build_result
-    from .run import Samples
 
     lower, upper = stack.force_box(bounds.joint_torque)
-    plan = plan_min_time(stack.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
-                         tolerance=tolerance, horizon_cap=horizon, node_dt=0.05, grasp_frame=stack.satellite_frame,
-                         grasp_inertia=stack.satellite_body, grasp_moment_limit=bounds.grasp_moment,
-                         grasp_force_limit=bounds.grasp_force)
+    plan = plan_min_time(model.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
+                         target_v=target_v, tolerance=tolerance, horizon_cap=horizon, node_dt=0.05,
+                         grasp_frame=model.satellite_frame, grasp_inertia=model.satellite_body,
+                         grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force)
     if not plan.converged:
         raise NotConverged(f"law optimal: the minimum-time solver did not converge after {plan.iterations} iterations "
                            f"(best plan's residual {plan.residual:.3g})")
     times = np.asarray(plan.times, float)
-    law = _Replayed(stack, plan, lower, upper)
-    dt = float(times[1] - times[0])
-    target_v = stack.arm_v if target == "rigidise" else np.concatenate([stack.arm_v, stack.base_angular])
+    law = _Replayed(model, plan, lower, upper)
     sim = sc.spec.simulation
-    samples = run_law(stack, law, q0, v0, dt, float(times[-1]), lambda q, v: False, np.inf, sim.rtol, sim.atol,
-                      thrusters=spec.kind == "thrusters")
-    rates = np.abs(samples.V[:, target_v]).max(axis=1)
-    inside = rates <= tolerance
+    thrusters = spec.kind == "thrusters"
+
+    def within(q, v):
+        return float(np.abs(v[target_v]).max()) <= tolerance
+
+    samples = run_law(stack, law, q0, v0, float(times[1] - times[0]), float(times[-1]), lambda q, v: False,
+                      np.inf, sim.rtol, sim.atol, thrusters=thrusters)
+    inside = np.array([within(q, v) for q, v in zip(samples.Q, samples.V)])
     reached = None
     if inside[-1]:
-        first = len(inside) - int(np.argmin(inside[::-1])) if not inside.all() else 0
-        reached = float(samples.t[first])
-    xs = np.asarray(plan.xs, float)[: len(samples.t)]
+        reached = float(samples.t[len(inside) - int(np.argmin(inside[::-1])) if not inside.all() else 0])
+    else:  # the plant is not the plan's model (a guessed mass): the qp law finishes from the plan's end
+        qp = QPLaw(model, bounds, CONTROL_STEP, target_v, "qp")
+        tail = run_law(stack, qp, samples.Q[-1], samples.V[-1], CONTROL_STEP, horizon - float(times[-1]), within,
+                       SETTLE, sim.rtol, sim.atol, thrusters=thrusters)
+        law.solve_s += qp.solve_s
+        samples = then(samples, tail)
+        if samples.reached is None:
+            raise NotConverged(f"law optimal: the plant did not come within tolerance {tolerance:g} in the horizon "
+                               f"{horizon:g} s (the plan of {times[-1]:.4g} s, then the qp law): residual max |rate| "
+                               f"= {np.abs(samples.V[-1, target_v]).max():.3g}")
+        reached = samples.reached
+    n = min(len(times), len(samples.t))
+    xs = np.asarray(plan.xs, float)[:n]
     scale = max(1.0, float(np.abs(xs).max()))
     gap = float(max(np.abs(np.concatenate([stack.difference(x[: stack.nq], q), v - x[stack.nq:]])).max()
                     for x, q, v in zip(xs, samples.Q, samples.V)) / scale)
-    samples = Samples(samples.t, samples.Q, samples.V, samples.U, samples.thrust, reached, samples.wall_s)
-    return build_result(sc, stack, capture, "optimal", spec, target, tolerance, reached, bound, estimate, samples, bounds,
-                        target_v, law.solve_s, time.perf_counter() - started, gap=gap)
+    return build_result(sc, stack, capture, "optimal", spec, target, tolerance, reached, bound, estimate,
+                        samples, bounds, target_v, law.solve_s, time.perf_counter() - started, gap=gap,
+                        plan_horizon=float(times[-1]))

@@ -61,6 +61,7 @@ class Detumble:
     wall_s: float
     resimulation_gap: float | None = None  # plan vs re-simulation (the optimal law); None: no plan
     bound_violations: int = 0  # control steps where no force met the grasp's bounds (the least wrench taken)
+    plan_horizon: float | None = None  # the optimal law's plan's length (s); None: no plan
     source: Any = None  # (post-capture model, system, vms, scenario path): what replay() needs
 
     def __post_init__(self):
@@ -121,6 +122,7 @@ class Detumble:
             "grasp_moment_limit": self.grasp_moment_limit,
             "base_attitude_excursion": self.base_attitude_excursion,
             "resimulation_gap": self.resimulation_gap,
+            "plan_horizon": self.plan_horizon,
             "bound_violations": self.bound_violations,
             "solve_s": self.solve_s,
             "wall_s": self.wall_s,
@@ -166,7 +168,7 @@ class Detumble:
 
 
 def build_result(sc, stack, capture, law, spec, target, tolerance, reached, bound, estimate, samples, bounds,
-                 target_v, solve_s, wall_s, gap=None, violations: int = 0) -> Detumble:
+                 target_v, solve_s, wall_s, gap=None, violations: int = 0, plan_horizon=None) -> Detumble:
     """The Detumble of a run: its grasp wrenches at each step's start and end, momenta, excursions."""
     T, Q, V, U = samples.t, samples.Q, samples.V, samples.U
     grasp, grasp_end = np.empty((len(T), 6)), np.empty((len(T), 6))
@@ -195,4 +197,5 @@ def build_result(sc, stack, capture, law, spec, target, tolerance, reached, boun
         final_satellite_angular_velocity=stack.satellite_angular_velocity(q_T, v_T),
         end_momentum=float(np.linalg.norm(W @ v_T[target_v])), base_attitude_excursion=excursion,
         stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap, bound_violations=violations,
+        plan_horizon=plan_horizon,
         source=(capture, sc.system, sc.vms, sc.spec.path))

@@ -101,3 +101,13 @@ def run_law(stack, law, q0, v0, dt: float, horizon: float, within, settle: float
     Xa = np.array(X)
     return Samples(np.array(T), Xa[:, :nq], Xa[:, nq:nq + nv], np.array(U), Xa[:, nq + nv:] if extra else
                    np.zeros((len(T), THRUST_STATES)), reached, time.perf_counter() - started)
+
+
+def then(first: Samples, second: Samples) -> Samples:
+    """`second`, run from `first`'s last state, appended to it: one run (times and the thrusters'
+    integrals carried on; the force held from the joining sample is the second run's)."""
+    U = np.vstack([first.U[:-1], second.U])
+    reached = None if second.reached is None else float(first.t[-1] + second.reached)
+    return Samples(np.concatenate([first.t, first.t[-1] + second.t[1:]]), np.vstack([first.Q, second.Q[1:]]),
+                   np.vstack([first.V, second.V[1:]]), U, np.vstack([first.thrust, first.thrust[-1] + second.thrust[1:]]),
+                   reached, first.wall_s + second.wall_s)
