@@ -32,6 +32,7 @@ configuration manifold, and the plan reports how far the two are apart.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -47,6 +48,10 @@ _TARGETS = ("rigidise", "rest")
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backward pass (see `_solve`)
+# crocoddyl's OpenMP over the nodes: one thread. The PyPI build starts with one per core, and a node's work
+# (~30 us per RK4 calc here) is smaller than the threads' hand-over: on two loaded shared cores
+# problem.calc of the space robot's 29 nodes took 5-12 ms with two threads and 0.75-1.8 ms with one
+SOLVER_THREADS = 1
 
 
 class OptimalControlError(NotConverged):
@@ -139,17 +144,6 @@ def _base_dofs(model: pin.Model) -> np.ndarray:
     return np.arange(0)
 
 
-def _cross_force_matrix(f: np.ndarray) -> np.ndarray:
-    """B(f) with B(f) m = m x* f for motions m (Featherstone's dual cross product), (linear, angular)
-    order: the derivative of the gyroscopic wrench v x* (I v) in v through its first factor."""
-    fl, fa = pin.skew(f[:3]), pin.skew(f[3:])
-    B = np.zeros((6, 6))
-    B[:3, 3:] = -fl
-    B[3:, :3] = -fl
-    B[3:, 3:] = -fa
-    return B
-
-
 class GraspWrench(crocoddyl.ResidualModelAbstract):
     """The norms of the grasp's moment and force over their scales: what the end-effector exerts on the
     satellite.
@@ -160,6 +154,11 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     so the world-axes bound is the local one. The residual is (|n_c| / s_n, |f| / s_f) (the rows asked for);
     its derivatives are analytic: the acceleration's from Pinocchio's ABA derivatives, the frame's from
     `getFrameAccelerationDerivatives`, chained (no finite difference).
+
+    crocoddyl calls it from C++ at every RK4 stage of every node, each iteration: the derivatives are
+    chained as covectors (each residual row's gradient pulled back through the wrench, 6-vectors times the
+    Jacobians), never as the 6 x 2nv wrench Jacobian, so a call is a few Pinocchio calls and vector-matrix
+    products.
     """
 
     def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
@@ -175,6 +174,8 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         self.to_com = np.eye(6)
         self.to_com[3:, :3] = -pin.skew(c)
         self.rows = rows
+        self._slices = tuple(slice(3, 6) if r == "moment" else slice(0, 3) for r in rows)
+        self._minv_full = _aba_derivatives_fill_minv(model)
 
     def createData(self, collector):
         return _GraspWrenchData(self, collector)
@@ -184,47 +185,61 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         the acceleration from ABA under the generalized force u."""
         a = pin.aba(self.pmodel, d, q, v, u)
         pin.forwardKinematics(self.pmodel, d, q, v, a)
-        vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL).vector
-        af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL).vector
-        h = self.I @ vf
-        w = self.I @ af + pin.Motion(vf).dualAction @ h
-        return self.to_com @ w, vf, h
+        w, vf, h = self._frame_wrench(d)
+        return w, vf.vector, h
+
+    def _frame_wrench(self, d) -> tuple[np.ndarray, pin.Motion, np.ndarray]:
+        """The wrench at the centre of mass, the frame's velocity and I_O v, from the kinematics in d."""
+        vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL)
+        af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL)
+        h = self.inertia * vf
+        w = self.inertia * af + vf.cross(h)
+        return self.to_com @ w.vector, vf, h.vector
 
     def _parts(self, w: np.ndarray) -> list[np.ndarray]:
-        return [w[3:] if r == "moment" else w[:3] for r in self.rows]
+        return [w[sl] for sl in self._slices]
 
     def calc(self, data, x, u):
         nq = self.pmodel.nq
         w, _, _ = self.wrench(data.pin, x[:nq], x[nq:], u)
-        data.r[:] = [float(np.linalg.norm(p)) / k for p, k in zip(self._parts(w), self.scales)]
+        data.r[:] = [math.hypot(*w[sl]) / k for sl, k in zip(self._slices, self.scales)]
 
     def calcDiff(self, data, x, u):
         m, d = self.pmodel, data.pin
-        nq = m.nq
+        nq, nv = m.nq, m.nv
         q, v = x[:nq], x[nq:]
-        ddq_dq, ddq_dv, Minv = (np.array(a) for a in pin.computeABADerivatives(m, d, q, v, u))
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, u)
+        if not self._minv_full:
+            Minv = np.triu(Minv) + np.triu(Minv, 1).T
         pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
         v_dq, a_dq, a_dv, a_da = pin.getFrameAccelerationDerivatives(m, d, self.frame, pin.LOCAL)
-        vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL).vector
-        af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL).vector
-        h = self.I @ vf
-        w = self.to_com @ (self.I @ af + pin.Motion(vf).dualAction @ h)
-        # d(v x* I v) = dv x* (I v) + v x* (I dv)
-        gyro = _cross_force_matrix(h) + pin.Motion(vf).dualAction @ self.I
-        da_dx = np.hstack([a_dq + a_da @ ddq_dq, a_dv + a_da @ ddq_dv])
-        dv_dx = np.hstack([v_dq, a_da])  # the frame velocity's Jacobian in v is the frame Jacobian
-        dw_dx = self.to_com @ (self.I @ da_dx + gyro @ dv_dx)
-        dw_du = self.to_com @ (self.I @ (a_da @ Minv))
+        w, vf, h = self._frame_wrench(d)
+        v_dual_I = vf.dualAction @ self.I
         # views of the C++ matrices (one row comes back one-dimensional)
         Rx, Ru = np.atleast_2d(data.Rx), np.atleast_2d(data.Ru)
-        for i, r in enumerate(self.rows):
-            sl = slice(3, 6) if r == "moment" else slice(0, 3)
-            size = np.linalg.norm(w[sl])
-            # d|w| = w^T dw / |w|; at w = 0 the norm has no gradient, and the bound is far from active
-            unit = w[sl] / (size * self.scales[i]) if size > 0 else np.zeros(3)
-            Rx[i, :] = unit @ dw_dx[sl]
-            Ru[i, :] = unit @ dw_du[sl]
+        for i, sl in enumerate(self._slices):
+            size = math.hypot(*w[sl])
+            if size == 0:  # the norm has no gradient there, and the bound is far from active
+                Rx[i, :], Ru[i, :] = 0.0, 0.0
+                continue
+            # d|w| = w^T dw / |w|, pulled back to the wrench at the frame: c . dw_O
+            c = (w[sl] / (size * self.scales[i])) @ self.to_com[sl]
+            c_acc = c @ self.I  # on the frame's acceleration (I_O a)
+            # on its velocity, d(v x* I v) = dv x* (I v) + v x* (I dv), and c . (dv x* h) = h . (c x dv)
+            c_vel = h @ pin.Motion(c).action + c @ v_dual_I
+            c_ddq = c_acc @ a_da  # on the joint accelerations, which ABA's derivatives carry to x and u
+            Rx[i, :nv] = c_acc @ a_dq + c_ddq @ ddq_dq + c_vel @ v_dq
+            # the frame velocity's Jacobian in v is the frame Jacobian, a_da
+            Rx[i, nv:] = c_acc @ a_dv + c_ddq @ ddq_dv + c_vel @ a_da
+            Ru[i, :] = c_ddq @ Minv
+
+
+def _aba_derivatives_fill_minv(model: pin.Model) -> bool:
+    """Whether `computeABADerivatives` returns M^-1 whole (Pinocchio 4.1's Python binding) or its upper
+    triangle only (as earlier versions' data did): probed once at the neutral configuration."""
+    d = model.createData()
+    Minv = pin.computeABADerivatives(model, d, pin.neutral(model), np.zeros(model.nv), np.zeros(model.nv))[2]
+    return model.nv < 2 or bool(np.allclose(Minv, Minv.T))
 
 
 class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
@@ -289,7 +304,10 @@ class _Problem:
             iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
             running.append(iam)
         terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
-        return crocoddyl.ShootingProblem(self.x0.copy(), running, terminal)
+        problem = crocoddyl.ShootingProblem(self.x0.copy(), running, terminal)
+        if problem.nthreads != SOLVER_THREADS:  # a Python residual (the grasp's) has crocoddyl at one already
+            problem.nthreads = SOLVER_THREADS
+        return problem
 
 
 @dataclass(frozen=True)
