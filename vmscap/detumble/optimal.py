@@ -52,6 +52,14 @@ FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backwa
 # (~30 us per RK4 calc here) is smaller than the threads' hand-over: on two loaded shared cores
 # problem.calc of the space robot's 29 nodes took 5-12 ms with two threads and 0.75-1.8 ms with one
 SOLVER_THREADS = 1
+# BoxFDDP's step lengths: six, not crocoddyl's ten halvings down to 2e-3. Near the minimum time many
+# iterations' line search fails outright (the box clips the step the quadratic model predicted), and each
+# length tried is a rollout; with these and the start said feasible (`_solve`) the space robot's search
+# took 351 iterations against 562
+LINE_SEARCH = [1.0, 0.5, 0.25, 0.1, 0.03, 0.01]
+# the horizon's first step down from a reached estimate, squared at each step still reached (the estimate
+# is within tens of per cent on the space robot, twice the minimum on Vyas et al.'s chaser)
+SHRINK = 0.9
 
 
 class OptimalControlError(NotConverged):
@@ -365,10 +373,13 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
             return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
     watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)
     solver.setCallbacks([watch])
+    solver.alphas = LINE_SEARCH
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
     try:
-        solver.solve(xs0, us0, max_iterations, False)
+        # the start is a rollout, dynamically feasible: said so (told otherwise, FDDP spent the space robot's
+        # first ~20 iterations as infeasible ones, on steps of 2e-3 to 0.1)
+        solver.solve(xs0, us0, max_iterations, True)
     except _Enough:
         pass
     xs = np.array(solver.xs)
@@ -425,6 +436,25 @@ def _satellite_momentum_change(g: GraspWrench, x, target: str) -> float:
     pin.ccrba(m, d, q, v)
     spin = R.T @ np.linalg.solve(d.Ig.inertia, hg)  # the rigid stack's angular velocity, frame axes
     return float(np.linalg.norm(g.inertia.inertia @ spin - h_local))
+
+
+def _regula_falsi(lo: _Solve, hi: _Solve, tolerance: float, step: float) -> float:
+    """The next horizon to try between one not reached (lo) and one reached (hi): where the line through
+    their residuals crosses the tolerance (regula falsi), kept `step` inside the bracket so that either
+    answer shrinks it by at least that much.
+
+    Below the minimum time the residual a solve stalls at falls smoothly, nearly linearly, with T (on the
+    space robot: 3.5e-3 at 1.297 s, 1.19e-3 at 1.412 s, 1.02e-3 at 1.419 s, the minimum 1.421 s), so the
+    crossing lands next to the minimum where bisection would halve the bracket six times. Both residuals
+    err high (a stalled solve stops above its optimum, a reached one at half the tolerance), which puts the
+    crossing nearer hi: on the reached side. When lo failed for the grasp's bound and not the residual, the
+    line says nothing: the midpoint."""
+    a, b = lo.horizon, hi.horizon
+    fa, fb = lo.residual - tolerance, hi.residual - tolerance
+    trial = 0.5 * (a + b)
+    if np.isfinite(fa) and fa > 0 >= fb:
+        trial = b - fb * (b - a) / (fb - fa)
+    return float(min(max(trial, a + step), b - step))
 
 
 def _resample(us: np.ndarray, n: int) -> list:
@@ -542,31 +572,29 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
 
-    # bracket [t_lo (not reached), t_hi (reached)] from the estimate: it is within tens of per cent
-    t_hi = min(horizon_cap, max(estimate, 4 * node_dt))
-    best = attempt(t_hi, np.zeros((1, nv)))
-    t_lo = 0.0
+    # bracket [lo (not reached), best (reached)] from the estimate: it is within tens of per cent
+    best = attempt(min(horizon_cap, max(estimate, 4 * node_dt)), np.zeros((1, nv)))
+    lo: _Solve | None = None
     while not feasible(best):
-        if t_hi >= horizon_cap:
+        if best.horizon >= horizon_cap:
             raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
                                       best.residual, best.horizon)
-        t_lo, t_hi = t_hi, min(horizon_cap, 1.25 * t_hi)
-        best = attempt(t_hi, best.us)
-    if t_lo == 0.0:
-        while True:
-            trial = 0.85 * t_hi
-            s = attempt(trial, best.us)
-            if not feasible(s):
-                t_lo = trial
-                break
-            t_hi, best = trial, s
-    while t_hi - t_lo > time_tolerance * t_hi:
-        mid = 0.5 * (t_lo + t_hi)
-        s = attempt(mid, best.us)
-        if feasible(s):
-            t_hi, best = mid, s
+        lo, best = best, attempt(min(horizon_cap, 1.25 * best.horizon), best.us)
+    shrink = SHRINK
+    while lo is None:  # down from a reached estimate, by steps that grow while they are reached
+        s = attempt(shrink * best.horizon, best.us)
+        best, lo = (s, None) if feasible(s) else (best, s)
+        shrink *= shrink
+    sides: list[bool] = []  # which end each probe moved (True: the reached one)
+    while best.horizon - lo.horizon > time_tolerance * best.horizon:
+        step = time_tolerance * best.horizon
+        if len(sides) >= 2 and sides[-1] == sides[-2]:
+            trial = 0.5 * (lo.horizon + best.horizon)  # the same end twice: a bisection step unsticks it
         else:
-            t_lo = mid
+            trial = _regula_falsi(lo, best, tolerance, step)
+        s = attempt(trial, best.us)
+        sides.append(feasible(s))
+        best, lo = (s, lo) if sides[-1] else (best, s)
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
     times = np.linspace(0.0, best.horizon, n + 1)
