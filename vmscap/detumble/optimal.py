@@ -282,6 +282,7 @@ class _Problem:
         self.grasp_limits: np.ndarray | None = None
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
         self.w_grasp = 1e4
+        self._built: dict[int, tuple] = {}  # node count -> (problem, its running model), see `shooting`
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -305,16 +306,20 @@ class _Problem:
         return crocoddyl.DifferentialActionModelFreeFwdDynamics(self.state, self.actuation, costs)
 
     def shooting(self, horizon: float, n: int):
-        dt = horizon / n
-        running = []
-        for _ in range(n):
-            iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, dt)
+        """The problem on n nodes of horizon / n. One running model serves every node (crocoddyl gives each
+        its own data), and a problem of n nodes is built once and kept: the search's horizons mostly share
+        their node count, and building one (the nodes' data) took 65 ms on the space robot (loaded), a solve's
+        worth of iterations. Another horizon on it is one model's dt."""
+        if n not in self._built:
+            iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, horizon / n)
             iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
-            running.append(iam)
-        terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
-        problem = crocoddyl.ShootingProblem(self.x0.copy(), running, terminal)
-        if problem.nthreads != SOLVER_THREADS:  # a Python residual (the grasp's) has crocoddyl at one already
-            problem.nthreads = SOLVER_THREADS
+            terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
+            problem = crocoddyl.ShootingProblem(self.x0.copy(), [iam] * n, terminal)
+            if problem.nthreads != SOLVER_THREADS:  # a Python residual (the grasp's) has it at one already
+                problem.nthreads = SOLVER_THREADS
+            self._built[n] = (problem, iam)
+        problem, iam = self._built[n]
+        iam.dt = horizon / n
         return problem
 
 
