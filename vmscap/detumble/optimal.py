@@ -456,9 +456,9 @@ def _regula_falsi(lo: _Solve, hi: _Solve, tolerance: float, step: float) -> floa
     line says nothing: the midpoint."""
     a, b = lo.horizon, hi.horizon
     fa, fb = lo.residual - tolerance, hi.residual - tolerance
-    trial = 0.5 * (a + b)
-    if np.isfinite(fa) and fa > 0 >= fb:
-        trial = b - fb * (b - a) / (fb - fa)
+    if b - a <= 2 * step or not (np.isfinite(fa) and fa > 0 >= fb):
+        return 0.5 * (a + b)  # no room for the margins (they would cross), or no line to follow
+    trial = b - fb * (b - a) / (fb - fa)
     return float(min(max(trial, a + step), b - step))
 
 
@@ -593,8 +593,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     sides: list[bool] = []  # which end each probe moved (True: the reached one)
     while best.horizon - lo.horizon > time_tolerance * best.horizon:
         step = time_tolerance * best.horizon
-        if len(sides) >= 2 and sides[-1] == sides[-2]:
-            trial = 0.5 * (lo.horizon + best.horizon)  # the same end twice: a bisection step unsticks it
+        if len(sides) >= 3 and len(set(sides[-3:])) == 1:
+            trial = 0.5 * (lo.horizon + best.horizon)  # the same end thrice: a bisection step unsticks it
         else:
             trial = _regula_falsi(lo, best, tolerance, step)
         s = attempt(trial, best.us)
