@@ -13,11 +13,6 @@ import numpy as np
 from ..errors import NotConverged, UserError
 from .run import run_law
 
-#: iterations without 1 % gain that call a horizon not reached (`plan_min_time`'s stall_window): 20, as
-#: the solver's tests run it. Measured on the space robot at +-5 N m: 281 iterations to T = 1.4232 s,
-#: against 351 to 1.4236 s with 40; every horizon found is still proven by the re-simulation
-STALL_WINDOW = 20
-
 
 class _Replayed:
     """The plan's controls with its feedback, held per node (a sampled law)."""
@@ -51,7 +46,7 @@ def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, hor
     plan = plan_min_time(stack.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
                          tolerance=tolerance, horizon_cap=horizon, node_dt=0.05, grasp_frame=stack.satellite_frame,
                          grasp_inertia=stack.satellite_body, grasp_moment_limit=bounds.grasp_moment,
-                         grasp_force_limit=bounds.grasp_force, stall_window=STALL_WINDOW)
+                         grasp_force_limit=bounds.grasp_force)
     if not plan.converged:
         raise NotConverged(f"law optimal: the minimum-time solver did not converge after {plan.iterations} iterations "
                            f"(best plan's residual {plan.residual:.3g})")
