@@ -181,6 +181,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         # n_c = n_O - c x f: the wrench at the centre of mass, a constant map of the one at the frame
         self.to_com = np.eye(6)
         self.to_com[3:, :3] = -pin.skew(c)
+        self._com = pin.SE3(np.eye(3), c)  # the same map as a placement, for Pinocchio's forces
         self.rows = rows
         self._slices = tuple(slice(3, 6) if r == "moment" else slice(0, 3) for r in rows)
         self._minv_full = _aba_derivatives_fill_minv(model)
@@ -191,26 +192,27 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The wrench at the centre of mass (force, moment; frame axes), the frame's velocity and I_O v, with
         the acceleration from ABA under the generalized force u."""
+        f, vf = self._com_wrench(d, q, v, u)
+        return f.vector, vf.vector, (self.inertia * vf).vector
+
+    def _com_wrench(self, d, q, v, u) -> tuple[pin.Force, pin.Motion]:
+        """The wrench at the centre of mass and the frame's velocity, in Pinocchio's spatial algebra (the
+        fewest calls: crocoddyl asks for it ~1500 times an iteration on the space robot's 79 nodes)."""
         a = pin.aba(self.pmodel, d, q, v, u)
         pin.forwardKinematics(self.pmodel, d, q, v, a)
-        w, vf, h = self._frame_wrench(d)
-        return w, vf.vector, h
-
-    def _frame_wrench(self, d) -> tuple[np.ndarray, pin.Motion, np.ndarray]:
-        """The wrench at the centre of mass, the frame's velocity and I_O v, from the kinematics in d."""
         vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL)
         af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL)
-        h = self.inertia * vf
-        w = self.inertia * af + vf.cross(h)
-        return self.to_com @ w.vector, vf, h.vector
+        # I a + v x* (I v) at the frame, then the same wrench about the centre of mass
+        return self._com.actInv(self.inertia * af + self.inertia.vxiv(vf)), vf
 
     def _parts(self, w: np.ndarray) -> list[np.ndarray]:
         return [w[sl] for sl in self._slices]
 
     def calc(self, data, x, u):
         nq = self.pmodel.nq
-        w, _, _ = self.wrench(data.pin, x[:nq], x[nq:], u)
-        data.r[:] = [math.hypot(*w[sl]) / k for sl, k in zip(self._slices, self.scales)]
+        f, _ = self._com_wrench(data.pin, x[:nq], x[nq:], u)
+        for i, row in enumerate(self.rows):
+            data.r[i] = math.hypot(*(f.angular if row == "moment" else f.linear)) / self.scales[i]
 
     def calcDiff(self, data, x, u):
         m, d = self.pmodel, data.pin
@@ -221,7 +223,10 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
             Minv = np.triu(Minv) + np.triu(Minv, 1).T
         pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
         v_dq, a_dq, a_dv, a_da = pin.getFrameAccelerationDerivatives(m, d, self.frame, pin.LOCAL)
-        w, vf, h = self._frame_wrench(d)
+        vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL)
+        af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL)
+        w = self._com.actInv(self.inertia * af + self.inertia.vxiv(vf)).vector
+        h = (self.inertia * vf).vector
         v_dual_I = vf.dualAction @ self.I
         # views of the C++ matrices (one row comes back one-dimensional)
         Rx, Ru = np.atleast_2d(data.Rx), np.atleast_2d(data.Ru)
