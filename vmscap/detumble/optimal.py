@@ -52,11 +52,6 @@ FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backwa
 # (~30 us per RK4 calc here) is smaller than the threads' hand-over: on two loaded shared cores
 # problem.calc of the space robot's 29 nodes took 5-12 ms with two threads and 0.75-1.8 ms with one
 SOLVER_THREADS = 1
-# BoxFDDP's step lengths: six, not crocoddyl's ten halvings down to 2e-3. Near the minimum time many
-# iterations' line search fails outright (the box clips the step the quadratic model predicted), and each
-# length tried is a rollout; with these and the start said feasible (`_solve`) the space robot's search
-# took 351 iterations against 562
-LINE_SEARCH = [1.0, 0.5, 0.25, 0.1, 0.03, 0.01]
 # the horizon's first step down from a reached estimate, squared at each step still reached (the estimate
 # is within tens of per cent on the space robot, twice the minimum on Vyas et al.'s chaser)
 SHRINK = 0.9
@@ -170,8 +165,11 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     """
 
     def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
-                 scales=None):
+                 scales=None, flat_below: float | None = None):
         super().__init__(state, len(rows), state.nv, True, True, True)
+        # a barrier that is flat where every row is below this (its activation's gradient and Hessian are
+        # zero there) multiplies the Jacobian by zero: calcDiff then writes zeros instead of computing it.
+        # None (alone, as a residual): always computed
         # each norm over its limit: a residual of order one whatever the units, so that one barrier weight
         # serves a 0.1 N m bound and a 100 N one
         self.scales = np.ones(len(rows)) if scales is None else np.asarray(scales, float)
@@ -185,6 +183,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         self.rows = rows
         self._slices = tuple(slice(3, 6) if r == "moment" else slice(0, 3) for r in rows)
         self._minv_full = _aba_derivatives_fill_minv(model)
+        self.flat_below = flat_below
 
     def createData(self, collector):
         return _GraspWrenchData(self, collector)
@@ -215,6 +214,10 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
             data.r[i] = math.hypot(*(f.angular if row == "moment" else f.linear)) / self.scales[i]
 
     def calcDiff(self, data, x, u):
+        # crocoddyl runs calc at the same point first (its contract), so data.r is this point's residual
+        if self.flat_below is not None and float(np.max(data.r)) < self.flat_below:
+            data.Rx[:], data.Ru[:] = 0.0, 0.0
+            return
         m, d = self.pmodel, data.pin
         nq, nv = m.nq, m.nv
         q, v = x[:nq], x[nq:]
@@ -383,7 +386,6 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
             return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
     watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)
     solver.setCallbacks([watch])
-    solver.alphas = LINE_SEARCH
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
     try:
@@ -560,7 +562,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
             raise UserError(f"grasp wrench limits must be > 0, got {dict(limits)}")
         prob.grasp_limits = np.array([lim for _, lim in limits], float)
         prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
-                                 prob.grasp_limits)
+                                 prob.grasp_limits, flat_below=1.0 - prob.margin)
         if grasp_moment_limit is not None:
             # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
             # the bound; to rest it loses all of it, rigidised it ends turning with the stack
