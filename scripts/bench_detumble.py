@@ -7,9 +7,11 @@ case as the baseline that needs no optimal-control solver.
 
     python scripts/bench_detumble.py [--repeat 3]
 
-Each row: the median wall time of the whole call (bisection, solves and the re-simulation), the time
-to rest against the joint-momentum estimate and the closed-form bound where one exists, and the
-plan-re-simulation gap.
+Each row: the median wall time of the whole call (the horizon search, solves and the re-simulation) and
+its process CPU time (what the call itself used: on a machine shared with other jobs the wall time
+grows with their load, the CPU time much less), the time to rest against the joint-momentum estimate
+and the closed-form bound where one exists, and the plan-re-simulation gap. With --repeat 1 the first
+optimal row also pays crocoddyl's import (~0.4 s, Pinocchio's meshcat visualizer with it).
 """
 
 from __future__ import annotations
@@ -29,19 +31,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    print(f"{'case':<26} {'law':<8} {'wall s':>8} {'T s':>8} {'estimate s':>11} {'bound s':>8} {'gap':>9}")
+    print(f"{'case':<26} {'law':<8} {'wall s':>8} {'cpu s':>8} {'T s':>8} {'estimate s':>11} {'bound s':>8} {'gap':>9}")
     for name, file, options in CASES:
         sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / file)
         for law in ("optimal", "qp"):
-            walls, result = [], None
+            walls, cpus, result = [], [], None
             for _ in range(args.repeat):
-                started = time.perf_counter()
+                started, cpu = time.perf_counter(), time.process_time()
                 result = sc.detumble(law, **options)
                 walls.append(time.perf_counter() - started)
+                cpus.append(time.process_time() - cpu)
             assert result is not None
             d = result.to_dict()
             fmt = lambda x, f: format(x, f) if x is not None else "-"  # noqa: E731
-            print(f"{name:<26} {law:<8} {statistics.median(walls):8.2f} {fmt(d['time_to_rest'], '8.3f'):>8} "
+            print(f"{name:<26} {law:<8} {statistics.median(walls):8.2f} {statistics.median(cpus):8.2f} "
+                  f"{fmt(d['time_to_rest'], '8.3f'):>8} "
                   f"{fmt(d['estimate'], '11.3f'):>11} {fmt(d['bound'], '8.3f'):>8} {fmt(d['resimulation_gap'], '9.1e'):>9}")
 
 
