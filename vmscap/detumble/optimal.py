@@ -15,7 +15,8 @@ takes the bound as a constraint, but in version 0.3.0 its ADMM did not converge 
 control box: its QP stalled at the iteration cap with the bound violated; the barrier with a verified
 plan is the equivalent kept.)
 
-Minimum time is found by bisection on T: a horizon is feasible when the solver reaches the target (the
+Minimum time is found by a search on T (bracketed, then regula falsi on the residual a solve leaves, with
+bisection steps as a safeguard: `_regula_falsi`): a horizon is feasible when the solver reaches the target (the
 arm's rates, or every rate, within the tolerance) with its controls inside the box. Feasible is proven (the
 plan is there, and re-simulated); infeasible is only "not reached": a solve that stalls short of the target
 says nothing certain about that horizon, so the minimum found is an upper bound on the true one, and the
@@ -290,7 +291,7 @@ class _Problem:
         self.grasp_limits: np.ndarray | None = None
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
         self.w_grasp = 1e4
-        self._built: dict[int, tuple] = {}  # node count -> (problem, its running model), see `shooting`
+        self._built = {}  # node count -> (problem, its running model), see `shooting`
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -350,7 +351,7 @@ class _Enough(Exception):
 
 class _Watch(crocoddyl.CallbackAbstract):
     """Ends a solve as soon as the plan is dynamically feasible and within tolerance (feasibility is what
-    the bisection asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
+    the horizon search asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
     than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps)."""
 
     def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 40, stall: float = 0.01,
@@ -523,8 +524,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
     each velocity dof's generalized force ([0, 0] where nothing acts). target "rigidise" stops the arm's
     rates (`arm_v`, and every non-base dof such as wheels), "rest" every rate. The horizon starts at the
-    joint-momentum estimate (`momentum_estimate`), is bracketed, then bisected until the bracket is
-    `time_tolerance` of it wide; each horizon has ceil(T / node_dt) RK4 nodes. A solve that gains less than
+    joint-momentum estimate (`momentum_estimate`), is bracketed, then narrowed by regula falsi on the
+    residuals (`_regula_falsi`) until the bracket is `time_tolerance` of it wide; each horizon has
+    ceil(T / node_dt) RK4 nodes. A solve that gains less than
     1 % of its residual over `stall_window` iterations counts as not reaching the target: a shorter window
     is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
     per unit time over the horizon, at the end, and the controls' regularisation (per unit of each box).
