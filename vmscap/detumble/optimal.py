@@ -15,7 +15,8 @@ takes the bound as a constraint, but in version 0.3.0 its ADMM did not converge 
 control box: its QP stalled at the iteration cap with the bound violated; the barrier with a verified
 plan is the equivalent kept.)
 
-Minimum time is found by bisection on T: a horizon is feasible when the solver reaches the target (the
+Minimum time is found by a search on T (bracketed, then regula falsi on the residual a solve leaves, with
+bisection steps as a safeguard: `_regula_falsi`): a horizon is feasible when the solver reaches the target (the
 arm's rates, or every rate, within the tolerance) with its controls inside the box. Feasible is proven (the
 plan is there, and re-simulated); infeasible is only "not reached": a solve that stalls short of the target
 says nothing certain about that horizon, so the minimum found is an upper bound on the true one, and the
@@ -32,6 +33,7 @@ configuration manifold, and the plan reports how far the two are apart.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -47,6 +49,13 @@ _TARGETS = ("rigidise", "rest")
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 FEEDBACK_REGULARISATION = 1e-2  # Levenberg-Marquardt terms of the gains' backward pass (see `_solve`)
+# crocoddyl's OpenMP over the nodes: one thread. The PyPI build starts with one per core, and a node's work
+# (~30 us per RK4 calc here) is smaller than the threads' hand-over: on two loaded shared cores
+# problem.calc of the space robot's 29 nodes took 5-12 ms with two threads and 0.75-1.8 ms with one
+SOLVER_THREADS = 1
+# the horizon's first step down from a reached estimate, squared at each step still reached (the estimate
+# is within tens of per cent on the space robot, twice the minimum on Vyas et al.'s chaser)
+SHRINK = 0.9
 
 
 class OptimalControlError(NotConverged):
@@ -139,17 +148,6 @@ def _base_dofs(model: pin.Model) -> np.ndarray:
     return np.arange(0)
 
 
-def _cross_force_matrix(f: np.ndarray) -> np.ndarray:
-    """B(f) with B(f) m = m x* f for motions m (Featherstone's dual cross product), (linear, angular)
-    order: the derivative of the gyroscopic wrench v x* (I v) in v through its first factor."""
-    fl, fa = pin.skew(f[:3]), pin.skew(f[3:])
-    B = np.zeros((6, 6))
-    B[:3, 3:] = -fl
-    B[3:, :3] = -fl
-    B[3:, 3:] = -fa
-    return B
-
-
 class GraspWrench(crocoddyl.ResidualModelAbstract):
     """The norms of the grasp's moment and force over their scales: what the end-effector exerts on the
     satellite.
@@ -160,11 +158,19 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     so the world-axes bound is the local one. The residual is (|n_c| / s_n, |f| / s_f) (the rows asked for);
     its derivatives are analytic: the acceleration's from Pinocchio's ABA derivatives, the frame's from
     `getFrameAccelerationDerivatives`, chained (no finite difference).
+
+    crocoddyl calls it from C++ at every RK4 stage of every node, each iteration: the derivatives are
+    chained as covectors (each residual row's gradient pulled back through the wrench, 6-vectors times the
+    Jacobians), never as the 6 x 2nv wrench Jacobian, so a call is a few Pinocchio calls and vector-matrix
+    products.
     """
 
     def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
-                 scales=None):
+                 scales=None, flat_below: float | None = None):
         super().__init__(state, len(rows), state.nv, True, True, True)
+        # a barrier that is flat where every row is below this (its activation's gradient and Hessian are
+        # zero there) multiplies the Jacobian by zero: calcDiff then writes zeros instead of computing it.
+        # None (alone, as a residual): always computed
         # each norm over its limit: a residual of order one whatever the units, so that one barrier weight
         # serves a 0.1 N m bound and a 100 N one
         self.scales = np.ones(len(rows)) if scales is None else np.asarray(scales, float)
@@ -174,7 +180,11 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         # n_c = n_O - c x f: the wrench at the centre of mass, a constant map of the one at the frame
         self.to_com = np.eye(6)
         self.to_com[3:, :3] = -pin.skew(c)
+        self._com = pin.SE3(np.eye(3), c)  # the same map as a placement, for Pinocchio's forces
         self.rows = rows
+        self._slices = tuple(slice(3, 6) if r == "moment" else slice(0, 3) for r in rows)
+        self._minv_full = _aba_derivatives_fill_minv(model)
+        self.flat_below = flat_below
 
     def createData(self, collector):
         return _GraspWrenchData(self, collector)
@@ -182,49 +192,71 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The wrench at the centre of mass (force, moment; frame axes), the frame's velocity and I_O v, with
         the acceleration from ABA under the generalized force u."""
+        f, vf = self._com_wrench(d, q, v, u)
+        return f.vector, vf.vector, (self.inertia * vf).vector
+
+    def _com_wrench(self, d, q, v, u) -> tuple[pin.Force, pin.Motion]:
+        """The wrench at the centre of mass and the frame's velocity, in Pinocchio's spatial algebra (the
+        fewest calls: crocoddyl asks for it ~1500 times an iteration on the space robot's 79 nodes)."""
         a = pin.aba(self.pmodel, d, q, v, u)
         pin.forwardKinematics(self.pmodel, d, q, v, a)
-        vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL).vector
-        af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL).vector
-        h = self.I @ vf
-        w = self.I @ af + pin.Motion(vf).dualAction @ h
-        return self.to_com @ w, vf, h
+        vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL)
+        af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL)
+        # I a + v x* (I v) at the frame, then the same wrench about the centre of mass
+        return self._com.actInv(self.inertia * af + self.inertia.vxiv(vf)), vf
 
     def _parts(self, w: np.ndarray) -> list[np.ndarray]:
-        return [w[3:] if r == "moment" else w[:3] for r in self.rows]
+        return [w[sl] for sl in self._slices]
 
     def calc(self, data, x, u):
         nq = self.pmodel.nq
-        w, _, _ = self.wrench(data.pin, x[:nq], x[nq:], u)
-        data.r[:] = [float(np.linalg.norm(p)) / k for p, k in zip(self._parts(w), self.scales)]
+        f, _ = self._com_wrench(data.pin, x[:nq], x[nq:], u)
+        for i, row in enumerate(self.rows):
+            data.r[i] = math.hypot(*(f.angular if row == "moment" else f.linear)) / self.scales[i]
 
     def calcDiff(self, data, x, u):
+        # crocoddyl runs calc at the same point first (its contract), so data.r is this point's residual
+        if self.flat_below is not None and float(np.max(data.r)) < self.flat_below:
+            data.Rx[:], data.Ru[:] = 0.0, 0.0
+            return
         m, d = self.pmodel, data.pin
-        nq = m.nq
+        nq, nv = m.nq, m.nv
         q, v = x[:nq], x[nq:]
-        ddq_dq, ddq_dv, Minv = (np.array(a) for a in pin.computeABADerivatives(m, d, q, v, u))
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T  # Pinocchio fills the upper triangle
+        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, u)
+        if not self._minv_full:
+            Minv = np.triu(Minv) + np.triu(Minv, 1).T
         pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
         v_dq, a_dq, a_dv, a_da = pin.getFrameAccelerationDerivatives(m, d, self.frame, pin.LOCAL)
-        vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL).vector
-        af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL).vector
-        h = self.I @ vf
-        w = self.to_com @ (self.I @ af + pin.Motion(vf).dualAction @ h)
-        # d(v x* I v) = dv x* (I v) + v x* (I dv)
-        gyro = _cross_force_matrix(h) + pin.Motion(vf).dualAction @ self.I
-        da_dx = np.hstack([a_dq + a_da @ ddq_dq, a_dv + a_da @ ddq_dv])
-        dv_dx = np.hstack([v_dq, a_da])  # the frame velocity's Jacobian in v is the frame Jacobian
-        dw_dx = self.to_com @ (self.I @ da_dx + gyro @ dv_dx)
-        dw_du = self.to_com @ (self.I @ (a_da @ Minv))
+        vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL)
+        af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL)
+        w = self._com.actInv(self.inertia * af + self.inertia.vxiv(vf)).vector
+        h = (self.inertia * vf).vector
+        v_dual_I = vf.dualAction @ self.I
         # views of the C++ matrices (one row comes back one-dimensional)
         Rx, Ru = np.atleast_2d(data.Rx), np.atleast_2d(data.Ru)
-        for i, r in enumerate(self.rows):
-            sl = slice(3, 6) if r == "moment" else slice(0, 3)
-            size = np.linalg.norm(w[sl])
-            # d|w| = w^T dw / |w|; at w = 0 the norm has no gradient, and the bound is far from active
-            unit = w[sl] / (size * self.scales[i]) if size > 0 else np.zeros(3)
-            Rx[i, :] = unit @ dw_dx[sl]
-            Ru[i, :] = unit @ dw_du[sl]
+        for i, sl in enumerate(self._slices):
+            size = math.hypot(*w[sl])
+            if size == 0:  # the norm has no gradient there, and the bound is far from active
+                Rx[i, :], Ru[i, :] = 0.0, 0.0
+                continue
+            # d|w| = w^T dw / |w|, pulled back to the wrench at the frame: c . dw_O
+            c = (w[sl] / (size * self.scales[i])) @ self.to_com[sl]
+            c_acc = c @ self.I  # on the frame's acceleration (I_O a)
+            # on its velocity, d(v x* I v) = dv x* (I v) + v x* (I dv), and c . (dv x* h) = h . (c x dv)
+            c_vel = h @ pin.Motion(c).action + c @ v_dual_I
+            c_ddq = c_acc @ a_da  # on the joint accelerations, which ABA's derivatives carry to x and u
+            Rx[i, :nv] = c_acc @ a_dq + c_ddq @ ddq_dq + c_vel @ v_dq
+            # the frame velocity's Jacobian in v is the frame Jacobian, a_da
+            Rx[i, nv:] = c_acc @ a_dv + c_ddq @ ddq_dv + c_vel @ a_da
+            Ru[i, :] = c_ddq @ Minv
+
+
+def _aba_derivatives_fill_minv(model: pin.Model) -> bool:
+    """Whether `computeABADerivatives` returns M^-1 whole (Pinocchio 4.1's Python binding) or its upper
+    triangle only (as earlier versions' data did): probed once at the neutral configuration."""
+    d = model.createData()
+    Minv = pin.computeABADerivatives(model, d, pin.neutral(model), np.zeros(model.nv), np.zeros(model.nv))[2]
+    return model.nv < 2 or bool(np.allclose(Minv, Minv.T))
 
 
 class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
@@ -259,6 +291,7 @@ class _Problem:
         self.grasp_limits: np.ndarray | None = None
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
         self.w_grasp = 1e4
+        self._built = {}  # node count -> (problem, its running model), see `shooting`
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -282,14 +315,21 @@ class _Problem:
         return crocoddyl.DifferentialActionModelFreeFwdDynamics(self.state, self.actuation, costs)
 
     def shooting(self, horizon: float, n: int):
-        dt = horizon / n
-        running = []
-        for _ in range(n):
-            iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, dt)
+        """The problem on n nodes of horizon / n. One running model serves every node (crocoddyl gives each
+        its own data), and a problem of n nodes is built once and kept: the search's horizons mostly share
+        their node count, and building one (the nodes' data) took 65 ms on the space robot (loaded), a solve's
+        worth of iterations. Another horizon on it is one model's dt."""
+        if n not in self._built:
+            iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, horizon / n)
             iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
-            running.append(iam)
-        terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
-        return crocoddyl.ShootingProblem(self.x0.copy(), running, terminal)
+            terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
+            problem = crocoddyl.ShootingProblem(self.x0.copy(), [iam] * n, terminal)
+            if problem.nthreads != SOLVER_THREADS:  # a Python residual (the grasp's) has it at one already
+                problem.nthreads = SOLVER_THREADS
+            self._built[n] = (problem, iam)
+        problem, iam = self._built[n]
+        iam.dt = horizon / n
+        return problem
 
 
 @dataclass(frozen=True)
@@ -311,7 +351,7 @@ class _Enough(Exception):
 
 class _Watch(crocoddyl.CallbackAbstract):
     """Ends a solve as soon as the plan is dynamically feasible and within tolerance (feasibility is what
-    the bisection asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
+    the horizon search asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
     than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps)."""
 
     def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 40, stall: float = 0.01,
@@ -355,7 +395,9 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
         us0 = [np.zeros_like(u) for u in us0]
         xs0 = problem.rollout(us0)
     try:
-        solver.solve(xs0, us0, max_iterations, False)
+        # the start is a rollout, dynamically feasible: said so (told otherwise, FDDP spent the space robot's
+        # first ~20 iterations as infeasible ones, on steps of 2e-3 to 0.1)
+        solver.solve(xs0, us0, max_iterations, True)
     except _Enough:
         pass
     xs = np.array(solver.xs)
@@ -428,6 +470,25 @@ def _satellite_momentum_change(g: GraspWrench, x, target: str) -> float:
     return float(np.linalg.norm(g.inertia.inertia @ spin - h_local))
 
 
+def _regula_falsi(lo: _Solve, hi: _Solve, tolerance: float, step: float) -> float:
+    """The next horizon to try between one not reached (lo) and one reached (hi): where the line through
+    their residuals crosses the tolerance (regula falsi), kept `step` inside the bracket so that either
+    answer shrinks it by at least that much.
+
+    Below the minimum time the residual a solve stalls at falls smoothly, nearly linearly, with T (on the
+    space robot: 3.5e-3 at 1.297 s, 1.19e-3 at 1.412 s, 1.02e-3 at 1.419 s, the minimum 1.421 s), so the
+    crossing lands next to the minimum where bisection would halve the bracket six times. Both residuals
+    err high (a stalled solve stops above its optimum, a reached one at half the tolerance), which puts the
+    crossing nearer hi: on the reached side. When lo failed for the grasp's bound and not the residual, the
+    line says nothing: the midpoint."""
+    a, b = lo.horizon, hi.horizon
+    fa, fb = lo.residual - tolerance, hi.residual - tolerance
+    if b - a <= 2 * step or not (np.isfinite(fa) and fa > 0 >= fb):
+        return 0.5 * (a + b)  # no room for the margins (they would cross), or no line to follow
+    trial = b - fb * (b - a) / (fb - fa)
+    return float(min(max(trial, a + step), b - step))
+
+
 def _resample(us: np.ndarray, n: int) -> list:
     """Controls held over n equal nodes, from a plan on another grid of the same normalised time."""
     m = len(us)
@@ -492,8 +553,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
     each velocity dof's generalized force ([0, 0] where nothing acts). target "rigidise" stops the arm's
     rates (`arm_v`, and every non-base dof such as wheels), "rest" every rate. The horizon starts at the
-    joint-momentum estimate (`momentum_estimate`), is bracketed, then bisected until the bracket is
-    `time_tolerance` of it wide; each horizon has ceil(T / node_dt) RK4 nodes. A solve that gains less than
+    joint-momentum estimate (`momentum_estimate`), is bracketed, then narrowed by regula falsi on the
+    residuals (`_regula_falsi`) until the bracket is `time_tolerance` of it wide; each horizon has
+    ceil(T / node_dt) RK4 nodes. A solve that gains less than
     1 % of its residual over `stall_window` iterations counts as not reaching the target: a shorter window
     is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
     per unit time over the horizon, at the end, and the controls' regularisation (per unit of each box).
@@ -534,7 +596,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
             raise UserError(f"grasp wrench limits must be > 0, got {dict(limits)}")
         prob.grasp_limits = np.array([lim for _, lim in limits], float)
         prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
-                                 prob.grasp_limits)
+                                 prob.grasp_limits, flat_below=1.0 - prob.margin)
         if grasp_moment_limit is not None:
             # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
             # the bound; to rest it loses all of it, rigidised it ends turning with the stack
@@ -556,31 +618,29 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
 
-    # bracket [t_lo (not reached), t_hi (reached)] from the estimate: it is within tens of per cent
-    t_hi = min(horizon_cap, max(estimate, 4 * node_dt))
-    best = attempt(t_hi, np.zeros((1, nv)))
-    t_lo = 0.0
+    # bracket [lo (not reached), best (reached)] from the estimate: it is within tens of per cent
+    best = attempt(min(horizon_cap, max(estimate, 4 * node_dt)), np.zeros((1, nv)))
+    lo: _Solve | None = None
     while not feasible(best):
-        if t_hi >= horizon_cap:
+        if best.horizon >= horizon_cap:
             raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
                                       best.residual, best.horizon)
-        t_lo, t_hi = t_hi, min(horizon_cap, 1.25 * t_hi)
-        best = attempt(t_hi, best.us)
-    if t_lo == 0.0:
-        while True:
-            trial = 0.85 * t_hi
-            s = attempt(trial, best.us)
-            if not feasible(s):
-                t_lo = trial
-                break
-            t_hi, best = trial, s
-    while t_hi - t_lo > time_tolerance * t_hi:
-        mid = 0.5 * (t_lo + t_hi)
-        s = attempt(mid, best.us)
-        if feasible(s):
-            t_hi, best = mid, s
+        lo, best = best, attempt(min(horizon_cap, 1.25 * best.horizon), best.us)
+    shrink = SHRINK
+    while lo is None:  # down from a reached estimate, by steps that grow while they are reached
+        s = attempt(shrink * best.horizon, best.us)
+        best, lo = (s, None) if feasible(s) else (best, s)
+        shrink *= shrink
+    sides: list[bool] = []  # which end each probe moved (True: the reached one)
+    while best.horizon - lo.horizon > time_tolerance * best.horizon:
+        step = time_tolerance * best.horizon
+        if len(sides) >= 3 and len(set(sides[-3:])) == 1:
+            trial = 0.5 * (lo.horizon + best.horizon)  # the same end thrice: a bisection step unsticks it
         else:
-            t_lo = mid
+            trial = _regula_falsi(lo, best, tolerance, step)
+        s = attempt(trial, best.us)
+        sides.append(feasible(s))
+        best, lo = (s, lo) if sides[-1] else (best, s)
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
     times = np.linspace(0.0, best.horizon, n + 1)
