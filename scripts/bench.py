@@ -206,6 +206,16 @@ def main() -> None:
         row(f"detumble {law}: {label}", "vmscap", timed(lambda: dsc.detumble(law, **options), max(1, args.repeat // 3)),
             note=f"rest at {done.time_to_rest:.3g} s simulated (estimate {done.estimate:.3g} s)")
 
+    # the goal: the qp law's 10 s run <= 2 x a hold run, both on the space robot over the same
+    # simulated 10 s (settle = horizon: neither ends early), as a user calls them
+    ten = {"joint_torque_limit": 5.0, "horizon": 10.0, "settle": 10.0}
+    dsc = vmscap.Scenario.load(scenarios / "space_robot_capture.toml")
+    pair = {law: timed(lambda law=law: dsc.detumble(law, **ten), max(1, args.repeat // 3)) for law in ("hold", "qp")}
+    ratio = pair["qp"]["median"] / pair["hold"]["median"]
+    row("detumble 10 s: space robot, hold", "vmscap", pair["hold"], note="(4.30) in the right-hand side, 1000 steps")
+    row("detumble 10 s: space robot, qp", "vmscap", pair["qp"],
+        note=f"qp / hold = {ratio:.2f} (goal <= 2): one proxsuite QP per 10 ms step")
+
     # a batch of capture cases: impact + 10 s response + nonlinear identification, sigma = 0.005 rad
     from vmscap import sweep
 

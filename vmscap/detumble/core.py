@@ -73,14 +73,17 @@ def _actuation(scenario, kind: str | None):
 def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_torque_limit=None,
              grasp_moment_limit=None, grasp_force_limit=None, tolerance: float = TOLERANCE,
              target: str | None = None, control_step: float = CONTROL_STEP, horizon: float | None = None,
-             kp: float = 1.0, damping_ratio: float = 1.0, guess_mass: float | None = None) -> Detumble:
+             kp: float = 1.0, damping_ratio: float = 1.0, guess_mass: float | None = None,
+             settle: float = SETTLE) -> Detumble:
     """Detumble the scenario's captured satellite (a weld) with a law: `hold` (4.30), `qp`,
     `aghili`, or `optimal` (crocoddyl's minimum time, `vmscap.detumble.optimal`).
 
     target: "rigidise" (stop the arm's joint rates; the default with an unactuated base) or "rest"
     (the base's rotation too; the default with wheels or thrusters). horizon: the longest run (s;
     default 5 x the larger of the estimate and the bound, at least 60 s). guess_mass: the satellite's
-    mass inside the law (kg; default the true one); the plant keeps the scenario's."""
+    mass inside the law (kg; default the true one); the plant keeps the scenario's. settle: how long
+    the target must stay within tolerance before the run ends (s; settle = horizon runs the whole
+    horizon, as a timing of laws over equal runs needs)."""
     started = time.perf_counter()
     if law not in LAWS:
         raise UserError(f"--law = {law!r}: expected one of {', '.join(LAWS)}")
@@ -92,6 +95,7 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
         raise UserError(f"{sc.spec.path}: detumbling takes rigid links: remove [flexible]")
     tolerance = _positive("--tolerance", tolerance)
     control_step = _positive("control step", control_step)
+    settle = _positive("settle", settle)
     moment = None if grasp_moment_limit is None else _positive("--grasp-moment-limit", grasp_moment_limit)
     force = None if grasp_force_limit is None else _positive("--grasp-force-limit", grasp_force_limit)
     bounds = Bounds(joint_torque_limits(sc, joint_torque_limit), force, moment)
@@ -153,7 +157,7 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
             return float(np.abs(v[target_v]).max()) <= tolerance
 
     sim = sc.spec.simulation
-    samples = run_law(stack, controller, q0, v0, control_step, horizon, within, SETTLE, sim.rtol, sim.atol,
+    samples = run_law(stack, controller, q0, v0, control_step, horizon, within, settle, sim.rtol, sim.atol,
                       thrusters=spec.kind == "thrusters")
     if samples.reached is None:
         from ..errors import NotConverged
