@@ -180,6 +180,24 @@ def test_grasp_bounds_hold_at_every_sample(vyas):
     assert result.time_to_rest > free.time_to_rest
 
 
+def test_aghili_on_the_free_floating_space_robot_holds_its_moment_bound(space):
+    """Aghili's law through a 7-DoF arm of +-5 N m joints at a 5 N m grasp-moment bound: the moment
+    within 1 % of it at each step's start and end, the satellite's spin stopped no sooner than
+    Aghili's |h_s0| / tau_b (a lower bound: no moment within the bound does it faster), the stack's
+    momentum untouched by the joint torques."""
+    result = space.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
+    assert result.peak_grasp_moment <= 5.0 * 1.01
+    assert np.all(result.peak_joint_torque <= 5.0 * (1 + 1e-9))
+    stack = Stack(space.captured("weld"), space.vms, space.spec.actuation)
+    k = int(np.searchsorted(result.t, result.time_to_rest))
+    h0, hT = (np.linalg.norm(stack.satellite_angular_momentum(result.q[i], result.v[i])) for i in (0, k))
+    assert result.time_to_rest * 5.0 * 1.01 >= h0 - hT  # |dh_s / dt| = |moment| <= tau_b
+    assert result.time_to_rest <= 1.3 * h0 / 5.0  # measured 1.19 x Aghili's time (a greedy law)
+    assert np.abs(result.final_satellite_angular_velocity).max() <= result.tolerance
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+
+
 # --- the command and bad input -------------------------------------------------------------------
 
 

@@ -162,7 +162,8 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if samples.reached is None:
         from ..errors import NotConverged
 
-        y = samples.V[-1, target_v]
+        # what `within` measured: the satellite's spin for aghili, the target rates otherwise
+        y = stack.satellite_angular_velocity(samples.Q[-1], samples.V[-1]) if law == "aghili" else samples.V[-1, target_v]
         raise NotConverged(f"law {law} did not bring the target within tolerance {tolerance:g} rad/s in the horizon "
                            f"{horizon:g} s: residual max |rate| = {np.abs(y).max():.3g} rad/s")
     return build_result(sc, stack, capture, law, spec, "satellite" if law == "aghili" else target, tolerance,

@@ -10,13 +10,19 @@
   (4.24): the objective decouples per joint, each saturating at its limit until its momentum
   (H* q-dot)_j is spent: the joint-momentum estimate max_j |(H* q-dot_0)_j| / tau_j.
 - ``aghili``: Aghili 2009's law: the moment on the target opposes its angular momentum about its
-  centre of mass at the bound's magnitude (`aghili_moment`), tracked by the arm in the same QP
-  (the force holds the satellite's centre of mass to the stack's).
+  centre of mass at the bound's magnitude (`aghili_moment`): each step the torques in the box whose
+  grasp moment (linear in them at the state) comes nearest, |moment| <= tau_b a hard constraint;
+  the rates are led, only in the torques that leave that moment unchanged, to the least-energy
+  motion carrying the satellite's spin (`Stack.least_energy_velocity`). Without that, and without
+  the power bound below, the space robot's arm whirled up to 3 rad/s and the velocity terms of the
+  grasp moment outgrew what its +-5 N m joints can cancel (the bound lost by 25x).
 
 Every QP has the box of the actuators (`Stack.force_box`), the wheels' capacity over the step, and
 the grasp's force and moment bounds as norm balls, imposed by cutting planes (each violated
 direction added as a half-space and the QP solved again): the norm bound holds to 1e-6 at the step's
-start. A QP that has no solution is an infeasible bound (a user error naming it).
+start (for aghili at its end too, as predicted to second order in dt by `Stack.step_end`, a second
+solve: between steps up to the sampling); and the arm joints' power <= 0. A QP that has no
+solution is an infeasible bound (a user error naming it).
 """
 
 from __future__ import annotations
@@ -35,9 +41,9 @@ MAX_CUTS = 12
 #: The target rates are aimed at zero over this many control steps (1: dead-beat).
 SPREAD = 1.0
 CUT_TOLERANCE = 1e-6
-#: Aghili's law: the weight of the arm's own rates (their dead-beat stop) beside the moment's
-#: tracking: the redundant directions, kept from whirling the arm.
-ARM_WEIGHT = 1e-3
+#: Aghili's law: the weight of the rates' objective (in the moment's null space) beside the moment's
+#: tracking (0.1 held a 3, 5 and 10 N m bound on the space robot to 0.03 %; 1 and 0.01 did less well)
+ARM_WEIGHT = 0.1
 LAWS = ("hold", "qp", "aghili", "optimal")
 
 
@@ -112,7 +118,6 @@ class QPLaw:
         self.solve_s = 0.0
         self.solves = 0
         self.violations = 0  # steps where no force met the grasp's bounds (the least wrench taken)
-        self.dissipative = name == "qp"  # aghili's moment must be applied, whatever the arm's power
         # the arm's joints among the actuated: the power held <= 0 is theirs (wheels stopping the
         # base spin up, their energy grows; thrusters' work is external)
         self._arm = np.isin(self.act, stack.arm_v).astype(float)
@@ -122,6 +127,10 @@ class QPLaw:
     def _objective(self, q, v, B, a0, G, wc) -> tuple[np.ndarray, np.ndarray]:
         """(A, b) of the least-squares objective |A u - b|^2."""
         dt = self.dt
+        aghili = self.name == "aghili"
+        # aghili: the rates are led to the least-energy motion that carries the satellite's spin
+        # (`Stack.least_energy_velocity`), not to zero: the arm must move while the spin is taken
+        reference = self.stack.least_energy_velocity(q, v, self._Minv) if aghili else np.zeros_like(v)
         # one block per group of targets (the arm's joints; the base's rotation; its translation),
         # each in its own momentum metric (S M^-1 S^T)^-1: one coupled metric lets the arm whirl to
         # turn the base faster than the wheels or thrusters would
@@ -129,27 +138,22 @@ class QPLaw:
         for S in self.groups:
             W = np.linalg.inv(self._Minv[np.ix_(S, S)])
             rows.append(W @ B[S])
-            rhs.append(-W @ (a0[S] + v[S] / (SPREAD * dt)))
+            rhs.append(-W @ (a0[S] + (v[S] - reference[S]) / (SPREAD * dt)))
         A, b = np.vstack(rows), np.concatenate(rhs)
-        if self.name != "aghili":
+        if not aghili:
             return A, b
-        stack, bound = self.stack, self.bounds
-        assert bound.grasp_moment is not None  # aghili's, checked in __init__
-        tau_b = bound.grasp_moment
-        h = stack.satellite_angular_momentum(q, v)
+        assert self.bounds.grasp_moment is not None  # aghili's, checked in __init__
+        tau_b = self.bounds.grasp_moment
+        h = self.stack.satellite_angular_momentum(q, v)
         n_d = aghili_moment(h, tau_b * (1 - 10 * CUT_TOLERANCE), dt=dt)  # inside the ball the cuts keep
-        # the satellite's centre held to the stack's: its relative velocity damped over a second
-        c_s, v_s = stack.satellite_centre(q, v)
-        _, v_g = stack.centre_of_mass(q, v)
-        m = stack.satellite_body.mass
-        f_d = -m * (v_s - v_g) / 1.0
-        f_scale = bound.grasp_force or max(1.0, m * 0.01)
-        # the moment first; the force next; the arm's own rates last (a small weight: the
-        # redundant directions)
+        # the moment first; the rates only in the torques that leave it unchanged (the null space
+        # of its map): a weighted sum let them take the moment's torques, and the arm, its rates
+        # undamped where the moment did not need them, whirled (3 rad/s on the space robot) until
+        # the velocity terms of the grasp moment outgrew what the joints' box can cancel
+        Gm = G[3:]
+        P = np.eye(Gm.shape[1]) - np.linalg.pinv(Gm) @ Gm
         k = ARM_WEIGHT / max(float(np.abs(A).max()), 1e-300)
-        rows = [G[3:] / tau_b, G[:3] / f_scale, k * A]
-        rhs = [(n_d - wc[3:]) / tau_b, (f_d - wc[:3]) / f_scale, k * b]
-        return np.vstack(rows), np.concatenate(rhs)
+        return np.vstack([Gm / tau_b, k * A @ P]), np.concatenate([(n_d - wc[3:]) / tau_b, k * b])
 
     def __call__(self, t: float, q, v) -> np.ndarray:
         started = time.perf_counter()
@@ -167,19 +171,33 @@ class QPLaw:
             at = np.searchsorted(act, stack.wheel_v)
             lo[at] = np.maximum(lo[at], np.minimum(0.0, (-cap - h_w) / self.dt))
             hi[at] = np.minimum(hi[at], np.maximum(0.0, (cap - h_w) / self.dt))
+        rates = self._arm * np.asarray(v, float)[act]
         # onto the box: the QP solver meets it to its tolerance (1e-9), the actuators exactly
-        u = np.clip(self._solve(A, b, lo, hi, G, wc, t, self._arm * np.asarray(v, float)[act]), lo, hi)
+        before = self.violations
+        u = np.clip(self._solve(A, b, lo, hi, [(G, wc)], t, rates), lo, hi)
+        if self.name == "aghili":
+            # aghili rides on its bound (|moment| = tau_b each step), so the state's drift over the
+            # held step would take it over: the grasp's bounds at the step's end too, at the state
+            # this force leads to (to second order in dt), and solved again. (The qp law with the
+            # same check on Vyas's system chattered between the two ends and did not settle.)
+            q_e, v_e = stack.step_end(q, v, a0 + B @ u, self.dt)
+            Minv_e = stack.mass_matrix_inverse(q_e)
+            W_e, w0_e = stack.grasp_map(q_e, v_e)
+            end = (W_e @ Minv_e[:, act], W_e @ stack.free_accelerations(q_e, v_e) + w0_e)
+            self.violations = before  # the step counts by its final solve
+            u = np.clip(self._solve(A, b, lo, hi, [(G, wc), end], t, rates), lo, hi)
         out = np.zeros(stack.nv)
         out[act] = u
         self.solve_s += time.perf_counter() - started
         self.solves += 1
         return out
 
-    def _solve(self, A, b, lo, hi, G, wc, t, rates) -> np.ndarray:
+    def _solve(self, A, b, lo, hi, maps, t, rates) -> np.ndarray:
         """min |A u - b|^2 + eps |u|^2 in the box, the grasp's norm bounds by cutting planes, and the
         arm joints' power rates . u <= 0: with the base free the stack's kinetic energy changes by
         exactly that power, so it never grows. Without it a saturated joint lets the others'
-        dead-beat pump the arm (the Panda's light links under 87 N m run away)."""
+        dead-beat pump the arm (the Panda's light links under 87 N m run away). maps: the grasp
+        wrench's (G, wc), w = G u + wc, at each state where its bounds must hold."""
         import proxsuite
 
         n = A.shape[1]
@@ -189,10 +207,11 @@ class QPLaw:
         # rows of unit norm: the solver's equilibration divides by a row's size (a vanishing one,
         # the arm's rates at rest, turns into noise)
         size = float(np.linalg.norm(rates))
-        keep = self.dissipative and size > 1e-12
+        keep = size > 1e-12
         power = (rates / max(size, 1e-300), 0.0)
         cuts: list[tuple[np.ndarray, float]] = [power] if keep else []
         parts = [(slice(0, 3), self.bounds.grasp_force, "force"), (slice(3, 6), self.bounds.grasp_moment, "moment")]
+        checks = [(G, wc, rows, bound) for G, wc in maps for rows, bound, _ in parts if bound is not None]
         u = np.clip(np.zeros(n), lo, hi)  # no force, if the solver never answers (said below)
         for _ in range(MAX_CUTS):
             C = np.vstack([np.eye(n), *[c for c, _ in cuts]]) if cuts else np.eye(n)
@@ -215,10 +234,9 @@ class QPLaw:
             if not (solved or feasible) and cuts and (t > 0 or _feasible(C, lower, upper, n)):
                 # the state drifted over the held step to where no force meets the bound: the
                 # least wrench the actuators can make instead (the result's peaks show the excess)
-                for rows, bound, _ in parts:
-                    if bound is not None:
-                        A = np.vstack([A, 1e3 * G[rows] / bound])
-                        b = np.concatenate([b, -1e3 * wc[rows] / bound])
+                for G, wc, rows, bound in checks:
+                    A = np.vstack([A, 1e3 * G[rows] / bound])
+                    b = np.concatenate([b, -1e3 * wc[rows] / bound])
                 H = A.T @ A + 1e-8 * max(np.trace(A.T @ A) / n, 1e-300) * np.eye(n)
                 g = -A.T @ b
                 cuts = [power] if keep else []
@@ -231,9 +249,7 @@ class QPLaw:
                                 f"residual {info.pri_res:.3g})")
             u = qp.results.x.copy()
             added = False
-            for rows, bound, _ in parts:
-                if bound is None:
-                    continue
+            for G, wc, rows, bound in checks:
                 w = G[rows] @ u + wc[rows]
                 size = float(np.linalg.norm(w))
                 if size > bound * (1 + CUT_TOLERANCE):

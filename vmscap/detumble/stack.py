@@ -136,6 +136,23 @@ class Stack(Multibody):
         W q-ddot + w0 (`Multibody.body_wrench_map`)."""
         return self.body_wrench_map(self.satellite_frame, self.satellite_body, q, v)
 
+    def least_energy_velocity(self, q, v, Minv) -> np.ndarray:
+        """The velocity of least kinetic energy with the stack's momentum (A_G v, Pinocchio's
+        centroidal map) and the satellite's angular velocity those of v: v* = M^-1 C^T (C M^-1 C^T)^-1
+        C v, C = [A_G; J_omega] (Lagrange's condition for min 1/2 v^T M v subject to C v = C v). The
+        motion the arm needs to carry the satellite's spin, without internal whirl."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        A_G = pin.computeCentroidalMap(self._model, self._data, q)
+        J = pin.computeFrameJacobian(self._model, self._data, q, self.satellite_frame, LWA)[3:]
+        C = np.vstack([A_G, J])
+        return Minv @ C.T @ np.linalg.lstsq(C @ Minv @ C.T, C @ v, rcond=None)[0]
+
+    def step_end(self, q, v, a, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The state after dt at constant acceleration a (on the configuration manifold): where a
+        force held over a control step leaves the stack, to second order in dt."""
+        q, v, a = np.asarray(q, float), np.asarray(v, float), np.asarray(a, float)
+        return pin.integrate(self._model, q, dt * v + 0.5 * dt * dt * a), v + dt * a
+
     def mass_matrix_inverse(self, q) -> np.ndarray:
         return pin.computeMinverse(self._model, self._data, np.asarray(q, float)).copy()
 
