@@ -244,8 +244,8 @@ def test_infeasible_requests_are_user_errors(space, vyas):
         with_actuation(space, tiny).detumble("qp", joint_torque_limit=5.0)
     with pytest.raises(UserError, match="horizon"):
         vyas.detumble("aghili", actuation="none", grasp_moment_limit=0.01, horizon=1.0)
-    with pytest.raises(UserError, match="weld"):
-        vyas.with_simulation(capture="hinge").detumble("qp")
+    with pytest.raises(UserError, match="pinv"):  # no satellite body in the tree (hinge: test_detumble_hinge.py)
+        vyas.with_simulation(capture="pinv").detumble("qp")
 
 
 def test_a_law_that_misses_the_horizon_says_so_exit_3(vyas):

@@ -75,11 +75,13 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
              target: str | None = None, control_step: float = CONTROL_STEP, horizon: float | None = None,
              kp: float = 1.0, damping_ratio: float = 1.0, guess_mass: float | None = None,
              settle: float = SETTLE) -> Detumble:
-    """Detumble the scenario's captured satellite (a weld) with a law: `hold` (4.30), `qp`,
-    `aghili`, or `optimal` (crocoddyl's minimum time, `vmscap.detumble.optimal`).
+    """Detumble the scenario's captured satellite (a weld or a hinge) with a law: `hold` (4.30),
+    `qp`, `aghili`, or `optimal` (crocoddyl's minimum time, `vmscap.detumble.optimal`).
 
-    target: "rigidise" (stop the arm's joint rates; the default with an unactuated base) or "rest"
-    (the base's rotation too; the default with wheels or thrusters). horizon: the longest run (s;
+    target: "rigidise" (stop the relative rates: the arm's joints, and a hinge's; the default with an
+    unactuated base) or "rest" (the base's rotation too; the default with wheels or thrusters). A
+    hinge is unactuated: the arm turns the satellite only through the force at the grasp, offset
+    from its centre of mass (underactuated, like an acrobot); `hold` then holds the arm only. horizon: the longest run (s;
     default 5 x the larger of the estimate and the bound, at least 60 s). guess_mass: the satellite's
     mass inside the law (kg; default the true one); the plant keeps the scenario's. settle: how long
     the target must stay within tolerance before the run ends (s; settle = horizon runs the whole
@@ -88,9 +90,10 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if law not in LAWS:
         raise UserError(f"--law = {law!r}: expected one of {', '.join(LAWS)}")
     sc = scenario
-    if sc.spec.simulation.capture != "weld":
-        raise UserError(f"{sc.spec.path}: detumbling needs a grasp that carries a moment: capture = \"weld\" (the "
-                        f"scenario's is {sc.spec.simulation.capture!r})")
+    kind = sc.spec.simulation.capture
+    if kind not in ("weld", "hinge"):
+        raise UserError(f"{sc.spec.path}: capture = {kind!r}: detumbling needs the satellite as a body of the stack's "
+                        "tree: capture = \"weld\" or \"hinge\" (the thesis's pinv ties it by a pseudo-inverse, no body)")
     if sc.vms.built.elastic:
         raise UserError(f"{sc.spec.path}: detumbling takes rigid links: remove [flexible]")
     tolerance = _positive("--tolerance", tolerance)
@@ -110,14 +113,30 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if law == "hold" and target == "rest":
         target = "rigidise"  # (4.30) drives the arm only: the base's actuators stay idle
 
-    capture = sc.captured("weld")
-    hit = sc.impact("weld")
+    capture = sc.captured(kind)
+    hit = sc.impact(kind)
     stack = Stack(capture, sc.vms, spec)
+    if law != "hold":
+        _check_hinge_lever(sc, stack)
+    if law == "aghili" and stack.hinge_v.size > 1:
+        raise UserError(f"{sc.spec.path}: --law aghili with a ball hinge (capture = \"hinge\" in space): the moment about "
+                        "the satellite's centre is r x F, never along the lever r, so Aghili's moment -tau_b h/|h| is "
+                        "not there to apply: use --law optimal, or capture = \"weld\"")
     q0, v0 = stack.initial_state(*capture.initial_state(hit))
     h0 = stack.momentum(q0, v0)[1]
-    # rest: the base's rotation too; with thrusters its translation as well (what their force is for)
-    target_v = stack.arm_v if target == "rigidise" else np.concatenate(
-        [stack.arm_v, stack.base_angular, stack.base_linear if spec.kind == "thrusters" else []]).astype(int)
+    # rigidise: every relative rate, the arm's and a hinge's; rest: the base's rotation too, with
+    # thrusters its translation as well (what their force is for). On a hinge, hold (4.30) and qp
+    # stop the arm's joints only (target "arm"): the satellite swings on. A per-step law cannot stop
+    # an unactuated hinge's swing (qp never reached 1e-3 rad/s in 60 s on Simulation 1's, Vyas's or
+    # the space robot's hinge): that needs a plan over the horizon (optimal)
+    if law in ("hold", "qp") and stack.hinge_v.size:
+        if law == "qp" and target == "rest":
+            raise UserError("--target rest with capture = \"hinge\": the qp law cannot stop the satellite's swing on "
+                            "its unactuated hinge: use --law optimal, or rigidise (the arm's joints)")
+        target = "arm"
+    relative = np.concatenate([stack.arm_v, stack.hinge_v if target != "arm" else []]).astype(int)
+    target_v = relative if target in ("rigidise", "arm") else np.concatenate(
+        [relative, stack.base_angular, stack.base_linear if spec.kind == "thrusters" else []]).astype(int)
 
     # the joint-momentum estimate: H* = ((M^-1)_aa)^-1, the arm's free-floating inertia (4.25)
     Minv = stack.mass_matrix_inverse(q0)
@@ -137,14 +156,14 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if law == "optimal":
         from .optimal_law import run_optimal
 
-        return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started, estimate,
-                           bound)
+        return run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started,
+                           estimate, bound)
     # the controller's own stack: the plant's, or one holding a guessed satellite mass (the
     # identified one, chapter 5): the law then acts on what it believes, the plant moves as it is
     model = stack
     if guess_mass is not None:
         guess = sc.with_satellite(inertia=sc.guessed(_positive("--guess-mass", guess_mass)))
-        model = Stack(guess.captured("weld"), guess.vms, spec)
+        model = Stack(guess.captured(kind), guess.vms, spec)
     controller: HoldLaw | QPLaw = (HoldLaw(model, q0, kp, damping_ratio) if law == "hold"
                                    else QPLaw(model, bounds, control_step, target_v, law))
     if law == "aghili":
@@ -169,6 +188,19 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     return build_result(sc, stack, capture, law, spec, "satellite" if law == "aghili" else target, tolerance,
                         samples.reached, bound, estimate, samples, bounds, target_v, controller.solve_s,
                         time.perf_counter() - started, violations=getattr(controller, "violations", 0))
+
+
+def _check_hinge_lever(sc, stack) -> None:
+    """A hinge at the satellite's centre of mass transmits a force through it and no moment about
+    it: nothing the arm does turns the satellite, so its spin can be neither stopped nor matched to
+    the stack's (only `hold`, which leaves it swinging, is meaningful)."""
+    if not stack.hinge_v.size:
+        return
+    lever = float(np.linalg.norm(stack.hinge_offset()))
+    size = float(np.sqrt(np.trace(stack.satellite_body.rotational) / stack.satellite_body.mass))
+    if lever <= 1e-9 * size:
+        raise UserError(f"{sc.spec.path}: capture = \"hinge\" at the satellite's centre of mass (lever {lever:.3g} m): "
+                        "no force there turns it, so its spin cannot be stopped: use --law hold or capture = \"weld\"")
 
 
 def _check_capacity(stack, h0, spec) -> None:

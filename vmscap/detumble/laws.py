@@ -111,7 +111,9 @@ class QPLaw:
     def __init__(self, stack, bounds: Bounds, dt: float, target: np.ndarray, name: str = "qp"):
         self.stack, self.bounds, self.dt, self.name = stack, bounds, dt, name
         self.target = np.asarray(target, int)
-        parts = (stack.arm_v, stack.base_angular, stack.base_linear)
+        # the relative rates (the arm's joints and a hinge's) in one metric: the hinge is driven only
+        # through the arm, so its momentum must be weighed with the arm's
+        parts = (np.concatenate([stack.arm_v, stack.hinge_v]).astype(int), stack.base_angular, stack.base_linear)
         self.groups = [np.intersect1d(self.target, p) for p in parts if np.intersect1d(self.target, p).size]
         self.lower, self.upper = stack.force_box(bounds.joint_torque)
         self.act = stack.actuated(bounds.joint_torque)

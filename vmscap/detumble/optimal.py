@@ -416,12 +416,13 @@ def _resample(us: np.ndarray, n: int) -> list:
     return [us[i].copy() for i in idx]
 
 
-def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
+def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows, coupled=()) -> float:
     """The joint-momentum estimate of the time to stop the target dofs: max_j |(H* v)_j| / tau_j over them,
     H* the inertia of the driven dofs with the undriven ones (box [0, 0]: a free-floating base) eliminated,
     H* = H_dd - H_fd^T H_ff^-1 H_fd (Nenchev & Yoshida 1999's generalized inertia; Aghili 2009's |h| / tau for
     a lone body). An estimate, not a bound: the velocity terms move each dof's momentum too. inf when a
-    target dof has no actuation and is moving."""
+    target dof has no actuation and is moving, unless it is `coupled` (driven through the others alone,
+    as a hinge at the grasp is: the estimate then speaks for the driven dofs only)."""
     data = model.createData()
     M = pin.crba(model, data, np.asarray(q0, float))
     M = np.triu(M) + np.triu(M, 1).T
@@ -434,7 +435,7 @@ def momentum_estimate(model: pin.Model, q0, v0, lower, upper, rows) -> float:
     p = H @ v0[driven]
     reach = np.maximum(np.abs(lower[driven]), np.abs(upper[driven]))
     times = [abs(p[i]) / reach[i] for i, j in enumerate(driven) if j in set(rows.tolist())]
-    stuck = [j for j in rows if j in set(free.tolist()) and abs(v0[j]) > 0]
+    stuck = [j for j in rows if j in set(free.tolist()) - set(np.asarray(coupled, int).tolist()) and abs(v0[j]) > 0]
     return float("inf") if stuck else max(times, default=0.0)
 
 
@@ -457,7 +458,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                   grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
                   grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | BodyInertia | None = None,
                   time_tolerance: float = 2e-3, stall_window: int = 40,
-                  max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6)) -> OptimalPlan:
+                  max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6),
+                  coupled=()) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
@@ -472,7 +474,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     A bound on the grasp's moment (about the satellite's centre of mass) or force, in norm, at frame
     `grasp_frame` (the satellite's; its inertia there is `grasp_inertia`, or the frame's own) makes each
     horizon's cost carry a barrier on it (`GraspWrench`), starting `margin` inside the bound; a horizon is
-    feasible only if the bound holds at every node.
+    feasible only if the bound holds at every node. coupled: unactuated dofs the target stops through the
+    coupling alone (a hinge capture's joint at the grasp; `momentum_estimate`).
     Raises OptimalControlError when even `horizon_cap` does not reach the target.
     """
     if target not in _TARGETS:
@@ -487,7 +490,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
     rows = _target_rows(cmodel, target, arm_v)
     prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
-    estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows)
+    estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows, coupled)
     if bounded:
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
                   if lim is not None]

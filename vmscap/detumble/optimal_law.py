@@ -33,7 +33,8 @@ class _Replayed:
         return np.clip(u, self.lower, self.upper)
 
 
-def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, horizon, started, estimate, bound):
+def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started, estimate,
+                bound):
     try:
         from .optimal import plan_min_time
     except ImportError:
@@ -43,17 +44,22 @@ def run_optimal(sc, stack, capture, q0, v0, bounds, spec, target, tolerance, hor
     from .run import Samples
 
     lower, upper = stack.force_box(bounds.joint_torque)
-    plan = plan_min_time(stack.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
-                         tolerance=tolerance, horizon_cap=horizon, node_dt=0.05, grasp_frame=stack.satellite_frame,
-                         grasp_inertia=stack.satellite_body, grasp_moment_limit=bounds.grasp_moment,
-                         grasp_force_limit=bounds.grasp_force)
+    try:
+        plan = plan_min_time(stack.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
+                             tolerance=tolerance, horizon_cap=horizon, node_dt=0.05, grasp_frame=stack.satellite_frame,
+                             grasp_inertia=stack.satellite_body, grasp_moment_limit=bounds.grasp_moment,
+                             grasp_force_limit=bounds.grasp_force, coupled=stack.hinge_v)
+    except Exception as error:
+        if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
+            raise
+        reason = str(error).strip().splitlines()[-1]
+        raise NotConverged(f"law optimal: the minimum-time solver failed ({reason}: crocoddyl's DDP)") from None
     if not plan.converged:
         raise NotConverged(f"law optimal: the minimum-time solver did not converge after {plan.iterations} iterations "
                            f"(best plan's residual {plan.residual:.3g})")
     times = np.asarray(plan.times, float)
     law = _Replayed(stack, plan, lower, upper)
     dt = float(times[1] - times[0])
-    target_v = stack.arm_v if target == "rigidise" else np.concatenate([stack.arm_v, stack.base_angular])
     sim = sc.spec.simulation
     samples = run_law(stack, law, q0, v0, dt, float(times[-1]), lambda q, v: False, np.inf, sim.rtol, sim.atol,
                       thrusters=spec.kind == "thrusters")

@@ -33,7 +33,9 @@ def base_joint(model: pin.Model, base_v: slice) -> int:
 
 
 class Stack(Multibody):
-    """The captured stack (weld) with its base's actuators, in coordinates (tree's q, wheels' angles)."""
+    """The captured stack (weld or hinge) with its base's actuators, in coordinates (tree's q, wheels'
+    angles). A hinge capture's joint at the grasp (`hinge_v`: the plane's phi, a ball's three) is
+    unactuated: its box is [0, 0], no moment about it passes."""
 
     def __init__(self, capture, vms: VMS, actuation: ActuationSpec):
         model = capture.tree.pinocchio_model.copy()
@@ -58,6 +60,11 @@ class Stack(Multibody):
         self.arm_v = np.array([self.joint_index(n)[1] for n in vms.arm_joints])
         self.arm_q = np.array([self.joint_index(n)[0] for n in vms.arm_joints])
         self.wheel_v = np.arange(self.tree_nv, self.nv)
+        # the hinge's joint (capture "hinge"): the satellite's rotation relative to the end-effector
+        hinge = vms.kinematics.hinge_name
+        self.hinge_joint = model.getJointId(hinge) if capture.capture == "hinge" else 0
+        j = model.joints[self.hinge_joint] if self.hinge_joint else None
+        self.hinge_v = np.arange(j.idx_v, j.idx_v + j.nv) if j is not None else np.zeros(0, int)
         # the base's angular velocity among v: the plane's theta0-dot; a free-flyer's body-axis omega
         stop = vms.base_v.stop
         self.base_angular = np.array([stop - 1]) if self.planar else np.arange(stop - 3, stop)
@@ -68,7 +75,7 @@ class Stack(Multibody):
         """q-dot = T(q) v of one state: the free-flyer base's (world rate of its origin, quaternion
         rate 1/2 q (x) (omega, 0)) written out in floats: the integrator's hot path, where numpy's
         small-array calls (`kinematics.JointLayout.configuration_rate`) cost more than the dynamics."""
-        if self.planar or q.ndim != 1:
+        if self.planar or q.ndim != 1 or self.nq != self.nv + 1:  # a ball hinge: a second quaternion
             return super().configuration_rate(q, v)
         out = np.empty(self.nq)
         out[7:] = v[6:]
@@ -130,6 +137,25 @@ class Stack(Multibody):
 
     def satellite_angular_velocity(self, q, v) -> np.ndarray:
         return self.frame_velocity(self.satellite_frame, q, v)[3:]
+
+    def hinge_offset(self) -> np.ndarray:
+        """The satellite's centre of mass from the hinge's point, in the hinge's frame (constant):
+        the lever through which the hinge's force turns the satellite. Zero without a hinge."""
+        if not self.hinge_joint:
+            return np.zeros(3)
+        placement = self._model.frames[self.satellite_frame].placement
+        return placement.act(np.asarray(self.satellite_body.com, float))
+
+    def hinge_wrench(self, q, v, a) -> np.ndarray:
+        """The spatial force the hinge transmits to the satellite at (q, v, q-ddot), by RNEA
+        (Pinocchio's data.f of its joint: the force its subtree needs), world axes, (force; moment
+        about the hinge's point): an independent reading of the grasp wrench."""
+        q, v, a = (np.asarray(x, float) for x in (q, v, a))
+        pin.rnea(self._model, self._data, q, v, a)
+        pin.forwardKinematics(self._model, self._data, q)  # RNEA works in local frames: oMi is not its
+        oMi = self._data.oMi[self.hinge_joint]
+        f = self._data.f[self.hinge_joint]
+        return np.concatenate([oMi.rotation @ f.linear, oMi.rotation @ f.angular])
 
     def grasp_map(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(W, w0): the grasp wrench (force; moment about the satellite's centre; world axes) is

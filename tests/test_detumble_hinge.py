@@ -1,0 +1,135 @@
+"""Detumbling after a hinge capture: the satellite on a frictionless joint at the grasp (unactuated).
+
+Independent truth: the stack's angular momentum is kept by joint torques (free-floating); the hinge
+transmits no moment about its axis (the plane's z; a ball: none at all) at its point, read from
+the reported grasp wrench shifted from the satellite's centre to the hinge's point, and the wrench
+equals the force RNEA finds through the hinge's joint; rigidised, the stack turns at
+I_sys(q_T)^-1 h_G with I_sys summed body by body (parallel axes, `test_detumble._locked_inertia`).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from conftest import SCENARIOS
+
+import vmscap
+from vmscap.detumble.core import _check_hinge_lever
+from vmscap.detumble.stack import Stack
+from vmscap.errors import UserError
+
+SIM1 = SCENARIOS / "thesis_sim1.toml"
+SPACE = SCENARIOS / "space_robot_capture.toml"
+VYAS = SCENARIOS / "vyas_detumble.toml"
+
+
+def hinged(path):
+    return vmscap.Scenario.load(path).with_simulation(capture="hinge")
+
+
+@pytest.fixture(scope="module")
+def sim1():
+    return hinged(SIM1)
+
+
+@pytest.fixture(scope="module")
+def space():
+    return hinged(SPACE)
+
+
+def _stack(sc):
+    return Stack(sc.captured("hinge"), sc.vms, sc.spec.actuation)
+
+
+def _check_the_hinge_wrench(sc, result, axial):
+    """At every sample: the grasp wrench is the hinge's (RNEA), and its moment about the hinge's point
+    has no component along the hinge's free axes (`axial`: the plane's z, or all three of a ball)."""
+    stack = _stack(sc)
+    worst = 0.0
+    for q, v, u, w in zip(result.q, result.v, result.u, result.grasp):
+        a = stack.forward_dynamics(q, v, u)
+        f_hinge = stack.hinge_wrench(q, v, a)
+        c, _ = stack.satellite_centre(q, v)
+        g = stack.frame_placement_of_joint(stack.hinge_joint, q)
+        moment_at_hinge = w[3:] + np.cross(c - g, w[:3])  # shift the moment from the centre to the point
+        scale = np.linalg.norm(w[:3]) * np.linalg.norm(c - g) + np.linalg.norm(w[3:]) + 1e-300
+        assert np.linalg.norm(f_hinge[:3] - w[:3]) <= 1e-8 * (np.linalg.norm(w[:3]) + 1e-300) + 1e-9
+        assert np.linalg.norm(f_hinge[3:] - moment_at_hinge) <= 1e-8 * scale + 1e-9
+        worst = max(worst, float(np.abs(moment_at_hinge[axial]).max()) / scale)
+    assert worst <= 1e-9
+    assert np.abs(result.grasp[:, 3:]).max() > 1e-3  # yet the hinge's force turns the satellite about its centre
+
+
+def test_hold_on_a_planar_hinge_holds_the_arm_and_lets_the_satellite_swing(sim1):
+    result = sim1.detumble("hold", joint_torque_limit=2000.0)
+    assert result.target == "arm"
+    assert np.abs(result.final_joint_rates).max() <= result.tolerance
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+    _check_the_hinge_wrench(sim1, result, [2])
+
+
+def test_hold_on_a_3d_ball_hinge_transmits_no_moment_at_the_grasp(space):
+    result = space.detumble("hold", joint_torque_limit=5.0, horizon=3.0, settle=3.0, tolerance=10.0)
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+    _check_the_hinge_wrench(space, result, [0, 1, 2])
+
+
+@pytest.mark.parametrize("case,limit,axial", [(SIM1, 2000.0, [2]), (SPACE, 5.0, [0, 1, 2])])
+def test_qp_on_a_hinge_stops_the_arm_within_its_box(case, limit, axial):
+    """The qp law on a hinge: the arm's joint rates stopped (the satellite swings on), every torque
+    within its limit at every sample, the stack's momentum untouched, the hinge's wrench."""
+    sc = hinged(case)
+    result = sc.detumble("qp", joint_torque_limit=limit)
+    assert result.target == "arm"
+    assert np.abs(result.final_joint_rates).max() <= result.tolerance
+    assert np.all(result.peak_joint_torque <= limit * (1 + 1e-9))
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+    _check_the_hinge_wrench(sc, result, axial)
+
+
+def test_aghili_on_a_planar_hinge_stops_the_satellite_through_the_lever():
+    """Vyas's target on a hinge 0.35 m from its centre: the only moment about the centre is the
+    lever's r x F, held within 1 % of the 0.1 N m bound at each step's start and end; the spin
+    stops, no sooner than |dh_s| / tau_b allows."""
+    sc = hinged(VYAS)
+    result = sc.detumble("aghili", actuation="none", grasp_moment_limit=0.1)
+    assert result.peak_grasp_moment <= 0.1 * 1.01
+    assert np.abs(result.final_satellite_angular_velocity).max() <= result.tolerance
+    stack = _stack(sc)
+    k = int(np.searchsorted(result.t, result.time_to_rest))
+    h0, hT = (np.linalg.norm(stack.satellite_angular_momentum(result.q[i], result.v[i])) for i in (0, k))
+    assert result.time_to_rest * 0.1 * 1.01 >= h0 - hT
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+    _check_the_hinge_wrench(sc, result, [2])
+
+
+def test_aghili_on_a_ball_hinge_is_refused(space):
+    with pytest.raises(UserError, match="ball hinge") as info:
+        space.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
+    assert info.value.exit_code == 2 and "\n" not in str(info.value)
+    with pytest.raises(UserError, match="qp law cannot stop"):
+        hinged(VYAS).detumble("qp", target="rest")  # thrusters, yet the hinge's swing stays
+
+
+def test_a_pinv_capture_is_refused_in_one_line():
+    sc = vmscap.Scenario.load(SIM1).with_simulation(capture="pinv")
+    with pytest.raises(UserError, match="capture = 'pinv'") as info:
+        sc.detumble("qp", joint_torque_limit=2000.0)
+    assert info.value.exit_code == 2 and "\n" not in str(info.value)
+
+
+def test_a_hinge_at_the_satellite_s_centre_is_refused():
+    """No lever: the hinge's force passes through the centre and cannot turn the satellite."""
+    body = SimpleNamespace(rotational=np.diag([3.0, 3.0, 3.0]), mass=50.0)
+    at_centre = SimpleNamespace(hinge_v=np.array([5]), hinge_offset=lambda: np.zeros(3), satellite_body=body)
+    sc = SimpleNamespace(spec=SimpleNamespace(path="x.toml"))
+    with pytest.raises(UserError, match="centre of mass"):
+        _check_hinge_lever(sc, at_centre)
+    off = SimpleNamespace(hinge_v=np.array([5]), hinge_offset=lambda: np.array([0.1, 0, 0]), satellite_body=body)
+    _check_hinge_lever(sc, off)  # a lever: accepted
