@@ -8,13 +8,18 @@ FILES = ("detumble.png", "trajectory.csv")
 
 
 def add_parser(subs, numbers, scenario_argument) -> None:
+    from ..config import CAPTURE_MODELS
     from ..config.actuation import ACTUATIONS
     from .laws import LAWS
 
     det = subs.add_parser("detumble", help="stop the captured satellite within the joints', base's and grasp's limits",
-                          description="Detumble the captured satellite (a weld): a law run in vmscap's integrator, "
-                                      "its time to rest against the closed-form bound and the joint-momentum estimate.")
+                          description="Detumble the captured satellite (a weld or a hinge): a law run in vmscap's "
+                                      "integrator, its time to rest against the closed-form bound and the joint-momentum "
+                                      "estimate.")
     scenario_argument(det)
+    det.add_argument("--capture", choices=CAPTURE_MODELS, help="weld or hinge (default: the scenario's); on a hinge "
+                     "hold and qp stop the arm only, optimal rigidises arm and hinge, aghili acts through the lever "
+                     "(plane only)")
     det.add_argument("--law", default="qp", choices=LAWS, help="hold (4.30), qp (a torque-limited QP per step), aghili "
                      "(moment on the target opposing its momentum), optimal (crocoddyl's minimum time); default qp")
     det.add_argument("--actuation", choices=ACTUATIONS, help="the base's actuators (default: the scenario's [base] "
@@ -69,6 +74,8 @@ def run(args, load, check_outputs, check_file, print_json, output_set) -> int:
     print(f"angular momentum     {np.round(out['angular_momentum']['before'], 6)} -> "
           f"{np.round(out['angular_momentum']['after'], 6)} N m s (body + wheels)")
     print(f"satellite spin after {np.array(out['final_satellite_angular_velocity'])} rad/s (world)")
+    if "final_hinge_rates" in out:
+        print(f"hinge rates after    {np.array(out['final_hinge_rates'])} rad/s (the satellite on its hinge)")
     print(f"solve {out['solve_s']:.3g} s of {out['wall_s']:.3g} s")
     for path in written:
         print(f"wrote {path}")

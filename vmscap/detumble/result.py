@@ -19,16 +19,17 @@ def _finite_or_none(x) -> float | None:
 class Detumble:
     """A detumbling run, re-simulated in vmscap's integrator.
 
-    time_to_rest (s): the first time from which the target velocities stayed within `tolerance`
-    (rad/s; the arm's joint rates to rigidise, with the base's angular velocity to rest, the
-    satellite's angular velocity for Aghili's law); `bound`: the closed-form lower bound on it where
-    one exists (|h_s| / tau_b, the satellite's angular momentum about its centre over the grasp-moment
-    bound: Aghili 2009), `estimate`: max_j |(H* q-dot_0)_j| / tau_j (H* the arm's free-floating
-    inertia; an estimate, not a bound). Arrays at the control steps: t (N,), q, v (the stack's
-    coordinates: the post-capture tree's, then the wheels'), u (the generalized force held from each
-    sample), grasp (N, 6) and grasp_end (N, 6): the grasp wrench at each step's start and end (world
-    axes, moment about the satellite's centre), angular_momentum (N, 3): the stack's, body + wheels,
-    about the world origin; wheel_momentum (N, n_wheels); thrust (N, 8): the thrusters' integrals.
+    time_to_rest (s): the first time from which the target velocities stayed within `tolerance` (rad/s;
+    the arm's joint rates and a hinge's to rigidise, the arm's alone for target "arm", with the base's
+    angular velocity to rest, the satellite's angular velocity for Aghili's law); `bound`: the
+    closed-form lower bound on it where one exists (|h_s| / tau_b, the satellite's angular momentum
+    about its centre over the grasp-moment bound: Aghili 2009), `estimate`: max_j |(H* q-dot_0)_j| /
+    tau_j (H* the arm's free-floating inertia; an estimate, not a bound). Arrays at the control steps: t
+    (N,), q, v (the stack's coordinates: the post-capture tree's, then the wheels'), u (the generalized
+    force held from each sample), grasp (N, 6) and grasp_end (N, 6): the grasp wrench at each step's
+    start and end (world axes, moment about the satellite's centre), angular_momentum (N, 3): the
+    stack's, body + wheels, about the world origin; wheel_momentum (N, n_wheels); thrust (N, 8): the
+    thrusters' integrals.
     """
 
     law: str
@@ -61,6 +62,8 @@ class Detumble:
     wall_s: float
     resimulation_gap: float | None = None  # plan vs re-simulation (the optimal law); None: no plan
     bound_violations: int = 0  # control steps where no force met the grasp's bounds (the least wrench taken)
+    capture: str = "weld"  # or "hinge": the satellite on an unactuated joint at the grasp
+    hinge_v: Any = None  # the hinge's velocity coordinates among v (a hinge capture)
     source: Any = None  # (post-capture model, system, vms, scenario path): what replay() needs
 
     def __post_init__(self):
@@ -103,6 +106,7 @@ class Detumble:
         h = self.angular_momentum
         out = {
             "law": self.law,
+            "capture": self.capture,
             "actuation": self.actuation.kind,
             "target": self.target,
             "tolerance": self.tolerance,
@@ -126,6 +130,8 @@ class Detumble:
             "wall_s": self.wall_s,
             "t_final": float(self.t[-1]),
         }
+        if self.hinge_v is not None and len(self.hinge_v):
+            out["final_hinge_rates"] = plain(self.v[-1, self.hinge_v])  # relative to the end-effector
         if self.actuation.kind == "wheels":
             out["peak_wheel_momentum"] = plain(np.abs(self.wheel_momentum).max(axis=0))
             out["wheel_capacity"] = list(self.actuation.wheel_capacity)
@@ -195,4 +201,5 @@ def build_result(sc, stack, capture, law, spec, target, tolerance, reached, boun
         final_satellite_angular_velocity=stack.satellite_angular_velocity(q_T, v_T),
         end_momentum=float(np.linalg.norm(W @ v_T[target_v])), base_attitude_excursion=excursion,
         stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap, bound_violations=violations,
+        capture=capture.capture, hinge_v=stack.hinge_v,
         source=(capture, sc.system, sc.vms, sc.spec.path))
