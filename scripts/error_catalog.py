@@ -166,6 +166,9 @@ CASES = [
     ("--allow-path empty", None, None, ["impact", "--allow-path", ""]),
     ("--out holding a folder named as a figure", None, None, ["simulate", "--out", "{dir}/out", "--force"],
      lambda folder: (folder / "out" / "coordinates.png").mkdir(parents=True)),
+    ("detumbling the thesis's pinv capture (no satellite body)", None, None, ["detumble", "--capture", "pinv"]),
+    ("Aghili's law on a ball hinge (no moment along the lever)", SPACE, None,
+     ["detumble", "--capture", "hinge", "--law", "aghili", "--grasp-moment-limit", "5", "--joint-torque-limit", "5"]),
     ("joints do not move (singular configuration)", SIM1.replace("[4.0, 2.0, 1.5707963267948966, 0.0, 1.5707963267948966]", "[4.0, 2.0, 1.5707963267948966, 0.0, 0.0]").replace("[1.0, 0.0, 0.01]", "[0.0, -1.0, 0.01]").replace('capture = "weld"', 'capture = "pinv"'), None, ["identify", "--guess-mass", "2000"]),
 ]
 

@@ -12,8 +12,10 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import SCENARIOS
+from test_detumble import _locked_inertia
 
 import vmscap
 from vmscap.detumble.core import _check_hinge_lever
@@ -115,6 +117,32 @@ def test_aghili_on_a_ball_hinge_is_refused(space):
     assert info.value.exit_code == 2 and "\n" not in str(info.value)
     with pytest.raises(UserError, match="qp law cannot stop"):
         hinged(VYAS).detumble("qp", target="rest")  # thrusters, yet the hinge's swing stays
+
+
+def test_optimal_rigidises_a_planar_hinge_and_the_stack_turns_at_i_sys_inverse_h(sim1):
+    """Simulation 1 on a hinge, joints +-2000 N m: crocoddyl's plan over the underactuated stack stops
+    the arm's rates and the hinge's, re-simulated in vmscap's integrator; the stack then turns at
+    I_sys(q_T)^-1 h_G (body by body) up to what the residual relative rates leave: the deviation is
+    I_sys^-1 A_rel v_rel (A_rel the centroidal map's columns of the relative rates), no more."""
+    result = sim1.detumble("optimal", joint_torque_limit=2000.0)
+    assert result.target == "rigidise" and set(_stack(sim1).hinge_v) <= set(result.target_v)
+    stack = _stack(sim1)
+    q, v = result.q[-1], result.v[-1]
+    rel = np.concatenate([stack.arm_v, stack.hinge_v])
+    assert np.abs(v[rel]).max() <= result.tolerance
+    I_sys, centre = _locked_inertia(stack, q)
+    p = stack.momentum(q, v)[0]
+    h_G = result.angular_momentum[-1] - np.cross(centre, p)
+    omega = stack.base_rotation(q) @ np.array([0.0, 0.0, v[stack.base_angular[0]]])
+    expected = np.linalg.solve(I_sys, h_G)
+    model = stack.pinocchio_model
+    A_rel = pin.computeCentroidalMap(model, model.createData(), q)[3:, rel]
+    allowed = np.linalg.norm(np.linalg.solve(I_sys, A_rel @ v[rel]))
+    assert np.linalg.norm(omega - expected) <= allowed * (1 + 1e-6) + 1e-9 * np.linalg.norm(expected)
+    h = result.angular_momentum
+    assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
+    assert np.all(result.peak_joint_torque <= 2000.0 * (1 + 1e-9))
+    _check_the_hinge_wrench(sim1, result, [2])
 
 
 def test_a_pinv_capture_is_refused_in_one_line():

@@ -121,7 +121,7 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     if law == "aghili" and stack.hinge_v.size > 1:
         raise UserError(f"{sc.spec.path}: --law aghili with a ball hinge (capture = \"hinge\" in space): the moment about "
                         "the satellite's centre is r x F, never along the lever r, so Aghili's moment -tau_b h/|h| is "
-                        "not there to apply: use --law optimal, or capture = \"weld\"")
+                        "not there to apply: use capture = \"weld\", or --law qp (the arm stopped, the satellite swinging)")
     q0, v0 = stack.initial_state(*capture.initial_state(hit))
     h0 = stack.momentum(q0, v0)[1]
     # rigidise: every relative rate, the arm's and a hinge's; rest: the base's rotation too, with
