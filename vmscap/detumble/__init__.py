@@ -1,6 +1,7 @@
 """Detumbling after the capture: stop the captured satellite within the hardware's limits.
 
-- `stack`: the post-capture stack as one Pinocchio tree, with reaction wheels as joints (engine level)
+- `stack`: the post-capture stack (weld or hinge) as one Pinocchio tree, with reaction wheels as joints
+  (engine level)
 - `laws`: hold (4.30), qp (a proxsuite QP per control step), aghili (Aghili 2009)
 - `run`: a law inside vmscap's integrator (`rk.dop853`), zero-order hold per control step
 - `core.detumble`: the entry point behind `Scenario.detumble`; `result.Detumble` what it returns

@@ -4,6 +4,13 @@ Physics it respects (the issue's and Aghili 2009's): with the base unactuated no
 the stack's angular momentum h_tot, so the target can only be rigidised (the arm's joint rates
 stopped), after which the stack turns at I_sys(q)^-1 h_tot; stopping it needs base actuators
 (wheels: their momentum is a state; thrusters: an external impulse).
+
+After a hinge capture the satellite hangs on an unactuated joint at the grasp: no moment about its
+axes passes, its force acts through the lever from the grasp to the satellite's centre of mass
+(underactuated, like an acrobot). rigidise then stops the hinge's rate too; hold and qp stop the
+arm only (target "arm": a per-step law does not stop the swing), optimal plans over the whole
+underactuated stack, aghili applies the moment r x F the lever transmits (the plane only: a ball
+hinge never transmits one along r). A hinge at the centre of mass turns nothing: refused.
 """
 
 from __future__ import annotations

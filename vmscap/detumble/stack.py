@@ -1,11 +1,13 @@
 """The post-capture stack as one Pinocchio tree, with the base's actuators: an engine-level module.
 
 Like `vmscap.engine`, this module holds a Pinocchio Model and its Data (and nothing else in
-`vmscap.detumble` does): the weld-captured tree of `capture.TreeCapture` (the satellite's inertia
-merged into the end-effector's link) plus, for `[base] actuation = "wheels"`, one revolute joint per
-reaction wheel on the base's joint (about z in the plane; the base's x, y, z in space), its rotor a
-massless disk of axial inertia J. The wheels' rates are then states of the tree, so Pinocchio's
-momentum of the stack is body + wheels, and a wheel's motor torque is an internal one.
+`vmscap.detumble` does): the post-capture tree of `capture.TreeCapture` (weld: the satellite's inertia
+merged into the end-effector's link; hinge: the satellite on an unactuated joint at the grasp, revolute
+z in the plane or a ball in space, whose transmitted force RNEA reads) plus, for `[base] actuation =
+"wheels"`, one revolute joint per reaction wheel on the base's joint (about z in the plane; the base's
+x, y, z in space), its rotor a massless disk of axial inertia J. The wheels' rates are then states of
+the tree, so Pinocchio's momentum of the stack is body + wheels, and a wheel's motor torque is an
+internal one.
 
 What the laws and the minimum-time planner take of it, as numpy: M, ABA, the satellite body's
 Newton-Euler wrench map (`Multibody.body_wrench_map`), its angular momentum about its centre of
