@@ -64,6 +64,7 @@ class Detumble:
     bound_violations: int = 0  # control steps where no force met the grasp's bounds (the least wrench taken)
     capture: str = "weld"  # or "hinge": the satellite on an unactuated joint at the grasp
     hinge_v: Any = None  # the hinge's velocity coordinates among v (a hinge capture)
+    plan_horizon: float | None = None  # the optimal law's plan's length (s); None: no plan
     source: Any = None  # (post-capture model, system, vms, scenario path): what replay() needs
 
     def __post_init__(self):
@@ -125,6 +126,7 @@ class Detumble:
             "grasp_moment_limit": self.grasp_moment_limit,
             "base_attitude_excursion": self.base_attitude_excursion,
             "resimulation_gap": self.resimulation_gap,
+            "plan_horizon": self.plan_horizon,
             "bound_violations": self.bound_violations,
             "solve_s": self.solve_s,
             "wall_s": self.wall_s,
@@ -172,7 +174,7 @@ class Detumble:
 
 
 def build_result(sc, stack, capture, law, spec, target, tolerance, reached, bound, estimate, samples, bounds,
-                 target_v, solve_s, wall_s, gap=None, violations: int = 0) -> Detumble:
+                 target_v, solve_s, wall_s, gap=None, violations: int = 0, plan_horizon=None) -> Detumble:
     """The Detumble of a run: its grasp wrenches at each step's start and end, momenta, excursions."""
     T, Q, V, U = samples.t, samples.Q, samples.V, samples.U
     grasp, grasp_end = np.empty((len(T), 6)), np.empty((len(T), 6))
@@ -202,4 +204,5 @@ def build_result(sc, stack, capture, law, spec, target, tolerance, reached, boun
         end_momentum=float(np.linalg.norm(W @ v_T[target_v])), base_attitude_excursion=excursion,
         stack_mass=stack.mass, solve_s=solve_s, wall_s=wall_s, resimulation_gap=gap, bound_violations=violations,
         capture=capture.capture, hinge_v=stack.hinge_v,
+        plan_horizon=plan_horizon,
         source=(capture, sc.system, sc.vms, sc.spec.path))
