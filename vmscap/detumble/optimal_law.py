@@ -43,22 +43,30 @@ class _Replayed:
 
 
 def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started,
-                estimate, bound):
+                estimate, bound, control_step: float, settle: float):
     """Plan on `model` (the law's stack), re-simulate on `stack` (the plant) until the target rates have
-    stayed within `tolerance` for the settling time, or `horizon`."""
+    stayed within `tolerance` for `settle` s, or `horizon` (the qp law at `control_step` finishing, if
+    the plan ends short). The caller's control step and settling time are passed in, not imported from
+    `core`, which imports this module (no cycle)."""
     try:
         from .optimal import plan_min_time
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
-    from .core import CONTROL_STEP, SETTLE
     from .result import build_result
 
     lower, upper = stack.force_box(bounds.joint_torque)
-    plan = plan_min_time(model.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
-                         target_v=target_v, tolerance=tolerance, horizon_cap=horizon, node_dt=0.05,
-                         grasp_frame=model.satellite_frame, grasp_inertia=model.satellite_body,
-                         grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force)
+    try:
+        plan = plan_min_time(model.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
+                             target_v=target_v, tolerance=tolerance, horizon_cap=horizon, node_dt=0.05,
+                             grasp_frame=model.satellite_frame, grasp_inertia=model.satellite_body,
+                             grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force,
+                             coupled=stack.hinge_v)
+    except Exception as error:
+        if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
+            raise
+        reason = str(error).strip().splitlines()[-1]
+        raise NotConverged(f"law optimal: the minimum-time solver failed ({reason}: crocoddyl's DDP)") from None
     if not plan.converged:
         raise NotConverged(f"law optimal: the minimum-time solver did not converge after {plan.iterations} iterations "
                            f"(best plan's residual {plan.residual:.3g})")
@@ -77,9 +85,9 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     if inside[-1]:
         reached = float(samples.t[len(inside) - int(np.argmin(inside[::-1])) if not inside.all() else 0])
     else:  # the plant is not the plan's model (a guessed mass): the qp law finishes from the plan's end
-        qp = QPLaw(model, bounds, CONTROL_STEP, target_v, "qp")
-        tail = run_law(stack, qp, samples.Q[-1], samples.V[-1], CONTROL_STEP, horizon - float(times[-1]), within,
-                       SETTLE, sim.rtol, sim.atol, thrusters=thrusters)
+        qp = QPLaw(model, bounds, control_step, target_v, "qp")
+        tail = run_law(stack, qp, samples.Q[-1], samples.V[-1], control_step, horizon - float(times[-1]), within,
+                       settle, sim.rtol, sim.atol, thrusters=thrusters)
         law.solve_s += qp.solve_s
         samples = then(samples, tail)
         if samples.reached is None:

@@ -1,11 +1,13 @@
 """The post-capture stack as one Pinocchio tree, with the base's actuators: an engine-level module.
 
 Like `vmscap.engine`, this module holds a Pinocchio Model and its Data (and nothing else in
-`vmscap.detumble` does): the weld-captured tree of `capture.TreeCapture` (the satellite's inertia
-merged into the end-effector's link) plus, for `[base] actuation = "wheels"`, one revolute joint per
-reaction wheel on the base's joint (about z in the plane; the base's x, y, z in space), its rotor a
-massless disk of axial inertia J. The wheels' rates are then states of the tree, so Pinocchio's
-momentum of the stack is body + wheels, and a wheel's motor torque is an internal one.
+`vmscap.detumble` does): the post-capture tree of `capture.TreeCapture` (weld: the satellite's inertia
+merged into the end-effector's link; hinge: the satellite on an unactuated joint at the grasp, revolute
+z in the plane or a ball in space, whose transmitted force RNEA reads) plus, for `[base] actuation =
+"wheels"`, one revolute joint per reaction wheel on the base's joint (about z in the plane; the base's
+x, y, z in space), its rotor a massless disk of axial inertia J. The wheels' rates are then states of
+the tree, so Pinocchio's momentum of the stack is body + wheels, and a wheel's motor torque is an
+internal one.
 
 What the laws and the minimum-time planner take of it, as numpy: M, ABA, the satellite body's
 Newton-Euler wrench map (`Multibody.body_wrench_map`), its angular momentum about its centre of
@@ -33,7 +35,9 @@ def base_joint(model: pin.Model, base_v: slice) -> int:
 
 
 class Stack(Multibody):
-    """The captured stack (weld) with its base's actuators, in coordinates (tree's q, wheels' angles)."""
+    """The captured stack (weld or hinge) with its base's actuators, in coordinates (tree's q, wheels'
+    angles). A hinge capture's joint at the grasp (`hinge_v`: the plane's phi, a ball's three) is
+    unactuated: its box is [0, 0], no moment about it passes."""
 
     def __init__(self, capture, vms: VMS, actuation: ActuationSpec):
         model = capture.tree.pinocchio_model.copy()
@@ -58,6 +62,11 @@ class Stack(Multibody):
         self.arm_v = np.array([self.joint_index(n)[1] for n in vms.arm_joints])
         self.arm_q = np.array([self.joint_index(n)[0] for n in vms.arm_joints])
         self.wheel_v = np.arange(self.tree_nv, self.nv)
+        # the hinge's joint (capture "hinge"): the satellite's rotation relative to the end-effector
+        hinge = vms.kinematics.hinge_name
+        self.hinge_joint = model.getJointId(hinge) if capture.capture == "hinge" else 0
+        j = model.joints[self.hinge_joint] if self.hinge_joint else None
+        self.hinge_v = np.arange(j.idx_v, j.idx_v + j.nv) if j is not None else np.zeros(0, int)
         # the base's angular velocity among v: the plane's theta0-dot; a free-flyer's body-axis omega
         stop = vms.base_v.stop
         self.base_angular = np.array([stop - 1]) if self.planar else np.arange(stop - 3, stop)
@@ -68,7 +77,7 @@ class Stack(Multibody):
         """q-dot = T(q) v of one state: the free-flyer base's (world rate of its origin, quaternion
         rate 1/2 q (x) (omega, 0)) written out in floats: the integrator's hot path, where numpy's
         small-array calls (`kinematics.JointLayout.configuration_rate`) cost more than the dynamics."""
-        if self.planar or q.ndim != 1:
+        if self.planar or q.ndim != 1 or self.nq != self.nv + 1:  # a ball hinge: a second quaternion
             return super().configuration_rate(q, v)
         out = np.empty(self.nq)
         out[7:] = v[6:]
@@ -131,10 +140,46 @@ class Stack(Multibody):
     def satellite_angular_velocity(self, q, v) -> np.ndarray:
         return self.frame_velocity(self.satellite_frame, q, v)[3:]
 
+    def hinge_offset(self) -> np.ndarray:
+        """The satellite's centre of mass from the hinge's point, in the hinge's frame (constant):
+        the lever through which the hinge's force turns the satellite. Zero without a hinge."""
+        if not self.hinge_joint:
+            return np.zeros(3)
+        placement = self._model.frames[self.satellite_frame].placement
+        return placement.act(np.asarray(self.satellite_body.com, float))
+
+    def hinge_wrench(self, q, v, a) -> np.ndarray:
+        """The spatial force the hinge transmits to the satellite at (q, v, q-ddot), by RNEA
+        (Pinocchio's data.f of its joint: the force its subtree needs), world axes, (force; moment
+        about the hinge's point): an independent reading of the grasp wrench."""
+        q, v, a = (np.asarray(x, float) for x in (q, v, a))
+        pin.rnea(self._model, self._data, q, v, a)
+        pin.forwardKinematics(self._model, self._data, q)  # RNEA works in local frames: oMi is not its
+        oMi = self._data.oMi[self.hinge_joint]
+        f = self._data.f[self.hinge_joint]
+        return np.concatenate([oMi.rotation @ f.linear, oMi.rotation @ f.angular])
+
     def grasp_map(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(W, w0): the grasp wrench (force; moment about the satellite's centre; world axes) is
         W q-ddot + w0 (`Multibody.body_wrench_map`)."""
         return self.body_wrench_map(self.satellite_frame, self.satellite_body, q, v)
+
+    def least_energy_velocity(self, q, v, Minv) -> np.ndarray:
+        """The velocity of least kinetic energy with the stack's momentum (A_G v, Pinocchio's
+        centroidal map) and the satellite's angular velocity those of v: v* = M^-1 C^T (C M^-1 C^T)^-1
+        C v, C = [A_G; J_omega] (Lagrange's condition for min 1/2 v^T M v subject to C v = C v). The
+        motion the arm needs to carry the satellite's spin, without internal whirl."""
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        A_G = pin.computeCentroidalMap(self._model, self._data, q)
+        J = pin.computeFrameJacobian(self._model, self._data, q, self.satellite_frame, LWA)[3:]
+        C = np.vstack([A_G, J])
+        return Minv @ C.T @ np.linalg.lstsq(C @ Minv @ C.T, C @ v, rcond=None)[0]
+
+    def step_end(self, q, v, a, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The state after dt at constant acceleration a (on the configuration manifold): where a
+        force held over a control step leaves the stack, to second order in dt."""
+        q, v, a = np.asarray(q, float), np.asarray(v, float), np.asarray(a, float)
+        return pin.integrate(self._model, q, dt * v + 0.5 * dt * dt * a), v + dt * a
 
     def mass_matrix_inverse(self, q) -> np.ndarray:
         return pin.computeMinverse(self._model, self._data, np.asarray(q, float)).copy()
