@@ -35,6 +35,10 @@ class _Replayed:
         self.solve_s = float(plan.solve_s)
 
     def __call__(self, t: float, q, v) -> np.ndarray:
+        if t >= self.times[-1] - 1e-9:
+            # past the plan there is nothing to hold (its last node's feedback, about a state one node
+            # back, would push the rigidised stack for no reason): the actuators rest
+            return np.zeros_like(np.asarray(self.plan.us[-1], float))
         k = min(int(np.searchsorted(self.times, t + 1e-12, side="right")) - 1, len(self.plan.us) - 1)
         xk = np.asarray(self.plan.xs[k], float)
         dx = np.concatenate([self.stack.difference(xk[: self.stack.nq], q), v - xk[self.stack.nq:]])
