@@ -139,6 +139,12 @@ def quaternion_rate(quat: np.ndarray, omega: np.ndarray) -> np.ndarray:
                                 axis=-1)
 
 
+def _quaternion_rate_one(x: float, y: float, z: float, w: float, ox: float, oy: float, oz: float) -> tuple:
+    """`quaternion_rate` of one quaternion in floats: 1/2 q (x) (omega, 0)."""
+    return (0.5 * (w * ox + y * oz - z * oy), 0.5 * (w * oy + z * ox - x * oz), 0.5 * (w * oz + x * oy - y * ox),
+            -0.5 * (x * ox + y * oy + z * oz))
+
+
 @dataclass(frozen=True)
 class JointLayout:
     """Where each joint of a model sits in q and v, by kind: what the configuration rate and the
@@ -162,6 +168,8 @@ class JointLayout:
         rotated into the world and its quaternion's rate, a ball's quaternion rate, v elsewhere."""
         if self.euclidean:
             return v
+        if q.ndim == 1:
+            return self._configuration_rate_one(q, v)
         out = np.empty((*q.shape[:-1], self.nq))
         out[..., list(self.scalar_q)] = v[..., list(self.scalar_v)]
         for iq, iv in self.free_flyers:
@@ -170,6 +178,23 @@ class JointLayout:
             out[..., iq + 3: iq + 7] = quaternion_rate(quat, v[..., iv + 3: iv + 6])
         for iq, iv in self.spherical:
             out[..., iq: iq + 4] = quaternion_rate(q[..., iq: iq + 4], v[..., iv: iv + 3])
+        return out
+
+    def _configuration_rate_one(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """`configuration_rate` of one state written out in floats: an integrator's hot path, where
+        numpy's small-array calls (einsum, cross, concatenate) cost more than the dynamics."""
+        out = np.empty(self.nq)
+        out[list(self.scalar_q)] = v[list(self.scalar_v)]
+        for iq, iv in self.free_flyers:
+            x, y, z, w = q[iq + 3: iq + 7].tolist()
+            vx, vy, vz = v[iv: iv + 3].tolist()
+            # R(q) v_local: `rotation_of`'s entries
+            out[iq] = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - z * w) * vy + 2 * (x * z + y * w) * vz
+            out[iq + 1] = 2 * (x * y + z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - x * w) * vz
+            out[iq + 2] = 2 * (x * z - y * w) * vx + 2 * (y * z + x * w) * vy + (1 - 2 * (x * x + y * y)) * vz
+            out[iq + 3: iq + 7] = _quaternion_rate_one(x, y, z, w, *v[iv + 3: iv + 6].tolist())
+        for iq, iv in self.spherical:
+            out[iq: iq + 4] = _quaternion_rate_one(*q[iq: iq + 4].tolist(), *v[iv: iv + 3].tolist())
         return out
 
     def normalize(self, q: np.ndarray) -> np.ndarray:

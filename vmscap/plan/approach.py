@@ -31,11 +31,16 @@ REACH_TOLERANCE, REACH_ITERATIONS = 1e-10, 25
 RTOL, ATOL, SAMPLES_PER_SECOND = 1e-12, 1e-12, 20
 
 
-def quintic(q0, qf, vf, T: float, t):
-    """Positions, rates and accelerations of the module's quintic at times t (N,) -> 3 x (N, n)."""
+def quintic_coefficients(q0, qf, vf, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a_3, a_4, a_5) of the module's quintic."""
     q0, qf, vf = (np.asarray(x, float) for x in (q0, qf, vf))
     D, V = qf - q0, vf * T
-    a3, a4, a5 = 10 * D - 4 * V, 7 * V - 15 * D, 6 * D - 3 * V
+    return 10 * D - 4 * V, 7 * V - 15 * D, 6 * D - 3 * V
+
+
+def quintic(q0, qf, vf, T: float, t):
+    """Positions, rates and accelerations of the module's quintic at times t (N,) -> 3 x (N, n)."""
+    a3, a4, a5 = quintic_coefficients(q0, qf, vf, T)
     tau = np.clip(np.atleast_1d(np.asarray(t, float)) / T, 0.0, 1.0)[:, None]
     q = q0 + a3 * tau**3 + a4 * tau**4 + a5 * tau**5
     qd = (3 * a3 * tau**2 + 4 * a4 * tau**3 + 5 * a5 * tau**4) / T
@@ -50,9 +55,14 @@ class PrescribedJoints:
     def __init__(self, body, actuated, q0, qf, vf, T):
         self.body, self.actuated = body, tuple(int(i) for i in actuated)
         self.q0, self.qf, self.vf, self.T = q0, qf, vf, T
+        a3, a4, a5 = quintic_coefficients(q0, qf, vf, T)
+        # q-ddot(tau) = (6 a3 tau + 12 a4 tau^2 + 20 a5 tau^3) / T^2, once per right-hand side
+        self._acc = (6 * a3 / T**2, 12 * a4 / T**2, 20 * a5 / T**2)
 
     def _qdd(self, t):
-        return quintic(self.q0, self.qf, self.vf, self.T, [t])[2][0]
+        tau = min(max(t / self.T, 0.0), 1.0)
+        c1, c2, c3 = self._acc
+        return tau * (c1 + tau * (c2 + tau * c3))
 
     def accelerations(self, t, q, v):
         return self.body.actuated_forward_dynamics(q, v, self.actuated, self._qdd(t))
