@@ -25,7 +25,10 @@ def panda():
 
 
 def _angle(R):
-    return float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
+    """The rotation angle of R, atan2(|vee(R - R^T)| / 2, (tr R - 1) / 2): accurate down to
+    round-off (arccos of the trace alone cannot tell 1e-14 rad from 1.5e-8: one ulp of its cosine)."""
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return float(np.arctan2(0.5 * np.linalg.norm(axis), 0.5 * (np.trace(R) - 1.0)))
 
 
 def _miss(vms, q, target):

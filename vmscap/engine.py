@@ -399,6 +399,13 @@ class Multibody:
         J = pin.computeFrameJacobian(self._model, self._data, np.asarray(q, float), frame, LWA)
         return J[list(rows)].copy()
 
+    def frame_placement_and_jacobian(self, frame: int, q, rows=PLANAR_ROWS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(`frame_placement`, `frame_jacobian`) from one pass of Pinocchio's kinematics (the
+        Jacobian's pass places the frame too): what a Newton step of inverse kinematics needs."""
+        J = pin.computeFrameJacobian(self._model, self._data, np.asarray(q, float), frame, LWA)
+        oMf = self._data.oMf[frame]
+        return oMf.translation.copy(), oMf.rotation.copy(), J[list(rows)].copy()
+
     def frame_velocity(self, frame: int, q, v) -> np.ndarray:
         """Twist (v, omega) of the frame's origin, world-aligned axes, (6,)."""
         pin.forwardKinematics(self._model, self._data, np.asarray(q, float), np.asarray(v, float))

@@ -108,6 +108,16 @@ def summary(hit, base_v: slice, planar: bool) -> dict:
             "energy_loss": m["energy"]}
 
 
+def minimum_norm_step(J: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """J^+ e for a wide Jacobian: J^T (J J^T)^-1 e, one small solve, when J has full row rank
+    (a third of `lstsq`'s SVD in the IK's inner loop; Newton's next step corrects the round-off
+    the normal matrix adds), the SVD's minimum-norm solution when it has not."""
+    try:
+        return J.T @ np.linalg.solve(J @ J.T, e)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(J, e, rcond=None)[0]
+
+
 class GraspKinematics:
     """The VMS's end-effector against a grasp frame: errors, inverse kinematics, self-motion.
 
@@ -133,11 +143,19 @@ class GraspKinematics:
     def error(self, q, target) -> np.ndarray:
         """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
         p, R = self.vms.frame_placement(self.vms.ee_frame, q)
+        return self._error(p, R, target)
+
+    def _error(self, p, R, target) -> np.ndarray:
         e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
         return e[self.rows]
 
     def jacobian(self, q) -> np.ndarray:
         return self.vms.frame_jacobian(self.vms.ee_frame, q, rows=self.rows)[:, self.arm_v]
+
+    def error_and_jacobian(self, q, target) -> tuple[np.ndarray, np.ndarray]:
+        """`error` and `jacobian` at q from one pass of the kinematics."""
+        p, R, J = self.vms.frame_placement_and_jacobian(self.vms.ee_frame, q, rows=self.rows)
+        return self._error(p, R, target), J[:, self.arm_v]
 
     def within_limits(self, q) -> bool:
         arm = q[self.arm_q]
@@ -147,15 +165,15 @@ class GraspKinematics:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
         space to first order); (q, |error|) at the end, converged or not."""
         q = np.array(q, float)
-        e = self.error(q, target)
+        e, J = self.error_and_jacobian(q, target)
         for _ in range(IK_ITERATIONS):
-            if np.linalg.norm(e) <= tolerance:
+            if math.sqrt(e @ e) <= tolerance:
                 break
-            dq = np.linalg.lstsq(self.jacobian(q), e, rcond=None)[0]
-            big = np.max(np.abs(dq))
+            dq = minimum_norm_step(J, e)
+            big = float(np.max(np.abs(dq)))
             q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
-            e = self.error(q, target)
-        return q, float(np.linalg.norm(e))
+            e, J = self.error_and_jacobian(q, target)
+        return q, math.sqrt(e @ e)
 
     def null_direction(self, q, previous=None) -> np.ndarray:
         """A unit vector of the arm Jacobian's null space (the last right singular vector), turned

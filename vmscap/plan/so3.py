@@ -6,6 +6,8 @@ velocities are; the estimator's attitude residuals are log(R_measured^T R_predic
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -28,9 +30,9 @@ def exp(w) -> np.ndarray:
 def log(R) -> np.ndarray:
     """The rotation vector w of R (|w| <= pi), exp(w) = R."""
     R = np.asarray(R, float)
-    cos = np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)
-    theta = float(np.arccos(cos))
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: the IK's hot path
+    theta = math.acos(min(1.0, max(-1.0, 0.5 * (r00 + r11 + r22 - 1.0))))
+    axis = np.array([r21 - r12, r02 - r20, r10 - r01])
     if theta < 1e-6:
         return 0.5 * axis * (1 + theta**2 / 6)
     if theta > np.pi - 1e-6:  # near a half turn the antisymmetric part vanishes: read the axis from R + I
@@ -38,7 +40,7 @@ def log(R) -> np.ndarray:
         i = int(np.argmax(np.diag(B)))
         a = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
         return theta * a * (1.0 if a @ axis >= 0 else -1.0)
-    return theta / (2 * np.sin(theta)) * axis
+    return theta / (2 * math.sin(theta)) * axis
 
 
 def right_jacobian_inverse(w) -> np.ndarray:
