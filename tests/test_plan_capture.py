@@ -178,3 +178,38 @@ def test_a_plan_on_estimated_motion_misses_by_no_more_than_its_validity(robot, t
     assert error < 0.1
     std = plan.to_dict()["estimate"]["grasp_point_std"]
     assert len(std["times"]) == 2 and 3 * max(std["std"]) <= VALIDITY
+
+
+DISK = SCENARIOS / "thesis_sim1.toml"  # the thesis's planar VMS and its disk (2R arm: the hinge's branches)
+
+
+def test_cli_plans_on_the_planar_targets_estimated_motion(tmp_path):
+    """`--noise` simulates the disk's poses, `--measurements` reads them back: both plan, the
+    estimate reports the plane's twist and no inertia ratios, and the plan written twice agrees."""
+    first = _cli(DISK, "--capture", "hinge", "--noise", "0.0005,0.0002", "--measure", "0,3", "--window", "3.5,5",
+                 "--samples", "3", "--seed", "1", "--json", "--out", tmp_path / "a")
+    assert first.returncode == 0, first.stderr
+    est = json.loads(first.stdout)["estimate"]
+    assert len(est["twist"]) == 3 and est["inertia_ratios"] is None
+    truth = vmscap.Scenario.load(DISK).satellite_twist
+    assert np.all(np.abs(np.array(est["twist"]) - truth) <= 4 * np.array(est["twist_std"]))
+    again = _cli(DISK, "--capture", "hinge", "--measurements", tmp_path / "a" / "measurements.csv", "--noise",
+                 "0.0005,0.0002", "--window", "3.5,5", "--samples", "3", "--json")
+    assert again.returncode == 0, again.stderr
+    back = json.loads(again.stdout)
+    assert np.max(np.abs(np.array(back["estimate"]["twist"]) - est["twist"])) <= 1e-9
+    assert back["grasp_time"] == pytest.approx(json.loads(first.stdout)["grasp_time"], abs=1e-6)
+
+
+def test_cli_planar_bad_measurements_are_one_line(tmp_path):
+    few = _cli(DISK, "--capture", "hinge", "--noise", "0.001,0.001", "--measure", "0,0.5", "--window", "1,2")
+    assert few.returncode == 2 and "at least" in few.stderr and len(few.stderr.strip().splitlines()) == 1
+    rows = ["t,x_O,y_O,theta_O"] + [f"{0.1 * k:.1f},{-1.71 + 0.1 * k + (0.3 if k > 20 else 0.0)},7.59,-0.5"
+                                    for k in range(40)]  # a 0.3 m jump: no free body does it
+    path = tmp_path / "jump.csv"
+    path.write_text("\n".join(rows) + "\n")
+    out = _cli(DISK, "--capture", "hinge", "--measurements", path, "--noise", "0.001,0.001", "--window", "4.5,5",
+               "--out", tmp_path / "o")
+    assert out.returncode == 2, out.stderr
+    assert "do not fit a torque-free rigid body" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()  # no half-written output

@@ -138,3 +138,93 @@ def test_too_few_or_inconsistent_measurements_are_one_line_errors(robot):
     jumbled = PoseMeasurements(meas.t, jumped, meas.rotation, noise=meas.noise)
     with pytest.raises(UserError, match="do not fit a torque-free rigid body"):
         estimate(jumbled)
+
+
+# --- the planar target: a constant turn, the centre of mass moving uniformly ---
+
+
+@pytest.fixture(scope="module")
+def disk():
+    return vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
+
+
+def _turning_disk(t, theta0=0.4, omega=0.3, com0=(1.0, -2.0), v=(0.2, 0.05), offset=(0.15, -0.07)):
+    """Poses of a disk written out in closed form: theta = theta0 + omega t, com = com0 + v t, the
+    link origin com - R(theta) c; and its true link-origin twist v - omega (-(R c)_y, (R c)_x)."""
+    theta = theta0 + omega * t
+    c, s = np.cos(theta), np.sin(theta)
+    Rc = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]], axis=1)
+    origin = np.zeros((len(t), 3))
+    origin[:, :2] = np.asarray(com0) + np.outer(t, v) - Rc
+    R = np.zeros((len(t), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    twist = np.array([v[0] + omega * Rc[0, 1], v[1] - omega * Rc[0, 0], omega])
+    return origin, R, twist
+
+
+def test_planar_noise_free_poses_recover_the_twist_and_the_offset(disk):
+    # vmscap's own planar free body (Pinocchio's ABA, DOP853) as the truth
+    fit = estimate(simulate_poses(disk, (0.0, 10.0), rate=10.0))
+    truth = TargetState.from_scenario(disk)
+    assert np.max(np.abs(fit.twist - disk.satellite_twist)) <= 1e-8
+    assert np.max(np.abs(fit.state.com_offset - truth.com_offset)) <= 1e-8
+    assert np.max(np.abs(fit.state.rotation - truth.rotation)) <= 1e-8
+    assert fit.ratios.size == 0 and fit.to_dict()["inertia_ratios"] is None  # not observable in the plane
+    # a disk whose centre of mass is off its link origin, the poses in closed form
+    t = np.linspace(0.5, 8.0, 40)
+    origin, R, twist = _turning_disk(t)
+    fit = estimate(PoseMeasurements(t, origin, R, planar=True, noise=(0.0, 0.0)))
+    assert np.max(np.abs(fit.twist - twist)) <= 1e-8
+    assert np.max(np.abs(fit.state.com_offset[:2] - [0.15, -0.07])) <= 1e-8
+    assert fit.state.t == 0.5
+
+
+def test_planar_nees_over_fifty_seeds_lies_in_its_chi_square_band():
+    """The plane's covariance against the spread of 50 seeded fits: NEES of (twist, centre-of-mass
+    offset), 5 degrees of freedom a seed, inside its 99 % chi^2 band."""
+    from vmscap.plan.estimate import planar_twist_jacobian
+
+    seeds, dof, sigma = 50, 5, (0.002, 0.001)
+    t = np.linspace(0.0, 12.0, 61)
+    origin, R, twist = _turning_disk(t)
+    truth = np.concatenate([twist, [0.15, -0.07]])
+    rng = np.random.default_rng(11)
+    nees = []
+    for _ in range(seeds):
+        noisy = origin.copy()
+        noisy[:, :2] += rng.normal(0.0, sigma[0], (len(t), 2))
+        turned = np.array([Ri @ _rodrigues([0, 0, 1], a) for Ri, a in zip(R, rng.normal(0.0, sigma[1], len(t)))])
+        fit = estimate(PoseMeasurements(t, noisy, turned, planar=True, noise=sigma))
+        G = np.zeros((dof, 8))
+        G[:3] = planar_twist_jacobian(fit.state)
+        G[3:, 6:8] = np.eye(2)
+        e = np.concatenate([fit.twist, fit.state.com_offset[:2]]) - truth
+        nees.append(float(e @ np.linalg.solve(G @ fit.covariance @ G.T, e)))
+    lo, hi = chi2.ppf([0.005, 0.995], seeds * dof) / seeds
+    assert lo <= np.mean(nees) <= hi, (np.mean(nees), lo, hi)
+
+
+def test_planar_measurements_round_trip_through_csv(disk, tmp_path):
+    meas = simulate_poses(disk, (0.0, 6.0), rate=5.0, noise=(0.001, 0.0005), seed=4)
+    path = meas.to_csv(tmp_path / "poses.csv")
+    assert path.read_text().splitlines()[0] == "t,x_O,y_O,theta_O"
+    back = read_poses(path, disk.kinematics)
+    assert back.planar and np.array_equal(back.t, meas.t)
+    assert np.max(np.abs(back.position - meas.position)) == 0.0
+    assert np.max(np.abs(back.rotation - meas.rotation)) <= 1e-15
+    a, b = estimate(meas), estimate(back, noise=meas.noise)
+    assert np.max(np.abs(a.twist - b.twist)) <= 1e-12 * np.max(np.abs(a.twist))
+
+
+def test_planar_bad_measurements_are_one_line_errors(disk):
+    with pytest.raises(UserError, match="at least"):
+        few = np.linspace(0.0, 1.0, 5)
+        estimate(PoseMeasurements(few, *_turning_disk(few)[:2], planar=True))
+    t = np.linspace(0.0, 10.0, 101)
+    origin, R, _ = _turning_disk(t)
+    jumped = origin + np.where(t[:, None] > 5.0, 0.2, 0.0) * np.array([1.0, 0.0, 0.0])
+    with pytest.raises(UserError, match="do not fit a torque-free rigid body"):
+        estimate(PoseMeasurements(t, jumped, R, planar=True, noise=(0.001, 0.001)))
+    still, R_still, _ = _turning_disk(t, omega=0.0)  # no turn: the offset hides in the centre of mass's track
+    with pytest.raises(UserError, match="singular fit"):
+        estimate(PoseMeasurements(t, still, R_still, planar=True, noise=(0.001, 0.001)))

@@ -3,7 +3,8 @@ to grasp it, and how the arm gets there.
 
 - `tumble`: the target's torque-free motion (Euler's equations, full inertia tensor) from a state;
 - `measure`: pose measurements, simulated (seeded noise) or read from a CSV by column name;
-- `estimate`: the target's twist and inertia ratios, with covariance, by a batch fit on SO(3);
+- `estimate`: the target's twist and inertia ratios, with covariance, by a batch fit on SO(3) (the plane: the
+  constant turn and the centre of mass's track; no ratios, the poses hold nothing of the inertia);
 - `grasp`: inverse kinematics, self-motion, objectives, the impact of a candidate grasp, the search;
 - `approach`: the arm's joint motion to the grasp, the free-floating base reacting;
 - `planner`: `plan_capture` -> `CapturePlan` (predict, search, approach, simulate, compare);

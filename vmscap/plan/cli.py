@@ -15,7 +15,7 @@ def add_parser(subs, numbers, capture_models) -> None:
                                       "for the capture that minimises --objective, plan the arm's approach (the base "
                                       "reacting), simulate it and compare the impact with the prediction and with the "
                                       "scenario's own capture.")
-    pln.add_argument("scenario", help="3D scenario TOML (its state is t = 0; its own capture is the 'shipped' one)")
+    pln.add_argument("scenario", help="scenario TOML (its state is t = 0; its own capture is the 'shipped' one)")
     pln.add_argument("--objective", default=None, metavar="NAME[=W],...",
                      help="impulse, base-rate, joint-rate, energy, or a weighted sum e.g. impulse=1,base-rate=100 "
                           "(default: the scenario's [plan] objective, else impulse)")
@@ -24,7 +24,8 @@ def add_parser(subs, numbers, capture_models) -> None:
     pln.add_argument("--capture", choices=capture_models, help="capture model (default: the scenario's)")
     pln.add_argument("--restitution", type=float, metavar="E", help="coefficient of restitution in [0, 1]")
     pln.add_argument("--measurements", type=Path, metavar="FILE",
-                     help="pose measurements of the satellite, CSV with t,x_O,y_O,z_O,qx_O,qy_O,qz_O,qw_O (by name)")
+                     help="pose measurements of the satellite, CSV with t,x_O,y_O,z_O,qx_O,qy_O,qz_O,qw_O (the plane: "
+                          "t,x_O,y_O,theta_O), by name")
     pln.add_argument("--noise", type=numbers, metavar="SP,SA",
                      help="pose noise: position m, attitude rad; without --measurements, simulate such measurements "
                           "from the scenario over --measure at --rate")
@@ -48,8 +49,6 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     from .planner import check_window
 
     sc = load(args)
-    if sc.kinematics.planar and (args.measurements is not None or args.noise is not None):
-        raise UserError("--measurements/--noise: the planar target's motion is a constant turn; plan from the scenario's state")
     from ..config import PlanSpec
 
     spec = sc.spec.plan or PlanSpec()
