@@ -228,11 +228,11 @@ def _covariance(J: np.ndarray) -> np.ndarray | None:
     return (B @ B.T) / np.outer(scale, scale)
 
 
-def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> np.ndarray:
+def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Minimise |r(x)|^2 by Levenberg-Marquardt steps (J^T J + mu diag(J^T J)) dx = -J^T r; one
     residual-and-Jacobian evaluation per accepted step (scipy's MINPACK driver takes about three
     times as many propagations of the tumble, each the whole window's sensitivities). Stops when a
-    step moves no parameter by more than STEP_TOLERANCE of its size."""
+    step moves no parameter by more than STEP_TOLERANCE of its size. Returns (x, r, J) there."""
     r, J = model(x, True)
     cost, mu = float(r @ r), 1e-3
     for _ in range(iterations):
@@ -252,7 +252,7 @@ def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> np.ndarr
             mu *= 10
             if mu > 1e12:
                 break
-    return x
+    return x, r, J
 
 
 def estimate(meas: PoseMeasurements, noise=None) -> TargetEstimate:
@@ -291,14 +291,15 @@ def _fit(meas: PoseMeasurements, noise, residuals, x0: np.ndarray, m: int, unkno
     covariance. Returns (x, covariance, residual over noise, (sigma_p, sigma_a))."""
     given = noise if noise is not None else meas.noise
     sigma = np.array([1.0, 1.0]) if given is None else np.maximum(np.array(given, float), [1e-12, 1e-12])
-    x = _levenberg_marquardt(lambda x, jac: residuals(x, sigma, jac), x0)
-    r, J = residuals(x, sigma, True)
+    x, r, J = _levenberg_marquardt(lambda x, jac: residuals(x, sigma, jac), x0)
     dof = max(1, len(r) - len(x))
     if given is None:  # each channel's variance from its own residuals
         m_a = len(r) - m
         scale = np.array([math.sqrt(r[:m] @ r[:m] / (m - unknowns[0])), math.sqrt(r[m:] @ r[m:] / (m_a - unknowns[1]))])
         sigma = sigma * scale
-        r, J = residuals(x, sigma, True)
+        # the residuals and their Jacobian are each channel's over its sigma: rescaled, not recomputed
+        rows = np.repeat(1.0 / scale, [m, m_a])
+        r, J = r * rows, J * rows[:, None]
     over = math.sqrt(float(r @ r) / dof)
     if given is not None and over > INCONSISTENT and min(given) > 0:
         raise UserError(f"the pose measurements do not fit a torque-free rigid body: residual {over:.3g} times "

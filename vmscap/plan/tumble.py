@@ -189,29 +189,32 @@ def propagate(state: TargetState, times, sensitivities: bool = False, rtol: floa
     Jinv = np.linalg.inv(J)
     p = N_DYNAMIC if sensitivities else 0
 
-    units = np.array(_UNITS)  # (5, 3, 3)
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = J.tolist()
+    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = Jinv.tolist()
+    # E_k w for the five ratios' unit matrices, as one (3, 5, 3) map applied to w: (3, 5)
+    units = np.transpose(np.array(_UNITS), (1, 0, 2))
 
     def rhs(t, x):
-        qx, qy, qz, qw = x[0], x[1], x[2], x[3]
-        w = x[4:7]
-        wx, wy, wz = w
-        Jw = J @ w
-        wdot = Jinv @ np.array([wz * Jw[1] - wy * Jw[2], wx * Jw[2] - wz * Jw[0], wy * Jw[0] - wx * Jw[1]])
+        # Euler's equations and the quaternion's rate in floats: numpy's calls on 3-vectors cost
+        # more than the arithmetic (the estimator propagates the window ~80 times)
+        qx, qy, qz, qw, wx, wy, wz = x[:7].tolist()
+        hx, hy, hz = j00 * wx + j01 * wy + j02 * wz, j10 * wx + j11 * wy + j12 * wz, j20 * wx + j21 * wy + j22 * wz
+        tx, ty, tz = wz * hy - wy * hz, wx * hz - wz * hx, wy * hx - wx * hy  # -w x J w
+        ax, ay, az = i00 * tx + i01 * ty + i02 * tz, i10 * tx + i11 * ty + i12 * tz, i20 * tx + i21 * ty + i22 * tz
         out = np.empty_like(x)
         # q-dot = 1/2 q (x) (omega, 0), body rates (`kinematics.quaternion_rate`)
-        out[0] = 0.5 * (qw * wx + qy * wz - qz * wy)
-        out[1] = 0.5 * (qw * wy + qz * wx - qx * wz)
-        out[2] = 0.5 * (qw * wz + qx * wy - qy * wx)
-        out[3] = -0.5 * (qx * wx + qy * wy + qz * wz)
-        out[4:7] = wdot
+        out[:7] = (0.5 * (qw * wx + qy * wz - qz * wy), 0.5 * (qw * wy + qz * wx - qx * wz),
+                   0.5 * (qw * wz + qx * wy - qy * wx), -0.5 * (qx * wx + qy * wy + qz * wz), ax, ay, az)
         if p:
-            Phi, W = x[7:7 + 3 * p].reshape(3, p), x[7 + 3 * p:].reshape(3, p)
+            # (Phi, W) stacked (6, p): one product with [[-[w]x, I], [0, J^-1 ([J w]x - [w]x J)]]
             W_hat = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-            Jw_hat = np.array([[0.0, -Jw[2], Jw[1]], [Jw[2], 0.0, -Jw[0]], [-Jw[1], Jw[0], 0.0]])
-            dW = Jinv @ ((Jw_hat - W_hat @ J) @ W)
-            dW[:, 6:] -= Jinv @ ((units @ wdot).T + W_hat @ (units @ w).T)
-            out[7:7 + 3 * p] = (W - W_hat @ Phi).ravel()
-            out[7 + 3 * p:] = dW.ravel()
+            Jw_hat = np.array([[0.0, -hz, hy], [hz, 0.0, -hx], [-hy, hx, 0.0]])
+            A = np.zeros((6, 6))
+            A[:3, :3], A[:3, 3:] = -W_hat, np.eye(3)
+            A[3:, 3:] = Jinv @ (Jw_hat - W_hat @ J)
+            d = A @ x[7:].reshape(6, p)
+            d[3:, 6:] -= Jinv @ (units @ np.array([ax, ay, az]) + W_hat @ (units @ np.array([wx, wy, wz])))
+            out[7:] = d.ravel()
         return out
 
     x0 = np.zeros(7 + 6 * p)
