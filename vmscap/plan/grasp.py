@@ -164,6 +164,11 @@ class GraspKinematics:
     def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
         space to first order); (q, |error|) at the end, converged or not."""
+        q, err, _ = self._solve(q, target, tolerance)
+        return q, err
+
+    def _solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float, np.ndarray]:
+        """`solve`, and the arm Jacobian at its end (the walk's next null direction)."""
         q = np.array(q, float)
         e, J = self.error_and_jacobian(q, target)
         for _ in range(IK_ITERATIONS):
@@ -173,12 +178,13 @@ class GraspKinematics:
             big = float(np.max(np.abs(dq)))
             q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
             e, J = self.error_and_jacobian(q, target)
-        return q, math.sqrt(e @ e)
+        return q, math.sqrt(e @ e), J
 
-    def null_direction(self, q, previous=None) -> np.ndarray:
+    def null_direction(self, q, previous=None, jacobian=None) -> np.ndarray:
         """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
-        to continue `previous` (or with its largest entry positive)."""
-        n = np.linalg.svd(self.jacobian(q))[2][-1]
+        to continue `previous` (or with its largest entry positive); `jacobian`: the arm Jacobian
+        at q, when known."""
+        n = np.linalg.svd(self.jacobian(q) if jacobian is None else jacobian)[2][-1]
         ref = previous if previous is not None else np.eye(len(n))[int(np.argmax(np.abs(n)))]
         return n if n @ ref >= 0 else -n
 
@@ -192,11 +198,11 @@ class GraspKinematics:
             h = min(step, arc - s)
             trial = q.copy()
             trial[self.arm_q] += h * d
-            trial, err = self.solve(trial, target)
+            trial, err, J = self._solve(trial, target)
             if err > 1e-10 or not self.within_limits(trial):
                 break
             s += float(np.linalg.norm(trial[self.arm_q] - q[self.arm_q]))
-            d = self.null_direction(trial, d)
+            d = self.null_direction(trial, d, J)
             q = trial
             if s > 3 * step and np.linalg.norm(self._turns(q[self.arm_q] - start[self.arm_q])) < step:
                 return out, True  # back where it began (a joint without limits a whole turn on): a loop
@@ -254,8 +260,9 @@ def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: fl
     v = np.concatenate([np.zeros(scenario.vms.nv), sat.local_velocity(psi, twist)])
     v_after, impulse = constrained_map(system, q, v, capture, restitution)
     loss = system.kinetic_energy(q, v) - system.kinetic_energy(q, v_after)
-    w_vms = system.split(system.world_velocity(q, v_after))[0]
-    return _metrics(w_vms, impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
+    # Pinocchio's v, not the world-axis twist: the metrics take the base's angular speed (a norm,
+    # the same in body and world axes) and the joint rates (the same in both)
+    return _metrics(system.split(v_after)[0], impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
 
 
 @dataclass(frozen=True, eq=False)
