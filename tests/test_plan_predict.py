@@ -213,7 +213,9 @@ def test_planar_measurements_round_trip_through_csv(disk, tmp_path):
     assert np.max(np.abs(back.position - meas.position)) == 0.0
     assert np.max(np.abs(back.rotation - meas.rotation)) <= 1e-15
     a, b = estimate(meas), estimate(back, noise=meas.noise)
-    assert np.max(np.abs(a.twist - b.twist)) <= 1e-12 * np.max(np.abs(a.twist))
+    # the read attitudes differ from the simulated ones in the last bit (theta -> cos, sin), and the
+    # fit stops at steps of 1e-10 of a parameter: the same estimate, far inside its own sigma
+    assert np.all(np.abs(a.twist - b.twist) <= 1e-6 * np.sqrt(np.diag(a.twist_covariance)))
 
 
 def test_planar_bad_measurements_are_one_line_errors(disk):

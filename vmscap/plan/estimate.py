@@ -221,11 +221,20 @@ def _covariance(J: np.ndarray) -> np.ndarray | None:
     scale = np.linalg.norm(J, axis=0)
     if np.any(scale == 0):
         return None
-    _, sv, Vt = np.linalg.svd(J / scale, full_matrices=False)
+    # J = Q R: J's singular values and right vectors are R's (20 x 20); the tall SVD's cost is
+    # the left vectors, which the covariance does not need
+    _, sv, Vt = np.linalg.svd(np.linalg.qr(J / scale, mode="r"))
     if sv[-1] <= 1e-12 * sv[0]:
         return None
     B = Vt.T / sv
     return (B @ B.T) / np.outer(scale, scale)
+
+
+def _normal_equations(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(J^T J, J^T r). J^T J by numpy's own loop (einsum), not BLAS: a (6n, 20) product is small,
+    and OpenBLAS's threads, when the cores are busy, made it 50 times slower (2.6 ms, not 0.05;
+    the estimator's whole time on a loaded two-core machine was mostly this wait)."""
+    return np.einsum("ki,kj->ij", J, J), r @ J
 
 
 def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -235,8 +244,8 @@ def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> tuple[np
     step moves no parameter by more than STEP_TOLERANCE of its size. Returns (x, r, J) there."""
     r, J = model(x, True)
     cost, mu = float(r @ r), 1e-3
+    A, g = _normal_equations(J, r)
     for _ in range(iterations):
-        A, g = J.T @ J, J.T @ r
         D = np.diag(np.maximum(np.diag(A), 1e-300))
         dx = -np.linalg.solve(A + mu * D, g)
         if np.all(np.abs(dx) <= STEP_TOLERANCE * (np.abs(x) + STEP_TOLERANCE)):
@@ -248,6 +257,7 @@ def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> tuple[np
             x, mu = trial, max(mu / 10, 1e-12)
             r, J = model(x, True)
             cost = float(r @ r)
+            A, g = _normal_equations(J, r)  # only when J changes: a rejected step keeps them
         else:
             mu *= 10
             if mu > 1e12:
