@@ -241,25 +241,32 @@ def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> tuple[np
     """Minimise |r(x)|^2 by Levenberg-Marquardt steps (J^T J + mu diag(J^T J)) dx = -J^T r; one
     residual-and-Jacobian evaluation per accepted step (scipy's MINPACK driver takes about three
     times as many propagations of the tumble, each the whole window's sensitivities). Stops when a
-    step moves no parameter by more than STEP_TOLERANCE of its size. Returns (x, r, J) there."""
+    step moves no parameter by more than STEP_TOLERANCE of its size. Returns (x, r, J) there.
+
+    A trial right after a rejected one (mu ten times larger) is nearly always accepted: it is
+    propagated with its sensitivities at once, rather than once without to be judged and once
+    more with them when accepted (measured: a third of the trials, one propagation each)."""
     r, J = model(x, True)
     cost, mu = float(r @ r), 1e-3
     A, g = _normal_equations(J, r)
+    with_jacobian = False
     for _ in range(iterations):
         D = np.diag(np.maximum(np.diag(A), 1e-300))
         dx = -np.linalg.solve(A + mu * D, g)
         if np.all(np.abs(dx) <= STEP_TOLERANCE * (np.abs(x) + STEP_TOLERANCE)):
             break  # converged: no step, accepted or not, would move a parameter
         trial = x + dx
-        r_new = model(trial, False)[0]
+        r_new, J_new = model(trial, with_jacobian)
         cost_new = float(r_new @ r_new)
         if np.isfinite(cost_new) and cost_new <= cost:
             x, mu = trial, max(mu / 10, 1e-12)
-            r, J = model(x, True)
+            r, J = (r_new, J_new) if J_new is not None else model(x, True)
             cost = float(r @ r)
             A, g = _normal_equations(J, r)  # only when J changes: a rejected step keeps them
+            with_jacobian = False
         else:
             mu *= 10
+            with_jacobian = True
             if mu > 1e12:
                 break
     return x, r, J
