@@ -29,10 +29,6 @@ from . import so3
 REACH_TOLERANCE, REACH_ITERATIONS = 1e-10, 25
 #: The approach's integration tolerances, and samples per second kept for its record.
 RTOL, ATOL, SAMPLES_PER_SECOND = 1e-12, 1e-12, 20
-#: The first corrections fly at these tolerances, until the miss is below COARSE_UNTIL (m, rad):
-#: their flights only steer the end configuration, which the last flights at RTOL finish (DOP853's
-#: steps grow as the tolerance's 1/8th power: about three times fewer right-hand sides each).
-COARSE_RTOL, COARSE_ATOL, COARSE_UNTIL = 1e-8, 1e-8, 1e-5
 
 
 def quintic_coefficients(q0, qf, vf, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -112,11 +108,11 @@ def pose_miss(vms, q_vms, target) -> tuple[float, float]:
     return float(np.linalg.norm(target[0] - p)), float(np.linalg.norm(so3.log(target[1] @ R.T)))
 
 
-def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int, rtol: float = RTOL, atol: float = ATOL):
+def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int):
     """Integrate the free-floating `body` (the VMS, or VMS and satellite together) with the arm on
     the quintic: (t, Q, V) at `samples` instants over [0, T]."""
     law = PrescribedJoints(body, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
-    return integrate(body, q0, v0, np.linspace(0.0, T, samples), rtol, atol, torque=law)
+    return integrate(body, q0, v0, np.linspace(0.0, T, samples), RTOL, ATOL, torque=law)
 
 
 def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bool = False) -> Approach:
@@ -131,20 +127,16 @@ def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bo
     qf = np.asarray(grasp_q, float)[arm_q].copy()
     vf = np.zeros(len(qf))
     samples = max(2, int(np.ceil(T * SAMPLES_PER_SECOND)) + 1)
-    coarse = True
     for _ in range(REACH_ITERATIONS):
-        tolerances = (COARSE_RTOL, COARSE_ATOL) if coarse else (RTOL, ATOL)
-        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples, *tolerances)
+        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples)
         qT = Q[-1]
         p, R = vms.frame_placement(vms.ee_frame, qT)
         e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])[rows]
         Jg = vms.generalized_jacobian(qT, vms.ee_frame, vms.base_v, tuple(kin.twist_rows))
         Jg = Jg[[kin.twist_rows.index(r) for r in rows]]
         new_vf = np.linalg.lstsq(Jg, np.asarray(frame_twist)[rows], rcond=None)[0] if soft else vf
-        if coarse:
-            coarse = np.linalg.norm(e) > COARSE_UNTIL
-        elif np.linalg.norm(e) <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
-            break  # converged, at the approach's own tolerances
+        if np.linalg.norm(e) <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
+            break
         qf = qf + np.linalg.lstsq(Jg, e, rcond=None)[0]
         vf = new_vf
     else:
