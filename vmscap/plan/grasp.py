@@ -108,6 +108,16 @@ def summary(hit, base_v: slice, planar: bool) -> dict:
             "energy_loss": m["energy"]}
 
 
+def minimum_norm_step(J: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """J^+ e for a wide Jacobian: J^T (J J^T)^-1 e, one small solve, when J has full row rank
+    (a third of `lstsq`'s SVD in the IK's inner loop; Newton's next step corrects the round-off
+    the normal matrix adds), the SVD's minimum-norm solution when it has not."""
+    try:
+        return J.T @ np.linalg.solve(J @ J.T, e)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(J, e, rcond=None)[0]
+
+
 class GraspKinematics:
     """The VMS's end-effector against a grasp frame: errors, inverse kinematics, self-motion.
 
@@ -133,11 +143,19 @@ class GraspKinematics:
     def error(self, q, target) -> np.ndarray:
         """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
         p, R = self.vms.frame_placement(self.vms.ee_frame, q)
+        return self._error(p, R, target)
+
+    def _error(self, p, R, target) -> np.ndarray:
         e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
         return e[self.rows]
 
     def jacobian(self, q) -> np.ndarray:
         return self.vms.frame_jacobian(self.vms.ee_frame, q, rows=self.rows)[:, self.arm_v]
+
+    def error_and_jacobian(self, q, target) -> tuple[np.ndarray, np.ndarray]:
+        """`error` and `jacobian` at q from one pass of the kinematics."""
+        p, R, J = self.vms.frame_placement_and_jacobian(self.vms.ee_frame, q, rows=self.rows)
+        return self._error(p, R, target), J[:, self.arm_v]
 
     def within_limits(self, q) -> bool:
         arm = q[self.arm_q]
@@ -146,21 +164,27 @@ class GraspKinematics:
     def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
         space to first order); (q, |error|) at the end, converged or not."""
-        q = np.array(q, float)
-        e = self.error(q, target)
-        for _ in range(IK_ITERATIONS):
-            if np.linalg.norm(e) <= tolerance:
-                break
-            dq = np.linalg.lstsq(self.jacobian(q), e, rcond=None)[0]
-            big = np.max(np.abs(dq))
-            q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
-            e = self.error(q, target)
-        return q, float(np.linalg.norm(e))
+        q, err, _ = self._solve(q, target, tolerance)
+        return q, err
 
-    def null_direction(self, q, previous=None) -> np.ndarray:
+    def _solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float, np.ndarray]:
+        """`solve`, and the arm Jacobian at its end (the walk's next null direction)."""
+        q = np.array(q, float)
+        e, J = self.error_and_jacobian(q, target)
+        for _ in range(IK_ITERATIONS):
+            if math.sqrt(e @ e) <= tolerance:
+                break
+            dq = minimum_norm_step(J, e)
+            big = float(np.max(np.abs(dq)))
+            q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
+            e, J = self.error_and_jacobian(q, target)
+        return q, math.sqrt(e @ e), J
+
+    def null_direction(self, q, previous=None, jacobian=None) -> np.ndarray:
         """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
-        to continue `previous` (or with its largest entry positive)."""
-        n = np.linalg.svd(self.jacobian(q))[2][-1]
+        to continue `previous` (or with its largest entry positive); `jacobian`: the arm Jacobian
+        at q, when known."""
+        n = np.linalg.svd(self.jacobian(q) if jacobian is None else jacobian)[2][-1]
         ref = previous if previous is not None else np.eye(len(n))[int(np.argmax(np.abs(n)))]
         return n if n @ ref >= 0 else -n
 
@@ -174,11 +198,11 @@ class GraspKinematics:
             h = min(step, arc - s)
             trial = q.copy()
             trial[self.arm_q] += h * d
-            trial, err = self.solve(trial, target)
+            trial, err, J = self._solve(trial, target)
             if err > 1e-10 or not self.within_limits(trial):
                 break
             s += float(np.linalg.norm(trial[self.arm_q] - q[self.arm_q]))
-            d = self.null_direction(trial, d)
+            d = self.null_direction(trial, d, J)
             q = trial
             if s > 3 * step and np.linalg.norm(self._turns(q[self.arm_q] - start[self.arm_q])) < step:
                 return out, True  # back where it began (a joint without limits a whole turn on): a loop
@@ -236,8 +260,9 @@ def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: fl
     v = np.concatenate([np.zeros(scenario.vms.nv), sat.local_velocity(psi, twist)])
     v_after, impulse = constrained_map(system, q, v, capture, restitution)
     loss = system.kinetic_energy(q, v) - system.kinetic_energy(q, v_after)
-    w_vms = system.split(system.world_velocity(q, v_after))[0]
-    return _metrics(w_vms, impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
+    # Pinocchio's v, not the world-axis twist: the metrics take the base's angular speed (a norm,
+    # the same in body and world axes) and the joint rates (the same in both)
+    return _metrics(system.split(v_after)[0], impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
 
 
 @dataclass(frozen=True, eq=False)
