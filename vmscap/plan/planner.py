@@ -166,6 +166,8 @@ def _replan_at_reacted_base(scenario, search: GraspSearch, appr: Approach, t: fl
         if not scored:
             break
         _, g = min(scored, key=lambda x: x[0])
+        if np.array_equal(g.vms_position, best.q[-1]):
+            break  # the best point is where the approach ends (s = 0): flying there again repeats it
         start_base = np.asarray(scenario.p0)[scenario.vms.base_q]
         grasp_q = np.concatenate([start_base, g.vms_position[scenario.vms.base_q.stop:]])
         trial = plan_approach(scenario, grasp_q, t, lambda: (frame, frame_twist), capture, soft)
