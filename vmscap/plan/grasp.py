@@ -36,8 +36,11 @@ OBJECTIVES = {
     "joint-rate": "the largest arm joint rate after the impact (rad/s)",
     "energy": "the kinetic energy lost (J)",
 }
-#: Inverse kinematics: the pose error that counts as reached, iterations, the largest joint step.
-IK_TOLERANCE, IK_ITERATIONS, IK_STEP = 1e-12, 60, 0.5
+#: Inverse kinematics: the pose error that counts as reached, iterations, the largest joint step,
+#: and the iterations without the error halving after which Newton has stalled (a target out of
+#: reach: the error wanders about its floor; a converging Newton halves it every step or two,
+#: by clipped steps far out and quadratically near).
+IK_TOLERANCE, IK_ITERATIONS, IK_STEP, IK_STALL = 1e-12, 60, 0.5, 10
 #: Self-motion walk: the predictor step (rad of joint-space arc) and the longest arc each way.
 WALK_STEP, WALK_ARC = 0.2, 4 * math.pi
 #: r = 0: Newton starts for the discrete branches, and how close two solutions are the same one.
@@ -171,14 +174,18 @@ class GraspKinematics:
         """`solve`, and the arm Jacobian at its end (the walk's next null direction)."""
         q = np.array(q, float)
         e, J = self.error_and_jacobian(q, target)
+        err = math.sqrt(e @ e)
+        floor, since = err, 0
         for _ in range(IK_ITERATIONS):
-            if math.sqrt(e @ e) <= tolerance:
+            if err <= tolerance or since >= IK_STALL:
                 break
             dq = minimum_norm_step(J, e)
             big = float(np.max(np.abs(dq)))
             q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
             e, J = self.error_and_jacobian(q, target)
-        return q, math.sqrt(e @ e), J
+            err = math.sqrt(e @ e)
+            floor, since = (err, 0) if err < 0.5 * floor else (floor, since + 1)
+        return q, err, J
 
     def null_direction(self, q, previous=None, jacobian=None) -> np.ndarray:
         """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
