@@ -202,3 +202,23 @@ def test_momentum_is_conserved_across_every_candidate_impact(robot):
             assert np.linalg.norm(ang_a - ang_b) <= 1e-12 * scale
             count += 1
     assert count > 50
+
+
+def test_coarse_to_fine_finds_the_full_grids_optimum(robot, monkeypatch):
+    """The self-motion walked at every other instant, then around the coarse minima, against the
+    same grid walked at every instant: the same optimum, the same rows where it searched, and the
+    full grid's best instant among them (over 1-27 s the landscape has several minima over t, and
+    the best instant, 24 s, is not on the coarse grid: only the fine search around it finds it)."""
+    import vmscap.plan.grasp as grasp
+
+    search = GraspSearch(robot, TargetState.from_scenario(robot), Objective.parse("impulse"), "weld")
+    best, landscape, _, grid = search.run((1.0, 27.0))
+    monkeypatch.setattr(grasp, "COARSE_STRIDE", 1)
+    full_best, full, _, full_grid = search.run((1.0, 27.0))
+    assert len(landscape.times) < len(full.times)  # it did skip instants
+    rows = np.searchsorted(full.times, landscape.times)
+    assert np.array_equal(full.times[rows], landscape.times)
+    assert np.array_equal(full.best_over_self_motion[rows], landscape.best_over_self_motion)
+    assert full.times[np.argmin(full.best_over_self_motion)] in landscape.times
+    assert best.t == full_best.t and best.objective == full_best.objective
+    assert all(len(a) == len(b) for a, b in zip(grid, full_grid) if a)

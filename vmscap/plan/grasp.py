@@ -43,6 +43,10 @@ OBJECTIVES = {
 IK_TOLERANCE, IK_ITERATIONS, IK_STEP, IK_STALL = 1e-12, 60, 0.5, 10
 #: Self-motion walk: the predictor step (rad of joint-space arc) and the longest arc each way.
 WALK_STEP, WALK_ARC = 0.2, 4 * math.pi
+#: Coarse to fine over the grasp instants: the self-motion walked every COARSE_STRIDE-th grid
+#: instant, then between the coarse neighbours of the REFINED_MINIMA best minima over t (the
+#: planner flies the optimum and two alternatives: `planner.ALTERNATIVES`).
+COARSE_STRIDE, REFINED_MINIMA = 2, 3
 #: r = 0: Newton starts for the discrete branches, and how close two solutions are the same one.
 BRANCH_STARTS, SAME_BRANCH = 24, 1e-6
 
@@ -360,8 +364,9 @@ class GraspSearch:
         m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution)
         return Grasp(float(t), q, float(s), psi, twist, self.objective(m), m)
 
-    def candidates(self, t, q_seed, psi, twist, target, seeds=()) -> tuple[list[Grasp], float, np.ndarray | None]:
-        """The feasible candidates at t, the IK's smallest miss (m or rad), the solution found."""
+    def solve_at(self, q_seed, target, seeds=()) -> tuple[float, np.ndarray | None]:
+        """The IK's smallest miss (m or rad) at a grasp frame from q_seed, then `seeds`, and the
+        solution (None when none reaches 1e-10)."""
         best_miss, solution = math.inf, None
         for seed in (q_seed, *seeds):
             q, miss = self.ik.solve(seed, target)
@@ -369,44 +374,77 @@ class GraspSearch:
                 best_miss, solution = miss, q
             if miss <= 1e-10:
                 break
-        if best_miss > 1e-10 or solution is None:
-            return [], best_miss, None
+        return (best_miss, solution) if best_miss <= 1e-10 else (best_miss, None)
+
+    def along(self, solution, target) -> list[tuple[float, np.ndarray]]:
+        """(parameter, q) through an IK solution: the self-motion's points, the branches (r = 0),
+        or the solution alone."""
         if self.ik.redundancy == 0:
-            points = [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
-        elif self.self_motion:
-            points = [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
-        else:
-            points = [(0.0, solution)]
-        out = [g for s, q in points if (g := self.evaluate(t, q, s, psi, twist)) is not None]
-        return out, 0.0, solution
+            return [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
+        if self.self_motion:
+            return [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
+        return [(0.0, solution)]
+
+    def candidates(self, t, solution, psi, twist, target) -> list[Grasp]:
+        """The feasible candidates at t through the IK's solution there."""
+        return [g for s, q in self.along(solution, target) if (g := self.evaluate(t, q, s, psi, twist)) is not None]
 
     # --- the search ---
 
     def run(self, window: tuple[float, float], samples: int | None = None):
-        """Grid over the window's instants x the self-motion, then a local refinement of the best.
-        Returns (best Grasp, Landscape, nearest miss (m/rad) over the window, grid candidates)."""
+        """Grid over the window's instants x the self-motion, coarse to fine, then a local
+        refinement of the best. Returns (best Grasp, Landscape over the instants searched, nearest
+        miss (m/rad) over the window, candidates per grid instant ([] where none or not searched)).
+
+        The IK is solved at every instant, each seeded by the previous instant's solution (the
+        grasp frame moves continuously: a continuation), so a row's self-motion starts where the
+        full grid's would; the self-motion, the costly part, is walked every COARSE_STRIDE-th
+        instant, then at the instants between the coarse neighbours of its REFINED_MINIMA best
+        local minima over t (the landscape is smooth between samples): the fine grid's rows where
+        its minima can be."""
         t0, t1 = window
         n = samples or int(min(61, max(11, math.ceil(t1 - t0) + 1)))
         times = np.linspace(t0, t1, n)
         tumble = self._propagate(self.state, times)
+        targets = [self.target_at(tumble, i) for i in range(n)]
+        misses, solutions = self._continuation(targets)
+        grid: list[list[Grasp]] = [[] for _ in range(n)]
         best_t = np.full(n, math.inf)
-        grid: list[list[Grasp]] = []
-        nearest, seed = math.inf, self.start
-        for i, t in enumerate(times):
-            psi, twist, target = self.target_at(tumble, i)
-            found, miss, solution = self.candidates(t, seed, psi, twist, target, seeds=(self.start,))
-            nearest = min(nearest, miss)
-            grid.append(found)
+        searched: set[int] = set()
+
+        def search(i):
+            searched.add(i)
+            if solutions[i] is not None:
+                grid[i] = self.candidates(times[i], solutions[i], *targets[i])
+                best_t[i] = min((g.objective for g in grid[i]), default=math.inf)
+
+        coarse = sorted(set(range(0, n, COARSE_STRIDE)) | {n - 1})
+        for i in coarse:
+            search(i)
+        for i in _between_minima(coarse, best_t, REFINED_MINIMA):
+            search(i)
+        rows = sorted(searched)
+        flat = [g for row in grid for g in row]
+        nearest = min(misses)
+        if not flat:
+            return None, Landscape(times[rows], best_t[rows], np.zeros(0), np.zeros(0), self.parameter), nearest, grid
+        first = min(flat, key=lambda g: g.objective)
+        best = self.refine(first, tumble, window, times[1] - times[0] if n > 1 else 0.0)
+        return best, self.landscape(tumble, best, times[rows], best_t[rows]), nearest, grid
+
+    def _continuation(self, targets) -> tuple[list[float], list[np.ndarray | None]]:
+        """The IK at each instant's grasp frame from the last solution found (the start first), the
+        start as a fallback: each instant's miss and solution (None: not reached)."""
+        misses: list[float] = []
+        solutions: list[np.ndarray | None] = []
+        seed = self.start
+        for _, _, target in targets:
+            miss, solution = self.solve_at(seed, target, seeds=(self.start,))
+            misses.append(miss)
+            solutions.append(solution)
             if solution is not None:
                 seed = solution
-            if found:
-                best_t[i] = min(g.objective for g in found)
-        flat = [g for row in grid for g in row]
-        if not flat:
-            return None, Landscape(times, best_t, np.zeros(0), np.zeros(0), self.parameter), nearest, grid
-        coarse = min(flat, key=lambda g: g.objective)
-        best = self.refine(coarse, tumble, window, times[1] - times[0] if n > 1 else 0.0)
-        return best, self.landscape(tumble, best, times, best_t), nearest, grid
+        return misses, solutions
 
     def landscape(self, tumble, best: Grasp, times, best_t) -> Landscape:
         """The landscape: `best_t` over the grid's instants, and the objective along the self-motion
@@ -478,3 +516,17 @@ class GraspSearch:
                                 "maxfev": 200})
         g = at(res.x)
         return g if g is not None and g.objective <= coarse.objective else coarse
+
+
+def _between_minima(coarse: list[int], values: np.ndarray, count: int) -> list[int]:
+    """The fine grid's indices strictly between the coarse neighbours of the `count` best local
+    minima of `values` over the coarse indices (a minimum at an end: on its one side), not coarse."""
+    finite = [k for k, i in enumerate(coarse) if np.isfinite(values[i])]
+    minima = [k for k in finite
+              if all(not values[coarse[j]] < values[coarse[k]] for j in (k - 1, k + 1) if 0 <= j < len(coarse))]
+    minima.sort(key=lambda k: values[coarse[k]])
+    out: set[int] = set()
+    for k in minima[:count]:
+        lo, hi = coarse[max(k - 1, 0)], coarse[min(k + 1, len(coarse) - 1)]
+        out.update(range(lo + 1, hi))
+    return sorted(out - set(coarse))
