@@ -146,6 +146,9 @@ class GraspKinematics:
                             f"base held it cannot hold the grasp frame at an instant of its choice{hint}")
         limits = self.vms.joint_limits()
         self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
+        # the hot path's constants: the bounds with their 1e-12 slack, the joints without limits
+        self._low, self._high = self.lower - 1e-12, self.upper + 1e-12
+        self._free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
 
     def error(self, q, target) -> np.ndarray:
         """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
@@ -166,7 +169,7 @@ class GraspKinematics:
 
     def within_limits(self, q) -> bool:
         arm = q[self.arm_q]
-        return bool(np.all(arm >= self.lower - 1e-12) and np.all(arm <= self.upper + 1e-12))
+        return bool((arm >= self._low).all() and (arm <= self._high).all())
 
     def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
@@ -184,7 +187,7 @@ class GraspKinematics:
             if err <= tolerance or since >= IK_STALL:
                 break
             dq = minimum_norm_step(J, e)
-            big = float(np.max(np.abs(dq)))
+            big = float(np.abs(dq).max())
             q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
             e, J = self.error_and_jacobian(q, target)
             err = math.sqrt(e @ e)
@@ -222,8 +225,9 @@ class GraspKinematics:
 
     def _turns(self, dq) -> np.ndarray:
         """dq with whole turns taken off the joints that have no position limits."""
-        free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
-        return np.where(free, np.angle(np.exp(1j * dq)), dq)
+        if not self._free.any():
+            return dq
+        return np.where(self._free, np.angle(np.exp(1j * dq)), dq)
 
     def manifold(self, q, target, step: float = WALK_STEP, arc: float = WALK_ARC) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """The self-motion manifold through q (on the pose): (s, q, null direction) sorted by s."""
