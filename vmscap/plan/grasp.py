@@ -282,9 +282,10 @@ def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: fl
 
 @dataclass(frozen=True, eq=False)
 class Landscape:
-    """The objective sampled: `times` (n,) with `best_over_self_motion` (n,) (inf where no
-    feasible grasp), and at the planned instant `self_motion` (m,) (the parameter: arc length,
-    rad, or the branch index) with `objective_over_self_motion` (m,)."""
+    """The objective sampled: `times` (n,), the grid's instants searched, with
+    `best_over_self_motion` (n,) (inf where no feasible grasp), and at the planned instant
+    `self_motion` (m,) (the parameter: arc length, rad, or the branch index) with
+    `objective_over_self_motion` (m,)."""
 
     times: np.ndarray
     best_over_self_motion: np.ndarray
@@ -395,7 +396,7 @@ class GraspSearch:
 
     # --- the search ---
 
-    def run(self, window: tuple[float, float], samples: int | None = None):
+    def run(self, window: tuple[float, float], samples: int | None = None, panel: bool = True):
         """Grid over the window's instants x the self-motion, coarse to fine, then a local
         refinement of the best. Returns (best Grasp, Landscape over the instants searched, nearest
         miss (m/rad) over the window, candidates per grid instant ([] where none or not searched)).
@@ -405,7 +406,8 @@ class GraspSearch:
         full grid's would; the self-motion, the costly part, is walked every COARSE_STRIDE-th
         instant, then at the instants between the coarse neighbours of its REFINED_MINIMA best
         local minima over t (the landscape is smooth between samples): the fine grid's rows where
-        its minima can be."""
+        its minima can be. `panel`: the landscape's self-motion panel at the best (the planner,
+        which may plan another instant, draws it once at the one it plans)."""
         t0, t1 = window
         n = samples or int(min(61, max(11, math.ceil(t1 - t0) + 1)))
         times = np.linspace(t0, t1, n)
@@ -428,13 +430,14 @@ class GraspSearch:
         for i in _between_minima(coarse, best_t, REFINED_MINIMA):
             search(i)
         rows = sorted(searched)
+        over_t = Landscape(times[rows], best_t[rows], np.zeros(0), np.zeros(0), self.parameter)  # no panel
         flat = [g for row in grid for g in row]
         nearest = min(misses)
         if not flat:
-            return None, Landscape(times[rows], best_t[rows], np.zeros(0), np.zeros(0), self.parameter), nearest, grid
+            return None, over_t, nearest, grid
         first = min(flat, key=lambda g: g.objective)
         best = self.refine(first, tumble, window, times[1] - times[0] if n > 1 else 0.0)
-        return best, self.landscape(tumble, best, times[rows], best_t[rows]), nearest, grid
+        return best, self.landscape(tumble, best, over_t.times, over_t.best_over_self_motion) if panel else over_t, nearest, grid
 
     def _continuation(self, targets) -> tuple[list[float], list[np.ndarray | None]]:
         """The IK at each instant's grasp frame from the last solution found (the start first), the

@@ -242,7 +242,7 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
         raise UserError("capture planning starts from a VMS at rest (the scenario's base twist and arm rates are not zero)")
     state, est = _prediction(scenario, measurements, noise, window)
     search = GraspSearch(scenario, state, obj, capture, restitution, self_motion)
-    best, landscape, nearest, grid = search.run(window, samples)
+    best, landscape, nearest, grid = search.run(window, samples, panel=False)
     if best is None:
         raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: the end-effector "
                                 f"cannot reach the grasp frame (nearest miss {nearest:.3g} m/rad) within the joints' "
@@ -271,9 +271,9 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
         why = "; ".join(refused) or f"no approach converges to the best grasps (t = {best.t:.4g} s)"
         raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: {why}")
     _, chosen, appr, psi, twist = min(tried, key=lambda x: x[0])
-    if chosen is not best:  # the self-motion panel at the instant planned
-        landscape = search.landscape(propagate(state, [landscape.times[0]]), chosen, landscape.times,
-                                     landscape.best_over_self_motion)
+    # the self-motion panel at the instant planned
+    landscape = search.landscape(propagate(state, [landscape.times[0]]), chosen, landscape.times,
+                                 landscape.best_over_self_motion)
     best = chosen
     predicted = candidate_impact(scenario, appr.q[-1], psi, twist, capture, restitution, v_vms=appr.v[-1])
     shipped = scenario.impact(capture, restitution)
