@@ -267,17 +267,26 @@ def candidate_impact(scenario, q_vms, psi, twist, capture: str, restitution: flo
     return impact(scenario.system, q, np.concatenate([v, sat.local_velocity(psi, twist)]), capture, restitution)
 
 
-def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: float) -> dict:
+def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: float, before=None) -> dict:
     """`metrics` of `candidate_impact` (the VMS at rest) by the same map, `impact.constrained_map`,
-    without the rest of an ImpactResult (momenta, the singularity check): the search's inner loop."""
-    system, sat = scenario.system, scenario.satellite
+    without the rest of an ImpactResult (momenta, the singularity check): the search's inner loop.
+    `before`: `at_rest(scenario, psi, twist)`, when known (an instant's candidates share it)."""
+    system = scenario.system
+    v, energy = at_rest(scenario, psi, twist) if before is None else before
     q = np.concatenate([q_vms, psi])
-    v = np.concatenate([np.zeros(scenario.vms.nv), sat.local_velocity(psi, twist)])
     v_after, impulse = constrained_map(system, q, v, capture, restitution)
-    loss = system.kinetic_energy(q, v) - system.kinetic_energy(q, v_after)
+    loss = energy - system.kinetic_energy(q, v_after)
     # Pinocchio's v, not the world-axis twist: the metrics take the base's angular speed (a norm,
     # the same in body and world axes) and the joint rates (the same in both)
     return _metrics(system.split(v_after)[0], impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
+
+
+def at_rest(scenario, psi, twist) -> tuple[np.ndarray, float]:
+    """The combined velocity with the VMS at rest and the satellite at (psi, twist), and its kinetic
+    energy: the satellite's, whatever the arm's configuration (the VMS's bodies are still: their
+    terms of Pinocchio's sum are exact zeros), so one per instant."""
+    v = np.concatenate([np.zeros(scenario.vms.nv), scenario.satellite.local_velocity(psi, twist)])
+    return v, scenario.system.kinetic_energy(np.concatenate([scenario.p0, psi]), v)
 
 
 @dataclass(frozen=True, eq=False)
@@ -338,8 +347,8 @@ class GraspSearch:
         self.self_motion = self.ik.redundancy >= 1 if self_motion is None else self_motion
         self._propagate = propagate
         self.start = np.asarray(scenario.p0, float)
-        sat = scenario.satellite
-        self._sat = sat
+        self._sat = scenario.satellite
+        self._rest: tuple = (None, None)  # the last instant's `at_rest`, keyed by its (psi, twist)
 
     # --- the target at t ---
 
@@ -366,7 +375,10 @@ class GraspSearch:
     def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
         if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
             return None
-        m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution)
+        key = (psi.tobytes(), twist.tobytes())
+        if self._rest[0] != key:  # a new instant
+            self._rest = (key, at_rest(self.scenario, psi, twist))
+        m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution, self._rest[1])
         return Grasp(float(t), q, float(s), psi, twist, self.objective(m), m)
 
     def solve_at(self, q_seed, target, seeds=()) -> tuple[float, np.ndarray | None]:
