@@ -36,10 +36,17 @@ OBJECTIVES = {
     "joint-rate": "the largest arm joint rate after the impact (rad/s)",
     "energy": "the kinetic energy lost (J)",
 }
-#: Inverse kinematics: the pose error that counts as reached, iterations, the largest joint step.
-IK_TOLERANCE, IK_ITERATIONS, IK_STEP = 1e-12, 60, 0.5
+#: Inverse kinematics: the pose error that counts as reached, iterations, the largest joint step,
+#: and the iterations without the error halving after which Newton has stalled (a target out of
+#: reach: the error wanders about its floor; a converging Newton halves it every step or two,
+#: by clipped steps far out and quadratically near).
+IK_TOLERANCE, IK_ITERATIONS, IK_STEP, IK_STALL = 1e-12, 60, 0.5, 10
 #: Self-motion walk: the predictor step (rad of joint-space arc) and the longest arc each way.
 WALK_STEP, WALK_ARC = 0.2, 4 * math.pi
+#: Coarse to fine over the grasp instants: the self-motion walked every COARSE_STRIDE-th grid
+#: instant, then between the coarse neighbours of the REFINED_MINIMA best minima over t (the
+#: planner flies the optimum and two alternatives: `planner.ALTERNATIVES`).
+COARSE_STRIDE, REFINED_MINIMA = 2, 3
 #: r = 0: Newton starts for the discrete branches, and how close two solutions are the same one.
 BRANCH_STARTS, SAME_BRANCH = 24, 1e-6
 
@@ -139,6 +146,9 @@ class GraspKinematics:
                             f"base held it cannot hold the grasp frame at an instant of its choice{hint}")
         limits = self.vms.joint_limits()
         self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
+        # the hot path's constants: the bounds with their 1e-12 slack, the joints without limits
+        self._low, self._high = self.lower - 1e-12, self.upper + 1e-12
+        self._free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
 
     def error(self, q, target) -> np.ndarray:
         """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
@@ -159,7 +169,7 @@ class GraspKinematics:
 
     def within_limits(self, q) -> bool:
         arm = q[self.arm_q]
-        return bool(np.all(arm >= self.lower - 1e-12) and np.all(arm <= self.upper + 1e-12))
+        return bool((arm >= self._low).all() and (arm <= self._high).all())
 
     def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
@@ -171,14 +181,18 @@ class GraspKinematics:
         """`solve`, and the arm Jacobian at its end (the walk's next null direction)."""
         q = np.array(q, float)
         e, J = self.error_and_jacobian(q, target)
+        err = math.sqrt(e @ e)
+        floor, since = err, 0
         for _ in range(IK_ITERATIONS):
-            if math.sqrt(e @ e) <= tolerance:
+            if err <= tolerance or since >= IK_STALL:
                 break
             dq = minimum_norm_step(J, e)
-            big = float(np.max(np.abs(dq)))
+            big = float(np.abs(dq).max())
             q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
             e, J = self.error_and_jacobian(q, target)
-        return q, math.sqrt(e @ e), J
+            err = math.sqrt(e @ e)
+            floor, since = (err, 0) if err < 0.5 * floor else (floor, since + 1)
+        return q, err, J
 
     def null_direction(self, q, previous=None, jacobian=None) -> np.ndarray:
         """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
@@ -211,8 +225,9 @@ class GraspKinematics:
 
     def _turns(self, dq) -> np.ndarray:
         """dq with whole turns taken off the joints that have no position limits."""
-        free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
-        return np.where(free, np.angle(np.exp(1j * dq)), dq)
+        if not self._free.any():
+            return dq
+        return np.where(self._free, np.angle(np.exp(1j * dq)), dq)
 
     def manifold(self, q, target, step: float = WALK_STEP, arc: float = WALK_ARC) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """The self-motion manifold through q (on the pose): (s, q, null direction) sorted by s."""
@@ -252,24 +267,34 @@ def candidate_impact(scenario, q_vms, psi, twist, capture: str, restitution: flo
     return impact(scenario.system, q, np.concatenate([v, sat.local_velocity(psi, twist)]), capture, restitution)
 
 
-def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: float) -> dict:
+def candidate_metrics(scenario, q_vms, psi, twist, capture: str, restitution: float, before=None) -> dict:
     """`metrics` of `candidate_impact` (the VMS at rest) by the same map, `impact.constrained_map`,
-    without the rest of an ImpactResult (momenta, the singularity check): the search's inner loop."""
-    system, sat = scenario.system, scenario.satellite
+    without the rest of an ImpactResult (momenta, the singularity check): the search's inner loop.
+    `before`: `at_rest(scenario, psi, twist)`, when known (an instant's candidates share it)."""
+    system = scenario.system
+    v, energy = at_rest(scenario, psi, twist) if before is None else before
     q = np.concatenate([q_vms, psi])
-    v = np.concatenate([np.zeros(scenario.vms.nv), sat.local_velocity(psi, twist)])
     v_after, impulse = constrained_map(system, q, v, capture, restitution)
-    loss = system.kinetic_energy(q, v) - system.kinetic_energy(q, v_after)
+    loss = energy - system.kinetic_energy(q, v_after)
     # Pinocchio's v, not the world-axis twist: the metrics take the base's angular speed (a norm,
     # the same in body and world axes) and the joint rates (the same in both)
     return _metrics(system.split(v_after)[0], impulse, loss, scenario.vms.base_v, scenario.kinematics.planar)
 
 
+def at_rest(scenario, psi, twist) -> tuple[np.ndarray, float]:
+    """The combined velocity with the VMS at rest and the satellite at (psi, twist), and its kinetic
+    energy: the satellite's, whatever the arm's configuration (the VMS's bodies are still: their
+    terms of Pinocchio's sum are exact zeros), so one per instant."""
+    v = np.concatenate([np.zeros(scenario.vms.nv), scenario.satellite.local_velocity(psi, twist)])
+    return v, scenario.system.kinetic_energy(np.concatenate([scenario.p0, psi]), v)
+
+
 @dataclass(frozen=True, eq=False)
 class Landscape:
-    """The objective sampled: `times` (n,) with `best_over_self_motion` (n,) (inf where no
-    feasible grasp), and at the planned instant `self_motion` (m,) (the parameter: arc length,
-    rad, or the branch index) with `objective_over_self_motion` (m,)."""
+    """The objective sampled: `times` (n,), the grid's instants searched, with
+    `best_over_self_motion` (n,) (inf where no feasible grasp), and at the planned instant
+    `self_motion` (m,) (the parameter: arc length, rad, or the branch index) with
+    `objective_over_self_motion` (m,)."""
 
     times: np.ndarray
     best_over_self_motion: np.ndarray
@@ -322,8 +347,8 @@ class GraspSearch:
         self.self_motion = self.ik.redundancy >= 1 if self_motion is None else self_motion
         self._propagate = propagate
         self.start = np.asarray(scenario.p0, float)
-        sat = scenario.satellite
-        self._sat = sat
+        self._sat = scenario.satellite
+        self._rest: tuple = (None, None)  # the last instant's `at_rest`, keyed by its (psi, twist)
 
     # --- the target at t ---
 
@@ -350,11 +375,15 @@ class GraspSearch:
     def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
         if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
             return None
-        m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution)
+        key = (psi.tobytes(), twist.tobytes())
+        if self._rest[0] != key:  # a new instant
+            self._rest = (key, at_rest(self.scenario, psi, twist))
+        m = candidate_metrics(self.scenario, q, psi, twist, self.capture, self.restitution, self._rest[1])
         return Grasp(float(t), q, float(s), psi, twist, self.objective(m), m)
 
-    def candidates(self, t, q_seed, psi, twist, target, seeds=()) -> tuple[list[Grasp], float, np.ndarray | None]:
-        """The feasible candidates at t, the IK's smallest miss (m or rad), the solution found."""
+    def solve_at(self, q_seed, target, seeds=()) -> tuple[float, np.ndarray | None]:
+        """The IK's smallest miss (m or rad) at a grasp frame from q_seed, then `seeds`, and the
+        solution (None when none reaches 1e-10)."""
         best_miss, solution = math.inf, None
         for seed in (q_seed, *seeds):
             q, miss = self.ik.solve(seed, target)
@@ -362,44 +391,79 @@ class GraspSearch:
                 best_miss, solution = miss, q
             if miss <= 1e-10:
                 break
-        if best_miss > 1e-10 or solution is None:
-            return [], best_miss, None
+        return (best_miss, solution) if best_miss <= 1e-10 else (best_miss, None)
+
+    def along(self, solution, target) -> list[tuple[float, np.ndarray]]:
+        """(parameter, q) through an IK solution: the self-motion's points, the branches (r = 0),
+        or the solution alone."""
         if self.ik.redundancy == 0:
-            points = [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
-        elif self.self_motion:
-            points = [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
-        else:
-            points = [(0.0, solution)]
-        out = [g for s, q in points if (g := self.evaluate(t, q, s, psi, twist)) is not None]
-        return out, 0.0, solution
+            return [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
+        if self.self_motion:
+            return [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
+        return [(0.0, solution)]
+
+    def candidates(self, t, solution, psi, twist, target) -> list[Grasp]:
+        """The feasible candidates at t through the IK's solution there."""
+        return [g for s, q in self.along(solution, target) if (g := self.evaluate(t, q, s, psi, twist)) is not None]
 
     # --- the search ---
 
-    def run(self, window: tuple[float, float], samples: int | None = None):
-        """Grid over the window's instants x the self-motion, then a local refinement of the best.
-        Returns (best Grasp, Landscape, nearest miss (m/rad) over the window, grid candidates)."""
+    def run(self, window: tuple[float, float], samples: int | None = None, panel: bool = True):
+        """Grid over the window's instants x the self-motion, coarse to fine, then a local
+        refinement of the best. Returns (best Grasp, Landscape over the instants searched, nearest
+        miss (m/rad) over the window, candidates per grid instant ([] where none or not searched)).
+
+        The IK is solved at every instant, each seeded by the previous instant's solution (the
+        grasp frame moves continuously: a continuation), so a row's self-motion starts where the
+        full grid's would; the self-motion, the costly part, is walked every COARSE_STRIDE-th
+        instant, then at the instants between the coarse neighbours of its REFINED_MINIMA best
+        local minima over t (the landscape is smooth between samples): the fine grid's rows where
+        its minima can be. `panel`: the landscape's self-motion panel at the best (the planner,
+        which may plan another instant, draws it once at the one it plans)."""
         t0, t1 = window
         n = samples or int(min(61, max(11, math.ceil(t1 - t0) + 1)))
         times = np.linspace(t0, t1, n)
         tumble = self._propagate(self.state, times)
+        targets = [self.target_at(tumble, i) for i in range(n)]
+        misses, solutions = self._continuation(targets)
+        grid: list[list[Grasp]] = [[] for _ in range(n)]
         best_t = np.full(n, math.inf)
-        grid: list[list[Grasp]] = []
-        nearest, seed = math.inf, self.start
-        for i, t in enumerate(times):
-            psi, twist, target = self.target_at(tumble, i)
-            found, miss, solution = self.candidates(t, seed, psi, twist, target, seeds=(self.start,))
-            nearest = min(nearest, miss)
-            grid.append(found)
+        searched: set[int] = set()
+
+        def search(i):
+            searched.add(i)
+            if solutions[i] is not None:
+                grid[i] = self.candidates(times[i], solutions[i], *targets[i])
+                best_t[i] = min((g.objective for g in grid[i]), default=math.inf)
+
+        coarse = sorted(set(range(0, n, COARSE_STRIDE)) | {n - 1})
+        for i in coarse:
+            search(i)
+        for i in _between_minima(coarse, best_t, REFINED_MINIMA):
+            search(i)
+        rows = sorted(searched)
+        over_t = Landscape(times[rows], best_t[rows], np.zeros(0), np.zeros(0), self.parameter)  # no panel
+        flat = [g for row in grid for g in row]
+        nearest = min(misses)
+        if not flat:
+            return None, over_t, nearest, grid
+        first = min(flat, key=lambda g: g.objective)
+        best = self.refine(first, tumble, window, times[1] - times[0] if n > 1 else 0.0)
+        return best, self.landscape(tumble, best, over_t.times, over_t.best_over_self_motion) if panel else over_t, nearest, grid
+
+    def _continuation(self, targets) -> tuple[list[float], list[np.ndarray | None]]:
+        """The IK at each instant's grasp frame from the last solution found (the start first), the
+        start as a fallback: each instant's miss and solution (None: not reached)."""
+        misses: list[float] = []
+        solutions: list[np.ndarray | None] = []
+        seed = self.start
+        for _, _, target in targets:
+            miss, solution = self.solve_at(seed, target, seeds=(self.start,))
+            misses.append(miss)
+            solutions.append(solution)
             if solution is not None:
                 seed = solution
-            if found:
-                best_t[i] = min(g.objective for g in found)
-        flat = [g for row in grid for g in row]
-        if not flat:
-            return None, Landscape(times, best_t, np.zeros(0), np.zeros(0), self.parameter), nearest, grid
-        coarse = min(flat, key=lambda g: g.objective)
-        best = self.refine(coarse, tumble, window, times[1] - times[0] if n > 1 else 0.0)
-        return best, self.landscape(tumble, best, times, best_t), nearest, grid
+        return misses, solutions
 
     def landscape(self, tumble, best: Grasp, times, best_t) -> Landscape:
         """The landscape: `best_t` over the grid's instants, and the objective along the self-motion
@@ -471,3 +535,17 @@ class GraspSearch:
                                 "maxfev": 200})
         g = at(res.x)
         return g if g is not None and g.objective <= coarse.objective else coarse
+
+
+def _between_minima(coarse: list[int], values: np.ndarray, count: int) -> list[int]:
+    """The fine grid's indices strictly between the coarse neighbours of the `count` best local
+    minima of `values` over the coarse indices (a minimum at an end: on its one side), not coarse."""
+    finite = [k for k, i in enumerate(coarse) if np.isfinite(values[i])]
+    minima = [k for k in finite
+              if all(not values[coarse[j]] < values[coarse[k]] for j in (k - 1, k + 1) if 0 <= j < len(coarse))]
+    minima.sort(key=lambda k: values[coarse[k]])
+    out: set[int] = set()
+    for k in minima[:count]:
+        lo, hi = coarse[max(k - 1, 0)], coarse[min(k + 1, len(coarse) - 1)]
+        out.update(range(lo + 1, hi))
+    return sorted(out - set(coarse))
