@@ -40,6 +40,23 @@ def test_dop853_matches_the_closed_form_of_a_damped_oscillator_and_scipy():
     assert np.max(np.abs(ours - ref)) < 1e-10
 
 
+def test_dop853_ends_an_interval_whose_last_step_falls_an_ulp_short():
+    """t + (t_end - t) can round below t_end when t < t_end / 2 (a step longer than the half of the
+    interval left): the integrator then had an ulp left and failed it as a step too small. These ends
+    from 0 did (an optimal plan's first node is one); one state and a batch."""
+    from vmscap.rk import dop853_rows
+
+    def f(_, x):
+        return np.stack([x[..., 1], -x[..., 0]], axis=-1)
+
+    for t_end in (0.04805062059431151, 0.052381889687418186, 0.04658881579079829):
+        t = np.linspace(0.0, t_end, 5)
+        x = dop853(f, np.array([1.0, 0.0]), t, 1e-11, 1e-13)
+        assert np.max(np.abs(x[:, 0] - np.cos(t))) < 1e-12
+        rows = dop853_rows(f, np.array([[1.0, 0.0], [0.0, 1.0]]), t, 1e-11, 1e-13)
+        assert np.max(np.abs(rows[:, 0, 0] - np.cos(t))) < 1e-12
+
+
 @pytest.mark.parametrize("capture", ["weld", "hinge", "pinv"])
 def test_actuated_inverse_dynamics_is_the_schur_complement(sim1, capture):
     """u = M~ q_r-ddot + C~ (4.24)-(4.25) from CRBA/RNEA = the M^-1 form, any order of the actuated set."""

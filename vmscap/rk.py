@@ -120,7 +120,9 @@ def dop853(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, on_st
         if err_max[0] > 1.0:
             h *= float(_shrink(err_max)[0])
             continue
-        t_new = t + h
+        # a step sized to end the interval ends it: t + (t_end - t) can fall an ulp short of t_end, and the
+        # step of one ulp left after it fails as "too small" (seen re-simulating an optimal plan's node)
+        t_new = t_end if h == t_end - t else t + h
         # every requested time inside (t, t_new]: the dense output of Hairer's DOP853
         last = int(np.searchsorted(times, t_new, side="right")) if t_new < t_end else len(times)
         if last > next_out:
@@ -199,7 +201,7 @@ def dop853_rows(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, 
         finite = np.isfinite(err)
         accept = active & finite & (err <= 1.0)
         grow, shrink = _grow(err), _shrink(err)
-        t_new = t + h
+        t_new = np.where(h == t_end - t, t_end, t + h)  # the end exactly, as in `dop853`
         last = np.where(t_new < t_end, np.searchsorted(times, t_new, side="right"), len(times))
         need = accept & (last > next_out)
         if np.any(need):  # every requested time inside (t, t_new] of the rows that reach one
