@@ -56,6 +56,19 @@ SOLVER_THREADS = 1
 # the horizon's first step down from a reached estimate, squared at each step still reached (the estimate
 # is within tens of per cent on the space robot, twice the minimum on Vyas et al.'s chaser)
 SHRINK = 0.9
+# where BoxFDDP's Levenberg-Marquardt regularisation of Quu and Vxx starts each solve (Mastalli et al.
+# 2022, section 4). crocoddyl's default, 1e-9, is for a good guess; here the controls' own weight is 1e-6,
+# Quu nearly singular, and from 1e-9 the space robot's solves spent their first ~7 iterations on failed
+# line searches (ten rollouts each) raising it by decades to 1e-2. From 0.1 it falls by a decade at each
+# accepted step, as crocoddyl's rule has it, to its floor (crocoddyl's, 1e-9: a floor above it holds Quu
+# on a system of 400 t and 4000 N m, the thesis's, where Quu itself is ~1e-14, and stalls it)
+REGULARISATION = 1e-1
+# near the target (within this many tolerances) a solve's residual is a few tolerance-widths from its
+# verdict, and one that has gained less than 1 % of it over NEAR_WINDOW iterations has settled on its cost's
+# optimum (on the space robot it then stayed flat to three digits for the 40 iterations of the long
+# window). Far from the target the long window stays: there BoxFDDP plateaus for tens of iterations before
+# a large drop
+NEAR, NEAR_WINDOW = 4.0, 6
 
 
 class OptimalControlError(NotConverged):
@@ -352,27 +365,35 @@ class _Enough(Exception):
 class _Watch(crocoddyl.CallbackAbstract):
     """Ends a solve as soon as the plan is dynamically feasible and within tolerance (feasibility is what
     the horizon search asks; polishing a feasible horizon is wasted), or once the residual has fallen by less
-    than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps)."""
+    than `stall` over `window` iterations (the horizon is too short: near the minimum time DDP creeps), or
+    over `near_window` once it is within `near` times `tolerance` (settled there: see NEAR_WINDOW)."""
 
     def __init__(self, nq: int, rows: np.ndarray, tolerance: float, window: int = 40, stall: float = 0.01,
-                 holds=None):
+                 holds=None, near: float = NEAR, near_window: int = NEAR_WINDOW):
         super().__init__()
         self.nq, self.rows, self.tolerance = nq, rows, tolerance
         self.holds = holds  # (xs, us) -> whether the plan keeps the bounds the box does not state
         self.window, self.stall = window, stall
+        self.near, self.near_window = near, min(near_window, window)
         self.residuals: list[float] = []
+        self.moved: list[float] = []  # the residuals after the steps taken (a failed line search moves nothing)
         self.reached = False
 
     def __call__(self, solver):
         r = float(np.max(np.abs(np.asarray(solver.xs[-1])[self.nq:][self.rows])))
+        if not self.residuals or r != self.residuals[-1]:
+            self.moved.append(r)
         self.residuals.append(r)
         if solver.isFeasible and r <= self.tolerance and (
                 self.holds is None or self.holds(np.array(solver.xs), np.array(solver.us))):
             self.reached = True
             raise _Enough
-        past = self.residuals[-self.window - 1] if len(self.residuals) > self.window else None
-        if past is not None and r > (1.0 - self.stall) * past:
-            raise _Enough
+        for seen, window in ((self.residuals, self.window), (self.moved, self.near_window)):
+            if window == self.near_window and r > self.near * self.tolerance:
+                continue
+            past = seen[-window - 1] if len(seen) > window else None
+            if past is not None and r > (1.0 - self.stall) * past:
+                raise _Enough
 
 
 def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
@@ -385,7 +406,14 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     if prob.grasp is not None:
         def holds(xs, us):
             return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
-    watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds)
+    # `near` in the watch's own tolerance, half the target's: NEAR target tolerances. Under the grasp's
+    # barrier neither the near window nor the regularisation's start (REGULARISATION) is used: there the
+    # residual falls in bursts after flat runs of five steps and more (the space robot under 3 N m: 1.60e-3
+    # for five steps, then 1.13e-3), and started at 0.1 its search took 729 iterations instead of 537
+    # for a minimum 0.8 % longer. crocoddyl's own start there, 1e-9
+    barrier = prob.grasp is not None
+    watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds, near=2 * NEAR,
+                   near_window=stall_window if barrier else NEAR_WINDOW)
     solver.setCallbacks([watch])
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
     xs0 = problem.rollout(us0)
@@ -397,7 +425,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     try:
         # the start is a rollout, dynamically feasible: said so (told otherwise, FDDP spent the space robot's
         # first ~20 iterations as infeasible ones, on steps of 2e-3 to 0.1)
-        solver.solve(xs0, us0, max_iterations, True)
+        solver.solve(xs0, us0, max_iterations, True, 1e-9 if barrier else REGULARISATION)
     except _Enough:
         pass
     xs = np.array(solver.xs)
@@ -406,9 +434,11 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # trajectory before its step, and a stopped solve's step is not small. Regularised (Quu + 1e-2, Vxx +
     # 1e-2): the bare gains of a minimum-time plan reach 1e4 near its end, where a sampled feedback that
     # strong turns the 1e-5 between RK4 nodes and the true motion into 1e-3 (seen on the space robot); the
-    # regularised ones stay near 1e2 and the re-simulation on the plan
-    K = _feedback_gains(solver, prob.state.ndx)
+    # regularised ones stay near 1e2 and the re-simulation on the plan. Only for a plan that reaches the
+    # target: no other is kept, and the backward pass costs a few iterations' worth (NaN gains otherwise)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
+    K = _feedback_gains(solver, prob.state.ndx) if residual <= tolerance else \
+        np.full((len(us), prob.model.nv, prob.state.ndx), np.nan)
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
     in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible \
         and bool(np.all(np.isfinite(K)))
@@ -470,7 +500,7 @@ def _satellite_momentum_change(g: GraspWrench, x, target: str) -> float:
     return float(np.linalg.norm(g.inertia.inertia @ spin - h_local))
 
 
-def _regula_falsi(lo: _Solve, hi: _Solve, tolerance: float, step: float) -> float:
+def _regula_falsi(lo: _Solve, hi: _Solve, tolerance: float, step: float, damp=(1.0, 1.0)) -> float:
     """The next horizon to try between one not reached (lo) and one reached (hi): where the line through
     their residuals crosses the tolerance (regula falsi), kept `step` inside the bracket so that either
     answer shrinks it by at least that much.
@@ -480,13 +510,27 @@ def _regula_falsi(lo: _Solve, hi: _Solve, tolerance: float, step: float) -> floa
     crossing lands next to the minimum where bisection would halve the bracket six times. Both residuals
     err high (a stalled solve stops above its optimum, a reached one at half the tolerance), which puts the
     crossing nearer hi: on the reached side. When lo failed for the grasp's bound and not the residual, the
-    line says nothing: the midpoint."""
+    line says nothing: the midpoint.
+
+    damp scales lo's and hi's residual over the tolerance: the Illinois variant (Dowell & Jarratt, "A
+    modified regula falsi method for computing the root of an equation", BIT 11, 1971) halves the end that
+    has stayed while the other moved twice, so that the crossing leaves it (`_illinois`)."""
     a, b = lo.horizon, hi.horizon
-    fa, fb = lo.residual - tolerance, hi.residual - tolerance
+    fa, fb = damp[0] * (lo.residual - tolerance), damp[1] * (hi.residual - tolerance)
     if b - a <= 2 * step or not (np.isfinite(fa) and fa > 0 >= fb):
         return 0.5 * (a + b)  # no room for the margins (they would cross), or no line to follow
     trial = b - fb * (b - a) / (fb - fa)
     return float(min(max(trial, a + step), b - step))
+
+
+def _illinois(sides: list[bool]) -> tuple[float, float]:
+    """Regula falsi's damping of (lo, hi) after the ends each probe moved (True: hi, the reached one): the
+    end that has stayed through the last k >= 2 moves of the other counts 2^-(k-1) of its residual. Plain
+    regula falsi keeps one end when the function is convex there, and near the minimum time the reached
+    side's residuals sit just under the tolerance: each crossing then lands a step from hi."""
+    k = next((i for i, side in enumerate(reversed(sides)) if side != sides[-1]), len(sides))
+    scale = 0.5 ** max(0, k - 1)
+    return (scale, 1.0) if sides and sides[-1] else (1.0, scale)
 
 
 def _resample(us: np.ndarray, n: int) -> list:
@@ -634,10 +678,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     sides: list[bool] = []  # which end each probe moved (True: the reached one)
     while best.horizon - lo.horizon > time_tolerance * best.horizon:
         step = time_tolerance * best.horizon
-        if len(sides) >= 3 and len(set(sides[-3:])) == 1:
-            trial = 0.5 * (lo.horizon + best.horizon)  # the same end thrice: a bisection step unsticks it
-        else:
-            trial = _regula_falsi(lo, best, tolerance, step)
+        trial = _regula_falsi(lo, best, tolerance, step, _illinois(sides))
         s = attempt(trial, best.us)
         sides.append(feasible(s))
         best, lo = (s, lo) if sides[-1] else (best, s)
