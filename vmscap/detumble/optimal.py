@@ -15,12 +15,12 @@ takes the bound as a constraint, but in version 0.3.0 its ADMM did not converge 
 control box: its QP stalled at the iteration cap with the bound violated; the barrier with a verified
 plan is the equivalent kept.)
 
-Minimum time is found by a search on T (bracketed, then regula falsi on the residual a solve leaves, with
-bisection steps as a safeguard: `_regula_falsi`): a horizon is feasible when the solver reaches the target (the
-arm's rates, or every rate, within the tolerance) with its controls inside the box. Feasible is proven (the
-plan is there, and re-simulated); infeasible is only "not reached": a solve that stalls short of the target
-says nothing certain about that horizon, so the minimum found is an upper bound on the true one, and the
-closed forms in the tests say how close it comes. A minimum-time control
+Minimum time is found by a search on T (bracketed, then regula falsi on the residual a solve leaves, its
+Illinois variant, with bisection steps as a safeguard: `_regula_falsi`): a horizon is feasible when the
+solver reaches the target (the arm's rates, or every rate, within the tolerance) with its controls inside
+the box. Feasible is proven (the plan is there, and re-simulated); infeasible is only "not reached": a solve
+that stalls short of the target says nothing certain about that horizon, so the minimum found is an upper
+bound on the true one, and the closed forms in the tests say how close it comes. A minimum-time control
 is bang-bang (Aghili, "Optimal control for robotic capturing and passivation of a tumbling satellite with
 unknown dynamics", ICRA 2009 / AIAA GNC 2008: a body whose moment is bounded by tau stops its angular
 momentum h in |h| / tau at the earliest), so the cost does not ask for one: it only asks for the target, and
@@ -600,7 +600,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     joint-momentum estimate (`momentum_estimate`), is bracketed, then narrowed by regula falsi on the
     residuals (`_regula_falsi`) until the bracket is `time_tolerance` of it wide; each horizon has
     ceil(T / node_dt) RK4 nodes. A solve that gains less than
-    1 % of its residual over `stall_window` iterations counts as not reaching the target: a shorter window
+    1 % of its residual over `stall_window` iterations (over NEAR_WINDOW steps taken once it is within
+    NEAR tolerances of the target, when no grasp bound is asked) counts as not reaching the target: a shorter window
     is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
     per unit time over the horizon, at the end, and the controls' regularisation (per unit of each box).
 
