@@ -388,9 +388,10 @@ class _Watch(crocoddyl.CallbackAbstract):
                 self.holds is None or self.holds(np.array(solver.xs), np.array(solver.us))):
             self.reached = True
             raise _Enough
-        for seen, window in ((self.residuals, self.window), (self.moved, self.near_window)):
-            if window == self.near_window and r > self.near * self.tolerance:
-                continue
+        windows = [(self.residuals, self.window)]
+        if r <= self.near * self.tolerance:
+            windows.append((self.moved, self.near_window))
+        for seen, window in windows:
             past = seen[-window - 1] if len(seen) > window else None
             if past is not None and r > (1.0 - self.stall) * past:
                 raise _Enough
