@@ -82,3 +82,23 @@ def test_the_optimal_plan_is_made_for_the_guessed_mass(monkeypatch):
     with pytest.raises(Stop):
         sc.detumble("optimal", actuation="none", guess_mass=80.0)
     assert seen["grasp_inertia"].mass == pytest.approx(80.0)
+
+
+def test_an_optimal_plan_the_wheels_cannot_hold_is_refused(monkeypatch):
+    """The optimal law boxes the wheels' torques, not their momentum: a re-simulated plan whose wheel
+    momentum passes base.wheel_capacity is no plan (exit 3), never a silent one. Here the wheel is made
+    to report twice its capacity; with its own momentum the same plan stands."""
+    import dataclasses
+
+    from vmscap.config.actuation import ActuationSpec
+    from vmscap.detumble.stack import Stack
+    from vmscap.errors import NotConverged
+
+    sc = vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
+    wheels = ActuationSpec(kind="wheels", wheel_torque=(2.5,), wheel_capacity=(0.3,), wheel_inertia=0.05)
+    sc = dataclasses.replace(sc, spec=dataclasses.replace(sc.spec, actuation=wheels))
+    result = sc.detumble("optimal")
+    assert np.abs(result.wheel_momentum).max() <= 0.3
+    monkeypatch.setattr(Stack, "wheel_momentum", lambda self, q, v: np.array([0.6]))
+    with pytest.raises(NotConverged, match="wheel_capacity"):
+        sc.detumble("optimal")

@@ -104,6 +104,14 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     scale = max(1.0, float(np.abs(xs).max()))
     gap = float(max(np.abs(np.concatenate([stack.difference(x[: stack.nq], q), v - x[stack.nq:]])).max()
                     for x, q, v in zip(xs, samples.Q, samples.V)) / scale)
+    if spec.kind == "wheels":
+        # the plan boxes the wheels' torques, not their momentum: a plan they cannot hold is no plan
+        peak = np.max([np.abs(stack.wheel_momentum(q, v)) for q, v in zip(samples.Q, samples.V)], axis=0)
+        cap = np.asarray(spec.wheel_capacity, float)
+        if np.any(peak > cap * (1 + 1e-2)):
+            raise NotConverged(f"law optimal: the plan needs {float(np.max(peak)):.4g} N m s of wheel momentum, more than "
+                               f"base.wheel_capacity {float(np.max(cap)):.4g} N m s allows; use --law qp (it keeps the "
+                               "capacity)")
     return build_result(sc, stack, capture, "optimal", spec, target, tolerance, reached, bound, estimate,
                         samples, bounds, target_v, law.solve_s, time.perf_counter() - started, gap=gap,
                         plan_horizon=float(times[-1]))
