@@ -8,6 +8,16 @@ attitude error log(R_measured^T R_predicted) over sigma_a. The Jacobian is exact
 motion's variational equations (`tumble.propagate(sensitivities=True)`) and the inverse right
 Jacobian of SO(3)'s logarithm.
 
+The fit does not move the ratios themselves but five parameters of the second-moment matrix
+Sigma = L L^T (`retract_ratios`, Wensing, Kim & Slotine 2017): every iterate, and so every
+estimate, is a rigid body's inertia, positive definite and within the triangle inequalities. A
+window too short for the tumble to show the ratios leaves them poorly determined; unconstrained,
+the fit then wandered along the flat valley to impossible inertias (J_yy/J_zz = -0.30 on 30 s of
+10 Hz poses). Reported are the ratios and their covariance; a fit that does not converge raises
+NotConverged (exit 3) rather than return an estimate. Levenberg-Marquardt with Nielsen's damping
+and Transtrum & Sethna's geodesic acceleration (`_levenberg_marquardt`): in that curved valley
+the plain steps crawled.
+
 Why a batch fit and not Aghili's Kalman filter: planning looks at a finished window of
 measurements, not a stream; over it the Gauss-Newton (Levenberg-Marquardt) solution is the
 maximum-likelihood estimate for Gaussian noise, with no linearisation carried from step to step (a
@@ -33,11 +43,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import NotConverged, UserError
 from ..results import frozen_arrays
+from ..rk import StepFailure
 from . import so3
 from .measure import MIN_SAMPLES, PoseMeasurements
-from .tumble import N_DYNAMIC, RATIO_NAMES, TargetState, Tumble, propagate, ratios_of, shape_of
+from .tumble import _RATIO_ENTRIES, N_DYNAMIC, RATIO_NAMES, TargetState, Tumble, propagate, ratios_of, shape_of
 
 PARAMETER_NAMES = ("dtheta_x", "dtheta_y", "dtheta_z", "omega_x", "omega_y", "omega_z", *RATIO_NAMES,
                    "com_x", "com_y", "com_z", "vcom_x", "vcom_y", "vcom_z", "c_x", "c_y", "c_z")
@@ -47,8 +58,19 @@ PLANAR_PARAMETER_NAMES = ("theta", "omega_z", "com_x", "com_y", "vcom_x", "vcom_
 INCONSISTENT = 5.0
 #: The initial rates come from the attitude change over this long a stretch (s), at least.
 RATE_SPAN = 1.0
-#: Levenberg-Marquardt's limits: iterations, and the relative step that ends them.
-MAX_ITERATIONS, STEP_TOLERANCE = 50, 1e-10
+#: Levenberg-Marquardt's limits: iterations; the relative step that ends them; the fraction of its
+#: own standard deviation a Gauss-Newton step may still move the estimate by at convergence.
+MAX_ITERATIONS, STEP_TOLERANCE, DECREMENT = 50, 1e-10, 1e-6
+#: A second-moment matrix whose least eigenvalue is below this fraction of its trace is called
+#: nearly degenerate (a lamina or a rod) in an unconverged fit's message: words only, no decision.
+DEGENERATE = 0.05
+#: The most elongated inertia a trial may have (condition number): a needle's Euler equations
+#: stiffen the integrator to a standstill, and no tumbling satellite is one.
+MAX_CONDITION = 1e6
+#: On the physical set's edge the fit's local chart reaches the constrained minimum only as a
+#: log-pivot runs to -infinity (a few per cent a step): converged there within this fraction of
+#: the estimate's own standard deviation (interior minima: DECREMENT).
+EDGE_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,30 +201,119 @@ def _track(tau: np.ndarray, R: np.ndarray, position: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(A.reshape(-1, 3 * d), position.ravel(), rcond=None)[0]
 
 
+def second_moments(ratios) -> np.ndarray:
+    """The second-moment matrix Sigma = int r r^T dm = tr(J)/2 1 - J of an inertia shape (J_zz = 1):
+    J is a rigid body's inertia iff Sigma is positive semi-definite (Wensing, Kim & Slotine,
+    "Linear matrix inequalities for physically consistent inertial parameter identification",
+    IEEE RA-L 2017, eqs 6-8): positive definite and within the triangle inequalities."""
+    J = shape_of(ratios)
+    return 0.5 * np.trace(J) * np.eye(3) - J
+
+
+def _factor(p) -> tuple[np.ndarray, np.ndarray]:
+    """L(p) and dL/dp (5, 3, 3), p = (L_yx, log L_yy, L_zx, L_zy, log L_zz), L_xx = 1: a lower
+    triangle with a positive diagonal (exp), so L L^T is positive definite at every p; L_xx fixed
+    removes the scale that torque-free motion cannot see (Sigma and s Sigma move the body alike)."""
+    b, c, d, f, g = (float(v) for v in p)
+    ec, eg = float(np.exp(c)), float(np.exp(g))  # inf, not OverflowError, for a step too long
+    L = np.array([[1.0, 0.0, 0.0], [b, ec, 0.0], [d, f, eg]])
+    dL = np.zeros((5, 3, 3))
+    dL[0, 1, 0], dL[1, 1, 1], dL[2, 2, 0], dL[3, 2, 1], dL[4, 2, 2] = 1.0, ec, 1.0, 1.0, eg
+    return L, dL
+
+
+def retract_ratios(ratios, p) -> np.ndarray:
+    """The physical inertia p away from `ratios` (physical): Sigma' = M L(p) L(p)^T M^T, M the
+    Cholesky factor of `second_moments(ratios)`. The fit steps in these local coordinates, re-centred
+    at every accepted step as SO(3)'s exp re-centres the attitude: every step lands on a physical
+    inertia, and the physical set's edge (a lamina, Sigma singular), where a fixed chart would put it
+    at infinity in several coordinates, lies one log-pivot (L_yy or L_zz) away from any iterate."""
+    M = np.linalg.cholesky(second_moments(ratios))
+    ML = M @ _factor(p)[0]
+    S = ML @ ML.T
+    return ratios_of(np.trace(S) * np.eye(3) - S)
+
+
+def _ratios_chain(ratios) -> np.ndarray:
+    """d retract_ratios(ratios, p) / dp at p = 0, (5, 5): with L(0) = 1, dSigma = M (dL + dL^T) M^T,
+    dJ = tr(dSigma) 1 - dSigma, and d(J_ij / J_zz) = (dJ_ij - (J_ij / J_zz) dJ_zz) / J_zz."""
+    M = np.linalg.cholesky(second_moments(ratios))
+    dL = _factor(np.zeros(5))[1]
+    dS = M @ (dL + np.swapaxes(dL, 1, 2)) @ M.T
+    dJ = np.trace(dS, axis1=1, axis2=2)[:, None, None] * np.eye(3) - dS
+    J = shape_of(ratios)  # J_zz = 1
+    rows, cols = np.array(_RATIO_ENTRIES).T
+    return (dJ[:, rows, cols] - np.outer(dJ[:, 2, 2], ratios)).T / J[2, 2]
+
+
+def _retract(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """The 3D fit's step: x + dx but for the inertia ratios, moved by `retract_ratios`."""
+    out = x + dx
+    with np.errstate(all="ignore"):  # a step too long for exp gives inf: the trial is rejected
+        out[6:11] = retract_ratios(x[6:11], dx[6:11])
+    try:  # and so is one onto the edge to round-off, where the next chart has no Cholesky factor
+        np.linalg.cholesky(second_moments(out[6:11]))
+    except np.linalg.LinAlgError:
+        out[6:11] = np.inf
+    return out
+
+
 def _state(t0: float, R_ref: np.ndarray, x: np.ndarray) -> TargetState:
     return TargetState(t0, R_ref @ so3.exp(x[:3]), x[3:6], shape_of(x[6:11]), x[11:14], x[14:17], x[17:20])
 
 
 def _residuals_and_jacobian(meas: PoseMeasurements, R_ref, x, sigma, jacobian: bool):
-    state = _state(meas.t[0], R_ref, x)
-    tb = propagate(state, meas.t, sensitivities=jacobian)
+    """Position residuals (3 a sample) then attitude residuals log(R_measured^T R_predicted), over
+    the noise, and their Jacobian over `PARAMETER_NAMES` at the state x stands for: the attitude
+    as a perturbation of R_ref exp(x[:3]) itself, the inertia as its ratios (`_chain` takes it to
+    the fit's own parameters)."""
     n = len(meas.t)
-    c = state.com_offset
-    pos = tb.com - tb.rotation @ c
+    with np.errstate(all="ignore"):
+        state = _state(meas.t[0], R_ref, x)
+    if not np.all(np.isfinite(state.inertia)) or np.linalg.cond(state.inertia) > MAX_CONDITION:
+        # a trial step too long for exp, or a needle of a body whose Euler equations stiffen
+        # the integrator to a standstill: rejected, the step shortened
+        return np.full(6 * n, np.inf), None
+    try:
+        tb = propagate(state, meas.t, sensitivities=jacobian)
+    except StepFailure:  # a trial inertia so extreme that Euler's equations stiffen: rejected
+        return np.full(6 * n, np.inf), None
+    pos = tb.com - tb.rotation @ state.com_offset
     r_pos = (pos - meas.position) / sigma[0]
     r_att = so3.log_many(np.swapaxes(meas.rotation, 1, 2) @ tb.rotation) / sigma[1]
     r = np.concatenate([r_pos.ravel(), r_att.ravel()])
     if not jacobian:
         return r, None
-    Jr = np.linalg.inv(so3.right_jacobian_inverse(x[:3]))  # d(R_ref exp(x)) = R_0 exp([Jr dx]x)
     assert tb.phi is not None
-    phi = tb.phi.copy()
-    phi[:, :, :3] = phi[:, :, :3] @ Jr
-    J_pos = point_jacobian(Tumble(state, tb.t, tb.rotation, tb.omega, tb.com, phi, tb.w), np.zeros(3)) / sigma[0]
+    J_pos = point_jacobian(tb, np.zeros(3)) / sigma[0]
     J_att = np.zeros((n, 3, 20))
-    J_att[:, :, :N_DYNAMIC] = so3.right_jacobian_inverse_many(r_att * sigma[1]) @ phi
+    J_att[:, :, :N_DYNAMIC] = so3.right_jacobian_inverse_many(r_att * sigma[1]) @ tb.phi
     J_att /= sigma[1]
     return r, np.concatenate([J_pos.reshape(-1, 20), J_att.reshape(-1, 20)])
+
+
+def _heading(x: np.ndarray) -> str:
+    """Where an unconverged fit's inertia was: near a degenerate body (the second-moment matrix's
+    least eigenvalue a small fraction of its trace: a lamina or a rod, the physical set's edge)
+    or inside."""
+    S = second_moments(x[6:11])
+    least = float(np.linalg.eigvalsh(S)[0] / np.trace(S))
+    edge = "running to a degenerate inertia" if least < DEGENERATE else "inside the physical inertias"
+    return f"; the inertia ratios {_ratios_text(x[6:11])}, {edge}"
+
+
+def _ratios_text(ratios) -> str:
+    return ", ".join(f"{name} {value:.3g}" for name, value in zip(RATIO_NAMES, ratios))
+
+
+def _chain(x: np.ndarray) -> np.ndarray:
+    """d(reported parameters)/d(fit's parameters), (20, 20): the attitude's perturbation of
+    R_ref exp(x[:3]) moves by the right Jacobian, d(R_ref exp(x)) = R exp([J_r(x) dx]x), and the
+    ratios by `_ratios_chain`; the rest are the same parameters."""
+    C = np.eye(20)
+    C[:3, :3] = np.linalg.inv(so3.right_jacobian_inverse(x[:3]))
+    C[6:11, 6:11] = _ratios_chain(x[6:11])
+    return C
 
 
 def _initial_guess(meas: PoseMeasurements) -> np.ndarray:
@@ -230,52 +341,155 @@ def _covariance(J: np.ndarray) -> np.ndarray | None:
     return (B @ B.T) / np.outer(scale, scale)
 
 
-def _normal_equations(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(J^T J, J^T r). J^T J by numpy's own loop (einsum), not BLAS: a (6n, 20) product is small,
-    and OpenBLAS's threads, when the cores are busy, made it 50 times slower (2.6 ms, not 0.05;
-    the estimator's whole time on a loaded two-core machine was mostly this wait)."""
-    return np.einsum("ki,kj->ij", J, J), r @ J
+def _normal_equations(J: np.ndarray, r: np.ndarray, C: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(J^T J, J^T r) over the fit's parameters, J being over the reported ones and C the chain
+    between them (`_chain`; None: the same). J^T J by numpy's own loop (einsum), not BLAS: a
+    (6n, 20) product is small, and OpenBLAS's threads, when the cores are busy, made it 50 times
+    slower (2.6 ms, not 0.05; the estimator's whole time on a loaded two-core machine was mostly
+    this wait). The chain applies to the 20 x 20 products, not to the tall J."""
+    A, g = np.einsum("ki,kj->ij", J, J), r @ J
+    return (A, g) if C is None else (C.T @ A @ C, g @ C)
 
 
-def _levenberg_marquardt(model, x, iterations: int = MAX_ITERATIONS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Minimise |r(x)|^2 by Levenberg-Marquardt steps (J^T J + mu diag(J^T J)) dx = -J^T r; one
+def _newton_decrement(A: np.ndarray, g: np.ndarray) -> float:
+    """g^T A^-1 g: what a Gauss-Newton step would take off |r|^2, and the squared distance to the
+    linearised minimum in the covariance's metric (A^-1, for residuals over their noise). Solved
+    with A's rows and columns scaled to a unit diagonal (the parameters' scales differ)."""
+    d = np.sqrt(np.maximum(np.diag(A), 1e-300))
+    try:
+        return float(g / d @ np.linalg.solve(A / np.outer(d, d), g / d))
+    except np.linalg.LinAlgError:
+        return math.inf
+
+
+def _geodesic_acceleration(model, retract, h: float = 0.1):
+    """Transtrum & Sethna's second-order correction to a Levenberg-Marquardt step v (Transtrum &
+    Sethna 2012, "Improvements to the Levenberg-Marquardt algorithm for nonlinear least-squares
+    minimization", eqs 14-17): a/2 with (J^T J + mu D) a = -J^T r_vv, r_vv the residuals' second
+    derivative along v by one extra propagation, without sensitivities. It bends the step along a
+    curved, flat valley, where the linear model over-promises and the plain steps crawl. Dropped
+    when it is not small beside v (2 |a| / |v| > 3/4, their alpha)."""
+
+    def correction(x, r, J, v, M, C):
+        r_h = model(retract(x, h * v), False)[0]
+        Jv = J @ (v if C is None else C @ v)
+        if not np.all(np.isfinite(r_h)):  # out of the model's domain: no correction
+            return np.zeros_like(v)
+        r_vv = 2.0 / h * ((r_h - r) / h - Jv)
+        a = -np.linalg.solve(M, r_vv @ J if C is None else (r_vv @ J) @ C)
+        d = np.sqrt(np.maximum(np.diag(M), 1e-300))  # |a| / |v| in the damping's metric
+        return 0.5 * a if 2 * np.linalg.norm(d * a) <= 0.75 * np.linalg.norm(d * v) else np.zeros_like(v)
+
+    return correction
+
+
+def _edge(x: np.ndarray) -> tuple[float, np.ndarray]:
+    """The 3D fit's distance to the physical set's edge, phi = the least eigenvalue of
+    `second_moments` (J_zz = 1), and its gradient over `PARAMETER_NAMES` (20,): d phi / d ratio_k
+    = n^T (tr(E_k) / 2 1 - E_k) n, n phi's eigenvector, E_k ratio k's unit matrix."""
+    values, vectors = np.linalg.eigh(second_moments(x[6:11]))
+    n = vectors[:, 0]
+    a = np.zeros(20)
+    for k, (i, j) in enumerate(_RATIO_ENTRIES):
+        E = np.zeros((3, 3))
+        E[i, j] = E[j, i] = 1.0
+        a[6 + k] = 0.5 * np.trace(E) - n @ E @ n
+    return float(values[0]), a
+
+
+def _on_edge(A: np.ndarray, g: np.ndarray, phi: float, a: np.ndarray, C: np.ndarray | None, tol: float) -> bool:
+    """Converged onto the physical set's edge phi = 0, the constrained minimum's first-order (KKT)
+    conditions to `tol` (Nocedal & Wright §12.3, one active constraint): the unconstrained
+    Gauss-Newton step leaves the set (a . dx < 0: the data would have an impossible inertia), the
+    edge lies within sqrt(tol) of phi's standard deviation (phi^2 <= tol a^T A^-1 a), and the step
+    along the edge, the Newton decrement with a's direction projected out, is below tol.
+    A, g are over the fit's parameters, a over the reported ones (C takes it across)."""
+    a = a if C is None else C.T @ a
+    d = np.sqrt(np.maximum(np.diag(A), 1e-300))
+    try:
+        Ag, Aa = np.linalg.solve(A / np.outer(d, d), np.column_stack([g / d, a / d])).T / d
+    except np.linalg.LinAlgError:
+        return False
+    var = float(a @ Aa)
+    if var <= 0 or float(a @ Ag) <= 0:  # the Gauss-Newton step -A^-1 g keeps phi from falling
+        return False
+    along = float(g @ Ag) - float(a @ Ag) ** 2 / var
+    return phi**2 <= tol * var and along <= tol
+
+
+@dataclass(frozen=True)
+class _Solution:
+    """Levenberg-Marquardt's end: the parameters, residuals and Jacobian there, the accepted
+    steps taken and whether it met its tolerance (else it ran out of iterations or of damping)."""
+
+    x: np.ndarray
+    r: np.ndarray
+    J: np.ndarray
+    iterations: int
+    converged: bool
+
+
+def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, edge=None,
+                        iterations: int = MAX_ITERATIONS) -> _Solution:
+    """Minimise |r(x)|^2 by Levenberg-Marquardt steps (J^T J + mu diag(J^T J)) dx = -J^T r (Nocedal
+    & Wright, Numerical Optimization, 2nd ed., §10.3), J = model's Jacobian times chain(x); one
     residual-and-Jacobian evaluation per accepted step (scipy's MINPACK driver takes about three
-    times as many propagations of the tumble, each the whole window's sensitivities). Stops when a
-    step moves no parameter by more than STEP_TOLERANCE of its size. Returns (x, r, J) there.
+    times as many propagations of the tumble, each the whole window's sensitivities).
+
+    Converged when the Gauss-Newton step would move the estimate by no more than DECREMENT of its
+    own standard deviation (`_newton_decrement` against the residual's variance per degree of
+    freedom: a scale-free test, whatever the noise's units), or when a step moves no parameter by
+    more than STEP_TOLERANCE of its size (noise-free data, whose residual is round-off).
 
     A trial right after a rejected one (mu ten times larger) is nearly always accepted: it is
     propagated with its sensitivities at once, rather than once without to be judged and once
     more with them when accepted (measured: a third of the trials, one propagation each)."""
+    chain = chain or (lambda x: None)
+    retract = retract or (lambda x, dx: x + dx)
     r, J = model(x, True)
-    cost, mu = float(r @ r), 1e-3
-    A, g = _normal_equations(J, r)
-    with_jacobian = False
+    cost, mu, grow = float(r @ r), 1e-3, 2.0
+    dof = max(1, len(r) - len(x))
+    A, g = _normal_equations(J, r, chain(x))
+    with_jacobian, accepted = False, 0
     for _ in range(iterations):
-        D = np.diag(np.maximum(np.diag(A), 1e-300))
-        dx = -np.linalg.solve(A + mu * D, g)
+        tol = DECREMENT**2 * cost / dof
+        phi, a = edge(x) if edge is not None else (0.0, None)
+        on_edge = a is not None and _on_edge(A, g, phi, a, chain(x), EDGE_TOLERANCE**2 * cost / dof)
+        if _newton_decrement(A, g) <= tol or on_edge:
+            return _Solution(x, r, J, accepted, True)
+        D = np.maximum(np.diag(A), 1e-300)
+        dx = -np.linalg.solve(A + mu * np.diag(D), g)
         if np.all(np.abs(dx) <= STEP_TOLERANCE * (np.abs(x) + STEP_TOLERANCE)):
-            break  # converged: no step, accepted or not, would move a parameter
-        trial = x + dx
+            return _Solution(x, r, J, accepted, True)  # no step, accepted or not, would move a parameter
+        # the linear model's reduction of |r|^2: -(2 g.dx + dx^T A dx) = dx^T (mu D) dx - g.dx
+        predicted = float(mu * (D * dx) @ dx - g @ dx)
+        if accelerate is not None:
+            dx = dx + accelerate(x, r, J, dx, A + mu * np.diag(D), chain(x))
+        trial = retract(x, dx)
         r_new, J_new = model(trial, with_jacobian)
         cost_new = float(r_new @ r_new)
         if np.isfinite(cost_new) and cost_new <= cost:
-            x, mu = trial, max(mu / 10, 1e-12)
+            rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
+            x, accepted = trial, accepted + 1
+            # Nielsen's damping: mu follows the gain ratio rho (a model that over-promises, rho
+            # below 1/2, keeps or raises mu), rather than mu / 10 and a rejection next
+            mu, grow = max(mu * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-12), 2.0
             r, J = (r_new, J_new) if J_new is not None else model(x, True)
             cost = float(r @ r)
-            A, g = _normal_equations(J, r)  # only when J changes: a rejected step keeps them
+            A, g = _normal_equations(J, r, chain(x))  # only when J changes: a rejected step keeps them
             with_jacobian = False
         else:
-            mu *= 10
+            mu, grow = mu * grow, 2 * grow
             with_jacobian = True
             if mu > 1e12:
                 break
-    return x, r, J
+    return _Solution(x, r, J, accepted, False)
 
 
 def estimate(meas: PoseMeasurements, noise=None) -> TargetEstimate:
     """Fit the target's torque-free motion to pose measurements (3D, or the plane's constant turn).
     noise: (sigma_p, sigma_a); default the measurements' own (simulated), else estimated from the
-    residuals."""
+    residuals. Raises NotConverged (a fit that did not meet its tolerance) rather than return it."""
     n = len(meas.t)
     if n < MIN_SAMPLES:
         raise UserError(f"{n} pose measurements: expected at least {MIN_SAMPLES}")
@@ -290,25 +504,28 @@ def estimate(meas: PoseMeasurements, noise=None) -> TargetEstimate:
     R_ref = meas.rotation[0]
     x, cov, over, sigma = _fit(meas, noise, lambda x, sigma, jac: _residuals_and_jacobian(meas, R_ref, x, sigma, jac),
                                _initial_guess(meas), 3 * n, (10, 10),
-                               "a spin about a principal axis hides the inertia ratios")
-    # the attitude parameter as a perturbation of the fitted attitude itself
-    Jr = np.linalg.inv(so3.right_jacobian_inverse(x[:3]))
-    T = np.eye(20)
-    T[:3, :3] = Jr
-    cov = T @ cov @ T.T
+                               "a spin about a principal axis hides the inertia ratios", _chain, _retract, _edge,
+                               _heading)
     state = _state(meas.t[0], R_ref, x)
     G = twist_jacobian(state)
-    return TargetEstimate(state, cov, twist_of(state), G @ cov @ G.T, x[6:11], cov[6:11, 6:11], over, sigma, n)
+    return TargetEstimate(state, cov, twist_of(state), G @ cov @ G.T, state.ratios, cov[6:11, 6:11], over, sigma, n)
 
 
-def _fit(meas: PoseMeasurements, noise, residuals, x0: np.ndarray, m: int, unknowns: tuple[int, int], hidden: str):
+def _fit(meas: PoseMeasurements, noise, residuals, x0: np.ndarray, m: int, unknowns: tuple[int, int], hidden: str,
+         chain=None, retract=None, edge=None, boundary=None):
     """The batch fit: Levenberg-Marquardt on residuals(x, sigma, jacobian) (the m position rows
-    first, then the attitude's), the noise per channel from its own residuals when not given
-    (each channel's unknowns `unknowns` off its degrees of freedom), the consistency check and the
-    covariance. Returns (x, covariance, residual over noise, (sigma_p, sigma_a))."""
+    first, then the attitude's; the Jacobian over the reported parameters, chain(x) to the fit's),
+    the noise per channel from its own residuals when not given (each channel's unknowns
+    `unknowns` off its degrees of freedom), the consistency check and the covariance of the
+    reported parameters, (J^T J)^-1: for the ratios the delta method through the physical
+    parametrisation, D (J_p^T J_p)^-1 D^T with J_p = J D, is that same matrix, taken here without
+    D's conditioning. A fit that does not converge raises NotConverged, with what boundary(x)
+    says of where it was heading. Returns (x, covariance, residual over noise, (sigma_p, sigma_a))."""
     given = noise if noise is not None else meas.noise
     sigma = np.array([1.0, 1.0]) if given is None else np.maximum(np.array(given, float), [1e-12, 1e-12])
-    x, r, J = _levenberg_marquardt(lambda x, jac: residuals(x, sigma, jac), x0)
+    model = lambda x, jac: residuals(x, sigma, jac)  # noqa: E731
+    fit = _levenberg_marquardt(model, x0, chain, retract, _geodesic_acceleration(model, retract or np.add), edge)
+    x, r, J = fit.x, fit.r, fit.J
     dof = max(1, len(r) - len(x))
     if given is None:  # each channel's variance from its own residuals
         m_a = len(r) - m
@@ -321,6 +538,10 @@ def _fit(meas: PoseMeasurements, noise, residuals, x0: np.ndarray, m: int, unkno
     if given is not None and over > INCONSISTENT and min(given) > 0:
         raise UserError(f"the pose measurements do not fit a torque-free rigid body: residual {over:.3g} times "
                         "their noise (inconsistent samples, or a target under torque)")
+    if not fit.converged:
+        raise NotConverged(f"the pose fit did not converge in {MAX_ITERATIONS} iterations ({fit.iterations} steps "
+                           f"taken; residual {over:.3g} times the noise){boundary(x) if boundary else ''}: the window "
+                           "does not determine the target's motion well enough; measure longer")
     cov = _covariance(J)
     if cov is None:
         raise UserError(f"the pose measurements do not determine the target's motion (a singular fit: too short a "
