@@ -251,6 +251,9 @@ def _retract(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
     out = x + dx
     with np.errstate(all="ignore"):  # a step too long for exp gives inf: the trial is rejected
         out[6:11] = retract_ratios(x[6:11], dx[6:11])
+    if not np.all(np.isfinite(out[6:11])):
+        out[6:11] = np.inf
+        return out
     try:  # and so is one onto the edge to round-off, where the next chart has no Cholesky factor
         np.linalg.cholesky(second_moments(out[6:11]))
     except np.linalg.LinAlgError:
