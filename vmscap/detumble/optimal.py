@@ -594,7 +594,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                   grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | BodyInertia | None = None,
                   time_tolerance: float = 2e-3, stall_window: int = 40,
                   max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6),
-                  target_v=None, coupled=()) -> OptimalPlan:
+                  target_v=None, coupled=(), resimulate_plan: bool = True) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
@@ -617,6 +617,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     the base's translation, which no wheel changes, keeps its velocity).
     coupled: unactuated dofs the target stops through the coupling alone (a hinge capture's joint at the
     grasp; `momentum_estimate`).
+    resimulate_plan=False leaves the re-simulation to the caller, who replays the plan on its own plant
+    (`optimal_law.run_optimal`, which reports that gap): `resimulated` and `applied` are then empty and
+    `resimulation_gap` is nan.
     Raises OptimalControlError when even `horizon_cap` does not reach the target.
     """
     if target not in _TARGETS:
@@ -691,11 +694,14 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
     times = np.linspace(0.0, best.horizon, n + 1)
-    resim, applied, (_, between, node) = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
-    gap = resimulation_gap(cmodel, best.xs, resim)
-    # the grasp's peaks over the re-simulated motion between the nodes too, each sample under its node's control
-    peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(
-        prob, np.vstack([between, resim[-1:]]), applied[node]))))
+    if resimulate_plan:
+        resim, applied, (_, between, node) = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
+        gap = resimulation_gap(cmodel, best.xs, resim)
+        # the grasp's peaks over the re-simulated motion between the nodes too, each sample under its node's control
+        peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(
+            prob, np.vstack([between, resim[-1:]]), applied[node]))))
+    else:  # the caller replays the plan on its own plant (Scenario.detumble does): no second re-simulation
+        resim, applied, gap, peaks = np.empty((0, best.xs.shape[1])), np.empty((0, nv)), float("nan"), {}
     return OptimalPlan(times=times, xs=best.xs, us=best.us, K=best.K, converged=best.converged,
                        iterations=iterations, residual=best.residual, solve_s=solve_s, resimulated=resim,
                        applied=applied, resimulation_gap=gap, target=target, tolerance=tolerance, solves=solves,

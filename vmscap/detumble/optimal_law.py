@@ -65,7 +65,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
                              target_v=target_v, tolerance=tolerance, horizon_cap=horizon, node_dt=0.05,
                              grasp_frame=model.satellite_frame, grasp_inertia=model.satellite_body,
                              grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force,
-                             coupled=stack.hinge_v)
+                             coupled=stack.hinge_v, resimulate_plan=False)
     except Exception as error:
         if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
             raise
