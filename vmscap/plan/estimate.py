@@ -48,7 +48,7 @@ from ..results import frozen_arrays
 from ..rk import StepFailure
 from . import so3
 from .measure import MIN_SAMPLES, PoseMeasurements
-from .tumble import _RATIO_ENTRIES, N_DYNAMIC, RATIO_NAMES, TargetState, Tumble, propagate, ratios_of, shape_of
+from .tumble import N_DYNAMIC, RATIO_ENTRIES, RATIO_NAMES, TargetState, Tumble, propagate, ratios_of, shape_of
 
 PARAMETER_NAMES = ("dtheta_x", "dtheta_y", "dtheta_z", "omega_x", "omega_y", "omega_z", *RATIO_NAMES,
                    "com_x", "com_y", "com_z", "vcom_x", "vcom_y", "vcom_z", "c_x", "c_y", "c_z")
@@ -242,7 +242,7 @@ def _ratios_chain(ratios) -> np.ndarray:
     dS = M @ (dL + np.swapaxes(dL, 1, 2)) @ M.T
     dJ = np.trace(dS, axis1=1, axis2=2)[:, None, None] * np.eye(3) - dS
     J = shape_of(ratios)  # J_zz = 1
-    rows, cols = np.array(_RATIO_ENTRIES).T
+    rows, cols = np.array(RATIO_ENTRIES).T
     return (dJ[:, rows, cols] - np.outer(dJ[:, 2, 2], ratios)).T / J[2, 2]
 
 
@@ -393,7 +393,7 @@ def _edge(x: np.ndarray) -> tuple[float, np.ndarray]:
     values, vectors = np.linalg.eigh(second_moments(x[6:11]))
     n = vectors[:, 0]
     a = np.zeros(20)
-    for k, (i, j) in enumerate(_RATIO_ENTRIES):
+    for k, (i, j) in enumerate(RATIO_ENTRIES):
         E = np.zeros((3, 3))
         E[i, j] = E[j, i] = 1.0
         a[6 + k] = 0.5 * np.trace(E) - n @ E @ n

@@ -32,7 +32,8 @@ from ..rk import dop853
 
 #: The inertia ratios' names, in the estimator's order.
 RATIO_NAMES = ("J_xx/J_zz", "J_yy/J_zz", "J_xy/J_zz", "J_xz/J_zz", "J_yz/J_zz")
-_RATIO_ENTRIES = ((0, 0), (1, 1), (0, 1), (0, 2), (1, 2))
+#: The entry (row, column) of J each ratio divides by J_zz, in the same order.
+RATIO_ENTRIES = ((0, 0), (1, 1), (0, 1), (0, 2), (1, 2))
 #: Parameters the sensitivities are taken with respect to: attitude (3), body rate (3), ratios (5).
 N_DYNAMIC = 11
 #: The integrator's tolerances: the prediction is the estimator's model, tight enough that a
@@ -43,20 +44,20 @@ RTOL, ATOL = 1e-12, 1e-14
 def ratios_of(J: np.ndarray) -> np.ndarray:
     """The five inertia ratios of an inertia tensor (any scale)."""
     J = np.asarray(J, float)
-    return np.array([J[i, j] / J[2, 2] for i, j in _RATIO_ENTRIES])
+    return np.array([J[i, j] / J[2, 2] for i, j in RATIO_ENTRIES])
 
 
 def shape_of(ratios) -> np.ndarray:
     """The inertia shape J / J_zz of five ratios."""
     J = np.eye(3)
-    for value, (i, j) in zip(ratios, _RATIO_ENTRIES):
+    for value, (i, j) in zip(ratios, RATIO_ENTRIES):
         J[i, j] = J[j, i] = value
     return J
 
 
 def _unit(k: int) -> np.ndarray:
     E = np.zeros((3, 3))
-    i, j = _RATIO_ENTRIES[k]
+    i, j = RATIO_ENTRIES[k]
     E[i, j] = E[j, i] = 1.0
     return E
 
