@@ -197,10 +197,15 @@ def main() -> None:
                                                     max(1, args.repeat // 3)),
         note=f"{mass:.2f} kg (least_squares from vmscap's start, not timed)")
 
-    # detumbling (vmscap.detumble): the torque-limited QP law against (4.30), and Vyas et al.'s system
-    for label, case, law, options in (("space robot, joints 5 N m", "space_robot_capture", "qp", {"joint_torque_limit": 5.0}),
-                                      ("space robot, joints 5 N m", "space_robot_capture", "hold", {"joint_torque_limit": 5.0}),
-                                      ("Vyas et al. 2022, thrusters", "vyas_detumble", "qp", {})):
+    # detumbling (vmscap.detumble): the torque-limited QP law against (4.30), the minimum-time search
+    # (the issue's goals: <= 1 s on the space robot at +-5 N m, <= 0.5 s on Vyas et al.'s system; the
+    # first call warms crocoddyl's import, 0.2-0.7 s, outside the timed runs), and Vyas et al.'s system
+    five = {"joint_torque_limit": 5.0}
+    for label, case, law, options in (("space robot, joints 5 N m", "space_robot_capture", "qp", five),
+                                      ("space robot, joints 5 N m", "space_robot_capture", "hold", five),
+                                      ("space robot, joints 5 N m", "space_robot_capture", "optimal", five),
+                                      ("Vyas et al. 2022, thrusters", "vyas_detumble", "qp", {}),
+                                      ("Vyas et al. 2022, thrusters", "vyas_detumble", "optimal", {})):
         dsc = vmscap.Scenario.load(scenarios / f"{case}.toml")
         done = dsc.detumble(law, **options)
         row(f"detumble {law}: {label}", "vmscap", timed(lambda: dsc.detumble(law, **options), max(1, args.repeat // 3)),
