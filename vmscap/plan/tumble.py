@@ -15,7 +15,9 @@ With `sensitivities=True` the variational equations ride along: for the 11 param
 and the body-rate perturbation W obey Phi-dot = -[omega]x Phi + W,
 W-dot = J^-1 ([J omega]x - [omega]x J) W - J^-1 (E_k omega-dot + omega x E_k omega) (the last term on
 ratio k's column only, E_k its unit matrix): the Jacobian of the estimator (`estimate`) and the
-growth of the prediction's uncertainty with the horizon.
+growth of the prediction's uncertainty with the horizon. The attitude's three columns need no
+integration: turning the initial attitude turns the whole motion in the world, Phi = R(t)^T R_0,
+W = 0.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ RATIO_NAMES = ("J_xx/J_zz", "J_yy/J_zz", "J_xy/J_zz", "J_xz/J_zz", "J_yz/J_zz")
 RATIO_ENTRIES = ((0, 0), (1, 1), (0, 1), (0, 2), (1, 2))
 #: Parameters the sensitivities are taken with respect to: attitude (3), body rate (3), ratios (5).
 N_DYNAMIC = 11
+#: Of them, integrated (body rate, ratios): the attitude's columns are in closed form (`propagate`).
+N_INTEGRATED = 8
 #: The integrator's tolerances: the prediction is the estimator's model, tight enough that a
 #: noise-free fit recovers the truth to 1e-8.
 RTOL, ATOL = 1e-12, 1e-14
@@ -62,7 +66,41 @@ def _unit(k: int) -> np.ndarray:
     return E
 
 
-_UNITS = [_unit(k) for k in range(5)]
+_UNITS = np.array([_unit(k) for k in range(5)])
+
+
+def _hat_many(v: np.ndarray) -> np.ndarray:
+    """[v]x of each row of (..., 3), (..., 3, 3)."""
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def _ratio_forcing(J: np.ndarray, Jinv: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """J^-1 (E_k omega-dot + omega x E_k omega) of the variational equations' ratio columns, for
+    each row of w (..., 3): (..., 3, 5)."""
+    a = np.einsum("ij,...j->...i", Jinv, -np.cross(w, w @ J.T))
+    Ew, Ea = np.einsum("kij,...j->...ik", _UNITS, w), np.einsum("kij,...j->...ik", _UNITS, a)
+    return np.einsum("ij,...jk->...ik", Jinv, Ea + np.cross(w[..., :, None], Ew, axis=-2))
+
+
+def _variational_maps(J: np.ndarray, Jinv: np.ndarray):
+    """The variational equations' coefficients as polynomials in omega (body rates and ratios'
+    columns of (Phi, W), 6 x 8): A(omega) = K0 + sum_i omega_i Kw_i, linear since
+    A = [[-[omega]x, 1], [0, J^-1 ([J omega]x - [omega]x J)]], and the ratios' forcing
+    sum_ij omega_i omega_j F_ij, quadratic (Euler's omega-dot is), its F_ij read off by
+    polarisation: F(e_i + e_j) - F(e_i) - F(e_j) = 2 F_ij. Returns K0 (36,), Kw (3, 36), F (9, 15)."""
+    E = np.eye(3)
+    K = np.zeros((4, 6, 6))
+    K[0, :3, 3:] = E
+    K[1:, :3, :3] = -_hat_many(E)
+    K[1:, 3:, 3:] = Jinv @ (_hat_many(E @ J.T) - _hat_many(E) @ J)
+    single = _ratio_forcing(J, Jinv, E)
+    pair = _ratio_forcing(J, Jinv, E[:, None, :] + E[None, :, :])
+    F = 0.5 * (pair - single[:, None] - single[None, :])
+    F[np.arange(3), np.arange(3)] = single
+    return K[0].ravel(), K[1:].reshape(3, 36), F.reshape(9, 15)
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,44 +226,47 @@ def propagate(state: TargetState, times, sensitivities: bool = False, rtol: floa
         return Tumble(state, times, R, np.tile(state.omega, (n, 1)), com)
     J = state.inertia / state.inertia[2, 2]
     Jinv = np.linalg.inv(J)
-    p = N_DYNAMIC if sensitivities else 0
-
     (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = J.tolist()
     (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = Jinv.tolist()
-    # E_k w for the five ratios' unit matrices, as one (3, 5, 3) map applied to w: (3, 5)
-    units = np.transpose(np.array(_UNITS), (1, 0, 2))
+    p = N_INTEGRATED if sensitivities else 0
+    if p:
+        K0, Kw, Fww = _variational_maps(J, Jinv)
 
     def rhs(t, x):
         # Euler's equations and the quaternion's rate in floats: numpy's calls on 3-vectors cost
-        # more than the arithmetic (the estimator propagates the window ~80 times)
+        # more than the arithmetic (the estimator propagates the window ~60 times)
         qx, qy, qz, qw, wx, wy, wz = x[:7].tolist()
         hx, hy, hz = j00 * wx + j01 * wy + j02 * wz, j10 * wx + j11 * wy + j12 * wz, j20 * wx + j21 * wy + j22 * wz
         tx, ty, tz = wz * hy - wy * hz, wx * hz - wz * hx, wy * hx - wx * hy  # -w x J w
-        ax, ay, az = i00 * tx + i01 * ty + i02 * tz, i10 * tx + i11 * ty + i12 * tz, i20 * tx + i21 * ty + i22 * tz
         out = np.empty_like(x)
         # q-dot = 1/2 q (x) (omega, 0), body rates (`kinematics.quaternion_rate`)
         out[:7] = (0.5 * (qw * wx + qy * wz - qz * wy), 0.5 * (qw * wy + qz * wx - qx * wz),
-                   0.5 * (qw * wz + qx * wy - qy * wx), -0.5 * (qx * wx + qy * wy + qz * wz), ax, ay, az)
+                   0.5 * (qw * wz + qx * wy - qy * wx), -0.5 * (qx * wx + qy * wy + qz * wz),
+                   i00 * tx + i01 * ty + i02 * tz, i10 * tx + i11 * ty + i12 * tz, i20 * tx + i21 * ty + i22 * tz)
         if p:
-            # (Phi, W) stacked (6, p): one product with [[-[w]x, I], [0, J^-1 ([J w]x - [w]x J)]]
-            W_hat = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-            Jw_hat = np.array([[0.0, -hz, hy], [hz, 0.0, -hx], [-hy, hx, 0.0]])
-            A = np.zeros((6, 6))
-            A[:3, :3], A[:3, 3:] = -W_hat, np.eye(3)
-            A[3:, 3:] = Jinv @ (Jw_hat - W_hat @ J)
-            d = A @ x[7:].reshape(6, p)
-            d[3:, 6:] -= Jinv @ (units @ np.array([ax, ay, az]) + W_hat @ (units @ np.array([wx, wy, wz])))
+            # (Phi, W) stacked (6, p): A(omega) (Phi, W) less the ratios' forcing, both polynomial
+            # in omega (`_variational_maps`): two small products, not a dozen 3 x 3 ones
+            w = x[4:7]
+            d = (K0 + w @ Kw).reshape(6, 6) @ x[7:].reshape(6, p)
+            d[3:, 3:] -= (np.outer(w, w).ravel() @ Fww).reshape(3, 5)
             out[7:] = d.ravel()
         return out
 
     x0 = np.zeros(7 + 6 * p)
     x0[:4], x0[4:7] = quaternion_of(state.rotation), state.omega
     if p:
-        x0[7:7 + 3 * p] = np.eye(3, p).ravel()  # d theta_0: the attitude's own perturbation
-        x0[7 + 3 * p:] = np.eye(3, p, 3).ravel()  # d omega_0
+        x0[7 + 3 * p:] = np.eye(3, p).ravel()  # d omega_0
     grid = times if times[0] == state.t else np.concatenate([[state.t], times])
     X = dop853(rhs, x0, grid, rtol, atol)[len(grid) - n:]
     quat = X[:, :4] / np.linalg.norm(X[:, :4], axis=1, keepdims=True)
-    phi = X[:, 7:7 + 3 * p].reshape(n, 3, p) if p else None
-    w = X[:, 7 + 3 * p:].reshape(n, 3, p) if p else None
-    return Tumble(state, times, rotation_of(quat), X[:, 4:7], com, phi, w)
+    R = rotation_of(quat)
+    phi = w = None
+    if p:
+        # d theta_0: a turn of the initial attitude is a turn of the whole motion in the world
+        # (torque-free: Euler's equations do not see the attitude), R(t) -> R_0 exp(d) R_0^T R(t),
+        # so Phi = R(t)^T R_0 and W = 0, in closed form
+        phi, w = np.zeros((n, 3, N_DYNAMIC)), np.zeros((n, 3, N_DYNAMIC))
+        phi[:, :, :3] = np.swapaxes(R, 1, 2) @ state.rotation
+        phi[:, :, 3:] = X[:, 7:7 + 3 * p].reshape(n, 3, p)
+        w[:, :, 3:] = X[:, 7 + 3 * p:].reshape(n, 3, p)
+    return Tumble(state, times, R, X[:, 4:7], com, phi, w)
