@@ -329,6 +329,17 @@ def _initial_guess(meas: PoseMeasurements) -> np.ndarray:
     return np.concatenate([np.zeros(3), omega, [1.0, 1.0, 0.0, 0.0, 0.0], _track(t, R, meas.position)])
 
 
+def _triangular_factor(J: np.ndarray, rows: int = 128) -> np.ndarray:
+    """R of J = Q R for a tall J, by blocks (TSQR, Demmel et al., "Communication-optimal parallel
+    and sequential QR and LU factorizations", SIAM J. Sci. Comput. 2012): the R of the stacked
+    blocks' own R factors, the same up to its rows' signs. One LAPACK call on the whole (6n, 20)
+    waited on OpenBLAS's threads when the cores were busy (0.39 s once, in a 0.4 s fit); blocks
+    this small stay on one thread."""
+    while len(J) > rows:
+        J = np.vstack([np.linalg.qr(J[i:i + rows], mode="r") for i in range(0, len(J), rows)])
+    return np.asarray(np.linalg.qr(J, mode="r"))
+
+
 def _covariance(J: np.ndarray) -> np.ndarray | None:
     """(J^T J)^-1 by the SVD of J with its columns scaled to unit norm: the parameters' scales
     (rad/s, ratios, metres) differ by orders of magnitude, and forming J^T J squares that."""
@@ -337,7 +348,7 @@ def _covariance(J: np.ndarray) -> np.ndarray | None:
         return None
     # J = Q R: J's singular values and right vectors are R's (20 x 20); the tall SVD's cost is
     # the left vectors, which the covariance does not need
-    _, sv, Vt = np.linalg.svd(np.linalg.qr(J / scale, mode="r"))
+    _, sv, Vt = np.linalg.svd(_triangular_factor(J / scale))
     if sv[-1] <= 1e-12 * sv[0]:
         return None
     B = Vt.T / sv

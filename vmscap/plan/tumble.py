@@ -28,9 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UserError
-from ..kinematics import quaternion_of, rotation_of
+from ..kinematics import quaternion_of, quaternion_rate, rotation_of
 from ..results import frozen_arrays
 from ..rk import dop853
+from . import chebyshev
 
 #: The inertia ratios' names, in the estimator's order.
 RATIO_NAMES = ("J_xx/J_zz", "J_yy/J_zz", "J_xy/J_zz", "J_xz/J_zz", "J_yz/J_zz")
@@ -43,6 +44,9 @@ N_INTEGRATED = 8
 #: The integrator's tolerances: the prediction is the estimator's model, tight enough that a
 #: noise-free fit recovers the truth to 1e-8.
 RTOL, ATOL = 1e-12, 1e-14
+#: Chebyshev-Picard segments (`chebyshev`): the most the body turns over one at first (rad,
+#: |omega| T), the iterations one may take, and the most segments before DOP853 takes the motion.
+SEGMENT_TURN, PICARD_ITERATIONS, MAX_SEGMENTS = 2.0, 40, 64
 
 
 def ratios_of(J: np.ndarray) -> np.ndarray:
@@ -77,29 +81,40 @@ def _hat_many(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _ratio_forcing(J: np.ndarray, Jinv: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """J^-1 (E_k omega-dot + omega x E_k omega) of the variational equations' ratio columns, for
-    each row of w (..., 3): (..., 3, 5)."""
-    a = np.einsum("ij,...j->...i", Jinv, -np.cross(w, w @ J.T))
-    Ew, Ea = np.einsum("kij,...j->...ik", _UNITS, w), np.einsum("kij,...j->...ik", _UNITS, a)
-    return np.einsum("ij,...jk->...ik", Jinv, Ea + np.cross(w[..., :, None], Ew, axis=-2))
+_HATS = _hat_many(np.eye(3))  # [e_i]x
+_QUATERNION_RATE = quaternion_rate(np.eye(4)[None, :, :], np.eye(3)[:, None, :]).reshape(12, 4)  # [omega_j q_k, :]
+_cross = np.einsum("iab,kbj->ijak", _HATS, _UNITS)  # [i, j, :, k] = e_i x E_k e_j
+_RATIO_CROSS = 0.5 * (_cross + np.swapaxes(_cross, 0, 1))
+
+
+def _euler_coefficients(J: np.ndarray, Jinv: np.ndarray) -> np.ndarray:
+    """Euler's omega-dot = J^-1 (-omega x J omega) = sum_ij omega_i omega_j G_ij as its symmetric
+    coefficients G (3, 3, 3): G_ij = -J^-1 (e_i x J e_j + e_j x J e_i) / 2."""
+    G = -(np.swapaxes(_HATS @ J, 1, 2) @ Jinv.T)  # [i, j, :] = -J^-1 (e_i x J e_j): _HATS[i] @ J's column j
+    return 0.5 * (G + np.swapaxes(G, 0, 1))
+
+
+def _state_map(J: np.ndarray, Jinv: np.ndarray) -> np.ndarray:
+    """x' = [omega (x) q, omega (x) omega] M for x = (q, omega) (7,), M (21, 7): the quaternion's
+    rate bilinear in (omega, q), Euler's equations quadratic in omega; every node in one product."""
+    M = np.zeros((21, 7))
+    M[:12, :4] = _QUATERNION_RATE
+    M[12:, 4:] = _euler_coefficients(J, Jinv).reshape(9, 3)
+    return M
 
 
 def _variational_maps(J: np.ndarray, Jinv: np.ndarray):
     """The variational equations' coefficients as polynomials in omega (body rates and ratios'
     columns of (Phi, W), 6 x 8): A(omega) = K0 + sum_i omega_i Kw_i, linear since
     A = [[-[omega]x, 1], [0, J^-1 ([J omega]x - [omega]x J)]], and the ratios' forcing
-    sum_ij omega_i omega_j F_ij, quadratic (Euler's omega-dot is), its F_ij read off by
-    polarisation: F(e_i + e_j) - F(e_i) - F(e_j) = 2 F_ij. Returns K0 (36,), Kw (3, 36), F (9, 15)."""
-    E = np.eye(3)
+    J^-1 (E_k omega-dot + omega x E_k omega) = sum_ij omega_i omega_j F_ij, quadratic (Euler's
+    omega-dot is: `_euler_coefficients`). Returns K0 (36,), Kw (3, 36), F (9, 15)."""
     K = np.zeros((4, 6, 6))
-    K[0, :3, 3:] = E
-    K[1:, :3, :3] = -_hat_many(E)
-    K[1:, 3:, 3:] = Jinv @ (_hat_many(E @ J.T) - _hat_many(E) @ J)
-    single = _ratio_forcing(J, Jinv, E)
-    pair = _ratio_forcing(J, Jinv, E[:, None, :] + E[None, :, :])
-    F = 0.5 * (pair - single[:, None] - single[None, :])
-    F[np.arange(3), np.arange(3)] = single
+    K[0, :3, 3:] = np.eye(3)
+    K[1:, :3, :3] = -_HATS
+    K[1:, 3:, 3:] = Jinv @ (_hat_many(J.T) - _HATS @ J)  # [J e_i]x: rows of J^T are J's columns
+    # the forcing's coefficients: J^-1 (E_k G_ij + (e_i x E_k e_j + e_j x E_k e_i) / 2)
+    F = np.einsum("ab,ijbk->ijak", Jinv, np.einsum("kab,ijb->ijak", _UNITS, _euler_coefficients(J, Jinv)) + _RATIO_CROSS)
     return K[0].ravel(), K[1:].reshape(3, 36), F.reshape(9, 15)
 
 
@@ -226,15 +241,96 @@ def propagate(state: TargetState, times, sensitivities: bool = False, rtol: floa
         return Tumble(state, times, R, np.tile(state.omega, (n, 1)), com)
     J = state.inertia / state.inertia[2, 2]
     Jinv = np.linalg.inv(J)
+    p = N_INTEGRATED if sensitivities else 0
+    x0 = np.zeros(7 + 6 * p)
+    x0[:4], x0[4:7] = quaternion_of(state.rotation), state.omega
+    if p:
+        x0[7 + 3 * p:] = np.eye(3, p).ravel()  # d omega_0
+    X = _spectral(J, Jinv, x0, state.t, times, p, rtol, atol)
+    if X is None:
+        grid = times if times[0] == state.t else np.concatenate([[state.t], times])
+        X = dop853(_stepwise_rhs(J, Jinv, p), x0, grid, rtol, atol)[len(grid) - n:]
+    quat = X[:, :4] / np.linalg.norm(X[:, :4], axis=1, keepdims=True)
+    R = rotation_of(quat)
+    phi = w = None
+    if p:
+        # d theta_0: a turn of the initial attitude is a turn of the whole motion in the world
+        # (torque-free: Euler's equations do not see the attitude), R(t) -> R_0 exp(d) R_0^T R(t),
+        # so Phi = R(t)^T R_0 and W = 0, in closed form
+        phi, w = np.zeros((n, 3, N_DYNAMIC)), np.zeros((n, 3, N_DYNAMIC))
+        phi[:, :, :3] = np.swapaxes(R, 1, 2) @ state.rotation
+        phi[:, :, 3:] = X[:, 7:7 + 3 * p].reshape(n, 3, p)
+        w[:, :, 3:] = X[:, 7 + 3 * p:].reshape(n, 3, p)
+    return Tumble(state, times, R, X[:, 4:7], com, phi, w)
+
+
+def _spectral(J: np.ndarray, Jinv: np.ndarray, x0: np.ndarray, t0: float, times: np.ndarray, p: int, rtol: float,
+              atol: float) -> np.ndarray | None:
+    """The motion (q, omega, then Phi and W's p integrated columns) at `times` by Chebyshev-Picard
+    segments (`chebyshev`): on each, Picard's iteration for the state, then the variational
+    equations, linear, along it, each to a tenth of atol + rtol |x| and resolved to that by the
+    series' tail. A segment first spans SEGMENT_TURN of the body's turn, halved until it
+    converges and is resolved; None when that takes a segment shorter than the span over
+    MAX_SEGMENTS (a trial inertia so elongated that Euler's equations stiffen): DOP853 takes it."""
+    span = float(times[-1]) - t0
+    out = np.empty((len(times), len(x0)))
+    if span <= 0:
+        out[:] = x0
+        return out
+    M = _state_map(J, Jinv)
+    if p:
+        K0, Kw, Fww = _variational_maps(J, Jinv)
+
+    def f(X):
+        w = X[:, 4:7]
+        return np.concatenate([(w[:, :, None] * X[:, None, :4]).reshape(-1, 12),
+                               (w[:, :, None] * w[:, None, :]).reshape(-1, 9)], axis=1) @ M
+
+    def segment(x, half):
+        scale = np.r_[np.full(4, atol + rtol), np.full(3, atol + rtol * float(np.linalg.norm(x[4:7])))]
+        X = chebyshev.picard(f, x[:7], half, scale, PICARD_ITERATIONS)
+        if X is None or not chebyshev.resolved(X, scale):
+            return None
+        if not p:
+            return X
+        w = X[:, 4:7]
+        A = (K0 + w @ Kw).reshape(-1, 6, 6)
+        b = np.zeros((len(X), 6, p))
+        b[:, 3:, 3:] = -((w[:, :, None] * w[:, None, :]).reshape(-1, 9) @ Fww).reshape(-1, 3, 5)
+        Y0 = x[7:].reshape(6, p)
+        y_scale = atol + rtol * max(1.0, float(np.max(np.abs(Y0))))
+        Y = chebyshev.linear_picard(A, b, Y0, half, y_scale, PICARD_ITERATIONS)
+        if Y is None or not chebyshev.resolved(Y, y_scale):
+            return None
+        return np.concatenate([X, Y.reshape(len(X), -1)], axis=1)
+
+    length = min(span, SEGMENT_TURN / max(float(np.linalg.norm(x0[4:7])), 1e-300))
+    t, x, done = t0, x0, 0
+    t_end = float(times[-1])
+    while done < len(times):
+        length = min(length, t_end - t)
+        if length < span / MAX_SEGMENTS:
+            return None
+        nodal = segment(x, 0.5 * length)
+        if nodal is None:
+            length *= 0.5
+            continue
+        last = len(times) if length == t_end - t else int(np.searchsorted(times, t + length, side="right"))
+        out[done:last] = chebyshev.interpolate(nodal, 2.0 * (times[done:last] - t) / length - 1.0)
+        t, x, done = t + length, nodal[-1], last
+    return out
+
+
+def _stepwise_rhs(J: np.ndarray, Jinv: np.ndarray, p: int):
+    """The right-hand side for DOP853: (q, omega) and, p > 0, the variational equations' columns."""
     (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = J.tolist()
     (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = Jinv.tolist()
-    p = N_INTEGRATED if sensitivities else 0
     if p:
         K0, Kw, Fww = _variational_maps(J, Jinv)
 
     def rhs(t, x):
         # Euler's equations and the quaternion's rate in floats: numpy's calls on 3-vectors cost
-        # more than the arithmetic (the estimator propagates the window ~60 times)
+        # more than the arithmetic
         qx, qy, qz, qw, wx, wy, wz = x[:7].tolist()
         hx, hy, hz = j00 * wx + j01 * wy + j02 * wz, j10 * wx + j11 * wy + j12 * wz, j20 * wx + j21 * wy + j22 * wz
         tx, ty, tz = wz * hy - wy * hz, wx * hz - wz * hx, wy * hx - wx * hy  # -w x J w
@@ -252,21 +348,4 @@ def propagate(state: TargetState, times, sensitivities: bool = False, rtol: floa
             out[7:] = d.ravel()
         return out
 
-    x0 = np.zeros(7 + 6 * p)
-    x0[:4], x0[4:7] = quaternion_of(state.rotation), state.omega
-    if p:
-        x0[7 + 3 * p:] = np.eye(3, p).ravel()  # d omega_0
-    grid = times if times[0] == state.t else np.concatenate([[state.t], times])
-    X = dop853(rhs, x0, grid, rtol, atol)[len(grid) - n:]
-    quat = X[:, :4] / np.linalg.norm(X[:, :4], axis=1, keepdims=True)
-    R = rotation_of(quat)
-    phi = w = None
-    if p:
-        # d theta_0: a turn of the initial attitude is a turn of the whole motion in the world
-        # (torque-free: Euler's equations do not see the attitude), R(t) -> R_0 exp(d) R_0^T R(t),
-        # so Phi = R(t)^T R_0 and W = 0, in closed form
-        phi, w = np.zeros((n, 3, N_DYNAMIC)), np.zeros((n, 3, N_DYNAMIC))
-        phi[:, :, :3] = np.swapaxes(R, 1, 2) @ state.rotation
-        phi[:, :, 3:] = X[:, 7:7 + 3 * p].reshape(n, 3, p)
-        w[:, :, 3:] = X[:, 7 + 3 * p:].reshape(n, 3, p)
-    return Tumble(state, times, R, X[:, 4:7], com, phi, w)
+    return rhs
