@@ -22,6 +22,9 @@ from numpy.polynomial import chebyshev
 
 #: The degree of the interpolant: N + 1 nodes a segment.
 DEGREE = 24
+#: Iterations whose change may still grow (a start far from the solution) before growth means
+#: the segment is too long for the iteration to contract.
+GROWTH_ALLOWED = 4
 
 
 @lru_cache(maxsize=4)
@@ -42,34 +45,35 @@ def picard(f, x0: np.ndarray, half_span: float, scale: np.ndarray, iterations: i
     """The nodal values (N + 1, d) of x' = f(X) (f vectorised over the nodes' rows) from x0 at
     tau = -1, half_span = T / 2: iterated until no value changes by more than a tenth of `scale`
     (d,), its own absolute tolerance. None when it has not in `iterations`, or when the change
-    grows (the segment is too long for the iteration to contract)."""
+    grows after GROWTH_ALLOWED iterations (the segment is too long for the iteration to contract)."""
     _, _, S = nodes()
     X = np.tile(x0, (len(S), 1))
     change = np.inf
-    for _ in range(iterations):
+    for k in range(iterations):
         X_new = x0 + half_span * (S @ f(X))
-        previous, change = change, float(np.max(np.abs(X_new - X) / scale))
+        previous, change = change, float((np.abs(X_new - X) / scale).max())
         X = X_new
-        if not np.isfinite(change) or (change > previous and change > 1.0):
+        if not np.isfinite(change) or (change > previous and k >= GROWTH_ALLOWED):
             return None
         if change <= 0.1:
             return X
     return None
 
 
-def linear_picard(A: np.ndarray, b: np.ndarray, Y0: np.ndarray, half_span: float, scale: float,
+def linear_picard(A: np.ndarray, b: np.ndarray, Y0: np.ndarray, half_span: float, rtol: float, atol: float,
                   iterations: int) -> np.ndarray | None:
     """`picard` for the linear Y' = A(t) Y + b(t), A (N + 1, m, m) and b (N + 1, m, p) at the
-    nodes, Y0 (m, p): the variational equations along a converged trajectory."""
+    nodes, Y0 (m, p): the variational equations along a converged trajectory, to a tenth of
+    atol + rtol max |Y| (the columns grow along the segment)."""
     _, _, S = nodes()
     n, m, p = len(S), *Y0.shape
     Y = np.broadcast_to(Y0, (n, m, p))
     change = np.inf
-    for _ in range(iterations):
+    for k in range(iterations):
         Y_new = Y0 + half_span * (S @ (A @ Y + b).reshape(n, m * p)).reshape(n, m, p)
-        previous, change = change, float(np.max(np.abs(Y_new - Y))) / scale
+        previous, change = change, float(np.abs(Y_new - Y).max()) / (atol + rtol * float(np.abs(Y_new).max()))
         Y = Y_new
-        if not np.isfinite(change) or (change > previous and change > 1.0):
+        if not np.isfinite(change) or (change > previous and k >= GROWTH_ALLOWED):
             return None
         if change <= 0.1:
             return Y

@@ -463,12 +463,13 @@ def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, ed
     r, J = model(x, True)
     cost, mu, grow = float(r @ r), 1e-3, 2.0
     dof = max(1, len(r) - len(x))
-    A, g = _normal_equations(J, r, chain(x))
+    C = chain(x)  # at the current x: a rejected step keeps it
+    A, g = _normal_equations(J, r, C)
     accepted = 0
     for _ in range(iterations):
         tol = DECREMENT**2 * cost / dof
         phi, a = edge(x) if edge is not None else (0.0, None)
-        on_edge = a is not None and _on_edge(A, g, phi, a, chain(x), EDGE_TOLERANCE**2 * cost / dof)
+        on_edge = a is not None and _on_edge(A, g, phi, a, C, EDGE_TOLERANCE**2 * cost / dof)
         if _newton_decrement(A, g) <= tol or on_edge:
             return _Solution(x, r, J, accepted, True)
         D = np.maximum(np.diag(A), 1e-300)
@@ -478,7 +479,7 @@ def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, ed
         # the linear model's reduction of |r|^2: -(2 g.dx + dx^T A dx) = dx^T (mu D) dx - g.dx
         predicted = float(mu * (D * dx) @ dx - g @ dx)
         if accelerate is not None:
-            dx = dx + accelerate(x, r, J, dx, A + mu * np.diag(D), chain(x))
+            dx = dx + accelerate(x, r, J, dx, A + mu * np.diag(D), C)
         trial = retract(x, dx)
         r_new, J_new = model(trial, True)
         cost_new = float(r_new @ r_new)
@@ -489,7 +490,8 @@ def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, ed
             # below 1/2, keeps or raises mu), rather than mu / 10 and a rejection next
             mu, grow = max(mu * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-12), 2.0
             r, J, cost = r_new, J_new, cost_new
-            A, g = _normal_equations(J, r, chain(x))  # only when J changes: a rejected step keeps them
+            C = chain(x)
+            A, g = _normal_equations(J, r, C)  # only when J changes: a rejected step keeps them
         else:
             mu, grow = mu * grow, 2 * grow
             if mu > 1e12:

@@ -298,9 +298,8 @@ def _spectral(J: np.ndarray, Jinv: np.ndarray, x0: np.ndarray, t0: float, times:
         b = np.zeros((len(X), 6, p))
         b[:, 3:, 3:] = -((w[:, :, None] * w[:, None, :]).reshape(-1, 9) @ Fww).reshape(-1, 3, 5)
         Y0 = x[7:].reshape(6, p)
-        y_scale = atol + rtol * max(1.0, float(np.max(np.abs(Y0))))
-        Y = chebyshev.linear_picard(A, b, Y0, half, y_scale, PICARD_ITERATIONS)
-        if Y is None or not chebyshev.resolved(Y, y_scale):
+        Y = chebyshev.linear_picard(A, b, Y0, half, rtol, atol, PICARD_ITERATIONS)
+        if Y is None or not chebyshev.resolved(Y, atol + rtol * float(np.abs(Y).max())):
             return None
         return np.concatenate([X, Y.reshape(len(X), -1)], axis=1)
 
