@@ -14,7 +14,7 @@ from vmscap.errors import UserError
 from vmscap.plan import so3
 from vmscap.plan.estimate import estimate, twist_jacobian
 from vmscap.plan.measure import PoseMeasurements, read_poses, simulate_poses
-from vmscap.plan.tumble import TargetState, propagate, ratios_of
+from vmscap.plan.tumble import TargetState, propagate, ratios_of, shape_of
 
 
 @pytest.fixture(scope="module")
@@ -63,6 +63,55 @@ def test_axisymmetric_body_follows_the_closed_form():
     for k in (10, 40, 80):
         R = _rodrigues(h, t[k] * np.linalg.norm(h) / I1) @ R0 @ _rodrigues([0, 0, 1], t[k] * (1 - I3 / I1) * w0[2])
         assert np.max(np.abs(tb.rotation[k] - R)) <= 1e-10
+
+
+def _tumbling_state(robot) -> TargetState:
+    """The scenario's satellite, faster and with every product of inertia non-zero: a tumble that
+    exercises all eleven sensitivity columns over several Chebyshev segments."""
+    s = TargetState.from_scenario(robot)
+    skew = np.array([[0.0, 20.0, 0.0], [20.0, 0.0, -15.0], [0.0, -15.0, 0.0]])
+    return TargetState(0.0, s.rotation, 3 * s.omega, s.inertia + skew, s.com, s.com_velocity, s.com_offset)
+
+
+def test_sensitivities_against_central_differences(robot):
+    """Phi and W (right attitude perturbation, body rates) of the 11 parameters against central
+    differences of the motion itself: the initial attitude R0 exp(h e_k), rates omega0 + h e_k,
+    ratios + h e_k."""
+    state = _tumbling_state(robot)
+    times = np.linspace(0.0, 45.0, 10)
+    tb = propagate(state, times, sensitivities=True)
+    ratios, h = ratios_of(state.inertia), 1e-6
+
+    def moved(k, sign):
+        d = np.zeros(11)
+        d[k] = sign * h
+        return TargetState(0.0, state.rotation @ so3.exp(d[:3]), state.omega + d[3:6], shape_of(ratios + d[6:]),
+                           state.com, state.com_velocity, state.com_offset)
+
+    for k in range(11):
+        plus, minus = propagate(moved(k, 1), times), propagate(moved(k, -1), times)
+        phi = (so3.log_many(np.swapaxes(tb.rotation, 1, 2) @ plus.rotation)
+               - so3.log_many(np.swapaxes(tb.rotation, 1, 2) @ minus.rotation)) / (2 * h)
+        w = (plus.omega - minus.omega) / (2 * h)
+        assert np.max(np.abs(tb.phi[:, :, k] - phi)) <= 1e-6 * max(1.0, np.abs(phi).max()), k
+        assert np.max(np.abs(tb.w[:, :, k] - w)) <= 1e-6 * max(1.0, np.abs(w).max()), k
+
+
+def test_chebyshev_picard_agrees_with_dop853(robot, monkeypatch):
+    """The Chebyshev-Picard segments against vmscap's DOP853 (a step-by-step method, the fallback
+    for a segment that will not converge) on the same motion and sensitivities, both to their
+    tolerance's order."""
+    from vmscap.plan import tumble
+
+    state = _tumbling_state(robot)
+    times = np.linspace(0.0, 45.0, 177)
+    spectral = propagate(state, times, sensitivities=True)
+    monkeypatch.setattr(tumble, "_spectral", lambda *args: None)
+    stepped = propagate(state, times, sensitivities=True)
+    assert np.max(np.abs(spectral.rotation - stepped.rotation)) <= 1e-11
+    assert np.max(np.abs(spectral.omega - stepped.omega)) <= 1e-12
+    assert np.max(np.abs(spectral.phi - stepped.phi)) <= 1e-11 * np.abs(stepped.phi).max()
+    assert np.max(np.abs(spectral.w - stepped.w)) <= 1e-11 * np.abs(stepped.w).max()
 
 
 def test_noise_free_poses_recover_twist_and_inertia_ratios(robot):

@@ -5,7 +5,9 @@ A free rigid body keeps its linear momentum (the centre of mass moves uniformly)
 momentum about the centre of mass, h = R J omega (world axes), while its body rates obey Euler's
 equations J omega-dot = -omega x J omega (J the inertia about the centre of mass in body axes,
 omega the body-axis angular velocity) and its attitude R-dot = R [omega]x. Both are integrated
-with vmscap's DOP853 (`rk`) on the unit quaternion, renormalised at every sample. Torque-free
+on the unit quaternion, renormalised at every sample, by Chebyshev-Picard segments (`chebyshev`:
+the whole segment's nodes in one vectorised evaluation an iteration; the estimator propagates its
+window ~60 times), or by vmscap's DOP853 (`rk`) where a segment will not converge. Torque-free
 motion fixes J only up to scale (any multiple of J gives the same motion): the shape `J / J_zz`,
 whose five entries (J_xx, J_yy, J_xy, J_xz, J_yz)/J_zz are the inertia ratios an estimator can
 recover (Aghili 2012, §III). In the plane the body turns at its constant rate about z.
