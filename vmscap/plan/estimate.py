@@ -469,7 +469,10 @@ def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, ed
     for _ in range(iterations):
         tol = DECREMENT**2 * cost / dof
         phi, a = edge(x) if edge is not None else (0.0, None)
-        on_edge = a is not None and _on_edge(A, g, phi, a, C, EDGE_TOLERANCE**2 * cost / dof)
+        # judged over the reported parameters: at the edge the chart's chain is singular (a
+        # log-pivot at -infinity), and its normal equations with it; the test is invariant elsewhere
+        on_edge = a is not None and _on_edge(*_normal_equations(J, r, None), phi, a, None,
+                                             EDGE_TOLERANCE**2 * cost / dof)
         if _newton_decrement(A, g) <= tol or on_edge:
             return _Solution(x, r, J, accepted, True)
         D = np.maximum(np.diag(A), 1e-300)
