@@ -71,6 +71,8 @@ def test_a_short_window_gives_a_physical_estimate_with_a_large_sigma(robot, seed
 
 def test_a_fit_that_does_not_converge_says_so(robot):
     """Seed 0 of the same short window: the fit runs towards a degenerate inertia and does not meet
-    its tolerance in MAX_ITERATIONS: NotConverged (exit 3), naming the residual."""
-    with pytest.raises(NotConverged, match="did not converge.*residual"):
+    its tolerance in MAX_ITERATIONS: NotConverged (exit 3), naming the residual, and saying that
+    the poses fix the twist (sigma ~3e-4, as the converged seeds' above) but not the ratios."""
+    with pytest.raises(NotConverged, match="did not converge.*residual") as error:
         vmscap.plan.estimate(simulate_poses(robot, (0.0, 10.0), rate=10.0, noise=(0.002, 0.001), seed=0))
+    assert "the poses determine the twist but not the inertia ratios" in str(error.value)

@@ -64,6 +64,9 @@ MAX_ITERATIONS, STEP_TOLERANCE, DECREMENT = 50, 1e-10, 1e-6
 #: A second-moment matrix whose least eigenvalue is below this fraction of its trace is called
 #: nearly degenerate (a lamina or a rod) in an unconverged fit's message: words only, no decision.
 DEGENERATE = 0.05
+#: A ratio's sigma (J_zz = 1) above which an unconverged fit's message calls the ratios not
+#: determined by the poses: words only, no decision.
+UNDETERMINED = 0.1
 #: The most elongated inertia a trial may have (condition number): a needle's Euler equations
 #: stiffen the integrator to a standstill, and no tumbling satellite is one.
 MAX_CONDITION = 1e6
@@ -295,14 +298,26 @@ def _residuals_and_jacobian(meas: PoseMeasurements, R_ref, x, sigma, jacobian: b
     return r, np.concatenate([J_pos.reshape(-1, 20), J_att.reshape(-1, 20)])
 
 
-def _heading(x: np.ndarray) -> str:
+def _heading(state: TargetState, cov: np.ndarray | None) -> str:
     """Where an unconverged fit's inertia was: near a degenerate body (the second-moment matrix's
     least eigenvalue a small fraction of its trace: a lamina or a rod, the physical set's edge)
-    or inside."""
-    S = second_moments(x[6:11])
+    or inside; and, from the covariance at that last iterate (its linearisation, not an
+    estimate's), how well the twist and the ratios are determined: a window too short for the
+    tumble to show the inertia (10 s of the bench's satellite, a sixth of its nutation) fixes the
+    twist to 3e-4 while the ratios' sigma is 0.2-1.5, as large as the ratios."""
+    S = second_moments(state.ratios)
     least = float(np.linalg.eigvalsh(S)[0] / np.trace(S))
     edge = "running to a degenerate inertia" if least < DEGENERATE else "inside the physical inertias"
-    return f"; the inertia ratios {_ratios_text(x[6:11])}, {edge}"
+    text = f"; the inertia ratios {_ratios_text(state.ratios)}, {edge}"
+    if cov is None:
+        return text
+    G = twist_jacobian(state)
+    twist_std = float(np.sqrt(np.max(np.diag(G @ cov @ G.T))))
+    ratio_std = np.sqrt(np.diag(cov)[6:11])
+    text += f", their sigma {ratio_std.min():.2g}-{ratio_std.max():.2g} (the twist's at most {twist_std:.2g} m/s or rad/s)"
+    if ratio_std.max() > UNDETERMINED:
+        text += ": the poses determine the twist but not the inertia ratios"
+    return text
 
 
 def _ratios_text(ratios) -> str:
@@ -521,7 +536,7 @@ def estimate(meas: PoseMeasurements, noise=None) -> TargetEstimate:
     x, cov, over, sigma = _fit(meas, noise, lambda x, sigma, jac: _residuals_and_jacobian(meas, R_ref, x, sigma, jac),
                                _initial_guess(meas), 3 * n, (10, 10),
                                "a spin about a principal axis hides the inertia ratios", _chain, _retract, _edge,
-                               _heading)
+                               lambda x, cov: _heading(_state(meas.t[0], R_ref, x), cov))
     state = _state(meas.t[0], R_ref, x)
     G = twist_jacobian(state)
     return TargetEstimate(state, cov, twist_of(state), G @ cov @ G.T, state.ratios, cov[6:11, 6:11], over, sigma, n)
@@ -535,7 +550,7 @@ def _fit(meas: PoseMeasurements, noise, residuals, x0: np.ndarray, m: int, unkno
     `unknowns` off its degrees of freedom), the consistency check and the covariance of the
     reported parameters, (J^T J)^-1: for the ratios the delta method through the physical
     parametrisation, D (J_p^T J_p)^-1 D^T with J_p = J D, is that same matrix, taken here without
-    D's conditioning. A fit that does not converge raises NotConverged, with what boundary(x)
+    D's conditioning. A fit that does not converge raises NotConverged, with what boundary(x, cov)
     says of where it was heading. Returns (x, covariance, residual over noise, (sigma_p, sigma_a))."""
     given = noise if noise is not None else meas.noise
     sigma = np.array([1.0, 1.0]) if given is None else np.maximum(np.array(given, float), [1e-12, 1e-12])
@@ -555,8 +570,9 @@ def _fit(meas: PoseMeasurements, noise, residuals, x0: np.ndarray, m: int, unkno
         raise UserError(f"the pose measurements do not fit a torque-free rigid body: residual {over:.3g} times "
                         "their noise (inconsistent samples, or a target under torque)")
     if not fit.converged:
+        cov = _covariance(J) if boundary else None
         raise NotConverged(f"the pose fit did not converge in {MAX_ITERATIONS} iterations ({fit.iterations} steps "
-                           f"taken; residual {over:.3g} times the noise){boundary(x) if boundary else ''}: the window "
+                           f"taken; residual {over:.3g} times the noise){boundary(x, cov) if boundary else ''}: the window "
                            "does not determine the target's motion well enough; measure longer")
     cov = _covariance(J)
     if cov is None:
