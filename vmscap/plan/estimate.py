@@ -64,6 +64,8 @@ MAX_ITERATIONS, STEP_TOLERANCE, DECREMENT = 50, 1e-10, 1e-6
 #: A second-moment matrix whose least eigenvalue is below this fraction of its trace is called
 #: nearly degenerate (a lamina or a rod) in an unconverged fit's message: words only, no decision.
 DEGENERATE = 0.05
+#: Rows a block of the Jacobian's products (`_row_blocks`).
+ROW_BLOCK = 256
 #: A ratio's sigma (J_zz = 1) above which an unconverged fit's message calls the ratios not
 #: determined by the poses: words only, no decision.
 UNDETERMINED = 0.1
@@ -344,14 +346,18 @@ def _initial_guess(meas: PoseMeasurements) -> np.ndarray:
     return np.concatenate([np.zeros(3), omega, [1.0, 1.0, 0.0, 0.0, 0.0], _track(t, R, meas.position)])
 
 
-def _triangular_factor(J: np.ndarray, rows: int = 128) -> np.ndarray:
+def _row_blocks(J: np.ndarray) -> list[np.ndarray]:
+    """J's rows in blocks of ROW_BLOCK: products this small stay on one BLAS thread."""
+    return [J[i:i + ROW_BLOCK] for i in range(0, len(J), ROW_BLOCK)]
+
+
+def _triangular_factor(J: np.ndarray) -> np.ndarray:
     """R of J = Q R for a tall J, by blocks (TSQR, Demmel et al., "Communication-optimal parallel
     and sequential QR and LU factorizations", SIAM J. Sci. Comput. 2012): the R of the stacked
     blocks' own R factors, the same up to its rows' signs. One LAPACK call on the whole (6n, 20)
-    waited on OpenBLAS's threads when the cores were busy (0.39 s once, in a 0.4 s fit); blocks
-    this small stay on one thread."""
-    while len(J) > rows:
-        J = np.vstack([np.linalg.qr(J[i:i + rows], mode="r") for i in range(0, len(J), rows)])
+    waited on OpenBLAS's threads when the cores were busy (0.39 s once, in a 0.4 s fit)."""
+    while len(J) > ROW_BLOCK:
+        J = np.vstack([np.linalg.qr(B, mode="r") for B in _row_blocks(J)])
     return np.asarray(np.linalg.qr(J, mode="r"))
 
 
@@ -372,11 +378,13 @@ def _covariance(J: np.ndarray) -> np.ndarray | None:
 
 def _normal_equations(J: np.ndarray, r: np.ndarray, C: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """(J^T J, J^T r) over the fit's parameters, J being over the reported ones and C the chain
-    between them (`_chain`; None: the same). J^T J by numpy's own loop (einsum), not BLAS: a
-    (6n, 20) product is small, and OpenBLAS's threads, when the cores are busy, made it 50 times
-    slower (2.6 ms, not 0.05; the estimator's whole time on a loaded two-core machine was mostly
-    this wait). The chain applies to the 20 x 20 products, not to the tall J."""
-    A, g = np.einsum("ki,kj->ij", J, J), r @ J
+    between them (`_chain`; None: the same). J^T J as a sum over blocks of rows (`ROW_BLOCK`): one
+    BLAS product of the whole (6n, 20) J waited on OpenBLAS's threads when the cores were busy
+    (180 ms, not 0.06; the estimator's whole time on a loaded two-core machine was once mostly this
+    wait), and numpy's own loop (einsum) takes 0.37 ms. The chain applies to the 20 x 20
+    products, not to the tall J."""
+    A = sum(B.T @ B for B in _row_blocks(J))
+    g = r @ J
     return (A, g) if C is None else (C.T @ A @ C, g @ C)
 
 
