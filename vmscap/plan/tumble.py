@@ -47,8 +47,10 @@ N_INTEGRATED = 8
 #: noise-free fit recovers the truth to 1e-8.
 RTOL, ATOL = 1e-12, 1e-14
 #: Chebyshev-Picard segments (`chebyshev`): the most the body turns over one at first (rad,
-#: |omega| T), the iterations one may take, and the most segments before DOP853 takes the motion.
-SEGMENT_TURN, PICARD_ITERATIONS, MAX_SEGMENTS = 2.0, 40, 64
+#: |omega| T), the iterations one may take, and how much shorter than the first a segment may be
+#: halved to before DOP853 takes the motion (Euler's equations far faster than the turn: a stiff,
+#: needle-like trial inertia).
+SEGMENT_TURN, PICARD_ITERATIONS, MAX_HALVING = 2.0, 40, 64
 
 
 def ratios_of(J: np.ndarray) -> np.ndarray:
@@ -272,8 +274,8 @@ def _spectral(J: np.ndarray, Jinv: np.ndarray, x0: np.ndarray, t0: float, times:
     segments (`chebyshev`): on each, Picard's iteration for the state, then the variational
     equations, linear, along it, each to a tenth of atol + rtol |x| and resolved to that by the
     series' tail. A segment first spans SEGMENT_TURN of the body's turn, halved until it
-    converges and is resolved; None when that takes a segment shorter than the span over
-    MAX_SEGMENTS (a trial inertia so elongated that Euler's equations stiffen): DOP853 takes it."""
+    converges and is resolved; None when that takes a segment MAX_HALVING times shorter (a trial
+    inertia so elongated that Euler's equations stiffen): DOP853 takes it."""
     span = float(times[-1]) - t0
     out = np.empty((len(times), len(x0)))
     if span <= 0:
@@ -305,13 +307,14 @@ def _spectral(J: np.ndarray, Jinv: np.ndarray, x0: np.ndarray, t0: float, times:
             return None
         return np.concatenate([X, Y.reshape(len(X), -1)], axis=1)
 
-    length = min(span, SEGMENT_TURN / max(float(np.linalg.norm(x0[4:7])), 1e-300))
+    first = SEGMENT_TURN / max(float(np.linalg.norm(x0[4:7])), 1e-300)
+    length = min(span, first)
     t, x, done = t0, x0, 0
     t_end = float(times[-1])
     while done < len(times):
-        length = min(length, t_end - t)
-        if length < span / MAX_SEGMENTS:
+        if length < first / MAX_HALVING:
             return None
+        length = min(length, t_end - t)
         nodal = segment(x, 0.5 * length)
         if nodal is None:
             length *= 0.5
