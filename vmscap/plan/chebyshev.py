@@ -50,8 +50,9 @@ def picard(f, x0: np.ndarray, half_span: float, scale: np.ndarray, iterations: i
     X = np.tile(x0, (len(S), 1))
     change = np.inf
     for k in range(iterations):
-        X_new = x0 + half_span * (S @ f(X))
-        previous, change = change, float((np.abs(X_new - X) / scale).max())
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging iteration: judged below, not warned of
+            X_new = x0 + half_span * (S @ f(X))
+            previous, change = change, float((np.abs(X_new - X) / scale).max())
         X = X_new
         if not np.isfinite(change) or (change > previous and k >= GROWTH_ALLOWED):
             return None
@@ -70,8 +71,9 @@ def linear_picard(A: np.ndarray, b: np.ndarray, Y0: np.ndarray, half_span: float
     Y = np.broadcast_to(Y0, (n, m, p))
     change = np.inf
     for k in range(iterations):
-        Y_new = Y0 + half_span * (S @ (A @ Y + b).reshape(n, m * p)).reshape(n, m, p)
-        previous, change = change, float(np.abs(Y_new - Y).max()) / (atol + rtol * float(np.abs(Y_new).max()))
+        with np.errstate(over="ignore", invalid="ignore"):
+            Y_new = Y0 + half_span * (S @ (A @ Y + b).reshape(n, m * p)).reshape(n, m, p)
+            previous, change = change, float(np.abs(Y_new - Y).max()) / (atol + rtol * float(np.abs(Y_new).max()))
         Y = Y_new
         if not np.isfinite(change) or (change > previous and k >= GROWTH_ALLOWED):
             return None
