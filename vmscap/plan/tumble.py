@@ -348,7 +348,7 @@ def _stepwise_rhs(J: np.ndarray, Jinv: np.ndarray, p: int):
             # in omega (`_variational_maps`): two small products, not a dozen 3 x 3 ones
             w = x[4:7]
             d = (K0 + w @ Kw).reshape(6, 6) @ x[7:].reshape(6, p)
-            d[3:, 3:] -= (np.outer(w, w).ravel() @ Fww).reshape(3, 5)
+            d[3:, 3:] -= ((w[:, None] * w).ravel() @ Fww).reshape(3, 5)
             out[7:] = d.ravel()
         return out
 
