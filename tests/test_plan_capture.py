@@ -118,7 +118,7 @@ def test_cli_json_keys(tmp_path):
     (("--objective", "speed"), 2, "unknown objective"),
     (("--window", "200,210", "--samples", "3"), 3, "nearest miss"),
     (("--noise", "0.005,0.003", "--measure", "0,0.5"), 2, "at least"),
-    (("--noise", "0.01,0.01", "--measure", "0,3", "--window", "30,40", "--seed", "1"), 2,
+    (("--noise", "0.01,0.01", "--measure", "0,20", "--window", "30,40", "--seed", "1"), 2,
      "beyond the prediction's validity"),
     (("--window", "5,2"), 2, "0 < T0 < T1"),
 ], ids=["objective", "unreachable", "too few", "validity", "window"])
