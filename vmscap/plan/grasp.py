@@ -125,6 +125,19 @@ def minimum_norm_step(J: np.ndarray, e: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(J, e, rcond=None)[0]
 
 
+def minimum_norm_steps(J: list[np.ndarray], e: list[np.ndarray]) -> np.ndarray:
+    """`minimum_norm_step` of each pair (J[i], e[i]), (L, n): one batched solve (one pair: the 2-D
+    solve, less overhead); a batch with a rank-deficient J falls back to the pairs one by one."""
+    if len(J) == 1:
+        return minimum_norm_step(J[0], e[0])[None]
+    A = np.array(J)
+    At = A.transpose(0, 2, 1)
+    try:
+        return (At @ np.linalg.solve(A @ At, np.array(e)[:, :, None]))[:, :, 0]
+    except np.linalg.LinAlgError:
+        return np.array([minimum_norm_step(j, x) for j, x in zip(J, e)])
+
+
 class GraspKinematics:
     """The VMS's end-effector against a grasp frame: errors, inverse kinematics, self-motion.
 
@@ -179,49 +192,85 @@ class GraspKinematics:
 
     def _solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float, np.ndarray]:
         """`solve`, and the arm Jacobian at its end (the walk's next null direction)."""
-        q = np.array(q, float)
-        e, J = self.error_and_jacobian(q, target)
-        err = math.sqrt(e @ e)
-        floor, since = err, 0
-        for _ in range(IK_ITERATIONS):
-            if err <= tolerance or since >= IK_STALL:
-                break
-            dq = minimum_norm_step(J, e)
-            big = float(np.abs(dq).max())
-            q[self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
+        Q, err, J = self._solve_many([q], [target], tolerance)
+        return Q[0], err[0], J[0]
+
+    def _solve_many(self, Q, targets, tolerance: float = IK_TOLERANCE) -> tuple[list, list, list]:
+        """`_solve` from each of the configurations Q to its target, the Newton steps of all in one
+        batch of small solves (numpy's per-call overhead, several times a 6 x 6 solve, once per
+        iteration instead of once per configuration): the configurations, errors and arm Jacobians."""
+        qs = [np.array(q, float) for q in Q]
+        es, Js = [], []
+        for q, target in zip(qs, targets):
             e, J = self.error_and_jacobian(q, target)
-            err = math.sqrt(e @ e)
-            floor, since = (err, 0) if err < 0.5 * floor else (floor, since + 1)
-        return q, err, J
+            es.append(e)
+            Js.append(J)
+        err = [math.sqrt(e @ e) for e in es]
+        floor, since = list(err), [0] * len(qs)
+        for _ in range(IK_ITERATIONS):
+            live = [i for i, x in enumerate(err) if x > tolerance and since[i] < IK_STALL]
+            if not live:
+                break
+            for i, dq in zip(live, minimum_norm_steps([Js[i] for i in live], [es[i] for i in live])):
+                big = float(np.abs(dq).max())
+                qs[i][self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
+                es[i], Js[i] = self.error_and_jacobian(qs[i], targets[i])
+                err[i] = math.sqrt(es[i] @ es[i])
+                floor[i], since[i] = (err[i], 0) if err[i] < 0.5 * floor[i] else (floor[i], since[i] + 1)
+        return qs, err, Js
 
     def null_direction(self, q, previous=None, jacobian=None) -> np.ndarray:
         """A unit vector of the arm Jacobian's null space (the last right singular vector), turned
         to continue `previous` (or with its largest entry positive); `jacobian`: the arm Jacobian
         at q, when known."""
-        n = np.linalg.svd(self.jacobian(q) if jacobian is None else jacobian)[2][-1]
-        ref = previous if previous is not None else np.eye(len(n))[int(np.argmax(np.abs(n)))]
-        return n if n @ ref >= 0 else -n
+        J = self.jacobian(q) if jacobian is None else jacobian
+        return self._null_directions([J], None if previous is None else [previous])[0]
+
+    @staticmethod
+    def _null_directions(J, previous=None) -> list[np.ndarray]:
+        """`null_direction` of each arm Jacobian of J (a list or an (L, m, n) array), one batched
+        SVD; `previous`: the directions to continue, one per Jacobian."""
+        N = [np.linalg.svd(J[0])[2][-1]] if len(J) == 1 else np.linalg.svd(np.asarray(J))[2][:, -1]  # 2-D: less overhead
+        refs = previous if previous is not None else [np.eye(len(n))[int(np.argmax(np.abs(n)))] for n in N]
+        return [n if n @ ref >= 0 else -n for n, ref in zip(N, refs)]
 
     def walk(self, q, target, direction, arc: float, step: float = WALK_STEP):
         """Points of the self-motion curve from q: (s, q) every `step` of arc along `direction`
         up to `arc`, stopping at a joint limit, a failed corrector, or the loop's closing."""
-        out: list[tuple[float, np.ndarray, np.ndarray]] = []
-        start = q.copy()
-        d, s = direction, 0.0
-        while s < arc - 1e-12:
-            h = min(step, arc - s)
-            trial = q.copy()
-            trial[self.arm_q] += h * d
-            trial, err, J = self._solve(trial, target)
-            if err > 1e-10 or not self.within_limits(trial):
+        return self.walks([q], [target], [direction], arc, step)[0]
+
+    def walks(self, starts, targets, directions, arc: float, step: float = WALK_STEP):
+        """`walk` of several curves at once, their correctors batched (`_solve_many`): a list of
+        (points, closed) per start."""
+        L = len(starts)
+        if not L:
+            return []
+        Q = [np.array(q, float) for q in starts]
+        D = [np.asarray(d, float) for d in directions]
+        s = [0.0] * L
+        out: list[list[tuple[float, np.ndarray, np.ndarray]]] = [[] for _ in range(L)]
+        closed = [False] * L
+        live = list(range(L))
+        while True:
+            live = [i for i in live if s[i] < arc - 1e-12]
+            if not live:
                 break
-            s += float(np.linalg.norm(trial[self.arm_q] - q[self.arm_q]))
-            d = self.null_direction(trial, d, J)
-            q = trial
-            if s > 3 * step and np.linalg.norm(self._turns(q[self.arm_q] - start[self.arm_q])) < step:
-                return out, True  # back where it began (a joint without limits a whole turn on): a loop
-            out.append((s, q.copy(), d.copy()))
-        return out, False
+            trial = [Q[i].copy() for i in live]
+            for x, i in zip(trial, live):
+                x[self.arm_q] += min(step, arc - s[i]) * D[i]
+            trial, err, J = self._solve_many(trial, [targets[i] for i in live])
+            ok = [k for k in range(len(live)) if err[k] <= 1e-10 and self.within_limits(trial[k])]
+            turned = self._null_directions([J[k] for k in ok], [D[live[k]] for k in ok]) if ok else []
+            for k, d in zip(ok, turned):
+                i = live[k]
+                s[i] += float(np.linalg.norm(trial[k][self.arm_q] - Q[i][self.arm_q]))
+                D[i], Q[i] = d, trial[k]
+                if s[i] > 3 * step and np.linalg.norm(self._turns(Q[i][self.arm_q] - starts[i][self.arm_q])) < step:
+                    closed[i] = True  # back where it began (a joint without limits a whole turn on): a loop
+                else:
+                    out[i].append((s[i], Q[i].copy(), d.copy()))
+            live = [live[k] for k in ok if not closed[live[k]]]
+        return list(zip(out, closed))
 
     def _turns(self, dq) -> np.ndarray:
         """dq with whole turns taken off the joints that have no position limits."""
@@ -231,13 +280,25 @@ class GraspKinematics:
 
     def manifold(self, q, target, step: float = WALK_STEP, arc: float = WALK_ARC) -> list[tuple[float, np.ndarray, np.ndarray]]:
         """The self-motion manifold through q (on the pose): (s, q, null direction) sorted by s."""
-        d = self.null_direction(q)
-        ahead, closed = self.walk(q, target, d, arc, step)
-        points = [(0.0, q.copy(), d)] + ahead
-        if not closed:
-            back, _ = self.walk(q, target, -d, arc, step)
-            points = [(-s, p, -n) for s, p, n in reversed(back)] + points
-        return points
+        return self.manifolds([q], [target], step, arc)[0]
+
+    def manifolds(self, starts, targets, step: float = WALK_STEP, arc: float = WALK_ARC):
+        """`manifold` through each of several configurations on their targets, walked together."""
+        starts = [np.asarray(q, float) for q in starts]
+        if not starts:
+            return []
+        d = self._null_directions([self.jacobian(q) for q in starts])
+        ahead = self.walks(starts, targets, d, arc, step)
+        open_ = [i for i, (_, closed) in enumerate(ahead) if not closed]
+        back = dict(zip(open_, self.walks([starts[i] for i in open_], [targets[i] for i in open_],
+                                          [-d[i] for i in open_], arc, step)))
+        manifolds = []
+        for i, q in enumerate(starts):
+            points = [(0.0, q.copy(), d[i])] + ahead[i][0]
+            if i in back:
+                points = [(-s, p, -n) for s, p, n in reversed(back[i][0])] + points
+            manifolds.append(points)
+        return manifolds
 
     def branches(self, q, target, seed: int = 0) -> list[np.ndarray]:
         """r = 0: the distinct solutions from q and BRANCH_STARTS starts spread over the limits."""
@@ -396,15 +457,23 @@ class GraspSearch:
     def along(self, solution, target) -> list[tuple[float, np.ndarray]]:
         """(parameter, q) through an IK solution: the self-motion's points, the branches (r = 0),
         or the solution alone."""
+        return self.along_many([solution], [target])[0]
+
+    def along_many(self, solutions, targets) -> list[list[tuple[float, np.ndarray]]]:
+        """`along` through several instants' solutions (the self-motions walked together)."""
         if self.ik.redundancy == 0:
-            return [(float(k), q) for k, q in enumerate(self.ik.branches(solution, target))]
+            return [[(float(k), q) for k, q in enumerate(self.ik.branches(x, target))]
+                    for x, target in zip(solutions, targets)]
         if self.self_motion:
-            return [(s, q) for s, q, _ in self.ik.manifold(solution, target)]
-        return [(0.0, solution)]
+            return [[(s, q) for s, q, _ in points] for points in self.ik.manifolds(solutions, targets)]
+        return [[(0.0, x)] for x in solutions]
 
     def candidates(self, t, solution, psi, twist, target) -> list[Grasp]:
         """The feasible candidates at t through the IK's solution there."""
-        return [g for s, q in self.along(solution, target) if (g := self.evaluate(t, q, s, psi, twist)) is not None]
+        return self._feasible(t, self.along(solution, target), psi, twist)
+
+    def _feasible(self, t, along, psi, twist) -> list[Grasp]:
+        return [g for s, q in along if (g := self.evaluate(t, q, s, psi, twist)) is not None]
 
     # --- the search ---
 
@@ -430,17 +499,17 @@ class GraspSearch:
         best_t = np.full(n, math.inf)
         searched: set[int] = set()
 
-        def search(i):
-            searched.add(i)
-            if solutions[i] is not None:
-                grid[i] = self.candidates(times[i], solutions[i], *targets[i])
+        def search(rows):
+            searched.update(rows)
+            rows = [i for i in rows if solutions[i] is not None]
+            walked = self.along_many([solutions[i] for i in rows], [targets[i][2] for i in rows])
+            for i, along in zip(rows, walked):
+                grid[i] = self._feasible(times[i], along, *targets[i][:2])
                 best_t[i] = min((g.objective for g in grid[i]), default=math.inf)
 
         coarse = sorted(set(range(0, n, COARSE_STRIDE)) | {n - 1})
-        for i in coarse:
-            search(i)
-        for i in _between_minima(coarse, best_t, REFINED_MINIMA):
-            search(i)
+        search(coarse)
+        search(_between_minima(coarse, best_t, REFINED_MINIMA))
         rows = sorted(searched)
         over_t = Landscape(times[rows], best_t[rows], np.zeros(0), np.zeros(0), self.parameter)  # no panel
         flat = [g for row in grid for g in row]
