@@ -29,6 +29,11 @@ from . import so3
 REACH_TOLERANCE, REACH_ITERATIONS = 1e-10, 25
 #: The approach's integration tolerances, and samples per second kept for its record.
 RTOL, ATOL, SAMPLES_PER_SECOND = 1e-12, 1e-12, 20
+#: The correction's flights far from the grasp: the tolerance LEAD times the last pose error (the
+#: end pose's integration error is ~20 tolerances, and a Newton step through J* amplifies it: at
+#: 1e-4 the correction needs more flights), at most LOOSE, and with no samples between the ends
+#: (dense output costs a fifth of a flight). The last flight is at RTOL: the plan moves by ~1e-9.
+LEAD, LOOSE = 1e-6, 1e-8
 
 
 def quintic_coefficients(q0, qf, vf, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -108,11 +113,12 @@ def pose_miss(vms, q_vms, target) -> tuple[float, float]:
     return float(np.linalg.norm(target[0] - p)), float(np.linalg.norm(so3.log(target[1] @ R.T)))
 
 
-def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int):
+def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int, tolerance: float = RTOL):
     """Integrate the free-floating `body` (the VMS, or VMS and satellite together) with the arm on
-    the quintic: (t, Q, V) at `samples` instants over [0, T]."""
+    the quintic: (t, Q, V) at `samples` instants over [0, T] (relative tolerance `tolerance`,
+    absolute ATOL scaled alike)."""
     law = PrescribedJoints(body, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
-    return integrate(body, q0, v0, np.linspace(0.0, T, samples), RTOL, ATOL, torque=law)
+    return integrate(body, q0, v0, np.linspace(0.0, T, samples), tolerance, ATOL * tolerance / RTOL, torque=law)
 
 
 def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bool = False) -> Approach:
@@ -127,15 +133,19 @@ def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bo
     qf = np.asarray(grasp_q, float)[arm_q].copy()
     vf = np.zeros(len(qf))
     samples = max(2, int(np.ceil(T * SAMPLES_PER_SECOND)) + 1)
+    miss = np.inf
     for _ in range(REACH_ITERATIONS):
-        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples)
+        # far from the grasp the flight need not be exact (nor recorded); the last is both
+        tolerance = min(LOOSE, max(RTOL, LEAD * miss))
+        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples if tolerance == RTOL else 2, tolerance)
         qT = Q[-1]
         p, R = vms.frame_placement(vms.ee_frame, qT)
         e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])[rows]
         Jg = vms.generalized_jacobian(qT, vms.ee_frame, vms.base_v, tuple(kin.twist_rows))
         Jg = Jg[[kin.twist_rows.index(r) for r in rows]]
         new_vf = np.linalg.lstsq(Jg, np.asarray(frame_twist)[rows], rcond=None)[0] if soft else vf
-        if np.linalg.norm(e) <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
+        miss = float(np.linalg.norm(e))
+        if tolerance == RTOL and miss <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
             break
         qf = qf + np.linalg.lstsq(Jg, e, rcond=None)[0]
         vf = new_vf
@@ -145,9 +155,9 @@ def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bo
     law = PrescribedJoints(vms, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
     torques = np.array([law(ti, qi, vi)[arm_v] for ti, qi, vi in zip(t, Q, V)])
     rates = V[:, arm_v]
-    miss = pose_miss(vms, Q[-1], target)
+    reached = pose_miss(vms, Q[-1], target)
     return Approach(T, q0[arm_q], qf, vf, t, Q, V, np.max(np.abs(rates), axis=0), np.max(np.abs(torques), axis=0),
-                    miss[0], miss[1], soft)
+                    reached[0], reached[1], soft)
 
 
 def check_limits(approach: Approach, limits) -> str | None:
