@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -147,35 +147,59 @@ class CapturePlan:
         return write_html(motion, sc.system, path, "vmscap capture plan")
 
 
-def _replan_at_reacted_base(scenario, search: GraspSearch, appr: Approach, t: float, psi, twist, frame, frame_twist,
-                            capture: str, soft: bool) -> tuple[Approach, float]:
+@dataclass(frozen=True, eq=False)
+class _Flight:
+    """One grasp the planner flies to: its target at the instant, the best approach so far and its
+    objective (the predicted impact's)."""
+
+    grasp: Grasp
+    psi: np.ndarray
+    twist: np.ndarray
+    frame: tuple
+    frame_twist: np.ndarray
+    approach: Approach
+    cost: float = math.inf
+
+
+def _replan_at_reacted_base(scenario, search: GraspSearch, flights: list[_Flight], capture: str,
+                            soft: bool) -> list[_Flight]:
     """The grid held the base at its start pose; the approach moved it (its reaction), so the arm
     ended elsewhere on the self-motion than planned. Walk the self-motion again with the base where
     the approach left it, take the best point, fly there; keep the approach whose predicted impact
-    is best (REPLAN_ROUNDS rounds: the base's end pose depends on the path, a fixed point)."""
-    def cost(a: Approach) -> float:
-        hit = candidate_impact(scenario, a.q[-1], psi, twist, capture, search.restitution, v_vms=a.v[-1])
+    is best (REPLAN_ROUNDS rounds: the base's end pose depends on the path, a fixed point). The
+    flights' rounds go together: their self-motions walked in one batch (`GraspKinematics.manifolds`)."""
+    def cost(f: _Flight, a: Approach) -> float:
+        hit = candidate_impact(scenario, a.q[-1], f.psi, f.twist, capture, search.restitution, v_vms=a.v[-1])
         return search.objective(metrics(hit, scenario.vms.base_v, scenario.kinematics.planar))
 
-    best, best_cost = appr, cost(appr)
+    flights = [replace(f, cost=cost(f, f.approach)) for f in flights]
     if soft or not search.self_motion or search.ik.redundancy < 1:
-        return best, best_cost
+        return flights
+    live = list(range(len(flights)))
     for _ in range(REPLAN_ROUNDS):
-        points = search.ik.manifold(best.q[-1], frame)
-        scored = [(g.objective, g) for _, q, _ in points if (g := search.evaluate(t, q, 0.0, psi, twist)) is not None]
-        if not scored:
+        walked = search.ik.manifolds([flights[i].approach.q[-1] for i in live], [flights[i].frame for i in live])
+        still = []
+        for i, points in zip(live, walked):
+            f = flights[i]
+            scored = [(g.objective, g) for _, q, _ in points
+                      if (g := search.evaluate(f.grasp.t, q, 0.0, f.psi, f.twist)) is not None]
+            if not scored:
+                continue
+            _, g = min(scored, key=lambda x: x[0])
+            if np.array_equal(g.vms_position, f.approach.q[-1]):
+                continue  # the best point is where the approach ends (s = 0): flying there again repeats it
+            start_base = np.asarray(scenario.p0)[scenario.vms.base_q]
+            grasp_q = np.concatenate([start_base, g.vms_position[scenario.vms.base_q.stop:]])
+            trial = plan_approach(scenario, grasp_q, f.grasp.t, lambda: (f.frame, f.frame_twist), capture, soft)
+            c = cost(f, trial)
+            if not c < f.cost * (1 - 1e-9):
+                continue
+            flights[i] = replace(f, approach=trial, cost=c)
+            still.append(i)
+        live = still
+        if not live:
             break
-        _, g = min(scored, key=lambda x: x[0])
-        if np.array_equal(g.vms_position, best.q[-1]):
-            break  # the best point is where the approach ends (s = 0): flying there again repeats it
-        start_base = np.asarray(scenario.p0)[scenario.vms.base_q]
-        grasp_q = np.concatenate([start_base, g.vms_position[scenario.vms.base_q.stop:]])
-        trial = plan_approach(scenario, grasp_q, t, lambda: (frame, frame_twist), capture, soft)
-        c = cost(trial)
-        if not c < best_cost * (1 - 1e-9):
-            break
-        best, best_cost = trial, c
-    return best, best_cost
+    return flights
 
 
 def _alternatives(grid, best: Grasp, window) -> list[Grasp]:
@@ -250,7 +274,7 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
     sat = scenario.satellite
     # the grid held the base still; the approach moves it: fly to the search's optimum and to the
     # best grasps at other instants (ALTERNATIVES), and keep the one whose predicted impact is best
-    tried, refused, limits = [], [], scenario.vms.joint_limits()
+    flights, limits = [], scenario.vms.joint_limits()
     for grasp in [best, *_alternatives(grid, best, window)]:
         tumble = propagate(state, [grasp.t])
         psi, twist = tumble.pose(0, scenario.kinematics), tumble.twist(0, scenario.kinematics)
@@ -260,13 +284,15 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
             appr = plan_approach(scenario, grasp.vms_position, grasp.t, lambda: (frame, frame_twist), capture, soft)
         except UserError:
             continue
-        appr, cost = _replan_at_reacted_base(scenario, search, appr, grasp.t, psi, twist, frame, frame_twist,
-                                             capture, soft)
-        broken = check_limits(appr, limits)
+        flights.append(_Flight(grasp, psi, twist, frame, frame_twist, appr))
+    flights = _replan_at_reacted_base(scenario, search, flights, capture, soft)
+    tried, refused = [], []
+    for f in flights:
+        broken = check_limits(f.approach, limits)
         if broken:
-            refused.append(f"t = {grasp.t:.4g} s: {broken}")
+            refused.append(f"t = {f.grasp.t:.4g} s: {broken}")
             continue
-        tried.append((cost, grasp, appr, psi, twist))
+        tried.append((f.cost, f.grasp, f.approach, f.psi, f.twist))
     if not tried:
         why = "; ".join(refused) or f"no approach converges to the best grasps (t = {best.t:.4g} s)"
         raise NoFeasibleCapture(f"no feasible capture in the window {window[0]:g},{window[1]:g} s: {why}")
