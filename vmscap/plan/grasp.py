@@ -28,6 +28,7 @@ from ..errors import UserError
 from ..impact import constrained_map, impact
 from ..results import frozen_arrays
 from . import so3
+from .simplex import nelder_mead
 
 #: The objectives and what each measures of an impact (the names `config.PLAN_OBJECTIVES` checks).
 OBJECTIVES = {
@@ -99,9 +100,10 @@ def _metrics(vms_velocity, impulse, energy_loss: float, base_v: slice, planar: b
     P = np.asarray(impulse)
     linear = P[:2] if planar else P[:3]
     moment = P[2:] if planar else P[3:]  # empty for a hinge (and pinv): no moment is transmitted
-    return {"impulse": float(math.sqrt(linear @ linear + moment @ moment)),
-            "base-rate": float(np.linalg.norm(omega)),
-            "joint-rate": float(np.max(np.abs(arm))) if arm.size else 0.0,
+    # scalars by math, not numpy's reductions (the search's inner loop: the same numbers, a fifth of the time)
+    return {"impulse": math.sqrt(float(linear @ linear + moment @ moment)),
+            "base-rate": math.sqrt(float(omega @ omega)),
+            "joint-rate": max(map(abs, arm.tolist()), default=0.0),
             "energy": float(energy_loss)}
 
 
@@ -538,12 +540,7 @@ class GraspSearch:
         """The landscape: `best_t` over the grid's instants, and the objective along the self-motion
         (or over the branches) at the grasp `best`, from its configuration."""
         psi, twist, target = self.target_at_time(tumble, best.t)
-        if self.ik.redundancy == 0:
-            along = [(float(k), q) for k, q in enumerate(self.ik.branches(best.vms_position, target))]
-        elif self.self_motion:
-            along = [(s, q) for s, q, _ in self.ik.manifold(best.vms_position, target)]
-        else:
-            along = [(0.0, best.vms_position)]
+        along = self.along(best.vms_position, target)
         values = []
         for s, q in along:
             g = self.evaluate(best.t, q, s, psi, twist)
@@ -575,8 +572,6 @@ class GraspSearch:
     def refine(self, coarse: Grasp, tumble, window, dt: float) -> Grasp:
         """Nelder-Mead on (t, s) around the grid's best (t alone without self-motion); never worse
         than the grid's best."""
-        from scipy.optimize import minimize
-
         if dt <= 0:
             return coarse
         direction = self.ik.null_direction(coarse.vms_position) if (self.self_motion and self.ik.redundancy >= 1) else None
@@ -596,13 +591,10 @@ class GraspSearch:
             return math.inf if g is None else g.objective
 
         if direction is not None:
-            x0, simplex = [coarse.t, 0.0], [[coarse.t, 0.0], [coarse.t + 0.5 * dt, 0.0], [coarse.t, 0.5 * WALK_STEP]]
+            simplex = [[coarse.t, 0.0], [coarse.t + 0.5 * dt, 0.0], [coarse.t, 0.5 * WALK_STEP]]
         else:
-            x0, simplex = [coarse.t], [[coarse.t], [coarse.t + 0.5 * dt]]
-        res = minimize(f, x0, method="Nelder-Mead",
-                       options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-12 + 1e-9 * abs(coarse.objective),
-                                "maxfev": 200})
-        g = at(res.x)
+            simplex = [[coarse.t], [coarse.t + 0.5 * dt]]
+        g = at(nelder_mead(f, simplex, xatol=1e-5, fatol=1e-12 + 1e-9 * abs(coarse.objective), maxfev=200))
         return g if g is not None and g.objective <= coarse.objective else coarse
 
 
