@@ -16,12 +16,13 @@ reaction included, meets the target's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from ..errors import UserError
-from ..results import frozen_arrays
+from ..results import frozen_arrays, readonly
 from ..simulate import integrate
 from . import so3
 
@@ -92,13 +93,23 @@ class Approach:
     q: np.ndarray
     v: np.ndarray
     peak_rate: np.ndarray
-    peak_torque: np.ndarray
     position_miss: float
     rotation_miss: float
     soft: bool
+    _law: PrescribedJoints | None = field(default=None, repr=False)
 
     def __post_init__(self):
         frozen_arrays(self)
+
+    @cached_property
+    def peak_torque(self) -> np.ndarray:
+        """The largest |torque| of each joint over the record, by inverse dynamics along it: on
+        first use (the planner flies approaches it drops, which never need theirs)."""
+        law = self._law
+        if law is None:
+            raise ValueError("an Approach without its torque law has no torques")
+        torques = np.array([law(ti, qi, vi)[list(law.actuated)] for ti, qi, vi in zip(self.t, self.q, self.v)])
+        return readonly(np.max(np.abs(torques), axis=0))
 
     def to_dict(self) -> dict:
         return {"duration": self.duration, "arm_start": self.arm_start.tolist(), "arm_end": self.arm_end.tolist(),
@@ -153,11 +164,9 @@ def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bo
         raise UserError(f"the approach to the grasp at t = {T:g} s does not converge: the end-effector misses the "
                         f"grasp frame by {np.linalg.norm(e):.3g} (m, rad) after {REACH_ITERATIONS} corrections")
     law = PrescribedJoints(vms, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
-    torques = np.array([law(ti, qi, vi)[arm_v] for ti, qi, vi in zip(t, Q, V)])
-    rates = V[:, arm_v]
     reached = pose_miss(vms, Q[-1], target)
-    return Approach(T, q0[arm_q], qf, vf, t, Q, V, np.max(np.abs(rates), axis=0), np.max(np.abs(torques), axis=0),
-                    reached[0], reached[1], soft)
+    return Approach(T, q0[arm_q], qf, vf, t, Q, V, np.max(np.abs(V[:, arm_v]), axis=0), reached[0], reached[1], soft,
+                    law)
 
 
 def check_limits(approach: Approach, limits) -> str | None:

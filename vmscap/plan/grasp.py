@@ -164,6 +164,7 @@ class GraspKinematics:
         # the hot path's constants: the bounds with their 1e-12 slack, the joints without limits
         self._low, self._high = self.lower - 1e-12, self.upper + 1e-12
         self._free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
+        self._all_rows = self.rows == list(range(6))  # a weld: every row, no copy by fancy indexing
 
     def error(self, q, target) -> np.ndarray:
         """The constrained rows of (p_target - p_ee, log(R_target R_ee^T)) (world axes)."""
@@ -172,7 +173,7 @@ class GraspKinematics:
 
     def _error(self, p, R, target) -> np.ndarray:
         e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
-        return e[self.rows]
+        return e if self._all_rows else e[self.rows]
 
     def jacobian(self, q) -> np.ndarray:
         return self.vms.frame_jacobian(self.vms.ee_frame, q, rows=self.rows)[:, self.arm_v]
