@@ -215,8 +215,8 @@ class GraspKinematics:
             if not live:
                 break
             for i, dq in zip(live, minimum_norm_steps([Js[i] for i in live], [es[i] for i in live])):
-                big = float(np.abs(dq).max())
-                qs[i][self.arm_q] += dq * (IK_STEP / big if big > IK_STEP else 1.0)
+                big = max(map(abs, dq.tolist()))  # floats: cheaper than numpy's reductions on 7 entries
+                qs[i][self.arm_q] += dq * (IK_STEP / big) if big > IK_STEP else dq
                 es[i], Js[i] = self.error_and_jacobian(qs[i], targets[i])
                 err[i] = math.sqrt(es[i] @ es[i])
                 floor[i], since[i] = (err[i], 0) if err[i] < 0.5 * floor[i] else (floor[i], since[i] + 1)
