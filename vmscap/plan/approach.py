@@ -16,12 +16,13 @@ reaction included, meets the target's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from ..errors import UserError
-from ..results import frozen_arrays
+from ..results import frozen_arrays, readonly
 from ..simulate import integrate
 from . import so3
 
@@ -29,6 +30,11 @@ from . import so3
 REACH_TOLERANCE, REACH_ITERATIONS = 1e-10, 25
 #: The approach's integration tolerances, and samples per second kept for its record.
 RTOL, ATOL, SAMPLES_PER_SECOND = 1e-12, 1e-12, 20
+#: The correction's flights far from the grasp: the tolerance LEAD times the last pose error (the
+#: end pose's integration error is ~20 tolerances, and a Newton step through J* amplifies it: at
+#: 1e-4 the correction needs more flights), at most LOOSE, and with no samples between the ends
+#: (dense output costs a fifth of a flight). The last flight is at RTOL: the plan moves by ~1e-9.
+LEAD, LOOSE = 1e-6, 1e-8
 
 
 def quintic_coefficients(q0, qf, vf, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -56,13 +62,13 @@ class PrescribedJoints:
         self.body, self.actuated = body, tuple(int(i) for i in actuated)
         self.q0, self.qf, self.vf, self.T = q0, qf, vf, T
         a3, a4, a5 = quintic_coefficients(q0, qf, vf, T)
-        # q-ddot(tau) = (6 a3 tau + 12 a4 tau^2 + 20 a5 tau^3) / T^2, once per right-hand side
-        self._acc = (6 * a3 / T**2, 12 * a4 / T**2, 20 * a5 / T**2)
+        # q-ddot(tau) = (6 a3 tau + 12 a4 tau^2 + 20 a5 tau^3) / T^2 once per right-hand side: one
+        # product with the powers of tau (a third of the time of Horner's five array operations)
+        self._acc = np.column_stack([6 * a3 / T**2, 12 * a4 / T**2, 20 * a5 / T**2])
 
     def _qdd(self, t):
         tau = min(max(t / self.T, 0.0), 1.0)
-        c1, c2, c3 = self._acc
-        return tau * (c1 + tau * (c2 + tau * c3))
+        return self._acc @ np.array([tau, tau * tau, tau * tau * tau])
 
     def accelerations(self, t, q, v):
         return self.body.actuated_forward_dynamics(q, v, self.actuated, self._qdd(t))
@@ -87,13 +93,23 @@ class Approach:
     q: np.ndarray
     v: np.ndarray
     peak_rate: np.ndarray
-    peak_torque: np.ndarray
     position_miss: float
     rotation_miss: float
     soft: bool
+    _law: PrescribedJoints | None = field(default=None, repr=False)
 
     def __post_init__(self):
         frozen_arrays(self)
+
+    @cached_property
+    def peak_torque(self) -> np.ndarray:
+        """The largest |torque| of each joint over the record, by inverse dynamics along it: on
+        first use (the planner flies approaches it drops, which never need theirs)."""
+        law = self._law
+        if law is None:
+            raise ValueError("an Approach without its torque law has no torques")
+        torques = np.array([law(ti, qi, vi)[list(law.actuated)] for ti, qi, vi in zip(self.t, self.q, self.v)])
+        return readonly(np.max(np.abs(torques), axis=0))
 
     def to_dict(self) -> dict:
         return {"duration": self.duration, "arm_start": self.arm_start.tolist(), "arm_end": self.arm_end.tolist(),
@@ -108,11 +124,12 @@ def pose_miss(vms, q_vms, target) -> tuple[float, float]:
     return float(np.linalg.norm(target[0] - p)), float(np.linalg.norm(so3.log(target[1] @ R.T)))
 
 
-def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int):
+def fly(body, q0, v0, arm_v, arm_q, qf, vf, T, samples: int, tolerance: float = RTOL):
     """Integrate the free-floating `body` (the VMS, or VMS and satellite together) with the arm on
-    the quintic: (t, Q, V) at `samples` instants over [0, T]."""
+    the quintic: (t, Q, V) at `samples` instants over [0, T] (relative tolerance `tolerance`,
+    absolute ATOL scaled alike)."""
     law = PrescribedJoints(body, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
-    return integrate(body, q0, v0, np.linspace(0.0, T, samples), RTOL, ATOL, torque=law)
+    return integrate(body, q0, v0, np.linspace(0.0, T, samples), tolerance, ATOL * tolerance / RTOL, torque=law)
 
 
 def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bool = False) -> Approach:
@@ -127,15 +144,19 @@ def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bo
     qf = np.asarray(grasp_q, float)[arm_q].copy()
     vf = np.zeros(len(qf))
     samples = max(2, int(np.ceil(T * SAMPLES_PER_SECOND)) + 1)
+    miss = np.inf
     for _ in range(REACH_ITERATIONS):
-        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples)
+        # far from the grasp the flight need not be exact (nor recorded); the last is both
+        tolerance = min(LOOSE, max(RTOL, LEAD * miss))
+        t, Q, V = fly(vms, q0, v0, arm_v, arm_q, qf, vf, T, samples if tolerance == RTOL else 2, tolerance)
         qT = Q[-1]
         p, R = vms.frame_placement(vms.ee_frame, qT)
         e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])[rows]
         Jg = vms.generalized_jacobian(qT, vms.ee_frame, vms.base_v, tuple(kin.twist_rows))
         Jg = Jg[[kin.twist_rows.index(r) for r in rows]]
         new_vf = np.linalg.lstsq(Jg, np.asarray(frame_twist)[rows], rcond=None)[0] if soft else vf
-        if np.linalg.norm(e) <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
+        miss = float(np.linalg.norm(e))
+        if tolerance == RTOL and miss <= REACH_TOLERANCE and np.linalg.norm(new_vf - vf) <= 1e-10 * (1 + np.linalg.norm(vf)):
             break
         qf = qf + np.linalg.lstsq(Jg, e, rcond=None)[0]
         vf = new_vf
@@ -143,11 +164,9 @@ def plan_approach(scenario, grasp_q, T: float, target_at, capture: str, soft: bo
         raise UserError(f"the approach to the grasp at t = {T:g} s does not converge: the end-effector misses the "
                         f"grasp frame by {np.linalg.norm(e):.3g} (m, rad) after {REACH_ITERATIONS} corrections")
     law = PrescribedJoints(vms, range(arm_v.start, arm_v.stop), q0[arm_q], qf, vf, T)
-    torques = np.array([law(ti, qi, vi)[arm_v] for ti, qi, vi in zip(t, Q, V)])
-    rates = V[:, arm_v]
-    miss = pose_miss(vms, Q[-1], target)
-    return Approach(T, q0[arm_q], qf, vf, t, Q, V, np.max(np.abs(rates), axis=0), np.max(np.abs(torques), axis=0),
-                    miss[0], miss[1], soft)
+    reached = pose_miss(vms, Q[-1], target)
+    return Approach(T, q0[arm_q], qf, vf, t, Q, V, np.max(np.abs(V[:, arm_v]), axis=0), reached[0], reached[1], soft,
+                    law)
 
 
 def check_limits(approach: Approach, limits) -> str | None:
