@@ -222,31 +222,3 @@ def test_coarse_to_fine_finds_the_full_grids_optimum(robot, monkeypatch):
     assert full.times[np.argmin(full.best_over_self_motion)] in landscape.times
     assert best.t == full_best.t and best.objective == full_best.objective
     assert all(len(a) == len(b) for a, b in zip(grid, full_grid) if a)
-
-
-def test_the_refinements_simplex_takes_scipys_steps():
-    """vmscap's Nelder-Mead (the refinement's, without importing scipy.optimize) against scipy's
-    own: the same vertex, bit for bit, on Rosenbrock's valley, behind a wall of inf (a candidate
-    outside the window), and cut off by the evaluation budget mid-step."""
-    import math
-
-    from scipy.optimize import minimize
-
-    from vmscap.plan.simplex import nelder_mead
-
-    def rosen(x):
-        return float(np.sum(100 * (x[1:] - x[:-1] ** 2) ** 2 + (1 - x[:-1]) ** 2))
-
-    def walled(x):
-        return math.inf if x[0] > 0.3 else rosen(x)
-
-    rng = np.random.default_rng(0)
-    for f, maxfev in [(rosen, 400), (walled, 400), (rosen, 37), (walled, 23)]:
-        for n in (1, 2, 3):
-            simplex = rng.normal(size=(n + 1, n))
-            ours = nelder_mead(f, simplex, xatol=1e-8, fatol=1e-12, maxfev=maxfev)
-            with np.errstate(invalid="ignore"):
-                theirs = minimize(f, simplex[0], method="Nelder-Mead",
-                                  options={"initial_simplex": simplex, "xatol": 1e-8, "fatol": 1e-12, "maxfev": maxfev}).x
-            assert np.array_equal(ours, theirs)
-    assert np.allclose(nelder_mead(rosen, [[-1.0, 1.0], [-0.9, 1.0], [-1.0, 1.1]], 1e-10, 1e-14, 2000), 1.0, atol=1e-6)

@@ -28,7 +28,6 @@ from ..errors import UserError
 from ..impact import constrained_map, impact
 from ..results import frozen_arrays
 from . import so3
-from .simplex import nelder_mead
 
 #: The objectives and what each measures of an impact (the names `config.PLAN_OBJECTIVES` checks).
 OBJECTIVES = {
@@ -573,6 +572,8 @@ class GraspSearch:
     def refine(self, coarse: Grasp, tumble, window, dt: float) -> Grasp:
         """Nelder-Mead on (t, s) around the grid's best (t alone without self-motion); never worse
         than the grid's best."""
+        from scipy.optimize import minimize
+
         if dt <= 0:
             return coarse
         direction = self.ik.null_direction(coarse.vms_position) if (self.self_motion and self.ik.redundancy >= 1) else None
@@ -595,7 +596,10 @@ class GraspSearch:
             simplex = [[coarse.t, 0.0], [coarse.t + 0.5 * dt, 0.0], [coarse.t, 0.5 * WALK_STEP]]
         else:
             simplex = [[coarse.t], [coarse.t + 0.5 * dt]]
-        g = at(nelder_mead(f, simplex, xatol=1e-5, fatol=1e-12 + 1e-9 * abs(coarse.objective), maxfev=200))
+        res = minimize(f, simplex[0], method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "xatol": 1e-5, "fatol": 1e-12 + 1e-9 * abs(coarse.objective),
+                                "maxfev": 200})
+        g = at(res.x)
         return g if g is not None and g.objective <= coarse.objective else coarse
 
 
