@@ -179,8 +179,10 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     """
 
     def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
-                 scales=None, flat_below: float | None = None):
-        super().__init__(state, len(rows), state.nv, True, True, True)
+                 scales=None, flat_below: float | None = None, driven=None):
+        # driven: the velocity dofs the controls act on, in order (the actuation's tau = S^T u); all by default
+        self.driven = np.arange(model.nv) if driven is None else np.asarray(driven, int)
+        super().__init__(state, len(rows), len(self.driven), True, True, True)
         # a barrier that is flat where every row is below this (its activation's gradient and Hessian are
         # zero there) multiplies the Jacobian by zero: calcDiff then writes zeros instead of computing it.
         # None (alone, as a residual): always computed
@@ -202,11 +204,19 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     def createData(self, collector):
         return _GraspWrenchData(self, collector)
 
-    def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def wrench(self, d, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The wrench at the centre of mass (force, moment; frame axes), the frame's velocity and I_O v, with
-        the acceleration from ABA under the generalized force u."""
-        f, vf = self._com_wrench(d, q, v, u)
+        the acceleration from ABA under the generalized force tau (nv: every dof's, not the controls)."""
+        f, vf = self._com_wrench(d, q, v, tau)
         return f.vector, vf.vector, (self.inertia * vf).vector
+
+    def _tau(self, u) -> np.ndarray:
+        """The generalized force of the controls u: S^T u."""
+        if len(self.driven) == self.pmodel.nv:
+            return u
+        tau = np.zeros(self.pmodel.nv)
+        tau[self.driven] = u
+        return tau
 
     def _com_wrench(self, d, q, v, u) -> tuple[pin.Force, pin.Motion]:
         """The wrench at the centre of mass and the frame's velocity, in Pinocchio's spatial algebra (the
@@ -223,7 +233,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
 
     def calc(self, data, x, u):
         nq = self.pmodel.nq
-        f, _ = self._com_wrench(data.pin, x[:nq], x[nq:], u)
+        f, _ = self._com_wrench(data.pin, x[:nq], x[nq:], self._tau(u))
         for i, row in enumerate(self.rows):
             data.r[i] = math.hypot(*(f.angular if row == "moment" else f.linear)) / self.scales[i]
 
@@ -235,7 +245,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         m, d = self.pmodel, data.pin
         nq, nv = m.nq, m.nv
         q, v = x[:nq], x[nq:]
-        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, u)
+        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, self._tau(u))
         if not self._minv_full:
             Minv = np.triu(Minv) + np.triu(Minv, 1).T
         pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
@@ -261,7 +271,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
             Rx[i, :nv] = c_acc @ a_dq + c_ddq @ ddq_dq + c_vel @ v_dq
             # the frame velocity's Jacobian in v is the frame Jacobian, a_da
             Rx[i, nv:] = c_acc @ a_dv + c_ddq @ ddq_dv + c_vel @ a_da
-            Ru[i, :] = c_ddq @ Minv
+            Ru[i, :] = (c_ddq @ Minv)[self.driven]  # d tau / d u = S^T
 
 
 def _aba_derivatives_fill_minv(model: pin.Model) -> bool:
@@ -286,8 +296,15 @@ class _Problem:
     def __init__(self, model, x0, lower, upper, rows, node_dt, weights):
         self.model = model
         self.state = crocoddyl.StateMultibody(model)
-        self.actuation = crocoddyl.ActuationModelFull(self.state)
         self.x0, self.lower, self.upper = x0, lower, upper
+        self.driven = _driven_dofs(model, lower, upper)
+        # a free-floating base that nothing drives (a box [0, 0] on its six dofs) takes no controls:
+        # crocoddyl's floating-base actuation, tau = (0, u), the same problem with 7 controls instead of 13
+        # on the space robot (the six others were held at zero by the box). The backward pass works on
+        # nu x nu and ndx x nu blocks: on the space robot at 29 nodes it took 2.1 ms instead of 5.5 (loaded),
+        # problem.calcDiff 13.5 instead of 15.6
+        self.actuation = crocoddyl.ActuationModelFloatingBase(self.state) if len(self.driven) < model.nv \
+            else crocoddyl.ActuationModelFull(self.state)
         self.rows = rows
         self.node_dt = node_dt
         self.w_run, self.w_term, self.w_u = weights
@@ -299,7 +316,7 @@ class _Problem:
         span = np.where(upper > lower, upper - lower, 1.0)
         # the control's regularisation in units of each dof's own range: it only makes the QP of a node
         # strictly convex (the unactuated dofs' Quu included); the target's weight dwarfs it
-        self.u_weights = (2.0 / span) ** 2
+        self.u_weights = ((2.0 / span) ** 2)[self.driven]
         self.grasp: GraspWrench | None = None
         self.grasp_limits: np.ndarray | None = None
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
@@ -327,6 +344,17 @@ class _Problem:
             costs.addCost("grasp", barrier, self.w_grasp)
         return crocoddyl.DifferentialActionModelFreeFwdDynamics(self.state, self.actuation, costs)
 
+    def controls(self, us) -> list:
+        """crocoddyl's controls from generalized forces (N, nv): the driven dofs' (u = S tau)."""
+        return [np.asarray(u, float)[self.driven].copy() for u in us]
+
+    def forces(self, us) -> np.ndarray:
+        """The generalized forces (N, nv) of crocoddyl's controls: tau = S^T u, zero on the undriven dofs."""
+        us = np.asarray(us, float).reshape(len(us), len(self.driven))
+        tau = np.zeros((len(us), self.model.nv))
+        tau[:, self.driven] = us
+        return tau
+
     def shooting(self, horizon: float, n: int):
         """The problem on n nodes of horizon / n. One running model serves every node (crocoddyl gives each
         its own data), and a problem of n nodes is built once and kept: the search's horizons mostly share
@@ -334,7 +362,7 @@ class _Problem:
         worth of iterations. Another horizon on it is one model's dt."""
         if n not in self._built:
             iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, horizon / n)
-            iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
+            iam.u_lb, iam.u_ub = self.lower[self.driven], self.upper[self.driven]
             terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
             problem = crocoddyl.ShootingProblem(self.x0.copy(), [iam] * n, terminal)
             if problem.nthreads != SOLVER_THREADS:  # a Python residual (the grasp's) has it at one already
@@ -343,6 +371,16 @@ class _Problem:
         problem, iam = self._built[n]
         iam.dt = horizon / n
         return problem
+
+
+def _driven_dofs(model: pin.Model, lower, upper) -> np.ndarray:
+    """The velocity dofs crocoddyl's controls act on: all but a free-flyer's six when its box holds them
+    at zero (crocoddyl's floating-base actuation finds that base by the joint name `root_joint`)."""
+    base = slice(0, 6)
+    if model.njoints > 1 and model.names[1] == "root_joint" and model.joints[1].shortname() == "JointModelFreeFlyer" \
+            and not np.any(lower[base]) and not np.any(upper[base]):
+        return np.arange(6, model.nv)
+    return np.arange(model.nv)
 
 
 @dataclass(frozen=True)
@@ -406,7 +444,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     holds = None
     if prob.grasp is not None:
         def holds(xs, us):
-            return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
+            return bool(np.all(_grasp_peaks(prob, xs, prob.forces(us)) <= prob.grasp_limits))
     # `near` in the watch's own tolerance, half the target's: NEAR target tolerances. Under the grasp's
     # barrier neither the near window nor the regularisation's start (REGULARISATION) is used: there the
     # residual falls in bursts after flat runs of five steps and more (the space robot under 3 N m: 1.60e-3
@@ -416,7 +454,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds, near=2 * NEAR,
                    near_window=stall_window if barrier else NEAR_WINDOW)
     solver.setCallbacks([watch])
-    us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
+    us0 = prob.controls(np.clip(us_guess, prob.lower, prob.upper))
     xs0 = problem.rollout(us0)
     if not np.all(np.isfinite(np.array(xs0))):
         # a guess stretched from a shorter horizon can run the free motion away (held torques, longer): start
@@ -430,7 +468,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     except _Enough:
         pass
     xs = np.array(solver.xs)
-    us = np.array(solver.us)
+    us = prob.forces(np.array(solver.us))
     # the gains of a backward pass about the plan itself: the last iteration's were linearised about the
     # trajectory before its step, and a stopped solve's step is not small. Regularised (Quu + 1e-2, Vxx +
     # 1e-2): the bare gains of a minimum-time plan reach 1e4 near its end, where a sampled feedback that
@@ -438,13 +476,15 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # regularised ones stay near 1e2 and the re-simulation on the plan. Only for a plan that reaches the
     # target: no other is kept, and the backward pass costs a few iterations' worth (NaN gains otherwise)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
-    K = _feedback_gains(solver, prob.state.ndx) if residual <= tolerance else \
-        np.full((len(us), prob.model.nv, prob.state.ndx), np.nan)
+    K = np.full((len(us), prob.model.nv, prob.state.ndx), np.nan)
+    if residual <= tolerance:  # the gains of the generalized forces: zero rows on the undriven dofs
+        K[:] = 0.0
+        K[:, prob.driven] = _feedback_gains(solver, prob.state.ndx)
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
     in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible \
         and bool(np.all(np.isfinite(K)))
     if holds is not None:
-        in_box = in_box and holds(xs, us)
+        in_box = in_box and holds(xs, np.array(solver.us))
     # converged: the target reached by a dynamically feasible plan (the callback stops at half the
     # tolerance; a solve that stalls between half and all of it has reached it too)
     converged = watch.reached or (solver.isFeasible and residual <= tolerance)
@@ -649,7 +689,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
             raise UserError(f"grasp wrench limits must be > 0, got {dict(limits)}")
         prob.grasp_limits = np.array([lim for _, lim in limits], float)
         prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
-                                 prob.grasp_limits, flat_below=1.0 - prob.margin)
+                                 prob.grasp_limits, flat_below=1.0 - prob.margin, driven=prob.driven)
         if grasp_moment_limit is not None:
             # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
             # the bound; to rest it loses all of it, rigidised it ends turning with the stack
