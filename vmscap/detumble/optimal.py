@@ -69,6 +69,16 @@ REGULARISATION = 1e-1
 # window). Far from the target the long window stays: there BoxFDDP plateaus for tens of iterations before
 # a large drop
 NEAR, NEAR_WINDOW = 4.0, 6
+# the horizon search runs on nodes COARSE times node_dt long, and the minimum it finds is solved once more
+# on nodes of node_dt (COARSE per coarse node, from the coarse plan's controls: the same controls, so the
+# fine rollout starts on the coarse plan, within its RK4 error). A node's derivatives (four ABA
+# derivatives and the RK4 chain) cost the same on either grid, and half as many nodes keep their data
+# nearer the cache: on the space robot (loaded) problem.calcDiff took 130-190 us a node at 2-10 nodes and
+# 410 at 29. The coarse grid's minimum is within the search's tolerance of the fine one's there (1.42368 s
+# on 15 nodes, 1.42348 on 29; three times as long nodes, 1.4248), and only the fine grid's plan is kept
+# (the re-simulation gap is the fine RK4's: 1.5e-4 on the coarse nodes). A search whose coarse horizons would
+# have fewer than COARSE_MIN_NODES nodes stays on the fine grid (a short horizon: few nodes, cheap already)
+COARSE, COARSE_MIN_NODES = 2, 8
 
 
 class OptimalControlError(NotConverged):
@@ -436,8 +446,9 @@ class _Watch(crocoddyl.CallbackAbstract):
 
 
 def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
-           stall_window: int = 40) -> _Solve:
-    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start)."""
+           stall_window: int = 40, reach: float = 0.5) -> _Solve:
+    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start),
+    until the target is within `reach` tolerances (or the solve stalls: `_Watch`)."""
     problem = prob.shooting(horizon, n)
     solver = crocoddyl.SolverBoxFDDP(problem)
     solver.th_stop = 1e-12  # the callback decides when to stop
@@ -445,13 +456,13 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     if prob.grasp is not None:
         def holds(xs, us):
             return bool(np.all(_grasp_peaks(prob, xs, prob.forces(us)) <= prob.grasp_limits))
-    # `near` in the watch's own tolerance, half the target's: NEAR target tolerances. Under the grasp's
+    # `near` in the watch's own tolerance (half the target's in the search): NEAR target tolerances. Under the grasp's
     # barrier neither the near window nor the regularisation's start (REGULARISATION) is used: there the
     # residual falls in bursts after flat runs of five steps and more (the space robot under 3 N m: 1.60e-3
     # for five steps, then 1.13e-3), and started at 0.1 its search took 729 iterations instead of 537
     # for a minimum 0.8 % longer. crocoddyl's own start there, 1e-9
     barrier = prob.grasp is not None
-    watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds, near=2 * NEAR,
+    watch = _Watch(prob.model.nq, prob.rows, reach * tolerance, window=stall_window, holds=holds, near=NEAR / reach,
                    near_window=stall_window if barrier else NEAR_WINDOW)
     solver.setCallbacks([watch])
     us0 = prob.controls(np.clip(us_guess, prob.lower, prob.upper))
@@ -642,7 +653,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     rates (`arm_v`, and every non-base dof such as wheels), "rest" every rate. The horizon starts at the
     joint-momentum estimate (`momentum_estimate`), is bracketed, then narrowed by regula falsi on the
     residuals (`_regula_falsi`) until the bracket is `time_tolerance` of it wide; each horizon has
-    ceil(T / node_dt) RK4 nodes. A solve that gains less than
+    ceil(T / node_dt) RK4 nodes, or, when the estimate's horizon spans COARSE_MIN_NODES nodes of COARSE
+    node_dt, the search runs on those and its minimum is solved again on COARSE times as many (at most
+    node_dt long), the plan returned. A solve that gains less than
     1 % of its residual over `stall_window` iterations (over NEAR_WINDOW steps taken once it is within
     NEAR tolerances of the target, when no grasp bound is asked) counts as not reaching the target: a shorter window
     is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
@@ -703,10 +716,16 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     def feasible(s: _Solve) -> bool:
         return s.in_box and s.residual <= tolerance
 
-    def attempt(horizon: float, guess) -> _Solve:
+    def nodes(horizon: float, dt: float) -> int:
+        return max(1, int(np.ceil(horizon / dt - 1e-9)))
+
+    # the search's grid (COARSE), decided once from the estimate: one grid for the residuals regula falsi compares
+    coarse = nodes(estimate, COARSE * node_dt) >= COARSE_MIN_NODES
+
+    def attempt(horizon: float, guess, n: int | None = None, reach: float = 0.5) -> _Solve:
         nonlocal solves, iterations
-        n = max(1, int(np.ceil(horizon / node_dt - 1e-9)))
-        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window)
+        n = n or nodes(horizon, COARSE * node_dt if coarse else node_dt)
+        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window, reach)
         solves, iterations = solves + 1, iterations + s.iterations
         trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
@@ -731,6 +750,22 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         s = attempt(trial, best.us)
         sides.append(feasible(s))
         best, lo = (s, lo) if sides[-1] else (best, s)
+    if coarse:
+        # the coarse minimum on the fine grid, COARSE fine nodes to a coarse one (its controls are a plan
+        # there), solved until it is feasible by the search's own test (within the tolerance: the search
+        # stops a solve at half of it so that regula falsi's line runs through residuals a reached solve
+        # has settled; on the space robot the coarse plan's controls reached it at the first iteration and
+        # the half took six more). Not reached (the fine RK4 moves the end by the coarse one's error): the
+        # horizon grows by the search's tolerance until it is, an upper bound like any reached horizon
+        s = attempt(best.horizon, best.us, COARSE * len(best.us), reach=1.0)
+        while not feasible(s):
+            if s.horizon >= horizon_cap:
+                raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
+                                          s.residual, s.horizon)
+            grown = min(horizon_cap, (1 + time_tolerance) * s.horizon)
+            s = attempt(grown, s.us if np.all(np.isfinite(s.xs)) else best.us, COARSE * nodes(grown, COARSE * node_dt),
+                        reach=1.0)
+        best = s
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
     times = np.linspace(0.0, best.horizon, n + 1)
