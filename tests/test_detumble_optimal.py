@@ -18,6 +18,8 @@ Every plan is re-simulated by vmscap's own integrator; the plan and its re-simul
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -77,6 +79,8 @@ def test_lone_body_stops_in_its_closed_form_time(body_plan):
     bound = np.max(np.abs(h0)) / TAU_BODY  # 1.5 s
     assert abs(plan.horizon - bound) <= 5e-3 * bound
     assert_plan_sound(model, plan, lower, upper)
+    # the plan kept is on nodes of at most node_dt (the search may run on coarser ones)
+    assert np.max(np.diff(plan.times)) <= 0.05 + 1e-12
     # the slowest axis is driven at the bound against its momentum all the way
     slow = 3 + int(np.argmax(np.abs(h0)))
     assert np.allclose(plan.applied[:, slow], -np.sign(h0[slow - 3]) * TAU_BODY, rtol=1e-6)
@@ -84,6 +88,32 @@ def test_lone_body_stops_in_its_closed_form_time(body_plan):
     h = I_BODY * plan.resimulated[:, 10:13]
     impulse = np.cumsum(plan.applied[:, 3:] * np.diff(plan.times)[:, None], axis=0)
     assert np.max(np.abs(h[1:] - h0 - impulse)) <= 1e-9 * np.linalg.norm(h0)
+
+
+def test_a_coarse_minimum_the_fine_grid_misses_grows_until_reached(monkeypatch):
+    """The search's minimum on coarse nodes, not reached when solved on the fine grid (forced here): the
+    horizon grows until the fine grid reaches it, and that plan, sound, is the one returned."""
+    from vmscap.detumble import optimal
+
+    solve, refused = optimal._solve, []
+
+    def first_fine_refused(prob, horizon, n, *args):
+        s = solve(prob, horizon, n, *args)
+        if args[-1] == 1.0 and not refused:  # the fine grid's first solve (reach = the whole tolerance)
+            refused.append(horizon)
+            return dataclasses.replace(s, residual=np.inf)
+        return s
+
+    monkeypatch.setattr(optimal, "_solve", first_fine_refused)
+    model = lone_body()
+    lower, upper = body_box()
+    v0 = np.r_[np.zeros(3), W_BODY]
+    plan = plan_min_time(model, pin.neutral(model), v0, lower, upper, target="rest", tolerance=1e-4,
+                         horizon_cap=20.0, node_dt=0.05)
+    assert len(refused) == 1 and plan.horizon > refused[0]
+    assert plan.horizon <= (1 + 2e-3) * refused[0] * (1 + 1e-12)  # the first step: the search's tolerance
+    assert np.max(np.diff(plan.times)) <= 0.05 + 1e-12
+    assert_plan_sound(model, plan, lower, upper)
 
 
 def test_too_short_a_horizon_says_so():

@@ -756,15 +756,17 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         # stops a solve at half of it so that regula falsi's line runs through residuals a reached solve
         # has settled; on the space robot the coarse plan's controls reached it at the first iteration and
         # the half took six more). Not reached (the fine RK4 moves the end by the coarse one's error): the
-        # horizon grows by the search's tolerance until it is, an upper bound like any reached horizon
+        # horizon grows, by the search's tolerance and then twice as much at each step, until it is (an upper
+        # bound like any reached horizon, at most one step above the fine grid's own)
         s = attempt(best.horizon, best.us, COARSE * len(best.us), reach=1.0)
+        growth = time_tolerance
         while not feasible(s):
             if s.horizon >= horizon_cap:
                 raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
                                           s.residual, s.horizon)
-            grown = min(horizon_cap, (1 + time_tolerance) * s.horizon)
-            s = attempt(grown, s.us if np.all(np.isfinite(s.xs)) else best.us, COARSE * nodes(grown, COARSE * node_dt),
-                        reach=1.0)
+            grown = min(horizon_cap, (1 + growth) * best.horizon)
+            s = attempt(grown, best.us, COARSE * nodes(grown, COARSE * node_dt), reach=1.0)
+            growth *= 2
         best = s
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
