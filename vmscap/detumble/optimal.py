@@ -654,7 +654,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     joint-momentum estimate (`momentum_estimate`), is bracketed, then narrowed by regula falsi on the
     residuals (`_regula_falsi`) until the bracket is `time_tolerance` of it wide; each horizon has
     ceil(T / node_dt) RK4 nodes, or, when the estimate's horizon spans COARSE_MIN_NODES nodes of COARSE
-    node_dt, the search runs on those and its minimum is solved again on COARSE times as many (at most
+    node_dt and no grasp bound is asked, the search runs on those and its minimum is solved again on COARSE times as many (at most
     node_dt long), the plan returned. A solve that gains less than
     1 % of its residual over `stall_window` iterations (over NEAR_WINDOW steps taken once it is within
     NEAR tolerances of the target, when no grasp bound is asked) counts as not reaching the target: a shorter window
@@ -719,8 +719,11 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     def nodes(horizon: float, dt: float) -> int:
         return max(1, int(np.ceil(horizon / dt - 1e-9)))
 
-    # the search's grid (COARSE), decided once from the estimate: one grid for the residuals regula falsi compares
-    coarse = nodes(estimate, COARSE * node_dt) >= COARSE_MIN_NODES
+    # the search's grid (COARSE), decided once from the estimate: one grid for the residuals regula falsi
+    # compares. Not under a grasp bound: there the minimum moves with the grid (the space robot under 3 N m:
+    # 3.8778 s searched on coarse nodes, 3.8511 on the fine ones, 0.7 %, beyond the search's tolerance; the
+    # bounded moment is no bang-bang of the joints' box, and half as many controls follow it less closely)
+    coarse = not bounded and nodes(estimate, COARSE * node_dt) >= COARSE_MIN_NODES
 
     def attempt(horizon: float, guess, n: int | None = None, reach: float = 0.5) -> _Solve:
         nonlocal solves, iterations
