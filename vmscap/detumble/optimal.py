@@ -4,8 +4,9 @@ The stack (the spacecraft base, the arm, the satellite welded into its last link
 Pinocchio tree. For a horizon T the problem is a discrete optimal control problem on RK4 nodes
 (crocoddyl's `IntegratedActionModelRK` over its free forward dynamics, every velocity dof driven by its own
 generalized force, `ActuationModelFull`), the controls boxed per dof ([0, 0] where nothing acts): one code
-path for a free-floating base, wheels, thrusters and the plane. It is solved by crocoddyl's box-constrained
-feasibility-driven DDP (`SolverBoxFDDP`; Mastalli et al., "Crocoddyl: an efficient and versatile
+path for a free-floating base, wheels, thrusters and the plane (a free-flyer base that nothing drives takes
+no controls at all, crocoddyl's `ActuationModelFloatingBase`: the same problem, smaller). It is solved by
+crocoddyl's box-constrained feasibility-driven DDP (`SolverBoxFDDP`; Mastalli et al., "Crocoddyl: an efficient and versatile
 framework for multi-contact optimal control", ICRA 2020; Mastalli et al., "A feasibility-driven approach
 to control-limited DDP", Autonomous Robots 2022). A bound on the grasp wrench enters as an exact-penalty
 barrier on the satellite's Newton-Euler wrench (`GraspWrench`, analytic derivatives from Pinocchio), and a
@@ -16,7 +17,8 @@ control box: its QP stalled at the iteration cap with the bound violated; the ba
 plan is the equivalent kept.)
 
 Minimum time is found by a search on T (bracketed, then regula falsi on the residual a solve leaves, its
-Illinois variant, with bisection steps as a safeguard: `_regula_falsi`): a horizon is feasible when the
+Illinois variant, with bisection steps as a safeguard: `_regula_falsi`; on nodes twice as long when there
+are enough of them, its minimum then solved once more on the fine nodes: COARSE): a horizon is feasible when the
 solver reaches the target (the arm's rates, or every rate, within the tolerance) with its controls inside
 the box. Feasible is proven (the plan is there, and re-simulated); infeasible is only "not reached": a solve
 that stalls short of the target says nothing certain about that horizon, so the minimum found is an upper
