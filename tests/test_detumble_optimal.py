@@ -97,8 +97,8 @@ def test_a_coarse_minimum_the_fine_grid_misses_grows_until_reached(monkeypatch):
 
     solve, refused = optimal._solve, []
 
-    def first_fine_refused(prob, horizon, n, *args):
-        s = solve(prob, horizon, n, *args)
+    def first_fine_refused(prob, horizon, n, *args, **kwargs):
+        s = solve(prob, horizon, n, *args, **kwargs)
         if args[-1] == 1.0 and not refused:  # the fine grid's first solve (reach = the whole tolerance)
             refused.append(horizon)
             return dataclasses.replace(s, residual=np.inf)

@@ -448,9 +448,10 @@ class _Watch(crocoddyl.CallbackAbstract):
 
 
 def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
-           stall_window: int = 40, reach: float = 0.5) -> _Solve:
+           stall_window: int = 40, reach: float = 0.5, gains: bool = True) -> _Solve:
     """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start),
-    until the target is within `reach` tolerances (or the solve stalls: `_Watch`)."""
+    until the target is within `reach` tolerances (or the solve stalls: `_Watch`). gains=False: no feedback
+    gains (NaN), for a plan that is never kept (the coarse search's: its minimum is solved again)."""
     problem = prob.shooting(horizon, n)
     solver = crocoddyl.SolverBoxFDDP(problem)
     solver.th_stop = 1e-12  # the callback decides when to stop
@@ -490,12 +491,12 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # target: no other is kept, and the backward pass costs a few iterations' worth (NaN gains otherwise)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
     K = np.full((len(us), prob.model.nv, prob.state.ndx), np.nan)
-    if residual <= tolerance:  # the gains of the generalized forces: zero rows on the undriven dofs
+    if gains and residual <= tolerance:  # the gains of the generalized forces: zero rows on the undriven dofs
         K[:] = 0.0
         K[:, prob.driven] = _feedback_gains(solver, prob.state.ndx)
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
     in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible \
-        and bool(np.all(np.isfinite(K)))
+        and (not gains or bool(np.all(np.isfinite(K))))
     if holds is not None:
         in_box = in_box and holds(xs, np.array(solver.us))
     # converged: the target reached by a dynamically feasible plan (the callback stops at half the
@@ -729,8 +730,10 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
 
     def attempt(horizon: float, guess, n: int | None = None, reach: float = 0.5) -> _Solve:
         nonlocal solves, iterations
+        fine = n is not None or not coarse  # the coarse search's plans are solved again, their gains never used
         n = n or nodes(horizon, COARSE * node_dt if coarse else node_dt)
-        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window, reach)
+        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window, reach,
+                   gains=fine)
         solves, iterations = solves + 1, iterations + s.iterations
         trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
