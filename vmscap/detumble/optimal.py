@@ -305,16 +305,18 @@ class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
 class _Problem:
     """One horizon's optimal-control problem, built on crocoddyl's action models."""
 
-    def __init__(self, model, x0, lower, upper, rows, node_dt, weights):
+    def __init__(self, model, x0, lower, upper, rows, node_dt, weights, every_dof: bool = False):
         self.model = model
         self.state = crocoddyl.StateMultibody(model)
         self.x0, self.lower, self.upper = x0, lower, upper
-        self.driven = _driven_dofs(model, lower, upper)
+        self.driven = np.arange(model.nv) if every_dof else _driven_dofs(model, lower, upper)
         # a free-floating base that nothing drives (a box [0, 0] on its six dofs) takes no controls:
         # crocoddyl's floating-base actuation, tau = (0, u), the same problem with 7 controls instead of 13
         # on the space robot (the six others were held at zero by the box). The backward pass works on
         # nu x nu and ndx x nu blocks: on the space robot at 29 nodes it took 2.1 ms instead of 5.5 (loaded),
-        # problem.calcDiff 13.5 instead of 15.6
+        # problem.calcDiff 13.5 instead of 15.6. every_dof keeps a control on each (the grasp-bounded search:
+        # there the Python residual's calls take each iteration, the smaller problem saved nothing, and its
+        # rounding moved the search to 555 iterations from 537, 5 % more CPU, for the same 3.851 s)
         self.actuation = crocoddyl.ActuationModelFloatingBase(self.state) if len(self.driven) < model.nv \
             else crocoddyl.ActuationModelFull(self.state)
         self.rows = rows
@@ -333,7 +335,7 @@ class _Problem:
         self.grasp_limits: np.ndarray | None = None
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
         self.w_grasp = 1e4
-        self._built = {}  # node count -> (problem, its running model), see `shooting`
+        self._built: dict[int, tuple] = {}  # node count -> (problem, its running model), see `shooting`
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -689,7 +691,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
     rows = _target_rows(cmodel, target, arm_v) if target_v is None else np.unique(np.asarray(target_v, int))
-    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
+    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights, every_dof=bounded)
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows, coupled)
     if bounded:
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
