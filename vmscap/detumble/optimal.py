@@ -4,8 +4,9 @@ The stack (the spacecraft base, the arm, the satellite welded into its last link
 Pinocchio tree. For a horizon T the problem is a discrete optimal control problem on RK4 nodes
 (crocoddyl's `IntegratedActionModelRK` over its free forward dynamics, every velocity dof driven by its own
 generalized force, `ActuationModelFull`), the controls boxed per dof ([0, 0] where nothing acts): one code
-path for a free-floating base, wheels, thrusters and the plane. It is solved by crocoddyl's box-constrained
-feasibility-driven DDP (`SolverBoxFDDP`; Mastalli et al., "Crocoddyl: an efficient and versatile
+path for a free-floating base, wheels, thrusters and the plane (a free-flyer base that nothing drives takes
+no controls at all, crocoddyl's `ActuationModelFloatingBase`: the same problem, smaller). It is solved by
+crocoddyl's box-constrained feasibility-driven DDP (`SolverBoxFDDP`; Mastalli et al., "Crocoddyl: an efficient and versatile
 framework for multi-contact optimal control", ICRA 2020; Mastalli et al., "A feasibility-driven approach
 to control-limited DDP", Autonomous Robots 2022). A bound on the grasp wrench enters as an exact-penalty
 barrier on the satellite's Newton-Euler wrench (`GraspWrench`, analytic derivatives from Pinocchio), and a
@@ -16,7 +17,8 @@ control box: its QP stalled at the iteration cap with the bound violated; the ba
 plan is the equivalent kept.)
 
 Minimum time is found by a search on T (bracketed, then regula falsi on the residual a solve leaves, its
-Illinois variant, with bisection steps as a safeguard: `_regula_falsi`): a horizon is feasible when the
+Illinois variant, with bisection steps as a safeguard: `_regula_falsi`; on nodes twice as long when there
+are enough of them, its minimum then solved once more on the fine nodes: COARSE): a horizon is feasible when the
 solver reaches the target (the arm's rates, or every rate, within the tolerance) with its controls inside
 the box. Feasible is proven (the plan is there, and re-simulated); infeasible is only "not reached": a solve
 that stalls short of the target says nothing certain about that horizon, so the minimum found is an upper
@@ -69,6 +71,16 @@ REGULARISATION = 1e-1
 # window). Far from the target the long window stays: there BoxFDDP plateaus for tens of iterations before
 # a large drop
 NEAR, NEAR_WINDOW = 4.0, 6
+# the horizon search runs on nodes COARSE times node_dt long, and the minimum it finds is solved once more
+# on nodes of node_dt (COARSE per coarse node, from the coarse plan's controls: the same controls, so the
+# fine rollout starts on the coarse plan, within its RK4 error). A node's derivatives (four ABA
+# derivatives and the RK4 chain) cost the same on either grid, and half as many nodes keep their data
+# nearer the cache: on the space robot (loaded) problem.calcDiff took 130-190 us a node at 2-10 nodes and
+# 410 at 29. The coarse grid's minimum is within the search's tolerance of the fine one's there (1.42368 s
+# on 15 nodes, 1.42348 on 29; three times as long nodes, 1.4248), and only the fine grid's plan is kept
+# (the re-simulation gap is the fine RK4's: 1.5e-4 on the coarse nodes). A search whose coarse horizons would
+# have fewer than COARSE_MIN_NODES nodes stays on the fine grid (a short horizon: few nodes, cheap already)
+COARSE, COARSE_MIN_NODES = 2, 8
 
 
 class OptimalControlError(NotConverged):
@@ -179,8 +191,10 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     """
 
     def __init__(self, state, model: pin.Model, frame: int, inertia: pin.Inertia, rows: tuple[str, ...],
-                 scales=None, flat_below: float | None = None):
-        super().__init__(state, len(rows), state.nv, True, True, True)
+                 scales=None, flat_below: float | None = None, driven=None):
+        # driven: the velocity dofs the controls act on, in order (the actuation's tau = S^T u); all by default
+        self.driven = np.arange(model.nv) if driven is None else np.asarray(driven, int)
+        super().__init__(state, len(rows), len(self.driven), True, True, True)
         # a barrier that is flat where every row is below this (its activation's gradient and Hessian are
         # zero there) multiplies the Jacobian by zero: calcDiff then writes zeros instead of computing it.
         # None (alone, as a residual): always computed
@@ -202,11 +216,19 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
     def createData(self, collector):
         return _GraspWrenchData(self, collector)
 
-    def wrench(self, d, q, v, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def wrench(self, d, q, v, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The wrench at the centre of mass (force, moment; frame axes), the frame's velocity and I_O v, with
-        the acceleration from ABA under the generalized force u."""
-        f, vf = self._com_wrench(d, q, v, u)
+        the acceleration from ABA under the generalized force tau (nv: every dof's, not the controls)."""
+        f, vf = self._com_wrench(d, q, v, tau)
         return f.vector, vf.vector, (self.inertia * vf).vector
+
+    def _tau(self, u) -> np.ndarray:
+        """The generalized force of the controls u: S^T u."""
+        if len(self.driven) == self.pmodel.nv:
+            return u
+        tau = np.zeros(self.pmodel.nv)
+        tau[self.driven] = u
+        return tau
 
     def _com_wrench(self, d, q, v, u) -> tuple[pin.Force, pin.Motion]:
         """The wrench at the centre of mass and the frame's velocity, in Pinocchio's spatial algebra (the
@@ -223,7 +245,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
 
     def calc(self, data, x, u):
         nq = self.pmodel.nq
-        f, _ = self._com_wrench(data.pin, x[:nq], x[nq:], u)
+        f, _ = self._com_wrench(data.pin, x[:nq], x[nq:], self._tau(u))
         for i, row in enumerate(self.rows):
             data.r[i] = math.hypot(*(f.angular if row == "moment" else f.linear)) / self.scales[i]
 
@@ -235,7 +257,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         m, d = self.pmodel, data.pin
         nq, nv = m.nq, m.nv
         q, v = x[:nq], x[nq:]
-        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, u)
+        ddq_dq, ddq_dv, Minv = pin.computeABADerivatives(m, d, q, v, self._tau(u))
         if not self._minv_full:
             Minv = np.triu(Minv) + np.triu(Minv, 1).T
         pin.computeForwardKinematicsDerivatives(m, d, q, v, d.ddq)
@@ -261,7 +283,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
             Rx[i, :nv] = c_acc @ a_dq + c_ddq @ ddq_dq + c_vel @ v_dq
             # the frame velocity's Jacobian in v is the frame Jacobian, a_da
             Rx[i, nv:] = c_acc @ a_dv + c_ddq @ ddq_dv + c_vel @ a_da
-            Ru[i, :] = c_ddq @ Minv
+            Ru[i, :] = (c_ddq @ Minv)[self.driven]  # d tau / d u = S^T
 
 
 def _aba_derivatives_fill_minv(model: pin.Model) -> bool:
@@ -283,11 +305,20 @@ class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
 class _Problem:
     """One horizon's optimal-control problem, built on crocoddyl's action models."""
 
-    def __init__(self, model, x0, lower, upper, rows, node_dt, weights):
+    def __init__(self, model, x0, lower, upper, rows, node_dt, weights, every_dof: bool = False):
         self.model = model
         self.state = crocoddyl.StateMultibody(model)
-        self.actuation = crocoddyl.ActuationModelFull(self.state)
         self.x0, self.lower, self.upper = x0, lower, upper
+        self.driven = np.arange(model.nv) if every_dof else _driven_dofs(model, lower, upper)
+        # a free-floating base that nothing drives (a box [0, 0] on its six dofs) takes no controls:
+        # crocoddyl's floating-base actuation, tau = (0, u), the same problem with 7 controls instead of 13
+        # on the space robot (the six others were held at zero by the box). The backward pass works on
+        # nu x nu and ndx x nu blocks: on the space robot at 29 nodes it took 2.1 ms instead of 5.5 (loaded),
+        # problem.calcDiff 13.5 instead of 15.6. every_dof keeps a control on each (the grasp-bounded search:
+        # there the Python residual's calls take each iteration, the smaller problem saved nothing, and its
+        # rounding moved the search to 555 iterations from 537, 5 % more CPU, for the same 3.851 s)
+        self.actuation = crocoddyl.ActuationModelFloatingBase(self.state) if len(self.driven) < model.nv \
+            else crocoddyl.ActuationModelFull(self.state)
         self.rows = rows
         self.node_dt = node_dt
         self.w_run, self.w_term, self.w_u = weights
@@ -299,12 +330,12 @@ class _Problem:
         span = np.where(upper > lower, upper - lower, 1.0)
         # the control's regularisation in units of each dof's own range: it only makes the QP of a node
         # strictly convex (the unactuated dofs' Quu included); the target's weight dwarfs it
-        self.u_weights = (2.0 / span) ** 2
+        self.u_weights = ((2.0 / span) ** 2)[self.driven]
         self.grasp: GraspWrench | None = None
         self.grasp_limits: np.ndarray | None = None
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
         self.w_grasp = 1e4
-        self._built = {}  # node count -> (problem, its running model), see `shooting`
+        self._built: dict[int, tuple] = {}  # node count -> (problem, its running model), see `shooting`
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -327,6 +358,17 @@ class _Problem:
             costs.addCost("grasp", barrier, self.w_grasp)
         return crocoddyl.DifferentialActionModelFreeFwdDynamics(self.state, self.actuation, costs)
 
+    def controls(self, us) -> list:
+        """crocoddyl's controls from generalized forces (N, nv): the driven dofs' (u = S tau)."""
+        return [np.asarray(u, float)[self.driven].copy() for u in us]
+
+    def forces(self, us) -> np.ndarray:
+        """The generalized forces (N, nv) of crocoddyl's controls: tau = S^T u, zero on the undriven dofs."""
+        us = np.asarray(us, float).reshape(len(us), len(self.driven))
+        tau = np.zeros((len(us), self.model.nv))
+        tau[:, self.driven] = us
+        return tau
+
     def shooting(self, horizon: float, n: int):
         """The problem on n nodes of horizon / n. One running model serves every node (crocoddyl gives each
         its own data), and a problem of n nodes is built once and kept: the search's horizons mostly share
@@ -334,7 +376,7 @@ class _Problem:
         worth of iterations. Another horizon on it is one model's dt."""
         if n not in self._built:
             iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, horizon / n)
-            iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
+            iam.u_lb, iam.u_ub = self.lower[self.driven], self.upper[self.driven]
             terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
             problem = crocoddyl.ShootingProblem(self.x0.copy(), [iam] * n, terminal)
             if problem.nthreads != SOLVER_THREADS:  # a Python residual (the grasp's) has it at one already
@@ -343,6 +385,16 @@ class _Problem:
         problem, iam = self._built[n]
         iam.dt = horizon / n
         return problem
+
+
+def _driven_dofs(model: pin.Model, lower, upper) -> np.ndarray:
+    """The velocity dofs crocoddyl's controls act on: all but a free-flyer's six when its box holds them
+    at zero (crocoddyl's floating-base actuation finds that base by the joint name `root_joint`)."""
+    base = slice(0, 6)
+    if model.njoints > 1 and model.names[1] == "root_joint" and model.joints[1].shortname() == "JointModelFreeFlyer" \
+            and not np.any(lower[base]) and not np.any(upper[base]):
+        return np.arange(6, model.nv)
+    return np.arange(model.nv)
 
 
 @dataclass(frozen=True)
@@ -398,25 +450,27 @@ class _Watch(crocoddyl.CallbackAbstract):
 
 
 def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
-           stall_window: int = 40) -> _Solve:
-    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start)."""
+           stall_window: int = 40, reach: float = 0.5, gains: bool = True) -> _Solve:
+    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start),
+    until the target is within `reach` tolerances (or the solve stalls: `_Watch`). gains=False: no feedback
+    gains (NaN), for a plan that is never kept (the coarse search's: its minimum is solved again)."""
     problem = prob.shooting(horizon, n)
     solver = crocoddyl.SolverBoxFDDP(problem)
     solver.th_stop = 1e-12  # the callback decides when to stop
     holds = None
     if prob.grasp is not None:
         def holds(xs, us):
-            return bool(np.all(_grasp_peaks(prob, xs, us) <= prob.grasp_limits))
-    # `near` in the watch's own tolerance, half the target's: NEAR target tolerances. Under the grasp's
+            return bool(np.all(_grasp_peaks(prob, xs, prob.forces(us)) <= prob.grasp_limits))
+    # `near` in the watch's own tolerance (half the target's in the search): NEAR target tolerances. Under the grasp's
     # barrier neither the near window nor the regularisation's start (REGULARISATION) is used: there the
     # residual falls in bursts after flat runs of five steps and more (the space robot under 3 N m: 1.60e-3
     # for five steps, then 1.13e-3), and started at 0.1 its search took 729 iterations instead of 537
     # for a minimum 0.8 % longer. crocoddyl's own start there, 1e-9
     barrier = prob.grasp is not None
-    watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds, near=2 * NEAR,
+    watch = _Watch(prob.model.nq, prob.rows, reach * tolerance, window=stall_window, holds=holds, near=NEAR / reach,
                    near_window=stall_window if barrier else NEAR_WINDOW)
     solver.setCallbacks([watch])
-    us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
+    us0 = prob.controls(np.clip(us_guess, prob.lower, prob.upper))
     xs0 = problem.rollout(us0)
     if not np.all(np.isfinite(np.array(xs0))):
         # a guess stretched from a shorter horizon can run the free motion away (held torques, longer): start
@@ -430,7 +484,7 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     except _Enough:
         pass
     xs = np.array(solver.xs)
-    us = np.array(solver.us)
+    us = prob.forces(np.array(solver.us))
     # the gains of a backward pass about the plan itself: the last iteration's were linearised about the
     # trajectory before its step, and a stopped solve's step is not small. Regularised (Quu + 1e-2, Vxx +
     # 1e-2): the bare gains of a minimum-time plan reach 1e4 near its end, where a sampled feedback that
@@ -438,13 +492,15 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # regularised ones stay near 1e2 and the re-simulation on the plan. Only for a plan that reaches the
     # target: no other is kept, and the backward pass costs a few iterations' worth (NaN gains otherwise)
     residual = float(np.max(np.abs(xs[-1, prob.model.nq:][prob.rows])))
-    K = _feedback_gains(solver, prob.state.ndx) if residual <= tolerance else \
-        np.full((len(us), prob.model.nv, prob.state.ndx), np.nan)
+    K = np.full((len(us), prob.model.nv, prob.state.ndx), np.nan)
+    if gains and residual <= tolerance:  # the gains of the generalized forces: zero rows on the undriven dofs
+        K[:] = 0.0
+        K[:, prob.driven] = _feedback_gains(solver, prob.state.ndx)
     slack = 1e-9 * np.maximum(1.0, np.abs(prob.upper - prob.lower))
     in_box = bool(np.all(us >= prob.lower - slack) and np.all(us <= prob.upper + slack)) and solver.isFeasible \
-        and bool(np.all(np.isfinite(K)))
+        and (not gains or bool(np.all(np.isfinite(K))))
     if holds is not None:
-        in_box = in_box and holds(xs, us)
+        in_box = in_box and holds(xs, np.array(solver.us))
     # converged: the target reached by a dynamically feasible plan (the callback stops at half the
     # tolerance; a solve that stalls between half and all of it has reached it too)
     converged = watch.reached or (solver.isFeasible and residual <= tolerance)
@@ -602,7 +658,9 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     rates (`arm_v`, and every non-base dof such as wheels), "rest" every rate. The horizon starts at the
     joint-momentum estimate (`momentum_estimate`), is bracketed, then narrowed by regula falsi on the
     residuals (`_regula_falsi`) until the bracket is `time_tolerance` of it wide; each horizon has
-    ceil(T / node_dt) RK4 nodes. A solve that gains less than
+    ceil(T / node_dt) RK4 nodes, or, when the estimate's horizon spans COARSE_MIN_NODES nodes of COARSE
+    node_dt and no grasp bound is asked, the search runs on those and its minimum is solved again on COARSE times as many (at most
+    node_dt long), the plan returned. A solve that gains less than
     1 % of its residual over `stall_window` iterations (over NEAR_WINDOW steps taken once it is within
     NEAR tolerances of the target, when no grasp bound is asked) counts as not reaching the target: a shorter window
     is faster and may call a feasible horizon infeasible (the minimum found is then longer). weights: the target's rates
@@ -633,7 +691,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
     rows = _target_rows(cmodel, target, arm_v) if target_v is None else np.unique(np.asarray(target_v, int))
-    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
+    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights, every_dof=bounded)
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows, coupled)
     if bounded:
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
@@ -649,7 +707,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
             raise UserError(f"grasp wrench limits must be > 0, got {dict(limits)}")
         prob.grasp_limits = np.array([lim for _, lim in limits], float)
         prob.grasp = GraspWrench(prob.state, cmodel, grasp_frame, inertia, tuple(r for r, _ in limits),
-                                 prob.grasp_limits, flat_below=1.0 - prob.margin)
+                                 prob.grasp_limits, flat_below=1.0 - prob.margin, driven=prob.driven)
         if grasp_moment_limit is not None:
             # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
             # the bound; to rest it loses all of it, rigidised it ends turning with the stack
@@ -663,10 +721,21 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     def feasible(s: _Solve) -> bool:
         return s.in_box and s.residual <= tolerance
 
-    def attempt(horizon: float, guess) -> _Solve:
+    def nodes(horizon: float, dt: float) -> int:
+        return max(1, int(np.ceil(horizon / dt - 1e-9)))
+
+    # the search's grid (COARSE), decided once from the estimate: one grid for the residuals regula falsi
+    # compares. Not under a grasp bound: there the minimum moves with the grid (the space robot under 3 N m:
+    # 3.8778 s searched on coarse nodes, 3.8511 on the fine ones, 0.7 %, beyond the search's tolerance; the
+    # bounded moment is no bang-bang of the joints' box, and half as many controls follow it less closely)
+    coarse = not bounded and nodes(estimate, COARSE * node_dt) >= COARSE_MIN_NODES
+
+    def attempt(horizon: float, guess, n: int | None = None, reach: float = 0.5) -> _Solve:
         nonlocal solves, iterations
-        n = max(1, int(np.ceil(horizon / node_dt - 1e-9)))
-        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window)
+        fine = n is not None or not coarse  # the coarse search's plans are solved again, their gains never used
+        n = n or nodes(horizon, COARSE * node_dt if coarse else node_dt)
+        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window, reach,
+                   gains=fine)
         solves, iterations = solves + 1, iterations + s.iterations
         trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
@@ -691,6 +760,24 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         s = attempt(trial, best.us)
         sides.append(feasible(s))
         best, lo = (s, lo) if sides[-1] else (best, s)
+    if coarse:
+        # the coarse minimum on the fine grid, COARSE fine nodes to a coarse one (its controls are a plan
+        # there), solved until it is feasible by the search's own test (within the tolerance: the search
+        # stops a solve at half of it so that regula falsi's line runs through residuals a reached solve
+        # has settled; on the space robot the coarse plan's controls reached it at the first iteration and
+        # the half took six more). Not reached (the fine RK4 moves the end by the coarse one's error): the
+        # horizon grows, by the search's tolerance and then twice as much at each step, until it is (an upper
+        # bound like any reached horizon, at most one step above the fine grid's own)
+        s = attempt(best.horizon, best.us, COARSE * len(best.us), reach=1.0)
+        growth = time_tolerance
+        while not feasible(s):
+            if s.horizon >= horizon_cap:
+                raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
+                                          s.residual, s.horizon)
+            grown = min(horizon_cap, (1 + growth) * best.horizon)
+            s = attempt(grown, best.us, COARSE * nodes(grown, COARSE * node_dt), reach=1.0)
+            growth *= 2
+        best = s
     solve_s = time.perf_counter() - t_start
     n = len(best.us)
     times = np.linspace(0.0, best.horizon, n + 1)
