@@ -150,6 +150,14 @@ def _quaternion_rate_one(x: float, y: float, z: float, w: float, ox: float, oy: 
             -0.5 * (x * ox + y * oy + z * oz))
 
 
+def _index(indices: tuple[int, ...]) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (numpy's basic indexing, no copy of an index list);
+    otherwise the index array."""
+    if indices and list(indices) == list(range(indices[0], indices[0] + len(indices))):
+        return slice(indices[0], indices[0] + len(indices))
+    return np.array(indices, int)
+
+
 @dataclass(frozen=True)
 class JointLayout:
     """Where each joint of a model sits in q and v, by kind: what the configuration rate and the
@@ -162,21 +170,31 @@ class JointLayout:
     spherical: tuple[tuple[int, int], ...]  # (idx_q, idx_v) of each spherical joint
     scalar_q: tuple[int, ...]  # idx_q of the one-degree-of-freedom joints
     scalar_v: tuple[int, ...]  # their idx_v
+    # the same, as numpy indices built once (a slice where they run on): a state's configuration rate
+    # is an integrator's inner loop, where rebuilding index lists per call cost more than the arithmetic
+    _scalar_q: slice | np.ndarray = field(init=False, repr=False, compare=False)
+    _scalar_v: slice | np.ndarray = field(init=False, repr=False, compare=False)
+    _euclidean: bool = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_scalar_q", _index(self.scalar_q))
+        object.__setattr__(self, "_scalar_v", _index(self.scalar_v))
+        object.__setattr__(self, "_euclidean", not self.free_flyers and not self.spherical)
 
     @property
     def euclidean(self) -> bool:
         """q-dot = v: no quaternion anywhere."""
-        return not self.free_flyers and not self.spherical
+        return self._euclidean
 
     def configuration_rate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """q-dot = T(q) v for one state (nq,) or rows (N, nq): a free-flyer's LOCAL linear velocity
         rotated into the world and its quaternion's rate, a ball's quaternion rate, v elsewhere."""
-        if self.euclidean:
+        if self._euclidean:
             return v
         if q.ndim == 1:
             return self._configuration_rate_one(q, v)
         out = np.empty((*q.shape[:-1], self.nq))
-        out[..., list(self.scalar_q)] = v[..., list(self.scalar_v)]
+        out[..., self._scalar_q] = v[..., self._scalar_v]
         for iq, iv in self.free_flyers:
             quat = q[..., iq + 3: iq + 7]
             out[..., iq: iq + 3] = np.einsum("...ij,...j->...i", rotation_of(quat), v[..., iv: iv + 3])
@@ -189,15 +207,15 @@ class JointLayout:
         """`configuration_rate` of one state written out in floats: an integrator's hot path, where
         numpy's small-array calls (einsum, cross, concatenate) cost more than the dynamics."""
         out = np.empty(self.nq)
-        out[list(self.scalar_q)] = v[list(self.scalar_v)]
+        out[self._scalar_q] = v[self._scalar_v]
         for iq, iv in self.free_flyers:
             x, y, z, w = q[iq + 3: iq + 7].tolist()
-            vx, vy, vz = v[iv: iv + 3].tolist()
-            # R(q) v_local: `rotation_of`'s entries
-            out[iq] = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - z * w) * vy + 2 * (x * z + y * w) * vz
-            out[iq + 1] = 2 * (x * y + z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - x * w) * vz
-            out[iq + 2] = 2 * (x * z - y * w) * vx + 2 * (y * z + x * w) * vy + (1 - 2 * (x * x + y * y)) * vz
-            out[iq + 3: iq + 7] = _quaternion_rate_one(x, y, z, w, *v[iv + 3: iv + 6].tolist())
+            vx, vy, vz, ox, oy, oz = v[iv: iv + 6].tolist()
+            # R(q) v_local (`rotation_of`'s entries), then 1/2 q (x) (omega, 0): one slice assignment
+            out[iq: iq + 7] = ((1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - z * w) * vy + 2 * (x * z + y * w) * vz,
+                               2 * (x * y + z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - x * w) * vz,
+                               2 * (x * z - y * w) * vx + 2 * (y * z + x * w) * vy + (1 - 2 * (x * x + y * y)) * vz,
+                               *_quaternion_rate_one(x, y, z, w, ox, oy, oz))
         for iq, iv in self.spherical:
             out[iq: iq + 4] = _quaternion_rate_one(*q[iq: iq + 4].tolist(), *v[iv: iv + 3].tolist())
         return out

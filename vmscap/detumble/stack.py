@@ -73,26 +73,6 @@ class Stack(Multibody):
         self.base_linear = np.arange(stop - 3, stop - 1) if self.planar else np.arange(stop - 6, stop - 3)
         self.mass = float(sum(model.inertias[j].mass for j in range(model.njoints)))
 
-    def configuration_rate(self, q, v) -> np.ndarray:
-        """q-dot = T(q) v of one state: the free-flyer base's (world rate of its origin, quaternion
-        rate 1/2 q (x) (omega, 0)) written out in floats: the integrator's hot path, where numpy's
-        small-array calls (`kinematics.JointLayout.configuration_rate`) cost more than the dynamics."""
-        if self.planar or q.ndim != 1 or self.nq != self.nv + 1:  # a ball hinge: a second quaternion
-            return super().configuration_rate(q, v)
-        out = np.empty(self.nq)
-        out[7:] = v[6:]
-        x, y, z, w = q[3:7].tolist()
-        vx, vy, vz, ox, oy, oz = v[:6].tolist()
-        # R(q) v_local, the unit quaternion's rotation
-        out[0] = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - z * w) * vy + 2 * (x * z + y * w) * vz
-        out[1] = 2 * (x * y + z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - x * w) * vz
-        out[2] = 2 * (x * z - y * w) * vx + 2 * (y * z + x * w) * vy + (1 - 2 * (x * x + y * y)) * vz
-        out[3] = 0.5 * (w * ox + y * oz - z * oy)
-        out[4] = 0.5 * (w * oy + z * ox - x * oz)
-        out[5] = 0.5 * (w * oz + x * oy - y * ox)
-        out[6] = -0.5 * (x * ox + y * oy + z * oz)
-        return out
-
     def initial_state(self, q_tree, v_tree) -> tuple[np.ndarray, np.ndarray]:
         """The stack's (q, v) for the tree's, the wheels at angle 0 holding no momentum (each
         rotor still in inertial space about its axis: its rate relative to the base is minus the
