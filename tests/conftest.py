@@ -14,6 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "models" / "scenarios"
 
 
+# The shipped scenarios, loaded once a session: a Scenario is frozen (its `with_*` variants are new
+# objects), and a robot's meshes make a load cost 1.5-2 s (the Panda, the UR5).
+
+
 @pytest.fixture(scope="session")
 def sim1():
     return vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
@@ -22,6 +26,28 @@ def sim1():
 @pytest.fixture(scope="session")
 def sim2():
     return vmscap.Scenario.load(SCENARIOS / "thesis_sim2.toml")
+
+
+@pytest.fixture(scope="session")
+def robot():
+    """The 7-DoF space robot and its box satellite (`space_robot_capture.toml`)."""
+    return vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
+
+
+@pytest.fixture(scope="session")
+def vyas():
+    """Vyas et al. 2022's planar chaser and target (`vyas_detumble.toml`)."""
+    return vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
+
+
+@pytest.fixture(scope="session")
+def panda():
+    return vmscap.Scenario.load(SCENARIOS / "panda_capture.toml")
+
+
+@pytest.fixture(scope="session")
+def ur5():
+    return vmscap.Scenario.load(SCENARIOS / "ur5_capture.toml")
 
 
 def vms_urdf(k: Params) -> str:

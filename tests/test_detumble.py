@@ -26,18 +26,7 @@ from vmscap.detumble.stack import Stack
 from vmscap.engine import Multibody
 from vmscap.errors import NotConverged, UserError
 
-SPACE = SCENARIOS / "space_robot_capture.toml"
 VYAS = SCENARIOS / "vyas_detumble.toml"
-
-
-@pytest.fixture(scope="module")
-def space():
-    return vmscap.Scenario.load(SPACE)
-
-
-@pytest.fixture(scope="module")
-def vyas():
-    return vmscap.Scenario.load(VYAS)
 
 
 def with_actuation(sc, spec: ActuationSpec):
@@ -111,9 +100,9 @@ def _locked_inertia(stack, q):
     return out, centre
 
 
-def test_free_floating_rigidise_leaves_the_stack_turning_at_i_sys_inverse_h(space):
-    result = space.detumble("qp", joint_torque_limit=5.0, tolerance=1e-9)
-    stack = Stack(space.captured("weld"), space.vms, space.spec.actuation)
+def test_free_floating_rigidise_leaves_the_stack_turning_at_i_sys_inverse_h(robot):
+    result = robot.detumble("qp", joint_torque_limit=5.0, tolerance=1e-9)
+    stack = Stack(robot.captured("weld"), robot.vms, robot.spec.actuation)
     q, v = result.q[-1], result.v[-1]
     I_sys, centre = _locked_inertia(stack, q)
     p = stack.momentum(q, v)[0]
@@ -141,9 +130,9 @@ def test_joint_limited_rigidising_near_the_joint_momentum_estimate(vyas):
 # --- wheels and thrusters ------------------------------------------------------------------------
 
 
-def test_wheels_conserve_body_plus_wheel_momentum_and_stop_the_stack(space):
+def test_wheels_conserve_body_plus_wheel_momentum_and_stop_the_stack(robot):
     spec = ActuationSpec("wheels", wheel_torque=(5.0,) * 3, wheel_capacity=(60.0,) * 3, wheel_inertia=0.05)
-    result = with_actuation(space, spec).detumble("qp", joint_torque_limit=5.0)
+    result = with_actuation(robot, spec).detumble("qp", joint_torque_limit=5.0)
     h = result.angular_momentum
     assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
     assert np.abs(result.v[-1, result.target_v]).max() <= 1e-3
@@ -180,15 +169,15 @@ def test_grasp_bounds_hold_at_every_sample(vyas):
     assert result.time_to_rest > free.time_to_rest
 
 
-def test_aghili_on_the_free_floating_space_robot_holds_its_moment_bound(space):
+def test_aghili_on_the_free_floating_space_robot_holds_its_moment_bound(robot):
     """Aghili's law through a 7-DoF arm of +-5 N m joints at a 5 N m grasp-moment bound: the moment
     within 1 % of it at each step's start and end, the satellite's spin stopped no sooner than
     Aghili's |h_s0| / tau_b (a lower bound: no moment within the bound does it faster), the stack's
     momentum untouched by the joint torques."""
-    result = space.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
+    result = robot.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
     assert result.peak_grasp_moment <= 5.0 * 1.01
     assert np.all(result.peak_joint_torque <= 5.0 * (1 + 1e-9))
-    stack = Stack(space.captured("weld"), space.vms, space.spec.actuation)
+    stack = Stack(robot.captured("weld"), robot.vms, robot.spec.actuation)
     k = int(np.searchsorted(result.t, result.time_to_rest))
     h0, hT = (np.linalg.norm(stack.satellite_angular_momentum(result.q[i], result.v[i])) for i in (0, k))
     assert result.time_to_rest * 5.0 * 1.01 >= h0 - hT  # |dh_s / dt| = |moment| <= tau_b
@@ -236,12 +225,12 @@ def test_bad_input_is_one_line_exit_2(capsys, args, needle):
     assert code == 2 and needle in err and err.count("\n") == 1
 
 
-def test_infeasible_requests_are_user_errors(space, vyas):
+def test_infeasible_requests_are_user_errors(robot, vyas):
     with pytest.raises(UserError, match="unactuated base cannot stop"):
-        space.detumble("qp", joint_torque_limit=5.0, target="rest")
+        robot.detumble("qp", joint_torque_limit=5.0, target="rest")
     tiny = ActuationSpec("wheels", wheel_torque=(1.0,) * 3, wheel_capacity=(1.0,) * 3)
     with pytest.raises(UserError, match="exceeds what the wheels hold"):
-        with_actuation(space, tiny).detumble("qp", joint_torque_limit=5.0)
+        with_actuation(robot, tiny).detumble("qp", joint_torque_limit=5.0)
     with pytest.raises(UserError, match="horizon"):
         vyas.detumble("aghili", actuation="none", grasp_moment_limit=0.01, horizon=1.0)
     with pytest.raises(UserError, match="pinv"):  # no satellite body in the tree (hinge: test_detumble_hinge.py)

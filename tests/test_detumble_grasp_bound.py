@@ -12,19 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 
-import vmscap
 from vmscap.detumble.stack import Stack
 
 TAU_B = 3.0
 
 
 @pytest.fixture(scope="module")
-def bounded():
-    sc = vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
-    result = sc.detumble("optimal", joint_torque_limit=50.0, grasp_moment_limit=TAU_B)
-    return sc, result
+def bounded(robot):
+    return robot, robot.detumble("optimal", joint_torque_limit=50.0, grasp_moment_limit=TAU_B)
 
 
 def test_the_grasp_moment_bound_holds_at_every_sample(bounded):

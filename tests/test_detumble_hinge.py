@@ -14,31 +14,25 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import SCENARIOS
 from test_detumble import _locked_inertia
 
-import vmscap
 from vmscap.detumble.core import _check_hinge_lever
 from vmscap.detumble.stack import Stack
 from vmscap.errors import UserError
 
-SIM1 = SCENARIOS / "thesis_sim1.toml"
-SPACE = SCENARIOS / "space_robot_capture.toml"
-VYAS = SCENARIOS / "vyas_detumble.toml"
 
-
-def hinged(path):
-    return vmscap.Scenario.load(path).with_simulation(capture="hinge")
+def hinged(sc):
+    return sc.with_simulation(capture="hinge")
 
 
 @pytest.fixture(scope="module")
-def sim1():
-    return hinged(SIM1)
+def sim1_hinge(sim1):
+    return hinged(sim1)
 
 
 @pytest.fixture(scope="module")
-def space():
-    return hinged(SPACE)
+def robot_hinge(robot):
+    return hinged(robot)
 
 
 def _stack(sc):
@@ -64,27 +58,27 @@ def _check_the_hinge_wrench(sc, result, axial):
     assert np.abs(result.grasp[:, 3:]).max() > 1e-3  # yet the hinge's force turns the satellite about its centre
 
 
-def test_hold_on_a_planar_hinge_holds_the_arm_and_lets_the_satellite_swing(sim1):
-    result = sim1.detumble("hold", joint_torque_limit=2000.0)
+def test_hold_on_a_planar_hinge_holds_the_arm_and_lets_the_satellite_swing(sim1_hinge):
+    result = sim1_hinge.detumble("hold", joint_torque_limit=2000.0)
     assert result.target == "arm"
     assert np.abs(result.final_joint_rates).max() <= result.tolerance
     h = result.angular_momentum
     assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
-    _check_the_hinge_wrench(sim1, result, [2])
+    _check_the_hinge_wrench(sim1_hinge, result, [2])
 
 
-def test_hold_on_a_3d_ball_hinge_transmits_no_moment_at_the_grasp(space):
-    result = space.detumble("hold", joint_torque_limit=5.0, horizon=3.0, settle=3.0, tolerance=10.0)
+def test_hold_on_a_3d_ball_hinge_transmits_no_moment_at_the_grasp(robot_hinge):
+    result = robot_hinge.detumble("hold", joint_torque_limit=5.0, horizon=3.0, settle=3.0, tolerance=10.0)
     h = result.angular_momentum
     assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
-    _check_the_hinge_wrench(space, result, [0, 1, 2])
+    _check_the_hinge_wrench(robot_hinge, result, [0, 1, 2])
 
 
-@pytest.mark.parametrize("case,limit,axial", [(SIM1, 2000.0, [2]), (SPACE, 5.0, [0, 1, 2])])
-def test_qp_on_a_hinge_stops_the_arm_within_its_box(case, limit, axial):
+@pytest.mark.parametrize("case,limit,axial", [("sim1_hinge", 2000.0, [2]), ("robot_hinge", 5.0, [0, 1, 2])])
+def test_qp_on_a_hinge_stops_the_arm_within_its_box(case, limit, axial, request):
     """The qp law on a hinge: the arm's joint rates stopped (the satellite swings on), every torque
     within its limit at every sample, the stack's momentum untouched, the hinge's wrench."""
-    sc = hinged(case)
+    sc = request.getfixturevalue(case)
     result = sc.detumble("qp", joint_torque_limit=limit)
     assert result.target == "arm"
     assert np.abs(result.final_joint_rates).max() <= result.tolerance
@@ -94,11 +88,11 @@ def test_qp_on_a_hinge_stops_the_arm_within_its_box(case, limit, axial):
     _check_the_hinge_wrench(sc, result, axial)
 
 
-def test_aghili_on_a_planar_hinge_stops_the_satellite_through_the_lever():
+def test_aghili_on_a_planar_hinge_stops_the_satellite_through_the_lever(vyas):
     """Vyas's target on a hinge 0.35 m from its centre: the only moment about the centre is the
     lever's r x F, held within 1 % of the 0.1 N m bound at each step's start and end; the spin
     stops, no sooner than |dh_s| / tau_b allows."""
-    sc = hinged(VYAS)
+    sc = hinged(vyas)
     result = sc.detumble("aghili", actuation="none", grasp_moment_limit=0.1)
     assert result.peak_grasp_moment <= 0.1 * 1.01
     assert np.abs(result.final_satellite_angular_velocity).max() <= result.tolerance
@@ -111,22 +105,22 @@ def test_aghili_on_a_planar_hinge_stops_the_satellite_through_the_lever():
     _check_the_hinge_wrench(sc, result, [2])
 
 
-def test_aghili_on_a_ball_hinge_is_refused(space):
+def test_aghili_on_a_ball_hinge_is_refused(robot_hinge, vyas):
     with pytest.raises(UserError, match="ball hinge") as info:
-        space.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
+        robot_hinge.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
     assert info.value.exit_code == 2 and "\n" not in str(info.value)
     with pytest.raises(UserError, match="qp law cannot stop"):
-        hinged(VYAS).detumble("qp", target="rest")  # thrusters, yet the hinge's swing stays
+        hinged(vyas).detumble("qp", target="rest")  # thrusters, yet the hinge's swing stays
 
 
-def test_optimal_rigidises_a_planar_hinge_and_the_stack_turns_at_i_sys_inverse_h(sim1):
+def test_optimal_rigidises_a_planar_hinge_and_the_stack_turns_at_i_sys_inverse_h(sim1_hinge):
     """Simulation 1 on a hinge, joints +-2000 N m: crocoddyl's plan over the underactuated stack stops
     the arm's rates and the hinge's, re-simulated in vmscap's integrator; the stack then turns at
     I_sys(q_T)^-1 h_G (body by body) up to what the residual relative rates leave: the deviation is
     I_sys^-1 A_rel v_rel (A_rel the centroidal map's columns of the relative rates), no more."""
-    result = sim1.detumble("optimal", joint_torque_limit=2000.0)
-    assert result.target == "rigidise" and set(_stack(sim1).hinge_v) <= set(result.target_v)
-    stack = _stack(sim1)
+    result = sim1_hinge.detumble("optimal", joint_torque_limit=2000.0)
+    assert result.target == "rigidise" and set(_stack(sim1_hinge).hinge_v) <= set(result.target_v)
+    stack = _stack(sim1_hinge)
     q, v = result.q[-1], result.v[-1]
     rel = np.concatenate([stack.arm_v, stack.hinge_v])
     assert np.abs(v[rel]).max() <= result.tolerance
@@ -142,11 +136,11 @@ def test_optimal_rigidises_a_planar_hinge_and_the_stack_turns_at_i_sys_inverse_h
     h = result.angular_momentum
     assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
     assert np.all(result.peak_joint_torque <= 2000.0 * (1 + 1e-9))
-    _check_the_hinge_wrench(sim1, result, [2])
+    _check_the_hinge_wrench(sim1_hinge, result, [2])
 
 
-def test_a_pinv_capture_is_refused_in_one_line():
-    sc = vmscap.Scenario.load(SIM1).with_simulation(capture="pinv")
+def test_a_pinv_capture_is_refused_in_one_line(sim1):
+    sc = sim1.with_simulation(capture="pinv")
     with pytest.raises(UserError, match="capture = 'pinv'") as info:
         sc.detumble("qp", joint_torque_limit=2000.0)
     assert info.value.exit_code == 2 and "\n" not in str(info.value)

@@ -108,15 +108,18 @@ def test_an_unactuated_moving_dof_cannot_rest():
                       horizon_cap=20.0, node_dt=0.05)
 
 
+def welded(sc):
+    """A scenario's post-capture tree (weld) and its state just after the impact."""
+    post = sc.captured("weld")
+    q0, v0 = post.initial_state(sc.impact("weld"))
+    return post, q0, v0
+
+
 # --- the 7-DoF space robot, free-floating, rigidised within +-5 N m ---
 
 @pytest.fixture(scope="module")
-def robot_plan():
-    import vmscap
-
-    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "space_robot_capture.toml")
-    post = sc.captured("weld")
-    q0, v0 = post.initial_state(sc.impact("weld"))
+def robot_plan(robot):
+    post, q0, v0 = welded(robot)
     model = post.tree.pinocchio_model
     tau = 5.0
     upper = np.r_[np.zeros(6), tau * np.ones(7)]
@@ -168,14 +171,10 @@ def test_space_robot_keeps_its_momentum_and_spins_as_one_body(robot_plan):
     assert_free_floating_laws(model, plan, planar=False)
 
 
-def test_planar_free_floating_rigidise_keeps_its_momentum():
+def test_planar_free_floating_rigidise_keeps_its_momentum(sim1):
     # the thesis's Simulation 1 (planar, weld), its 2 joints within +-4000 N m (its 419 t base and 3.3 t
     # satellite): the plane's momentum laws, and a plan that holds
-    import vmscap
-
-    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "thesis_sim1.toml")
-    post = sc.captured("weld")
-    q0, v0 = post.initial_state(sc.impact("weld"))
+    post, q0, v0 = welded(sim1)
     model = post.tree.pinocchio_model
     upper = np.r_[np.zeros(3), 4000.0 * np.ones(model.nv - 3)]
     plan = plan_min_time(model, q0, v0, -upper, upper, target="rigidise", arm_v=np.arange(3, model.nv),
@@ -255,15 +254,12 @@ def test_lone_body_under_a_moment_norm_bound_stops_in_h_over_tau():
     assert np.min(opposing) >= 1 - 1e-6
 
 
-def test_grasp_wrench_is_the_satellite_s_newton_euler_with_its_derivatives():
+def test_grasp_wrench_is_the_satellite_s_newton_euler_with_its_derivatives(robot):
     import crocoddyl
 
-    import vmscap
     from vmscap.detumble.optimal import GraspWrench, _crocoddyl_model
 
-    sc = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "space_robot_capture.toml")
-    post = sc.captured("weld")
-    q0, v0 = post.initial_state(sc.impact("weld"))
+    post, q0, v0 = welded(robot)
     model = _crocoddyl_model(post.tree.pinocchio_model)
     state = crocoddyl.StateMultibody(model)
     inertia = pin.Inertia(457.0, np.array([0.1, -0.2, 0.3]), np.diag([50.0, 60.0, 70.0]))

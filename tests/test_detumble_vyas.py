@@ -49,15 +49,14 @@ def test_the_minimum_time_is_no_longer_than_their_solution(scenario):
 
 
 @pytest.mark.parametrize("guess", [25.0, 100.0])
-def test_an_optimal_plan_for_a_wrong_satellite_mass_still_brings_the_plant_to_rest(guess):
+def test_an_optimal_plan_for_a_wrong_satellite_mass_still_brings_the_plant_to_rest(vyas, guess):
     """The plan is made for half or twice the true 50 kg (vyas_detumble.toml, free-floating); the plant,
     with the true mass, ends the plan's horizon short of rest and the qp law finishes: the joints come
     within tolerance, the plant's momentum is conserved (the model's error is no external force), the
     torques stay within 0.5 N m. With the true mass the plan alone reaches it."""
-    sc = vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
-    exact = sc.detumble("optimal", actuation="none")
+    exact = vyas.detumble("optimal", actuation="none")
     assert exact.time_to_rest <= exact.plan_horizon + 1e-9
-    result = sc.detumble("optimal", actuation="none", guess_mass=guess)
+    result = vyas.detumble("optimal", actuation="none", guess_mass=guess)
     assert result.time_to_rest is not None and result.plan_horizon is not None
     assert np.abs(result.v[-1, result.target_v]).max() <= 1e-3
     h = result.angular_momentum
@@ -65,7 +64,7 @@ def test_an_optimal_plan_for_a_wrong_satellite_mass_still_brings_the_plant_to_re
     assert result.peak_joint_torque.max() <= 0.5 * (1 + 1e-9)
 
 
-def test_the_optimal_plan_is_made_for_the_guessed_mass(monkeypatch):
+def test_the_optimal_plan_is_made_for_the_guessed_mass(vyas, monkeypatch):
     import vmscap.detumble.optimal as optimal
 
     seen = {}
@@ -78,13 +77,12 @@ def test_the_optimal_plan_is_made_for_the_guessed_mass(monkeypatch):
         raise Stop
 
     monkeypatch.setattr(optimal, "plan_min_time", fake)
-    sc = vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
     with pytest.raises(Stop):
-        sc.detumble("optimal", actuation="none", guess_mass=80.0)
+        vyas.detumble("optimal", actuation="none", guess_mass=80.0)
     assert seen["grasp_inertia"].mass == pytest.approx(80.0)
 
 
-def test_an_optimal_plan_the_wheels_cannot_hold_is_refused(monkeypatch):
+def test_an_optimal_plan_the_wheels_cannot_hold_is_refused(vyas, monkeypatch):
     """The optimal law boxes the wheels' torques, not their momentum: a re-simulated plan whose wheel
     momentum passes base.wheel_capacity is no plan (exit 3), never a silent one. Here the wheel is made
     to report twice its capacity; with its own momentum the same plan stands."""
@@ -94,9 +92,8 @@ def test_an_optimal_plan_the_wheels_cannot_hold_is_refused(monkeypatch):
     from vmscap.detumble.stack import Stack
     from vmscap.errors import NotConverged
 
-    sc = vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
     wheels = ActuationSpec(kind="wheels", wheel_torque=(2.5,), wheel_capacity=(0.3,), wheel_inertia=0.05)
-    sc = dataclasses.replace(sc, spec=dataclasses.replace(sc.spec, actuation=wheels))
+    sc = dataclasses.replace(vyas, spec=dataclasses.replace(vyas.spec, actuation=wheels))
     result = sc.detumble("optimal")
     assert np.abs(result.wheel_momentum).max() <= 0.3
     monkeypatch.setattr(Stack, "wheel_momentum", lambda self, q, v: np.array([0.6]))

@@ -32,12 +32,11 @@ def drawn(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def runs():
-    sc = vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
-    free = sc.simulate(duration=2.0, output_step=0.1)
-    ctl = [sc.simulate(duration=2.0, output_step=0.1, control=ControlSpec(actuated=("theta0", "q1", "q2"), damping_ratio=x))
+def runs(sim1):
+    free = sim1.simulate(duration=2.0, output_step=0.1)
+    ctl = [sim1.simulate(duration=2.0, output_step=0.1, control=ControlSpec(actuated=("theta0", "q1", "q2"), damping_ratio=x))
            for x in (0.5, 1.0)]
-    return sc, free, ctl
+    return sim1, free, ctl
 
 
 def _png(figure, path):
@@ -110,9 +109,8 @@ def test_reproduce_writes_every_indexed_file(tmp_path, capsys, monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def space_run():
-    sc = vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
-    return sc, sc.simulate(duration=3.0, output_step=0.05)
+def space_run(robot):
+    return robot, robot.simulate(duration=3.0, output_step=0.05)
 
 
 def _panel(fig, words):

@@ -7,18 +7,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 
-import vmscap
 from vmscap.batch import Cases, run_cases
 from vmscap.config import ControlSpec
 
-CASES = {"plane": "thesis_sim1.toml", "panda": "panda_capture.toml", "space robot": "space_robot_capture.toml"}
+CASES = {"plane": "sim1", "panda": "panda", "space robot": "robot"}  # conftest's shipped scenarios
 
 
 @pytest.fixture(scope="module", params=sorted(CASES))
 def sc(request):
-    return vmscap.Scenario.load(SCENARIOS / CASES[request.param])
+    return request.getfixturevalue(CASES[request.param])
 
 
 def _momentum(hit, when):

@@ -9,8 +9,8 @@ import vmscap
 from vmscap.cli import main
 
 
-def test_panda_limits_are_its_urdf_s():
-    lim = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / "panda_capture.toml").vms.joint_limits()
+def test_panda_limits_are_its_urdf_s(panda):
+    lim = panda.vms.joint_limits()
     # Franka's datasheet (and example-robot-data's panda.urdf): joint 4 in [-3.0718, -0.0698] rad,
     # 87 N m on joints 1-4 and 12 N m on 5-7, 2.175 / 2.61 rad/s
     assert lim.names[3] == "panda_joint4"
@@ -19,9 +19,9 @@ def test_panda_limits_are_its_urdf_s():
     assert list(lim.velocity) == [2.175] * 4 + [2.61] * 3
 
 
-def test_no_limit_is_infinite_not_a_big_number():
-    for name in ("space_robot_capture.toml", "thesis_sim1.toml"):
-        lim = vmscap.Scenario.load(vmscap.models_dir() / "scenarios" / name).vms.joint_limits()
+def test_no_limit_is_infinite_not_a_big_number(robot, sim1):
+    for sc in (robot, sim1):
+        lim = sc.vms.joint_limits()
         assert np.all(np.isinf(lim.effort)) and np.all(np.isinf(lim.upper)) and np.all(lim.lower == -np.inf)
         assert all(v is None for v in lim.to_dict()["effort"])
 

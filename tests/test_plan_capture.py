@@ -19,11 +19,6 @@ ROBOT = SCENARIOS / "space_robot_capture.toml"
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return vmscap.Scenario.load(ROBOT)
-
-
-@pytest.fixture(scope="module")
 def plan(robot) -> CapturePlan:
     return robot.plan_capture("impulse", (2.0, 5.0), samples=4)
 
@@ -87,8 +82,7 @@ def test_a_soft_capture_matches_the_grasp_frame_velocity(robot):
     assert np.linalg.norm(soft.simulated.impulse) <= 1e-6 * shipped
 
 
-def test_the_panda_approach_keeps_its_joint_limits():
-    panda = vmscap.Scenario.load(SCENARIOS / "panda_capture.toml")
+def test_the_panda_approach_keeps_its_joint_limits(panda):
     plan = panda.plan_capture("base-rate", (2.0, 5.0), samples=4)
     limits = panda.vms.joint_limits()
     assert np.all(plan.approach.peak_rate <= limits.velocity)

@@ -10,7 +10,6 @@ import importlib
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 
 import vmscap
 from vmscap.errors import NotConverged
@@ -18,11 +17,6 @@ from vmscap.plan.measure import simulate_poses
 from vmscap.plan.tumble import ratios_of, shape_of
 
 est = importlib.import_module("vmscap.plan.estimate")  # the module: vmscap.plan.estimate is the function
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
 
 
 def _is_rigid_body(J: np.ndarray) -> bool:

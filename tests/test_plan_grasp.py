@@ -6,22 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 
-import vmscap
 from vmscap.errors import UserError
 from vmscap.plan.grasp import GraspKinematics, GraspSearch, Objective, candidate_impact
 from vmscap.plan.tumble import TargetState, propagate
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
-
-
-@pytest.fixture(scope="module")
-def panda():
-    return vmscap.Scenario.load(SCENARIOS / "panda_capture.toml")
 
 
 def _angle(R):
@@ -103,8 +91,7 @@ def test_self_motion_holds_the_grasp_pose_within_the_joint_limits(panda):
     assert np.isfinite(limits.lower).all()  # the Panda's limits are real ones: the test can fail
 
 
-def test_an_arm_without_redundancy_asked_for_self_motion_is_an_error():
-    ur5 = vmscap.Scenario.load(SCENARIOS / "ur5_capture.toml")
+def test_an_arm_without_redundancy_asked_for_self_motion_is_an_error(ur5):
     with pytest.raises(UserError, match="no redundancy"):
         GraspSearch(ur5, TargetState.from_scenario(ur5), Objective.parse("impulse"), "weld", self_motion=True)
 

@@ -6,20 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 from scipy.stats import chi2
 
-import vmscap
 from vmscap.errors import UserError
 from vmscap.plan import so3
 from vmscap.plan.estimate import estimate, twist_jacobian
 from vmscap.plan.measure import PoseMeasurements, read_poses, simulate_poses
 from vmscap.plan.tumble import TargetState, propagate, ratios_of
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
 
 
 def _rodrigues(axis, angle):
@@ -143,11 +136,6 @@ def test_too_few_or_inconsistent_measurements_are_one_line_errors(robot):
 # --- the planar target: a constant turn, the centre of mass moving uniformly ---
 
 
-@pytest.fixture(scope="module")
-def disk():
-    return vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
-
-
 def _turning_disk(t, theta0=0.4, omega=0.3, com0=(1.0, -2.0), v=(0.2, 0.05), offset=(0.15, -0.07)):
     """Poses of a disk written out in closed form: theta = theta0 + omega t, com = com0 + v t, the
     link origin com - R(theta) c; and its true link-origin twist v - omega (-(R c)_y, (R c)_x)."""
@@ -162,11 +150,11 @@ def _turning_disk(t, theta0=0.4, omega=0.3, com0=(1.0, -2.0), v=(0.2, 0.05), off
     return origin, R, twist
 
 
-def test_planar_noise_free_poses_recover_the_twist_and_the_offset(disk):
+def test_planar_noise_free_poses_recover_the_twist_and_the_offset(sim1):
     # vmscap's own planar free body (Pinocchio's ABA, DOP853) as the truth
-    fit = estimate(simulate_poses(disk, (0.0, 10.0), rate=10.0))
-    truth = TargetState.from_scenario(disk)
-    assert np.max(np.abs(fit.twist - disk.satellite_twist)) <= 1e-8
+    fit = estimate(simulate_poses(sim1, (0.0, 10.0), rate=10.0))
+    truth = TargetState.from_scenario(sim1)
+    assert np.max(np.abs(fit.twist - sim1.satellite_twist)) <= 1e-8
     assert np.max(np.abs(fit.state.com_offset - truth.com_offset)) <= 1e-8
     assert np.max(np.abs(fit.state.rotation - truth.rotation)) <= 1e-8
     assert fit.ratios.size == 0 and fit.to_dict()["inertia_ratios"] is None  # not observable in the plane
@@ -204,11 +192,11 @@ def test_planar_nees_over_fifty_seeds_lies_in_its_chi_square_band():
     assert lo <= np.mean(nees) <= hi, (np.mean(nees), lo, hi)
 
 
-def test_planar_measurements_round_trip_through_csv(disk, tmp_path):
-    meas = simulate_poses(disk, (0.0, 6.0), rate=5.0, noise=(0.001, 0.0005), seed=4)
+def test_planar_measurements_round_trip_through_csv(sim1, tmp_path):
+    meas = simulate_poses(sim1, (0.0, 6.0), rate=5.0, noise=(0.001, 0.0005), seed=4)
     path = meas.to_csv(tmp_path / "poses.csv")
     assert path.read_text().splitlines()[0] == "t,x_O,y_O,theta_O"
-    back = read_poses(path, disk.kinematics)
+    back = read_poses(path, sim1.kinematics)
     assert back.planar and np.array_equal(back.t, meas.t)
     assert np.max(np.abs(back.position - meas.position)) == 0.0
     assert np.max(np.abs(back.rotation - meas.rotation)) <= 1e-15
@@ -218,7 +206,7 @@ def test_planar_measurements_round_trip_through_csv(disk, tmp_path):
     assert np.all(np.abs(a.twist - b.twist) <= 1e-6 * np.sqrt(np.diag(a.twist_covariance)))
 
 
-def test_planar_bad_measurements_are_one_line_errors(disk):
+def test_planar_bad_measurements_are_one_line_errors(sim1):
     with pytest.raises(UserError, match="at least"):
         few = np.linspace(0.0, 1.0, 5)
         estimate(PoseMeasurements(few, *_turning_disk(few)[:2], planar=True))

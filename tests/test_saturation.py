@@ -28,11 +28,6 @@ def controlled(sc, **changes) -> ControlSpec:
 
 
 @pytest.fixture(scope="module")
-def panda():
-    return vmscap.Scenario.load(SCENARIOS / "panda_capture.toml")
-
-
-@pytest.fixture(scope="module")
 def panda_runs(panda):
     """The shipped Panda case (its controller guesses 300 kg of the 460), unbounded and saturated."""
     return {mode: panda.simulate(control=controlled(panda, limits=mode)) for mode in ("ignore", "saturate")}
@@ -110,11 +105,10 @@ def test_loose_limits_change_nothing_in_the_plane(tmp_path, write_scenario, capt
     assert runs[1].saturation == {"theta0": [], "q1": [], "q2": []}
 
 
-def test_loose_limits_change_nothing_in_space():
+def test_loose_limits_change_nothing_in_space(ur5):
     """The UR5's 150 / 28 N m, above what holding its satellite takes (12.4 N m at most)."""
-    sc = vmscap.Scenario.load(SCENARIOS / "ur5_capture.toml")
-    assert np.all(np.isfinite(sc.vms.joint_limits().effort))
-    runs = [sc.simulate(control=controlled(sc, limits=mode), duration=3.0) for mode in ("ignore", "saturate")]
+    assert np.all(np.isfinite(ur5.vms.joint_limits().effort))
+    runs = [ur5.simulate(control=controlled(ur5, limits=mode), duration=3.0) for mode in ("ignore", "saturate")]
     assert np.array_equal(runs[0].q, runs[1].q) and np.array_equal(runs[0].v, runs[1].v)
     assert np.array_equal(runs[0].torque, runs[1].torque)
 
