@@ -172,6 +172,37 @@ class _Block:
         return x if self._back is None else x[self._back]
 
 
+class BodyWrench:
+    """The Newton-Euler wrench a rigid body's motion takes, about its centre of mass, in the axes of a
+    frame it is fixed to: w = Y a + v x* (Y v) at the frame (Featherstone, Rigid Body Dynamics
+    Algorithms, eq. 2.47; RNEA's body step), Y the body's spatial inertia there, v and a the frame's
+    spatial velocity and acceleration (LOCAL); then its moment moved to the centre c, n_c = n_O - c x f.
+    Its force is m a_c, its moment I_c omega-dot + omega x I_c omega.
+
+    The one computation of the grasp wrench: the laws' affine map (`Multibody.body_wrench_map`), the
+    sampled wrenches (`Multibody.body_wrench_many`) and the minimum-time search's residual
+    (`detumble.optimal.GraspWrench`), in whose inner loop a call is two Pinocchio products and one
+    inverse action of a placement built here once."""
+
+    def __init__(self, inertia: pin.Inertia):
+        self.inertia = inertia
+        self.matrix = inertia.matrix()  # Y, what the acceleration's derivatives pass through
+        c = np.asarray(inertia.lever, float)
+        # n_c = n_O - c x f: a constant map of the wrench at the frame, as a matrix and as a placement
+        self.to_centre = np.eye(6)
+        self.to_centre[3:, :3] = -pin.skew(c)
+        self._centre = pin.SE3(np.eye(3), c)
+
+    @classmethod
+    def of(cls, body: BodyInertia) -> "BodyWrench":
+        """The wrench of a body given by its mass, centre and inertia about the centre (frame axes)."""
+        return cls(pin.Inertia(body.mass, np.asarray(body.com, float), np.asarray(body.rotational, float)))
+
+    def at(self, twist: pin.Motion, acceleration: pin.Motion) -> pin.Force:
+        """The wrench (force; moment about the centre of mass), frame axes, at the frame's motion."""
+        return self._centre.actInv(self.inertia * acceleration + self.inertia.vxiv(twist))
+
+
 class FrameTerms(NamedTuple):
     """A body's M and C at a state, and one frame's placement, world-aligned Jacobian (6, nv), its
     time derivative, twist (v, omega) and drift J-dot q-dot (6,)."""
@@ -480,27 +511,20 @@ class Multibody:
     def body_wrench_map(self, frame: int, body: BodyInertia, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(W (6, nv), w0 (6,)) with w = W q-ddot + w0 the Newton-Euler wrench on a body rigidly
         attached at `frame` (`body` its inertia in that frame): the force m a_c and the moment
-        I omega-dot + omega x I omega about its centre of mass, world axes. Pinocchio's spatial
-        algebra in the frame, f = Y a + v x* Y v (Featherstone, eq. 2.47; RNEA's body step),
-        with a = J q-ddot + a_drift affine in the accelerations; then shifted to the centre of mass
-        and turned into world axes."""
+        I omega-dot + omega x I omega about its centre of mass, world axes (`BodyWrench`), affine
+        in the accelerations through the frame's a = J q-ddot + a_drift: w0 is the wrench at the
+        drift, W the map of Y J q-ddot; both turned into world axes."""
         model, data = self._model, self._data
         q, v = np.asarray(q, float), np.asarray(v, float)
         pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
         oMf = pin.updateFramePlacement(model, data, frame)
         J = pin.computeFrameJacobian(model, data, q, frame, LOCAL)
         twist = pin.getFrameVelocity(model, data, frame, LOCAL)
-        drift = pin.getFrameAcceleration(model, data, frame, LOCAL).vector
-        Y = pin.Inertia(body.mass, np.asarray(body.com, float), np.asarray(body.rotational, float))
-        Ym = Y.matrix()
-        bias = Ym @ drift + twist.cross(Y * twist).vector  # v x* (Y v): the gyroscopic terms
-        R, c = oMf.rotation, np.asarray(body.com, float)
-        # rows (force; moment about the centre of mass) in world axes: n_c = R (n_o - c x f)
-        T = np.zeros((6, 6))
-        T[:3, :3] = R
-        T[3:, 3:] = R
-        T[3:, :3] = -R @ np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-        return T @ Ym @ J, T @ bias
+        drift = pin.getFrameAcceleration(model, data, frame, LOCAL)
+        wrench = BodyWrench.of(body)
+        R6 = np.zeros((6, 6))  # frame axes -> world axes, force and moment alike
+        R6[:3, :3] = R6[3:, 3:] = oMf.rotation
+        return R6 @ wrench.to_centre @ wrench.matrix @ J, R6 @ wrench.at(twist, drift).vector
 
     def body_wrench_many(self, frame: int, body: BodyInertia, Q, V, A) -> np.ndarray:
         """`body_wrench_map` applied to the accelerations: (N, 6) wrenches (force; moment about the
@@ -508,17 +532,15 @@ class Multibody:
         model, data = self._model, self._data
         joint = model.frames[frame].parentJoint
         # the body's inertia in its joint's frame: the joint's own velocity and acceleration serve
-        Y = model.frames[frame].placement.act(pin.Inertia(body.mass, np.asarray(body.com, float),
-                                                          np.asarray(body.rotational, float)))
+        wrench = BodyWrench(model.frames[frame].placement.act(BodyWrench.of(body).inertia))
         out = np.empty((len(Q), 6))
         for i, (q, v, a) in enumerate(zip(Q, V, A)):
             # the same Newton-Euler step with the accelerations in: one forward pass, no matrices
             pin.forwardKinematics(model, data, q, v, a)
-            oMi, twist = data.oMi[joint], data.v[joint]
-            f = oMi.act(Y * data.a[joint] + twist.cross(Y * twist))
-            centre = oMi.act(Y.lever)
-            out[i, :3] = f.linear
-            out[i, 3:] = f.angular - cross3(centre, f.linear)  # about the centre, not the world origin
+            f = wrench.at(data.v[joint], data.a[joint])  # about the centre, the joint's axes
+            R = data.oMi[joint].rotation
+            out[i, :3] = R @ f.linear
+            out[i, 3:] = R @ f.angular
         return out
 
     def impulse_dynamics(self, q, v, constraint_jacobian, restitution: float) -> tuple[np.ndarray, np.ndarray]:

@@ -41,6 +41,7 @@ import crocoddyl
 import numpy as np
 import pinocchio as pin
 
+from ..engine import BodyWrench
 from ..errors import NotConverged, UserError
 from ..inertia import BodyInertia
 from ..rk import dop853
@@ -188,12 +189,9 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         # serves a 0.1 N m bound and a 100 N one
         self.scales = np.ones(len(rows)) if scales is None else np.asarray(scales, float)
         self.pmodel, self.frame, self.inertia = model, frame, inertia
-        self.I = inertia.matrix()
-        c = inertia.lever
-        # n_c = n_O - c x f: the wrench at the centre of mass, a constant map of the one at the frame
-        self.to_com = np.eye(6)
-        self.to_com[3:, :3] = -pin.skew(c)
-        self._com = pin.SE3(np.eye(3), c)  # the same map as a placement, for Pinocchio's forces
+        self.body = BodyWrench(inertia)  # the wrench at the centre of mass, as the engine computes it
+        # its maps, for the derivatives: I_O and the shift to the centre n_c = n_O - c x f
+        self.I, self.to_com = self.body.matrix, self.body.to_centre
         self.rows = rows
         self._slices = tuple(slice(3, 6) if r == "moment" else slice(0, 3) for r in rows)
         self._minv_full = _aba_derivatives_fill_minv(model)
@@ -215,8 +213,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         pin.forwardKinematics(self.pmodel, d, q, v, a)
         vf = pin.getFrameVelocity(self.pmodel, d, self.frame, pin.LOCAL)
         af = pin.getFrameAcceleration(self.pmodel, d, self.frame, pin.LOCAL)
-        # I a + v x* (I v) at the frame, then the same wrench about the centre of mass
-        return self._com.actInv(self.inertia * af + self.inertia.vxiv(vf)), vf
+        return self.body.at(vf, af), vf
 
     def _parts(self, w: np.ndarray) -> list[np.ndarray]:
         return [w[sl] for sl in self._slices]
@@ -242,7 +239,7 @@ class GraspWrench(crocoddyl.ResidualModelAbstract):
         v_dq, a_dq, a_dv, a_da = pin.getFrameAccelerationDerivatives(m, d, self.frame, pin.LOCAL)
         vf = pin.getFrameVelocity(m, d, self.frame, pin.LOCAL)
         af = pin.getFrameAcceleration(m, d, self.frame, pin.LOCAL)
-        w = self._com.actInv(self.inertia * af + self.inertia.vxiv(vf)).vector
+        w = self.body.at(vf, af).vector
         h = (self.inertia * vf).vector
         v_dual_I = vf.dualAction @ self.I
         # views of the C++ matrices (one row comes back one-dimensional)
