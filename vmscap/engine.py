@@ -508,9 +508,10 @@ class Multibody:
             twist[i] = pin.getFrameVelocity(model, data, frame, LWA).vector
         return position, rotation, twist
 
-    def body_wrench_map(self, frame: int, body: BodyInertia, q, v) -> tuple[np.ndarray, np.ndarray]:
+    def body_wrench_map(self, frame: int, body: BodyInertia | BodyWrench, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(W (6, nv), w0 (6,)) with w = W q-ddot + w0 the Newton-Euler wrench on a body rigidly
-        attached at `frame` (`body` its inertia in that frame): the force m a_c and the moment
+        attached at `frame` (`body` its inertia in that frame, or its `BodyWrench` built once by a
+        caller that asks at every step): the force m a_c and the moment
         I omega-dot + omega x I omega about its centre of mass, world axes (`BodyWrench`), affine
         in the accelerations through the frame's a = J q-ddot + a_drift: w0 is the wrench at the
         drift, W the map of Y J q-ddot; both turned into world axes."""
@@ -521,7 +522,7 @@ class Multibody:
         J = pin.computeFrameJacobian(model, data, q, frame, LOCAL)
         twist = pin.getFrameVelocity(model, data, frame, LOCAL)
         drift = pin.getFrameAcceleration(model, data, frame, LOCAL)
-        wrench = BodyWrench.of(body)
+        wrench = body if isinstance(body, BodyWrench) else BodyWrench.of(body)
         R6 = np.zeros((6, 6))  # frame axes -> world axes, force and moment alike
         R6[:3, :3] = R6[3:, 3:] = oMf.rotation
         return R6 @ wrench.to_centre @ wrench.matrix @ J, R6 @ wrench.at(twist, drift).vector

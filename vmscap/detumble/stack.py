@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config.actuation import ActuationSpec
-from ..engine import LWA, VMS, Multibody, cross3
+from ..engine import LWA, VMS, BodyWrench, Multibody, cross3
 
 WHEEL_JOINTS = {"x": pin.JointModelRX, "y": pin.JointModelRY, "z": pin.JointModelRZ}
 
@@ -58,6 +58,7 @@ class Stack(Multibody):
         self.capture = capture
         self.satellite_frame = model.getFrameId("satellite")
         self.satellite_body = capture.satellite.inertia
+        self.satellite_wrench = BodyWrench.of(self.satellite_body)  # what grasp_map asks at every step
         self.arm_joints = vms.arm_joints
         self.arm_v = np.array([self.joint_index(n)[1] for n in vms.arm_joints])
         self.arm_q = np.array([self.joint_index(n)[0] for n in vms.arm_joints])
@@ -142,7 +143,7 @@ class Stack(Multibody):
     def grasp_map(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(W, w0): the grasp wrench (force; moment about the satellite's centre; world axes) is
         W q-ddot + w0 (`Multibody.body_wrench_map`)."""
-        return self.body_wrench_map(self.satellite_frame, self.satellite_body, q, v)
+        return self.body_wrench_map(self.satellite_frame, self.satellite_wrench, q, v)
 
     def least_energy_velocity(self, q, v, Minv) -> np.ndarray:
         """The velocity of least kinetic energy with the stack's momentum (A_G v, Pinocchio's
