@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config.actuation import ActuationSpec
-from ..engine import LWA, VMS, Multibody, cross3
+from ..engine import LWA, VMS, BodyWrench, Multibody, cross3
 
 WHEEL_JOINTS = {"x": pin.JointModelRX, "y": pin.JointModelRY, "z": pin.JointModelRZ}
 
@@ -58,6 +58,7 @@ class Stack(Multibody):
         self.capture = capture
         self.satellite_frame = model.getFrameId("satellite")
         self.satellite_body = capture.satellite.inertia
+        self.satellite_wrench = BodyWrench.of(self.satellite_body)  # what grasp_map asks at every step
         self.arm_joints = vms.arm_joints
         self.arm_v = np.array([self.joint_index(n)[1] for n in vms.arm_joints])
         self.arm_q = np.array([self.joint_index(n)[0] for n in vms.arm_joints])
@@ -72,26 +73,6 @@ class Stack(Multibody):
         self.base_angular = np.array([stop - 1]) if self.planar else np.arange(stop - 3, stop)
         self.base_linear = np.arange(stop - 3, stop - 1) if self.planar else np.arange(stop - 6, stop - 3)
         self.mass = float(sum(model.inertias[j].mass for j in range(model.njoints)))
-
-    def configuration_rate(self, q, v) -> np.ndarray:
-        """q-dot = T(q) v of one state: the free-flyer base's (world rate of its origin, quaternion
-        rate 1/2 q (x) (omega, 0)) written out in floats: the integrator's hot path, where numpy's
-        small-array calls (`kinematics.JointLayout.configuration_rate`) cost more than the dynamics."""
-        if self.planar or q.ndim != 1 or self.nq != self.nv + 1:  # a ball hinge: a second quaternion
-            return super().configuration_rate(q, v)
-        out = np.empty(self.nq)
-        out[7:] = v[6:]
-        x, y, z, w = q[3:7].tolist()
-        vx, vy, vz, ox, oy, oz = v[:6].tolist()
-        # R(q) v_local, the unit quaternion's rotation
-        out[0] = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - z * w) * vy + 2 * (x * z + y * w) * vz
-        out[1] = 2 * (x * y + z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - x * w) * vz
-        out[2] = 2 * (x * z - y * w) * vx + 2 * (y * z + x * w) * vy + (1 - 2 * (x * x + y * y)) * vz
-        out[3] = 0.5 * (w * ox + y * oz - z * oy)
-        out[4] = 0.5 * (w * oy + z * ox - x * oz)
-        out[5] = 0.5 * (w * oz + x * oy - y * ox)
-        out[6] = -0.5 * (x * ox + y * oy + z * oz)
-        return out
 
     def initial_state(self, q_tree, v_tree) -> tuple[np.ndarray, np.ndarray]:
         """The stack's (q, v) for the tree's, the wheels at angle 0 holding no momentum (each
@@ -162,7 +143,7 @@ class Stack(Multibody):
     def grasp_map(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(W, w0): the grasp wrench (force; moment about the satellite's centre; world axes) is
         W q-ddot + w0 (`Multibody.body_wrench_map`)."""
-        return self.body_wrench_map(self.satellite_frame, self.satellite_body, q, v)
+        return self.body_wrench_map(self.satellite_frame, self.satellite_wrench, q, v)
 
     def least_energy_velocity(self, q, v, Minv) -> np.ndarray:
         """The velocity of least kinetic energy with the stack's momentum (A_G v, Pinocchio's
