@@ -22,6 +22,8 @@ _A, _B, _C = _tab.A, _tab.B, _tab.C
 _E3, _E5, _D = _tab.E3, _tab.E5, _tab.D
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 EXPONENT = -1.0 / 8.0  # the error estimator is of order 7
+#: The smallest step, relative to max(1, |t|): below, t + h rounds to t.
+_ROUND_OFF = 1e-14
 
 
 class StepFailure(Exception):
@@ -91,7 +93,9 @@ def dop853(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, on_st
     out = np.empty((len(times), *x.shape))
     out[0] = x
     t, t_end = float(times[0]), float(times[-1])
-    if len(times) == 1 or t_end == t:
+    if len(times) == 1 or 0.0 <= t_end - t < _ROUND_OFF * max(1.0, abs(t)):
+        # a span of round-off (a time reached by two sums, 2.2 and 2.2000000000000006): no step
+        # fits in it, and the state moves by less than its own last digit
         out[:] = x
         return out
     n_flat = x.size
@@ -102,7 +106,7 @@ def dop853(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, on_st
     while t < t_end:
         if t + h > t_end or t_end - (t + h) < 1e-12 * t_end:
             h = t_end - t
-        if h < 1e-14 * max(1.0, abs(t)):
+        if h < _ROUND_OFF * max(1.0, abs(t)):
             raise StepFailure(t, x)
         K[0] = fx.ravel()
         xf = x.ravel()
@@ -170,7 +174,7 @@ def dop853_rows(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, 
     out = np.empty((len(times), *x.shape))
     out[0] = x
     t0, t_end = float(times[0]), float(times[-1])
-    if len(times) == 1 or t_end == t0:
+    if len(times) == 1 or 0.0 <= t_end - t0 < _ROUND_OFF * max(1.0, abs(t0)):  # as `dop853`'s
         out[:] = x
         return out
     t = np.full(N, t0)
@@ -184,7 +188,7 @@ def dop853_rows(f, x0: np.ndarray, times: np.ndarray, rtol: float, atol: float, 
     while np.any(active):
         h = np.where((t + h > t_end) | (t_end - (t + h) < 1e-12 * t_end), t_end - t, h)
         h[~active] = 0.0
-        small = active & (h < 1e-14 * np.maximum(1.0, np.abs(t)))
+        small = active & (h < _ROUND_OFF * np.maximum(1.0, np.abs(t)))
         if np.any(small):
             i = int(np.argmax(small))
             raise StepFailure(float(t[i]), x[i])
