@@ -21,6 +21,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..config.actuation import ACTUATIONS, REQUIRED
+from ..config.spec import MAX_DURATION, MAX_SAMPLES
+from ..config.values import scalar_or_vector
 from ..errors import UserError
 from .laws import LAWS, Bounds, HoldLaw, QPLaw
 from .result import Detumble, build_result
@@ -36,8 +38,10 @@ SETTLE = 0.5
 
 def _positive(name: str, value) -> float:
     try:
+        if isinstance(value, (bool, np.bool_)):  # True is no limit of 1 N m (the scenario files refuse it too)
+            raise TypeError
         x = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise UserError(f"{name} = {value!r}: expected a number > 0") from None
     if not np.isfinite(x) or x <= 0:
         raise UserError(f"{name} = {value!r}: expected a finite number > 0")
@@ -154,9 +158,14 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     bound = float(np.linalg.norm(h_s0) / moment) if (moment is not None and stops_satellite) else None
     if spec.kind == "wheels" and target == "rest":
         _check_capacity(stack, h0, spec)
+    default = None
     if horizon is None:
         horizon = max(60.0, 5 * max(estimate, bound or 0.0))
+        default = (f"at least 60 s, 5 x the joint-momentum estimate {estimate:.4g} s" if bound is None else
+                   f"at least 60 s, 5 x the larger of the joint-momentum estimate {estimate:.4g} s and the bound "
+                   f"{bound:.4g} s")
     horizon = _positive("horizon", horizon)
+    _check_run_length(horizon, control_step, default)
     if bound is not None and horizon < bound:
         raise UserError(f"infeasible: horizon {horizon:g} s is shorter than the bound |h_s| / tau_b = {bound:.4g} s")
 
@@ -171,6 +180,8 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
 
         return run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon,
                            started, estimate, bound, control_step, settle)
+    if law == "hold":  # (4.30)'s gains, checked as [control]'s are
+        kp, damping_ratio = (_gain(sc, "kp", kp, positive=True), _gain(sc, "damping_ratio", damping_ratio, nonnegative=True))
     controller: HoldLaw | QPLaw = (HoldLaw(model, q0, kp, damping_ratio) if law == "hold"
                                    else QPLaw(model, bounds, control_step, target_v, law))
     if law == "aghili":
@@ -195,6 +206,31 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     return build_result(sc, stack, capture, law, spec, "satellite" if law == "aghili" else target, tolerance,
                         samples.reached, bound, estimate, samples, bounds, target_v, controller.solve_s,
                         time.perf_counter() - started, violations=getattr(controller, "violations", 0))
+
+
+def _check_run_length(horizon: float, control_step: float, default: str | None) -> None:
+    """A run of at most MAX_DURATION seconds and MAX_SAMPLES control steps (the simulation's own
+    caps), each step within the horizon: a limit of 1e-300 N m made the default horizon 1e300 s, a
+    loop without end. default: how the default horizon was reached (None: the caller's)."""
+    what = f"horizon {horizon:.4g} s" if default is None else f"default horizon {horizon:.4g} s ({default})"
+    if control_step > horizon:
+        raise UserError(f"control step {control_step:g} s: longer than the {what}")
+    if horizon > MAX_DURATION:
+        remedy = "a shorter horizon" if default is None else "the limits are too small for this tumble"
+        raise UserError(f"{what}: longer than the longest run, {MAX_DURATION:g} s: {remedy}")
+    steps = horizon / control_step
+    if steps > MAX_SAMPLES:
+        raise UserError(f"control step {control_step:g} s: {steps:.4g} steps over the {what}; expected at most "
+                        f"{MAX_SAMPLES}: a longer control step")
+
+
+def _gain(sc, key: str, value, **checks):
+    """kp or damping_ratio of the hold law: a number, or one per arm joint."""
+    gain = scalar_or_vector(None, key, value, **checks)
+    n = len(sc.vms.arm_joints)
+    if isinstance(gain, tuple) and len(gain) != n:
+        raise UserError(f"{key} = {list(gain)}: expected one value or {n} (one per arm joint)")
+    return gain
 
 
 def _check_hinge_lever(sc, stack) -> None:

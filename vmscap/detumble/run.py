@@ -18,6 +18,7 @@ import numpy as np
 
 from ..engine import cross3
 from ..errors import SimulationError
+from ..procs import check_wall_time
 from ..rk import StepFailure, dop853
 
 #: the thrusters' integrals carried in the state: impulse (3), angular impulse about the origin (3),
@@ -82,6 +83,7 @@ def run_law(stack, law, q0, v0, dt: float, horizon: float, within, settle: float
         U.append(held.copy())
         if reached is not None and t - reached >= settle - 1e-12 or t >= horizon - 1e-12:
             break
+        check_wall_time()  # the command's cap: a run of many slow QP steps ends in a message
         try:
             x = dop853(rhs, x, np.array([t, t + dt]), rtol, atol)[-1]
         except StepFailure as stop:
