@@ -72,3 +72,120 @@ def test_run_lengths_beyond_the_caps_are_refused(vyas, options, words):
 def test_the_hold_laws_gains_are_checked(vyas, options, key):
     with pytest.raises(UserError, match=key):
         vyas.detumble("hold", actuation="none", **options)
+
+
+# --- plan ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Scenario.load(SPACE)
+
+
+@pytest.mark.parametrize("objective, words", [
+    ("impulse=1,impulse=2", "impulse appears twice"),  # was planned, the first weight lost
+    ("impulse=0", "every weight is 0"),  # ranked every grasp alike: a plan of nothing
+    ("impulse=0,energy=0", "every weight is 0"),
+    ("impulse=1,,base-rate=1", "unknown objective ''"),
+    ("", "unknown objective ''"),  # the API's "" was the [plan] default
+    (3, "expected a string naming one of"),
+])
+def test_objectives_that_mean_nothing_are_refused(robot, objective, words):
+    with pytest.raises(UserError, match=words):
+        robot.plan_capture(objective, (1.0, 2.0))
+
+
+def test_an_empty_objective_on_the_command_line_is_refused(capsys):
+    code, err = _cli(capsys, "plan", SPACE, "--objective=", "--window", "1,2")
+    assert code == 2 and "--objective = ''" in err
+
+
+@pytest.mark.parametrize("line, key, words", [
+    ('objective = "impulse=abc"', "plan.objective", "weight 'abc'"),  # was said of --objective
+    ('objective = "impulse,impulse"', "plan.objective", "twice"),
+    ("window = [1.0, 1e9]", "plan.window", "at most 600 s"),  # was said of --window
+])
+def test_a_plan_tables_errors_name_its_key(tmp_path, line, key, words):
+    text = SPACE.read_text().replace('"../', f'"{SPACE.parent.parent}/')
+    path = tmp_path / "bad.toml"
+    path.write_text(text[: text.index("[plan]")] + "[plan]\n" + line + "\n")
+    with pytest.raises(UserError, match=f"bad.toml: {key.replace('.', '[.]')} = .*{words}"):
+        Scenario.load(path)
+
+
+@pytest.mark.parametrize("options, key", [
+    ({"samples": 2.5}, "samples"), ({"samples": True}, "samples"), ({"samples": -5}, "samples"),  # numpy's errors
+    ({"samples": 1}, "samples"),  # the command line refused it, the API planned on one instant
+    ({"samples": 10**9}, "samples"),  # hung on the grid
+    ({"self_motion": "yes"}, "self_motion"), ({"soft": "no"}, "soft"), ({"simulate": None}, "simulate"),
+    ({"measurements": "poses.csv"}, "measurements"),  # AttributeError deep in the estimator
+    ({"noise": (0.001, 0.001)}, "noise"),  # weighed nothing without measurements: silently ignored
+    ({"window": [True, 2.0]}, "window"), ({"window": ["1", "2"]}, "window"),
+])
+def test_plan_options_of_the_wrong_kind_are_refused(robot, options, key):
+    options = {"window": (1.0, 2.0), **options}
+    with pytest.raises(UserError, match=key):
+        robot.plan_capture("impulse", **options)
+
+
+def test_simulated_measurements_beyond_the_caps_are_refused(robot):
+    from vmscap.plan import simulate_poses
+
+    with pytest.raises(UserError, match="at most 1000000"):  # ValueError: maximum allowed size exceeded
+        simulate_poses(robot, (0.0, 5.0), 1e300)
+    with pytest.raises(UserError, match="T1 <= 100000"):  # MemoryError: 74.5 GiB
+        simulate_poses(robot, (0.0, 1e9))
+    with pytest.raises(UserError, match="--seed"):  # numpy's ValueError
+        simulate_poses(robot, (0.0, 5.0), 10.0, (0.0, 0.0), -1)
+
+
+def _poses(tmp_path, t, x=1.0):
+    rows = ["t,x_O,y_O,z_O,qx_O,qy_O,qz_O,qw_O"] + [f"{ti!r},{x!r},0,0,0,0,0,1" for ti in t]
+    path = tmp_path / "poses.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("t, x, words", [
+    ([1e300 * (i + 1) for i in range(12)], 1.0, "line 2: t = 1e[+]300: expected at most"),  # einsum's ValueError
+    ([1e-300 * (i + 1) for i in range(12)], 1.0, "line 3: .*closer than 1e-06 s"),  # hung on overflowing rates
+    ([0.1 * i for i in range(12)], 1e300, "line 2: .*more than 1e[+]06 m"),  # a NotConverged of NaN
+])
+def test_measured_poses_the_fit_cannot_take_are_refused_by_line(robot, tmp_path, t, x, words):
+    from vmscap.plan import read_poses
+
+    with pytest.raises(UserError, match=words):
+        read_poses(_poses(tmp_path, t, x), robot.kinematics)
+    with pytest.raises(UserError, match="path = None"):
+        read_poses(None, robot.kinematics)
+
+
+# --- files ---------------------------------------------------------------------------------------
+
+
+def test_a_typo_in_a_planar_base_table_is_named(tmp_path):
+    """`thruster_forc` made the file 3D (a [base] key beyond the actuators'), and the message was
+    about the planar satellite's `radius`, which the 3D schema refuses."""
+    text = VYAS.read_text().replace('"../', f'"{VYAS.parent.parent}/').replace("thruster_force", "thruster_forc")
+    path = tmp_path / "typo.toml"
+    path.write_text(text)
+    with pytest.raises(UserError, match=r"typo.toml: base\.thruster_forc: unknown key; expected one of actuation"):
+        Scenario.load(path)
+
+
+def test_a_replay_that_is_a_folder_is_refused_before_the_work(capsys, tmp_path):
+    """With --force the folder was found only when the finished run moved its files in."""
+    (tmp_path / "motion.html").mkdir()
+    code, err = _cli(capsys, "detumble", VYAS, "--actuation", "none", "--joint-torque-limit", "1e-300",
+                     "--replay", tmp_path / "motion.html", "--force")
+    assert code == 2 and "motion.html: is a folder" in err  # before the limit's refusal: before any work
+
+
+def test_measured_poses_from_a_spreadsheet_with_a_byte_order_mark_are_read(robot, tmp_path):
+    """Its first column read "\\ufefft": "no column 't'", of a file whose header shows t."""
+    from vmscap.plan import read_poses
+
+    path = _poses(tmp_path, [0.1 * i for i in range(12)])
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    poses = read_poses(path, robot.kinematics)
+    assert np.array_equal(poses.t, [0.1 * i for i in range(12)]) and np.allclose(poses.position[:, 0], 1.0)

@@ -226,6 +226,8 @@ def _check_file(path: Path | None, suffix: str, force: bool) -> None:
         return
     if path.suffix.lower() != suffix:
         raise UserError(f"{path}: expected a {suffix} file name")
+    if path.is_dir():  # --force overwrites a file, never a folder: refused before the work, as --out's
+        raise UserError(f"{path}: is a folder; expected a {suffix} file name")
     if path.exists() and not force:
         raise UserError(f"{path}: exists; use --force to overwrite")
     check_writable(path)

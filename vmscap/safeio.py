@@ -485,7 +485,9 @@ def read_csv_rows(path: Path, expected: str) -> tuple[list[str], list[list[str]]
 
     from .errors import UserError
 
-    rows = [r for r in csv.reader(read_input(path, "CSV").splitlines()) if r and any(c.strip() for c in r)]
+    # a spreadsheet's "CSV UTF-8" starts with a byte-order mark: else the first column is "\ufefft"
+    text = read_input(path, "CSV").removeprefix("\ufeff")
+    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
     if not rows:
         raise UserError(f"{path}: empty file; expected {expected}")
     return [h.strip() for h in rows[0]], rows[1:]

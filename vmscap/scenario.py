@@ -218,7 +218,9 @@ class Scenario:
         for key in ("self_motion", "soft", "samples"):
             if options.get(key) is None:
                 options[key] = getattr(spec, key)
-        return plan_capture(self, objective or spec.objective, spec.window if window is None else window, **options)
+        # an empty objective is an error, not the [plan] default (`--objective=`)
+        return plan_capture(self, spec.objective if objective is None else objective,
+                            spec.window if window is None else window, **options)
 
     def with_satellite(self, mass: float | None = None, velocity=None, inertia: BodyInertia | None = None
                        ) -> "Scenario":

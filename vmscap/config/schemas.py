@@ -87,10 +87,10 @@ _SPACE_ONLY = {section: keys - PLANAR.get(section, set()) for section, keys in S
 
 
 def is_3d(data: dict) -> bool:
-    """A 3D scenario has a [base] table or a key only the 3D schema knows (an `arm`, a
-    `grapple_frame`, a `base_pose`, a `satellite_twist`, ...)."""
-    if isinstance(data.get("base"), dict) and set(data["base"]) - set(ACTUATION_KEYS):
-        return True  # a [base] body: mass, size, inertia (its actuators alone say nothing of the schema)
+    """A 3D scenario has a key only the 3D schema knows (a [base] body's `mass`, `size` or `inertia`,
+    an `arm`, a `grapple_frame`, a `base_pose`, a `satellite_twist`, ...). A [base] key neither
+    schema knows says nothing of the schema: it is a typo (`thruster_forc`), reported as one, not
+    as every planar key the 3D schema refuses."""
     return any(isinstance(data.get(s), dict) and set(data[s]) & keys for s, keys in _SPACE_ONLY.items())
 
 

@@ -6,13 +6,14 @@ the scenario is built (`vmscap.scenario`), with the same kind of message.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
 from .actuation import ActuationSpec
-from .values import as_choice, as_float, as_names, as_vector, fail, scalar_or_vector
+from .values import as_choice, as_count, as_float, as_names, as_vector, fail, scalar_or_vector
 
 CAPTURE_MODELS = ("pinv", "weld", "hinge")
 #: The [simulation] keys and what each accepts.
@@ -254,6 +255,50 @@ PLAN_KEYS = ("objective", "window", "self_motion", "soft", "samples")
 PLAN_OBJECTIVES = ("impulse", "base-rate", "joint-rate", "energy")
 
 
+#: The longest window a plan searches (s), and the grid's fewest and most instants.
+MAX_PLAN_WINDOW = 600.0
+PLAN_SAMPLES = (2, 10_000)
+
+
+def plan_objective(path, key: str, text) -> tuple[tuple[str, float], ...]:
+    """`impulse`, or a weighted sum `impulse=1,base-rate=100`: names of PLAN_OBJECTIVES, each once,
+    weights finite and >= 0, not all zero (a sum of nothing ranks every grasp alike). The scenario's
+    [plan] objective and the command line's --objective, by the same rules."""
+    expected = "; expected one of " + ", ".join(PLAN_OBJECTIVES) + " or a weighted sum such as impulse=1,base-rate=100"
+    if not isinstance(text, str):
+        fail(path, key, text, "expected a string naming" + expected[len("; expected"):])
+    weights: list[tuple[str, float]] = []
+    for part in text.split(","):
+        name, sep, w = (x.strip() for x in part.partition("="))
+        if name not in PLAN_OBJECTIVES:
+            fail(path, key, text, f"unknown objective {name!r}" + expected)
+        if any(name == n for n, _ in weights):
+            fail(path, key, text, f"{name} appears twice; expected each objective once")
+        try:
+            weight = float(w) if sep else 1.0
+        except ValueError:
+            weight = math.nan
+        if not (math.isfinite(weight) and weight >= 0):
+            fail(path, key, text, f"weight {w!r} of {name}: expected a number >= 0")
+        weights.append((name, weight))
+    if not any(w > 0 for _, w in weights):
+        fail(path, key, text, "every weight is 0: expected at least one > 0")
+    return tuple(weights)
+
+
+def plan_window(path, key: str, value) -> tuple[float, float]:
+    """Grasp instants [T0, T1], s from the scenario's t = 0: 0 < T0 < T1, T1 - T0 <= MAX_PLAN_WINDOW."""
+    t0, t1 = as_vector(path, key, value, 2, " (T0, T1: s)")
+    if not (0 < t0 < t1 and t1 - t0 <= MAX_PLAN_WINDOW):
+        fail(path, key, [t0, t1], "expected 0 < T0 < T1 (s from the scenario's capture instant: the approach needs "
+             f"time) and a window of at most {MAX_PLAN_WINDOW:g} s")
+    return t0, t1
+
+
+def plan_samples(path, key: str, value) -> int:
+    return as_count(path, key, value, *PLAN_SAMPLES)
+
+
 def parse_plan(table: dict, path) -> PlanSpec:
     """Validate a [plan] table."""
     for k in table:
@@ -261,22 +306,17 @@ def parse_plan(table: dict, path) -> PlanSpec:
             raise ScenarioError(path, f"plan.{k}", "unknown key; expected one of " + ", ".join(sorted(PLAN_KEYS)))
     default = PlanSpec()
     objective = table.get("objective", default.objective)
-    names = [part.partition("=")[0].strip() for part in str(objective).split(",")] if isinstance(objective, str) else [None]
-    if not all(n in PLAN_OBJECTIVES for n in names):
-        fail(path, "plan.objective", objective, "expected one of " + ", ".join(PLAN_OBJECTIVES)
-             + " or a weighted sum such as \"impulse=1,base-rate=100\"")
-    window = as_vector(path, "plan.window", table.get("window", list(default.window)), 2)
-    if not 0 < window[0] < window[1]:
-        fail(path, "plan.window", list(window), "expected [T0, T1] with 0 < T0 < T1 (s)")
+    plan_objective(path, "plan.objective", objective)
+    window = plan_window(path, "plan.window", table.get("window", list(default.window)))
     flags = {}
     for k in ("self_motion", "soft"):
         if k in table and not isinstance(table[k], bool):
             fail(path, f"plan.{k}", table[k], "expected true or false")
         flags[k] = table.get(k, getattr(default, k))
     samples = table.get("samples")
-    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int) or not 2 <= samples <= 10_000):
-        fail(path, "plan.samples", samples, "expected a whole number from 2 to 10000")
-    return PlanSpec(objective, (float(window[0]), float(window[1])), flags["self_motion"], flags["soft"], samples)
+    if samples is not None:
+        plan_samples(path, "plan.samples", samples)
+    return PlanSpec(objective, window, flags["self_motion"], flags["soft"], samples)
 
 
 def check_control_lengths(path, control: ControlSpec, k: int) -> None:

@@ -53,9 +53,11 @@ def joint_torque_limits(scenario, limit) -> np.ndarray:
     names = scenario.vms.arm_joints
     if limit is None:
         effort = scenario.vms.joint_limits().effort
-        missing = [n for n, e in zip(names, effort) if not np.isfinite(e)]
+        missing = [(n, e) for n, e in zip(names, effort) if not (np.isfinite(e) and e > 0)]
         if missing:
-            raise UserError(f"joint {missing[0]!r} states no effort limit in its URDF: give --joint-torque-limit "
+            # effort="0" is how many URDFs say "not stated": no torque at all would be no detumbling
+            said = "states no effort limit" if not np.isfinite(missing[0][1]) else f"has effort {missing[0][1]:g}"
+            raise UserError(f"joint {missing[0][0]!r} {said} in its URDF: give --joint-torque-limit "
                             "(one value, or one per joint)")
         return np.asarray(effort, float)
     values = np.atleast_1d(np.asarray(limit, dtype=object))

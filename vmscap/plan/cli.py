@@ -45,6 +45,7 @@ def add_parser(subs, numbers, capture_models) -> None:
 
 def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     from ..config import as_count
+    from ..config.spec import plan_samples
     from .measure import check_noise, read_poses, simulate_poses
     from .planner import check_window
 
@@ -56,7 +57,7 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     if args.seed is not None:
         as_count(None, "--seed", args.seed, 0, 2**63 - 1)
     if args.samples is not None:
-        as_count(None, "--samples", args.samples, 2, 10_000)
+        plan_samples(None, "--samples", args.samples)
     noise = check_noise(args.noise) if args.noise is not None else None
     check_outputs(args.out, ("plan.json", "landscape.png", "measurements.csv"), args.force)
     check_file(args.replay, ".html", args.force)
@@ -67,9 +68,7 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
         meas = read_poses(args.measurements, sc.kinematics)
     elif noise is not None:
         span = args.measure if args.measure is not None else (0.0, window[0])
-        if len(span) != 2:
-            raise UserError(f"--measure {span!r}: expected two numbers T0,T1 (s)")
-        meas = simulate_poses(sc, (span[0], span[1]), args.rate, noise, args.seed)
+        meas = simulate_poses(sc, span, args.rate, noise, args.seed)
     plan = sc.plan_capture(args.objective, window, capture=args.capture, restitution=args.restitution, measurements=meas,
                            noise=noise, self_motion=args.self_motion, soft=args.soft or None, samples=args.samples)
     result = plan.to_dict()

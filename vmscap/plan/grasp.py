@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config.spec import plan_objective
 from ..errors import UserError
 from ..impact import constrained_map, impact
 from ..results import frozen_arrays
@@ -59,23 +60,9 @@ class Objective:
 
     @classmethod
     def parse(cls, text: str) -> "Objective":
-        """`impulse`, or `impulse=1,base-rate=100`: names from OBJECTIVES, weights >= 0."""
-        parts = [p.strip() for p in str(text).split(",") if p.strip()]
-        weights = []
-        for part in parts or [""]:
-            name, _, w = part.partition("=")
-            name = name.strip()
-            if name not in OBJECTIVES:
-                raise UserError(f"--objective {text!r}: unknown objective {name!r}; expected one of "
-                                f"{', '.join(OBJECTIVES)} or a weighted sum such as impulse=1,base-rate=100")
-            try:
-                weight = float(w) if w else 1.0
-            except ValueError:
-                raise UserError(f"--objective {text!r}: weight {w!r} of {name}: expected a number >= 0") from None
-            if not (math.isfinite(weight) and weight >= 0):
-                raise UserError(f"--objective {text!r}: weight {w!r} of {name}: expected a number >= 0")
-            weights.append((name, weight))
-        return cls(tuple(weights))
+        """`impulse`, or `impulse=1,base-rate=100`: names from OBJECTIVES, each once, weights >= 0, not all
+        zero (`config.plan_objective`, which checks a scenario's [plan] objective too)."""
+        return cls(plan_objective(None, "--objective", text))
 
     @property
     def name(self) -> str:

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config.spec import MAX_DURATION, MAX_SAMPLES
+from ..config.values import as_count, as_file_name, as_float, as_vector, fail
 from ..errors import UserError
 from ..kinematics import quaternion_of, rotation_of
 from ..results import frozen_arrays
@@ -24,6 +26,9 @@ from . import so3
 #: The fewest samples an estimate takes: 20 parameters (attitude, rates, ratios, centre of mass,
 #: its velocity and offset) from 6 numbers a sample, with room for the noise.
 MIN_SAMPLES = 10
+#: Measured poses: the closest samples (s) and the farthest position from the origin (m) a file may hold.
+MIN_STEP = 1e-6
+MAX_DISTANCE = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,9 +63,12 @@ class PoseMeasurements:
 
 def check_noise(noise) -> tuple[float, float]:
     """(position, attitude) standard deviations, each finite and >= 0."""
-    pair = tuple(float(x) for x in noise)
-    if len(pair) != 2 or not all(math.isfinite(x) and x >= 0 for x in pair):
-        raise UserError(f"--noise = {','.join(map(str, noise))}: expected two numbers >= 0: position (m), attitude (rad)")
+    what = "expected two numbers >= 0: position (m), attitude (rad)"
+    if not isinstance(noise, (list, tuple, np.ndarray)):
+        fail(None, "--noise", noise, what)
+    if len(noise) != 2:
+        fail(None, "--noise", list(noise), what)
+    pair = tuple(as_float(None, f"--noise[{i}]", x, nonnegative=True) for i, x in enumerate(noise))
     return pair[0], pair[1]
 
 
@@ -71,13 +79,18 @@ def simulate_poses(scenario, window: tuple[float, float], rate: float = 10.0, no
     on the attitude. The truth is vmscap's own free-flyer dynamics (Pinocchio's ABA, torque-free,
     integrated by DOP853), not the estimator's Euler equations."""
     sigma_p, sigma_a = check_noise(noise)
-    t0, t1 = float(window[0]), float(window[1])
-    if not (math.isfinite(t0) and math.isfinite(t1) and 0 <= t0 < t1) or not (math.isfinite(rate) and rate > 0):
-        raise UserError(f"measurement window {t0:g},{t1:g} s at {rate:g} Hz: expected 0 <= T0 < T1 and a rate > 0")
-    n = int(math.floor((t1 - t0) * rate + 1e-9)) + 1
-    if n < MIN_SAMPLES:
-        raise UserError(f"measurement window {t0:g},{t1:g} s at {rate:g} Hz gives {n} samples; "
-                        f"expected at least {MIN_SAMPLES}")
+    t0, t1 = as_vector(None, "--measure", window, 2, " (T0, T1: s)")
+    rate = as_float(None, "--rate", rate)
+    if seed is not None:
+        as_count(None, "--seed", seed, 0, 2**63 - 1)
+    if not (0 <= t0 < t1 <= MAX_DURATION) or not rate > 0:
+        raise UserError(f"measurement window {t0:g},{t1:g} s at {rate:g} Hz: expected 0 <= T0 < T1 <= "
+                        f"{MAX_DURATION:g} and a rate > 0")
+    count = (t1 - t0) * rate
+    n = int(math.floor(count + 1e-9)) + 1 if count <= MAX_SAMPLES else MAX_SAMPLES + 1  # inf: no int()
+    if not MIN_SAMPLES <= n <= MAX_SAMPLES:
+        raise UserError(f"measurement window {t0:g},{t1:g} s at {rate:g} Hz gives {count + 1:.6g} samples; "
+                        f"expected at least {MIN_SAMPLES} and at most {MAX_SAMPLES}")
     times = t0 + np.arange(n) / rate
     sat, kin = scenario.satellite, scenario.kinematics
     grid = times if t0 == 0.0 else np.concatenate([[0.0], times])
@@ -104,7 +117,7 @@ def read_poses(path, kinematics) -> PoseMeasurements:
     """Pose measurements from a CSV with a header row naming its columns: t and the satellite's
     pose (`x_O, y_O, z_O, qx_O, qy_O, qz_O, qw_O`; the plane's `x_O, y_O, theta_O`), in any order;
     other columns are ignored. t in seconds from the scenario's capture instant, increasing."""
-    path = Path(path)
+    path = as_file_name(None, "path", path)
     header, rows = read_csv_rows(path, "a header row naming t and the satellite's pose")
     wanted = ["t", *kinematics.satellite_pose_names]
     missing = [w for w in wanted if w not in header]
@@ -133,6 +146,20 @@ def read_poses(path, kinematics) -> PoseMeasurements:
         raise UserError(f"{path}: line {k + 3}: t = {t[k + 1]:g} after t = {t[k]:g}: time must increase")
     if t[0] < 0:
         raise UserError(f"{path}: line 2: t = {t[0]:g}: measurements start at or after the capture instant, t = 0")
+    # bounds the fit's arithmetic needs (times of 1e300 s broke its sums; steps of 1e-300 s, rates
+    # that overflow, hung it), far beyond any real pose sensor's
+    late = np.flatnonzero(t > MAX_DURATION)
+    if len(late):
+        raise UserError(f"{path}: line {late[0] + 2}: t = {t[late[0]]:g}: expected at most {MAX_DURATION:g} s")
+    fast = np.flatnonzero(np.diff(t) < MIN_STEP)
+    if len(fast):
+        k = fast[0]
+        raise UserError(f"{path}: line {k + 3}: t = {float(t[k + 1])!r} after t = {float(t[k])!r}: samples closer than "
+                        f"{MIN_STEP:g} s (a pose sensor at more than {1 / MIN_STEP:g} Hz)")
+    far = np.flatnonzero(np.abs(table[:, 1:1 + (2 if kinematics.planar else 3)]).max(axis=1) > MAX_DISTANCE)
+    if len(far):
+        raise UserError(f"{path}: line {far[0] + 2}: the satellite's position is more than {MAX_DISTANCE:g} m from "
+                        "the world's origin: no arm reaches it (and the fit's sums would lose every digit)")
     position = np.zeros((len(t), 3))
     if kinematics.planar:
         position[:, :2] = table[:, 1:3]

@@ -17,12 +17,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..config.spec import plan_window
 from ..errors import NoFeasibleCapture, UserError
 from ..impact import ImpactResult, impact
 from ..results import frozen_arrays
 from .approach import Approach, check_limits, fly, plan_approach, pose_miss
 from .estimate import TargetEstimate, estimate
 from .grasp import Grasp, GraspSearch, Landscape, Objective, candidate_impact, metrics, summary
+from .inputs import check_plan_options
 from .measure import PoseMeasurements
 from .tumble import TargetState, propagate
 
@@ -47,8 +49,6 @@ VALIDITY = 0.01
 ALTERNATIVES = 2
 #: Rounds of re-planning the self-motion at the base pose the approach reached.
 REPLAN_ROUNDS = 3
-#: The longest window a plan searches (s).
-MAX_WINDOW = 600.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,14 +195,7 @@ def _alternatives(grid, best: Grasp, window) -> list[Grasp]:
 
 
 def check_window(window) -> tuple[float, float]:
-    try:
-        t0, t1 = (float(x) for x in window)
-    except (TypeError, ValueError):
-        raise UserError(f"--window {window!r}: expected two numbers T0,T1 (s)") from None
-    if not (math.isfinite(t0) and math.isfinite(t1) and 0 < t0 < t1 and t1 - t0 <= MAX_WINDOW):
-        raise UserError(f"--window {t0:g},{t1:g}: expected 0 < T0 < T1 (s from the scenario's capture instant: the "
-                        f"approach needs time) and a window of at most {MAX_WINDOW:g} s")
-    return t0, t1
+    return plan_window(None, "--window", window)
 
 
 def _prediction(scenario, measurements: PoseMeasurements | None, noise, window):
@@ -232,6 +225,7 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
                  simulate: bool = True) -> CapturePlan:
     """Plan the capture of the scenario's satellite over `window` (s): see the module's docstring."""
     started = time.perf_counter()
+    noise = check_plan_options(measurements, noise, self_motion, soft, samples, simulate)
     sim = scenario.spec.with_simulation(capture=capture, restitution=restitution).simulation
     capture, restitution = sim.capture, sim.restitution
     if capture == "pinv":
