@@ -189,3 +189,25 @@ def test_measured_poses_from_a_spreadsheet_with_a_byte_order_mark_are_read(robot
     path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
     poses = read_poses(path, robot.kinematics)
     assert np.array_equal(poses.t, [0.1 * i for i in range(12)]) and np.allclose(poses.position[:, 0], 1.0)
+
+
+def test_a_detumble_trajectory_names_its_scenario_for_replay(capsys, tmp_path):
+    """`vmscap replay DIR/trajectory.csv` of a detumble run took the default scenario (the thesis's
+    2-link robot, whose columns Vyas's 3-joint table also holds) and animated the wrong robot."""
+    from vmscap import provenance
+
+    code, _ = _cli(capsys, "detumble", VYAS, "--actuation", "none", "--out", tmp_path)
+    assert code == 0 and provenance.scenario_of(tmp_path / "trajectory.csv") == VYAS.resolve()
+
+
+def test_a_urdf_effort_of_zero_asks_for_a_torque_limit(tmp_path):
+    """effort="0" (how many URDFs say "not stated") gave a divide-by-zero warning and `horizon = inf`."""
+    models = SCENARIOS.parent.parent / "tests" / "models"
+    urdf = (models / "box_robot_5.urdf").read_text().replace(
+        '<axis xyz="0 0 1"/></joint>', '<axis xyz="0 0 1"/><limit effort="0" velocity="1" lower="-3" upper="3"/></joint>')
+    (tmp_path / "robot.urdf").write_text(urdf)
+    text = (models / "box_robot_capture.toml").read_text().replace('"box_robot_5.urdf"', '"robot.urdf"').replace(
+        '"box_satellite_200.urdf"', f'"{models / "box_satellite_200.urdf"}"')
+    (tmp_path / "case.toml").write_text(text)
+    with pytest.raises(UserError, match="joint 'joint1' has effort 0 in its URDF: give --joint-torque-limit"):
+        Scenario.load(tmp_path / "case.toml").detumble("qp")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-FILES = ("detumble.png", "trajectory.csv")
+#: trajectory.json: the table's provenance, by which `vmscap replay trajectory.csv` finds the scenario
+FILES = ("detumble.png", "trajectory.csv", "trajectory.json")
 
 
 def add_parser(subs, numbers, scenario_argument) -> None:
@@ -35,13 +36,16 @@ def add_parser(subs, numbers, scenario_argument) -> None:
     det.add_argument("--guess-mass", type=float, metavar="M", help="the satellite's mass inside the law, kg (default: "
                      "the true one): how far off it may be")
     det.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    det.add_argument("--out", type=Path, metavar="DIR", help="write detumble.png and trajectory.csv into DIR")
+    det.add_argument("--out", type=Path, metavar="DIR", help="write detumble.png, trajectory.csv and its provenance "
+                     "trajectory.json into DIR")
     det.add_argument("--replay", type=Path, metavar="HTML", help="write a self-contained HTML animation (meshcat)")
     det.add_argument("--force", action="store_true", help="overwrite existing files in --out and --replay")
 
 
 def run(args, load, check_outputs, check_file, print_json, output_set) -> int:
     import numpy as np
+
+    from ..provenance import write_sidecar
 
     check_outputs(args.out, FILES, args.force)
     check_file(args.replay, ".html", args.force)
@@ -54,7 +58,12 @@ def run(args, load, check_outputs, check_file, print_json, output_set) -> int:
     with output_set() as files:
         if args.out is not None:
             result.plot(files.path(args.out / "detumble.png"))
-            result.trajectory().to_csv(files.path(args.out / "trajectory.csv"))
+            traj = result.trajectory()
+            traj.to_csv(files.path(args.out / "trajectory.csv"))
+            # without it, `replay trajectory.csv` took the default scenario, whose columns Vyas's
+            # three-joint table also holds, and animated the thesis's robot
+            write_sidecar(files.path(args.out / "trajectory.json"), traj, traj.columns()[0],
+                          table=args.out / "trajectory.csv")
             written += [str(args.out / n) for n in FILES]
         if args.replay is not None:
             result.replay(files.path(args.replay), title=f"{sc.spec.path.name}: detumble, law {result.law}")
