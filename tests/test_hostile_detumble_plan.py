@@ -211,3 +211,13 @@ def test_a_urdf_effort_of_zero_asks_for_a_torque_limit(tmp_path):
     (tmp_path / "case.toml").write_text(text)
     with pytest.raises(UserError, match="joint 'joint1' has effort 0 in its URDF: give --joint-torque-limit"):
         Scenario.load(tmp_path / "case.toml").detumble("qp")
+
+
+@pytest.mark.parametrize("line", ["wheel_inertia = 1e-300", "wheel_inertia = 1e300"])
+def test_a_wheel_rotor_outside_physical_inertias_is_refused(tmp_path, line):
+    """1e-300 kg m^2: warnings, then "integration failed at t = 0"; 1e300: "angular momentum inf"."""
+    wheels = SCENARIOS / "space_robot_wheels.toml"
+    path = tmp_path / "wheels.toml"
+    path.write_text(wheels.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace("wheel_inertia = 0.05", line))
+    with pytest.raises(UserError, match=r"base\.wheel_inertia = 1e[+-]300: expected a number in \[1e-06, 1000\]"):
+        Scenario.load(path)

@@ -27,6 +27,10 @@ ACTUATION_KEYS = ("actuation", "wheel_torque", "wheel_capacity", "wheel_inertia"
 REQUIRED = {"none": (), "wheels": ("wheel_torque", "wheel_capacity"), "thrusters": ("thruster_force", "thruster_torque")}
 DEFAULT_WHEEL_INERTIA = 0.05  # kg m^2: a small spacecraft's wheel rotor
 DEFAULT_THRUSTER_ARM = 1.0  # m
+#: Physical ranges: a rotor's axial inertia from a CubeSat wheel's ~1e-5 kg m^2 to a station gyro's
+#: ~10 (1e-300 left the stack's dynamics at t = 0, 1e300 overflowed its momentum); a couple's lever
+#: from a millimetre to a kilometre (1e-300 made the propellant's measure overflow).
+BOUNDS = {"wheel_inertia": (1e-6, 1e3), "thruster_arm": (1e-3, 1e3)}
 
 
 def axes(planar: bool) -> dict[str, int]:
@@ -79,5 +83,6 @@ def parse_actuation(table: dict, path, planar: bool, labels: dict | None = None)
                  f"{': x, y' if n == 2 else ': x, y, z' if n == 3 else ''})")
         values[k] = value
     for k, default in (("wheel_inertia", DEFAULT_WHEEL_INERTIA), ("thruster_arm", DEFAULT_THRUSTER_ARM)):
-        values[k] = as_float(path, key(k), table.get(k, default), positive=True)
+        low, high = BOUNDS[k]
+        values[k] = as_float(path, key(k), table.get(k, default), low=low, high=high)
     return ActuationSpec(kind=kind, **values)
