@@ -44,7 +44,7 @@ def _cli(capsys, *args) -> tuple[int, str]:
 
 
 @pytest.mark.parametrize("limit, words", [
-    ("1e-300", "the limits are too small"),  # the default horizon was 1e300 s: a loop without end
+    ("1e-8", "the limits are too small"),  # 1e-300 made the default horizon 1e300 s: a loop without end
     ("1e-6", "longer than the longest run"),  # 1.2e6 s, 1e8 control steps: hours
 ])
 def test_a_tiny_joint_torque_limit_is_refused_before_the_run(capsys, limit, words):
@@ -221,3 +221,10 @@ def test_a_wheel_rotor_outside_physical_inertias_is_refused(tmp_path, line):
     path.write_text(wheels.read_text().replace('"../', f'"{SCENARIOS.parent}/').replace("wheel_inertia = 0.05", line))
     with pytest.raises(UserError, match=r"base\.wheel_inertia = 1e[+-]300: expected a number in \[1e-06, 1000\]"):
         Scenario.load(path)
+
+
+@pytest.mark.parametrize("option", ["--grasp-force-limit", "--grasp-moment-limit", "--joint-torque-limit"])
+def test_a_limit_below_the_qp_solvers_tolerance_is_refused(capsys, option):
+    """--grasp-force-limit 1e-320: NaN cuts, every QP of the run at its iteration cap (no end in 120 s)."""
+    code, err = _cli(capsys, "detumble", VYAS, "--actuation", "none", option, "1e-320")
+    assert code == 2 and f"{option} = 1e-320: expected a limit >= 1e-09" in err

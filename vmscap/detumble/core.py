@@ -36,6 +36,19 @@ CONTROL_STEP = 0.01
 SETTLE = 0.5
 
 
+#: The smallest torque, force or moment limit (N m, N): the QP's absolute tolerance (`laws`: eps_abs
+#: 1e-9); a bound below it is below what the solver resolves (at 1e-320 N its 1/bound scaling
+#: overflowed, and every QP of the run spun to its iteration cap on NaN).
+MIN_LIMIT = 1e-9
+
+
+def _limit(name: str, value) -> float:
+    x = _positive(name, value)
+    if x < MIN_LIMIT:
+        raise UserError(f"{name} = {value!r}: expected a limit >= {MIN_LIMIT:g} (the QP solver's tolerance)")
+    return x
+
+
 def _positive(name: str, value) -> float:
     try:
         if isinstance(value, (bool, np.bool_)):  # True is no limit of 1 N m (the scenario files refuse it too)
@@ -61,7 +74,7 @@ def joint_torque_limits(scenario, limit) -> np.ndarray:
                             "(one value, or one per joint)")
         return np.asarray(effort, float)
     values = np.atleast_1d(np.asarray(limit, dtype=object))
-    out = np.array([_positive("--joint-torque-limit", x) for x in values])
+    out = np.array([_limit("--joint-torque-limit", x) for x in values])
     if len(out) == 1:
         return np.full(len(names), out[0])
     if len(out) != len(names):
@@ -112,8 +125,8 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     tolerance = _positive("--tolerance", tolerance)
     control_step = _positive("control step", control_step)
     settle = _positive("settle", settle)
-    moment = None if grasp_moment_limit is None else _positive("--grasp-moment-limit", grasp_moment_limit)
-    force = None if grasp_force_limit is None else _positive("--grasp-force-limit", grasp_force_limit)
+    moment = None if grasp_moment_limit is None else _limit("--grasp-moment-limit", grasp_moment_limit)
+    force = None if grasp_force_limit is None else _limit("--grasp-force-limit", grasp_force_limit)
     bounds = Bounds(joint_torque_limits(sc, joint_torque_limit), force, moment)
     spec = _actuation(sc, actuation)
     if target is None:
