@@ -228,3 +228,31 @@ def test_a_limit_below_the_qp_solvers_tolerance_is_refused(capsys, option):
     """--grasp-force-limit 1e-320: NaN cuts, every QP of the run at its iteration cap (no end in 120 s)."""
     code, err = _cli(capsys, "detumble", VYAS, "--actuation", "none", option, "1e-320")
     assert code == 2 and f"{option} = 1e-320: expected a limit >= 1e-09" in err
+
+
+def test_a_plan_of_flexible_links_is_refused():
+    """Pinocchio's frame Jacobian refused the reduced model: `vmscap plan thesis_sim1_flexible.toml`
+    was an internal error."""
+    flexible = Scenario.load(SCENARIOS / "thesis_sim1_flexible.toml")
+    with pytest.raises(UserError, match="capture planning takes rigid links: remove \\[flexible\\]"):
+        flexible.plan_capture("impulse", (1.0, 2.0))
+
+
+def test_a_state_of_the_wrong_size_or_apart_is_a_user_error(robot):
+    """`Scenario.at_state` (a plan's `scenario()`) raised bare ValueErrors."""
+    with pytest.raises(UserError, match="q = .*expected"):
+        robot.at_state(robot.q0[:-1], robot.v0)
+    with pytest.raises(UserError, match="v\\[0\\] = nan|v = .*finite"):
+        robot.at_state(robot.q0, np.full_like(robot.v0, np.nan))
+    q = robot.q0.copy()
+    q[robot.vms.nq] += 1.0  # the satellite a metre away
+    with pytest.raises(UserError, match="1 m from the end-effector"):
+        robot.at_state(q, robot.v0)
+    assert robot.at_state(robot.q0, robot.v0).q0.tolist() == robot.q0.tolist()
+
+
+def test_detumbles_help_names_its_default_scenario(capsys):
+    """It said the thesis's Simulation 1; the command loads the space robot."""
+    with pytest.raises(SystemExit):
+        main(["detumble", "--help"])
+    assert "space_robot_capture.toml" in " ".join(capsys.readouterr().out.split())

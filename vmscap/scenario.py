@@ -194,14 +194,15 @@ class Scenario:
         """The same case at another instant: the combined model's configuration q and velocity v
         just before the impact (VMS first, Pinocchio's velocities), the satellite's contact frame
         within `tolerance` (m) of the end-effector (a planned capture's state, `vmscap.plan`)."""
-        q, v = np.array(q, float), np.array(v, float)
-        if q.shape != self.q0.shape or v.shape != self.v0.shape or not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise ValueError(f"a state of this scenario is {self.q0.size} + {self.v0.size} finite numbers")
+        q = as_array(None, "q", q, self.q0.shape, " (the combined model's configuration, VMS first)")
+        v = as_array(None, "v", v, self.v0.shape, " (the combined model's velocity, VMS first)")
+        tolerance = as_float(None, "tolerance", tolerance, positive=True)
         q_vms, q_sat = q[: self.vms.nq], q[self.vms.nq:]
         gap = np.linalg.norm(self.satellite.frame_placement(self.satellite.contact_frame, q_sat)[0]
                              - self.vms.frame_placement(self.vms.ee_frame, q_vms)[0])
         if not gap <= tolerance:
-            raise ValueError(f"the satellite's contact point is {gap:.3g} m from the end-effector; it must touch it")
+            fail(None, "q", q.tolist(), f"the satellite's contact point is {gap:.3g} m from the end-effector; it "
+                 "must touch it")
         initial = replace(self.spec.initial, satellite_position=None)
         if self.kinematics.planar:
             initial = replace(initial, vms_position=tuple(map(float, q_vms)))

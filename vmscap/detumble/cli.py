@@ -17,7 +17,7 @@ def add_parser(subs, numbers, scenario_argument) -> None:
                           description="Detumble the captured satellite (a weld or a hinge): a law run in vmscap's "
                                       "integrator, its time to rest against the closed-form bound and the joint-momentum "
                                       "estimate.")
-    scenario_argument(det)
+    scenario_argument(det, "the space robot, space_robot_capture.toml,")
     det.add_argument("--capture", choices=CAPTURE_MODELS, help="weld or hinge (default: the scenario's); on a hinge "
                      "hold and qp stop the arm only, optimal rigidises arm and hinge, aghili acts through the lever "
                      "(plane only)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ..config.spec import plan_samples
 from ..config.values import fail
+from ..errors import UserError
 from .measure import PoseMeasurements, check_noise
 
 
@@ -13,8 +14,11 @@ def _flag(key: str, value, none: bool = False) -> None:
         fail(None, key, value, "expected True or False" + (" (or None: the default)" if none else ""))
 
 
-def check_plan_options(measurements, noise, self_motion, soft, samples, simulate) -> tuple[float, float] | None:
+def check_plan_options(scenario, measurements, noise, self_motion, soft, samples, simulate
+                       ) -> tuple[float, float] | None:
     """The options of `plan_capture` (see there); returns the noise checked (None: not given)."""
+    if scenario.vms.built.elastic:  # Pinocchio's frame Jacobian refused the reduced model: an internal error
+        raise UserError(f"{scenario.spec.path}: capture planning takes rigid links: remove [flexible]")
     if measurements is not None and not isinstance(measurements, PoseMeasurements):
         fail(None, "measurements", measurements, "expected PoseMeasurements (vmscap.plan.read_poses of a CSV, or "
              "simulate_poses)")

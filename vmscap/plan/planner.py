@@ -225,7 +225,7 @@ def plan_capture(scenario, objective: str | Objective = "impulse", window=(1.0, 
                  simulate: bool = True) -> CapturePlan:
     """Plan the capture of the scenario's satellite over `window` (s): see the module's docstring."""
     started = time.perf_counter()
-    noise = check_plan_options(measurements, noise, self_motion, soft, samples, simulate)
+    noise = check_plan_options(scenario, measurements, noise, self_motion, soft, samples, simulate)
     sim = scenario.spec.with_simulation(capture=capture, restitution=restitution).simulation
     capture, restitution = sim.capture, sim.restitution
     if capture == "pinv":
