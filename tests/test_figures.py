@@ -20,14 +20,14 @@ from vmscap.config import ControlSpec
 def drawn(monkeypatch):
     """Capture each figure before it is saved: (number of visible axes, lines per axes)."""
     seen = []
-    save = figures._save
+    save = figures.save_png
 
     def spy(fig, path):
         axes = [ax for ax in fig.axes if ax.get_visible()]
         seen.append((len(axes), [len(ax.get_lines()) for ax in axes]))
         return save(fig, path)
 
-    monkeypatch.setattr(figures, "_save", spy)
+    monkeypatch.setattr(figures, "save_png", spy)
     return seen
 
 

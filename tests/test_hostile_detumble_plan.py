@@ -256,3 +256,20 @@ def test_detumbles_help_names_its_default_scenario(capsys):
     with pytest.raises(SystemExit):
         main(["detumble", "--help"])
     assert "space_robot_capture.toml" in " ".join(capsys.readouterr().out.split())
+
+
+def test_a_detumble_figure_to_a_path_that_is_no_file_name_is_refused(vyas):
+    """`result.plot(3)`: pathlib's TypeError from inside the atomic write."""
+    result = vyas.detumble("qp", actuation="none")
+    with pytest.raises(UserError, match="path = 3: expected a file name"):
+        result.plot(3)
+
+
+@pytest.mark.parametrize("args, words", [
+    (("--seed", "1"), "--seed: shapes simulated measurements, which --noise"),  # ignored: a plan on the exact state
+    (("--rate", "5"), "--rate: shapes simulated measurements, which --noise"),
+    (("--rate", "5", "--measurements", "poses.csv"), "--rate: shapes simulated measurements; it cannot go"),
+])
+def test_options_of_simulated_measurements_alone_are_refused(capsys, args, words):
+    code, err = _cli(capsys, "plan", SPACE, "--window", "1,2", *args)
+    assert code == 2 and words in err

@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from .config.values import as_file_name
 from .kinematics import rotation_of
 from .safeio import atomic_path
 
@@ -36,10 +37,10 @@ def _figure(rows: int = 1, cols: int = 1, figsize=(7, 4), **kw):
     return fig, fig.subplots(rows, cols, **kw)
 
 
-def _save(fig: Figure, path) -> Figure:
+def save_png(fig: Figure, path) -> Figure:
     """The figure, written to `path` as a PNG (whole or not at all) if a path is given."""
     if path is not None:
-        with atomic_path(path) as tmp:
+        with atomic_path(as_file_name(None, "path", path)) as tmp:
             fig.savefig(tmp, dpi=120, format="png")
     return fig
 
@@ -84,7 +85,7 @@ def plot_coordinates(trajs, path=None, labels=None, title="Displacement from the
     axes[0].set_title(title)
     axes[-1].set_xlabel("time after impact [s]")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_torques(trajs, path=None, labels=None) -> Figure:
@@ -95,7 +96,7 @@ def plot_torques(trajs, path=None, labels=None) -> Figure:
         fig, ax = _figure(figsize=(7, 3.6))
         _grouped(ax, trajs, labels, names, lambda traj: traj.torque)
         _finish(fig, [ax], "joint torque [N m]", "Computed-torque control, eq. (4.30)")
-        return _save(fig, path)
+        return save_png(fig, path)
     fig, axes = _figure(len(names), 1, figsize=(7, 2.0 * len(names)), sharex=True, squeeze=False)
     for ax, j in zip(axes[:, 0], range(len(names))):
         for traj, label in zip(trajs, labels):
@@ -107,7 +108,7 @@ def plot_torques(trajs, path=None, labels=None) -> Figure:
     axes[0, 0].set_title("Computed-torque control, eq. (4.30)")
     axes[-1, 0].set_xlabel("time after impact [s]")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_grasp(trajs, path=None, labels=None, limits: tuple[float | None, float | None] = (None, None)) -> Figure:
@@ -128,7 +129,7 @@ def plot_grasp(trajs, path=None, labels=None, limits: tuple[float | None, float 
     axes[0].set_title("Wrench of the end-effector on the satellite (moment about its centre of mass)")
     axes[1].set_xlabel("time after impact [s]")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_configuration(system, trajs, path, labels=None) -> Figure:
@@ -157,7 +158,7 @@ def plot_configuration(system, trajs, path, labels=None) -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_curves(t, panels: dict, path, ylabel: str, title: str, styles=None) -> Figure:
@@ -181,7 +182,7 @@ def plot_curves(t, panels: dict, path, ylabel: str, title: str, styles=None) -> 
         ax.set_xlabel("time after impact [s]")
     fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, reference: float | None = None) -> Figure:
@@ -197,7 +198,7 @@ def plot_versus_guess(guesses, series: dict, path, ylabel: str, title: str, refe
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 # --- 3D results in physical units -----------------------------------------------------------------
@@ -286,7 +287,7 @@ def _plot_space_coordinates(trajs, path, labels, title) -> Figure:
     _grouped(axes[2], trajs, labels, joint_angles(trajs[0])[0], joints, DEG)
     _finish(fig, axes, [r"spacecraft $\Delta$position [m]", "spacecraft attitude\nchange [deg]",
                         r"joint $\Delta$angle [deg]"], title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_satellite(trajs, path=None, labels=None) -> Figure:
@@ -311,7 +312,7 @@ def plot_satellite(trajs, path=None, labels=None) -> Figure:
         _grouped(ax, trajs, labels, names, values, scale)
     _finish(fig, axes, ["position [m]", "attitude [deg]", "velocity [m/s]", "angular velocity\n[deg/s]"],
             "The satellite after the capture (world axes)")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_energy_momentum(trajs, path=None, labels=None) -> Figure:
@@ -332,7 +333,7 @@ def plot_energy_momentum(trajs, path=None, labels=None) -> Figure:
     axes[1].set_title(f"after the impact: p = {_vector(first.linear_momentum[0])} N s", fontsize=8)
     axes[2].set_title(f"after the impact: h = {_vector(first.angular_momentum[0])} N m s", fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _vector(x) -> str:
@@ -387,7 +388,7 @@ def plot_end_effector_path(trajs, path=None, labels=None) -> Figure:
     ax_t.grid(True, alpha=0.3)
     ax_t.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 #: The figures `vmscap simulate --out` writes beside the coordinates (and the torques).
@@ -432,7 +433,7 @@ def plot_sweep_errors(rows, path=None) -> Figure:
         ax.legend(fontsize=8, loc="best")
     fig.suptitle(f"Sweep: mass estimates of {len(rows)} cases")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_sweep_outcomes(summary: dict, path=None) -> Figure:
@@ -451,7 +452,7 @@ def plot_sweep_outcomes(summary: dict, path=None) -> Figure:
     ax.set_title(f"Sweep outcomes: {summary['cases']} cases, {summary['failed']} failed")
     ax.grid(True, axis="x", alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_tip_deflections(trajs, path=None, labels=None, joints=("q1", "q2"), end: str = "ee") -> Figure:
@@ -469,7 +470,7 @@ def plot_tip_deflections(trajs, path=None, labels=None, joints=("q1", "q2"), end
             ax.plot(traj.t, 1e3 * tips[:, k], RUN_STYLES[r % len(RUN_STYLES)], color="C0", lw=0.8, label=label)
     _finish(fig, axes, [f"link {k + 1} tip\ndeflection [mm]" for k in range(len(joints))],
             "Flexible links: tip deflections")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_landscape(plan, path=None) -> Figure:
@@ -491,4 +492,4 @@ def plot_landscape(plan, path=None) -> Figure:
     b.set_xlabel(f"self-motion: {land.parameter}")
     b.set_title(f"at t = {plan.grasp_time:.2f} s")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)

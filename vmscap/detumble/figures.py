@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..safeio import atomic_path
+from ..figures import save_png
 
 
 def plot_detumble(result, path=None):
@@ -48,7 +48,4 @@ def plot_detumble(result, path=None):
     ax.legend(fontsize=6, ncol=3)
     axes[0].set_title(f"Detumbling: law {result.law}, actuation {result.actuation.kind}")
     fig.tight_layout()
-    if path is not None:  # whole or not at all, as vmscap.figures writes
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=120, format="png")
-    return fig
+    return save_png(fig, path)

@@ -31,7 +31,7 @@ def add_parser(subs, numbers, capture_models) -> None:
                           "from the scenario over --measure at --rate")
     pln.add_argument("--measure", type=numbers, default=None, metavar="T0,T1",
                      help="window of the simulated measurements (default: 0 to the planning window's start)")
-    pln.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="rate of the simulated measurements (10)")
+    pln.add_argument("--rate", type=float, default=None, metavar="HZ", help="rate of the simulated measurements (10)")
     pln.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the simulated noise")
     pln.add_argument("--self-motion", action=argparse.BooleanOptionalAction, default=None,
                      help="search the redundant arm's self-motion (default: when the arm is redundant)")
@@ -62,13 +62,16 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     check_outputs(args.out, ("plan.json", "landscape.png", "measurements.csv"), args.force)
     check_file(args.replay, ".html", args.force)
     meas = None
+    shaping = [o for o, v in (("--seed", args.seed), ("--measure", args.measure), ("--rate", args.rate)) if v is not None]
     if args.measurements is not None:
-        if args.seed is not None or args.measure is not None:
-            raise UserError("--seed and --measure shape simulated measurements; they cannot go with --measurements")
+        if shaping:
+            raise UserError(f"{shaping[0]}: shapes simulated measurements; it cannot go with --measurements")
         meas = read_poses(args.measurements, sc.kinematics)
     elif noise is not None:
         span = args.measure if args.measure is not None else (0.0, window[0])
-        meas = simulate_poses(sc, span, args.rate, noise, args.seed)
+        meas = simulate_poses(sc, span, 10.0 if args.rate is None else args.rate, noise, args.seed)
+    elif shaping:  # it was ignored: the plan ran on the scenario's exact state
+        raise UserError(f"{shaping[0]}: shapes simulated measurements, which --noise SP,SA asks for")
     plan = sc.plan_capture(args.objective, window, capture=args.capture, restitution=args.restitution, measurements=meas,
                            noise=noise, self_motion=args.self_motion, soft=args.soft or None, samples=args.samples)
     result = plan.to_dict()
