@@ -31,7 +31,7 @@ def add_parser(subs, numbers, capture_models) -> None:
                           "from the scenario over --measure at --rate")
     pln.add_argument("--measure", type=numbers, default=None, metavar="T0,T1",
                      help="window of the simulated measurements (default: 0 to the planning window's start)")
-    pln.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="rate of the simulated measurements (10)")
+    pln.add_argument("--rate", type=float, default=None, metavar="HZ", help="rate of the simulated measurements (10)")
     pln.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the simulated noise")
     pln.add_argument("--self-motion", action=argparse.BooleanOptionalAction, default=None,
                      help="search the redundant arm's self-motion (default: when the arm is redundant)")
@@ -45,6 +45,7 @@ def add_parser(subs, numbers, capture_models) -> None:
 
 def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     from ..config import as_count
+    from ..config.spec import plan_samples
     from .measure import check_noise, read_poses, simulate_poses
     from .planner import check_window
 
@@ -56,20 +57,21 @@ def run(args, load, print_json, check_outputs, check_file, output_set) -> int:
     if args.seed is not None:
         as_count(None, "--seed", args.seed, 0, 2**63 - 1)
     if args.samples is not None:
-        as_count(None, "--samples", args.samples, 2, 10_000)
+        plan_samples(None, "--samples", args.samples)
     noise = check_noise(args.noise) if args.noise is not None else None
     check_outputs(args.out, ("plan.json", "landscape.png", "measurements.csv"), args.force)
     check_file(args.replay, ".html", args.force)
     meas = None
+    shaping = [o for o, v in (("--seed", args.seed), ("--measure", args.measure), ("--rate", args.rate)) if v is not None]
     if args.measurements is not None:
-        if args.seed is not None or args.measure is not None:
-            raise UserError("--seed and --measure shape simulated measurements; they cannot go with --measurements")
+        if shaping:
+            raise UserError(f"{shaping[0]}: shapes simulated measurements; it cannot go with --measurements")
         meas = read_poses(args.measurements, sc.kinematics)
     elif noise is not None:
         span = args.measure if args.measure is not None else (0.0, window[0])
-        if len(span) != 2:
-            raise UserError(f"--measure {span!r}: expected two numbers T0,T1 (s)")
-        meas = simulate_poses(sc, (span[0], span[1]), args.rate, noise, args.seed)
+        meas = simulate_poses(sc, span, 10.0 if args.rate is None else args.rate, noise, args.seed)
+    elif shaping:  # it was ignored: the plan ran on the scenario's exact state
+        raise UserError(f"{shaping[0]}: shapes simulated measurements, which --noise SP,SA asks for")
     plan = sc.plan_capture(args.objective, window, capture=args.capture, restitution=args.restitution, measurements=meas,
                            noise=noise, self_motion=args.self_motion, soft=args.soft or None, samples=args.samples)
     result = plan.to_dict()
