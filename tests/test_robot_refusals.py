@@ -128,3 +128,16 @@ def test_a_robot_data_mimic_joint_left_free_is_refused(tmp_path, capsys):
     path = tmp_path / "case.toml"
     path.write_text(text)
     refused(capsys, str(path), ["panda.urdf", "'panda_finger_joint2' mimics 'panda_finger_joint1'", "vms.lock"])
+
+
+@pytest.mark.parametrize("limit, words", [
+    ('lower="1" upper="-1" effort="10" velocity="1"', ["'joint2'", 'lower="1"', 'upper="-1"']),
+    # urdfdom's own refusals, in one line too
+    ('lower="-1" upper="1" effort="-10" velocity="1"', ["cannot load the VMS URDF"]),
+    ('lower="-1" upper="1" effort="10" velocity="nan"', ["cannot load the VMS URDF"]),
+])
+def test_limits_no_law_could_read_are_refused(tmp_path, capsys, limit, words):
+    old = '<axis xyz="0 0 1"/>\n  </joint>\n  <link name="link3">'
+    assert old in ROBOT
+    urdf = ROBOT.replace(old, old.replace("</joint>", f"<limit {limit}/></joint>"))
+    refused(capsys, whole_robot(tmp_path, urdf), ["robot.urdf", *words])

@@ -148,6 +148,7 @@ def load_urdf(path: Path, what: str, root_joint: str | None = None, text: str | 
     if root_joint is not None:
         _unique_joint_frame(model, 1)
     _check_joint_kinds(model, where, what, first=1 if root_joint is None else 2)
+    _check_limit_values(model, where, what, first=1 if root_joint is None else 2)
     model = distinct_frame_names(continuous_as_revolute(model))
     try:
         with native_stderr_silenced():
@@ -173,6 +174,20 @@ def _check_joint_kinds(model: pin.Model, where: str, what: str, first: int) -> N
         if kind not in URDF_JOINTS:
             raise UserError(f"{where}: the {what} URDF's joint {model.names[j]!r} is a {kind} joint; "
                             f"vmscap takes {', '.join(URDF_JOINTS)} and fixed joints")
+
+
+def _check_limit_values(model: pin.Model, where: str, what: str, first: int) -> None:
+    """A `<limit>` with lower above upper: urdfdom takes it as written (it refuses a negative or NaN
+    velocity and effort itself), and the planner would then call every position "below its lower
+    limit"."""
+    for j in range(first, model.njoints):
+        joint, name = model.joints[j], model.names[j]
+        if joint.nq != 1:
+            continue
+        lower, upper = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+        if not lower <= upper:
+            raise UserError(f"{where}: the {what} URDF's joint {name!r} has <limit lower=\"{lower:g}\"> above "
+                            f"upper=\"{upper:g}\"")
 
 
 #: Which of several frames of one name a name means: a link (or an added frame) before the
