@@ -107,9 +107,12 @@ def test_chebyshev_picard_agrees_with_dop853(robot, monkeypatch):
     assert np.max(np.abs(spectral.w - stepped.w)) <= 1e-11 * np.abs(stepped.w).max()
 
 
-def test_noise_free_poses_recover_twist_and_inertia_ratios(robot):
+@pytest.mark.parametrize("span", [30.0, 20.0, 3.0])
+def test_noise_free_poses_recover_twist_and_inertia_ratios(robot, span):
+    """Exact poses determine the motion however short the window (on 20 s and 3 s the fit once
+    stopped short of its own convergence test: a step's tolerance relative to a parameter near 0)."""
     truth = TargetState.from_scenario(robot)
-    fit = estimate(simulate_poses(robot, (0.0, 30.0), rate=10.0))
+    fit = estimate(simulate_poses(robot, (0.0, span), rate=10.0))
     assert np.max(np.abs(fit.twist - robot.satellite_twist)) <= 1e-8
     assert np.max(np.abs(fit.ratios - ratios_of(robot.satellite.inertia.rotational))) <= 1e-8
     assert np.max(np.abs(fit.state.com_offset - truth.com_offset)) <= 1e-8

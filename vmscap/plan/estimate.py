@@ -476,7 +476,8 @@ def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, ed
     Converged when the Gauss-Newton step would move the estimate by no more than DECREMENT of its
     own standard deviation (`_newton_decrement` against the residual's variance per degree of
     freedom: a scale-free test, whatever the noise's units), or when a step moves no parameter by
-    more than STEP_TOLERANCE of its size (noise-free data, whose residual is round-off).
+    more than STEP_TOLERANCE of its size, or absolutely for a parameter near 0 (noise-free data, whose
+    residual is round-off).
 
     Every trial is propagated with its sensitivities: with Nielsen's damping nearly all are
     accepted, and one propagated without them to be judged and again with them when accepted cost
@@ -500,7 +501,7 @@ def _levenberg_marquardt(model, x, chain=None, retract=None, accelerate=None, ed
             return _Solution(x, r, J, accepted, True)
         D = np.maximum(np.diag(A), 1e-300)
         dx = -np.linalg.solve(A + mu * np.diag(D), g)
-        if np.all(np.abs(dx) <= STEP_TOLERANCE * (np.abs(x) + STEP_TOLERANCE)):
+        if np.all(np.abs(dx) <= STEP_TOLERANCE * (np.abs(x) + 1.0)):
             return _Solution(x, r, J, accepted, True)  # no step, accepted or not, would move a parameter
         # the linear model's reduction of |r|^2: -(2 g.dx + dx^T A dx) = dx^T (mu D) dx - g.dx
         predicted = float(mu * (D * dx) @ dx - g @ dx)
