@@ -305,6 +305,9 @@ class _Problem:
         self.margin = 2e-3  # the barrier starts this far inside the bound: what a penalty overshoots stays in
         self.w_grasp = 1e4
         self._built = {}  # node count -> (problem, its running model), see `shooting`
+        # whether a solve near the target may end on the short window (NEAR_WINDOW); a seeded search waits
+        # the long one (see `plan_min_time`)
+        self.near_stop = True
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -398,8 +401,10 @@ class _Watch(crocoddyl.CallbackAbstract):
 
 
 def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int, tolerance: float,
-           stall_window: int = 40) -> _Solve:
-    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start)."""
+           stall_window: int = 40, xs_guess=None) -> _Solve:
+    """Solve one horizon by BoxFDDP from a guess of the controls (rolled out: a dynamically feasible start),
+    or of the states too (`xs_guess`, n + 1 of them: FDDP's infeasible start, the gaps between a node's
+    rollout and the next state closed by its steps; see `_seeded`)."""
     problem = prob.shooting(horizon, n)
     solver = crocoddyl.SolverBoxFDDP(problem)
     solver.th_stop = 1e-12  # the callback decides when to stop
@@ -414,19 +419,20 @@ def _solve(prob: _Problem, horizon: float, n: int, us_guess, max_iterations: int
     # for a minimum 0.8 % longer. crocoddyl's own start there, 1e-9
     barrier = prob.grasp is not None
     watch = _Watch(prob.model.nq, prob.rows, 0.5 * tolerance, window=stall_window, holds=holds, near=2 * NEAR,
-                   near_window=stall_window if barrier else NEAR_WINDOW)
+                   near_window=stall_window if barrier or not prob.near_stop else NEAR_WINDOW)
     solver.setCallbacks([watch])
     us0 = [np.clip(u, prob.lower, prob.upper) for u in us_guess]
-    xs0 = problem.rollout(us0)
+    rolled = xs_guess is None
+    xs0 = problem.rollout(us0) if rolled else [prob.x0.copy()] + [np.array(x, float) for x in xs_guess[1:]]
     if not np.all(np.isfinite(np.array(xs0))):
         # a guess stretched from a shorter horizon can run the free motion away (held torques, longer): start
         # from doing nothing instead, which is always a finite rollout
         us0 = [np.zeros_like(u) for u in us0]
-        xs0 = problem.rollout(us0)
+        xs0, rolled = problem.rollout(us0), True
     try:
-        # the start is a rollout, dynamically feasible: said so (told otherwise, FDDP spent the space robot's
-        # first ~20 iterations as infeasible ones, on steps of 2e-3 to 0.1)
-        solver.solve(xs0, us0, max_iterations, True, 1e-9 if barrier else REGULARISATION)
+        # a rollout start is dynamically feasible: said so (told otherwise, FDDP spent the space robot's
+        # first ~20 iterations as infeasible ones, on steps of 2e-3 to 0.1); a seeded one is not
+        solver.solve(xs0, us0, max_iterations, rolled, 1e-9 if barrier else REGULARISATION)
     except _Enough:
         pass
     xs = np.array(solver.xs)
@@ -534,6 +540,46 @@ def _illinois(sides: list[bool]) -> tuple[float, float]:
     return (scale, 1.0) if sides and sides[-1] else (1.0, scale)
 
 
+@dataclass(frozen=True)
+class Seed:
+    """A control known to bring the target within tolerance: another law's run on the same model (the qp
+    law's), times (M+1,) from 0 to the time it reached the target, xs (M+1, nq+nv) its states there, us (M,
+    nv) the force held from each sample over the next. Its end time proves the minimum no longer (a feasible
+    control of that length exists), so the search starts there and only goes down (`plan_min_time`)."""
+
+    times: np.ndarray
+    xs: np.ndarray
+    us: np.ndarray
+
+    @property
+    def horizon(self) -> float:
+        return float(self.times[-1])
+
+
+def _seeded(model: pin.Model, seed: Seed, n: int) -> tuple[list, list]:
+    """A seed's states and controls on n equal nodes of its own normalised time (s = t / T): the states at
+    the nodes (the configuration interpolated on its manifold, Pinocchio's `interpolate`; the velocity
+    linearly), each node's control the mean of the seed's held force over the node (its exact integral:
+    the force is piecewise constant). A seed is a closed-loop law's run, or a plan on other nodes: its
+    controls alone, held open loop, leave its path (the qp law's on the space robot with wheels ended
+    1.7 rad/s off), so FDDP starts from its states too and closes the gaps between them."""
+    times = np.asarray(seed.times, float) / seed.horizon
+    xs, us = np.asarray(seed.xs, float), np.asarray(seed.us, float)
+    nq = model.nq
+    nodes = np.linspace(0.0, 1.0, n + 1)
+    states = []
+    for s in nodes:
+        i = int(min(max(np.searchsorted(times, s, side="right") - 1, 0), len(times) - 2))
+        w = float(np.clip((s - times[i]) / (times[i + 1] - times[i]), 0.0, 1.0))
+        q = pin.interpolate(model, xs[i, :nq], xs[i + 1, :nq], w)
+        states.append(np.concatenate([q, (1 - w) * xs[i, nq:] + w * xs[i + 1, nq:]]))
+    # the held force's integral at the samples, then its mean over each node
+    integral = np.vstack([np.zeros(us.shape[1]), np.cumsum(us * np.diff(times)[:, None], axis=0)])
+    at = np.column_stack([np.interp(nodes, times, integral[:, j]) for j in range(us.shape[1])])
+    controls = list(np.diff(at, axis=0) / np.diff(nodes)[:, None])
+    return states, controls
+
+
 def _resample(us: np.ndarray, n: int) -> list:
     """Controls held over n equal nodes, from a plan on another grid of the same normalised time."""
     m = len(us)
@@ -594,7 +640,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                   grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | BodyInertia | None = None,
                   time_tolerance: float = 2e-3, stall_window: int = 40,
                   max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6),
-                  target_v=None, coupled=(), resimulate_plan: bool = True) -> OptimalPlan:
+                  target_v=None, coupled=(), resimulate_plan: bool = True, seed: Seed | None = None) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
@@ -617,6 +663,11 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     the base's translation, which no wheel changes, keeps its velocity).
     coupled: unactuated dofs the target stops through the coupling alone (a hinge capture's joint at the
     grasp; `momentum_estimate`).
+    seed: another law's run that reaches the target (`Seed`): the search starts from its states and controls
+    at its time to rest, which bounds the minimum from above, and goes down from there, each horizon
+    warm-started from the last reached plan's states and controls (FDDP's infeasible start), not from the
+    joint-momentum estimate and a rollout of controls alone. For a target the estimate misjudges: the base's
+    rotation stopped through wheels (`optimal_law.run_optimal` seeds that case with the qp law's run).
     resimulate_plan=False leaves the re-simulation to the caller, who replays the plan on its own plant
     (`optimal_law.run_optimal`, which reports that gap): `resimulated` and `applied` are then empty and
     `resimulation_gap` is nan.
@@ -633,7 +684,17 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
     rows = _target_rows(cmodel, target, arm_v) if target_v is None else np.unique(np.asarray(target_v, int))
+    if seed is not None:
+        # the running cost per unit of the seed's horizon, a mean over it: the terminal weight keeps the share
+        # it has on the ~1 s horizons the weights were set on. At 18 s under the running weight itself its
+        # pull along the path held the space robot with wheels 2.5e-3 to 4e-3 rad/s short of the target,
+        # rising as a solve went on; at 1 / 18 the same solve reached 5e-4
+        weights = (weights[0] / seed.horizon, *weights[1:])
     prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights)
+    # near the minimum a seeded search's residual creeps down, linearly, for ~100 iterations (0.5 to 1 % a
+    # step on the space robot with wheels at 16.2 s, reached after 60): the short window would call it
+    # settled after six
+    prob.near_stop = seed is None
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows, coupled)
     if bounded:
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))
@@ -666,29 +727,38 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     def attempt(horizon: float, guess) -> _Solve:
         nonlocal solves, iterations
         n = max(1, int(np.ceil(horizon / node_dt - 1e-9)))
-        s = _solve(prob, horizon, n, _resample(guess, n), max_iterations, tolerance, stall_window)
+        xs, us = _seeded(cmodel, guess, n) if isinstance(guess, Seed) else (None, _resample(guess, n))
+        s = _solve(prob, horizon, n, us, max_iterations, tolerance, stall_window, xs)
         solves, iterations = solves + 1, iterations + s.iterations
         trials.append((horizon, s.residual, float(feasible(s)), s.iterations))
         return s
 
-    # bracket [lo (not reached), best (reached)] from the estimate: it is within tens of per cent
-    best = attempt(min(horizon_cap, max(estimate, 4 * node_dt)), np.zeros((1, nv)))
+    def follow(s: _Solve):
+        """What the next horizon starts from: a reached plan's controls, or with a seed its states too."""
+        return s.us if seed is None else Seed(np.linspace(0.0, s.horizon, len(s.us) + 1), s.xs, s.us)
+
+    # bracket [lo (not reached), best (reached)] from the seed's time to rest, or from the estimate: it is
+    # within tens of per cent
+    if seed is None:
+        best = attempt(min(horizon_cap, max(estimate, 4 * node_dt)), np.zeros((1, nv)))
+    else:
+        best = attempt(min(horizon_cap, seed.horizon), seed)
     lo: _Solve | None = None
     while not feasible(best):
         if best.horizon >= horizon_cap:
             raise OptimalControlError(f"the target is not reached within the horizon cap ({horizon_cap:g} s)",
                                       best.residual, best.horizon)
-        lo, best = best, attempt(min(horizon_cap, 1.25 * best.horizon), best.us)
+        lo, best = best, attempt(min(horizon_cap, 1.25 * best.horizon), follow(best))
     shrink = SHRINK
     while lo is None:  # down from a reached estimate, by steps that grow while they are reached
-        s = attempt(shrink * best.horizon, best.us)
+        s = attempt(shrink * best.horizon, follow(best))
         best, lo = (s, None) if feasible(s) else (best, s)
         shrink *= shrink
     sides: list[bool] = []  # which end each probe moved (True: the reached one)
     while best.horizon - lo.horizon > time_tolerance * best.horizon:
         step = time_tolerance * best.horizon
         trial = _regula_falsi(lo, best, tolerance, step, _illinois(sides))
-        s = attempt(trial, best.us)
+        s = attempt(trial, follow(best))
         sides.append(feasible(s))
         best, lo = (s, lo) if sides[-1] else (best, s)
     solve_s = time.perf_counter() - t_start

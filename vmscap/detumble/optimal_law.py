@@ -46,6 +46,28 @@ class _Replayed:
         return np.clip(u, self.lower, self.upper)
 
 
+def qp_seed(model, bounds, control_step: float, target_v, tolerance: float, q0, v0, horizon: float, rtol: float,
+            atol: float):
+    """The qp law's run on the law's model up to the first sample within `tolerance`, as the minimum-time
+    search's seed (`optimal.Seed`): a control that reaches the target in that time, so the minimum is no
+    longer. None when the qp law does not reach it within `horizon`. With wheels bringing the stack to rest
+    the search needs it: the base's rotation has no actuator of its own, only the wheels' torques and the
+    arm's reaction stop it, and from the joint-momentum estimate (2.9 s on the space robot at +-5 N m, wheels
+    2 N m, against qp's 18.0 s) BoxFDDP's solves from rest stalled at 4e-3 to 1e-2 rad/s on every horizon
+    up to 60 s."""
+    from .optimal import Seed
+
+    def within(q, v):
+        return float(np.abs(v[target_v]).max()) <= tolerance
+
+    run = run_law(model, QPLaw(model, bounds, control_step, target_v, "qp"), q0, v0, control_step, horizon, within,
+                  1e-9, rtol, atol)
+    if run.reached is None:
+        return None
+    k = int(np.argmin(np.abs(run.t - run.reached)))
+    return Seed(run.t[: k + 1], np.hstack([run.Q, run.V])[: k + 1], run.U[:k])
+
+
 def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started,
                 estimate, bound, control_step: float, settle: float):
     """Plan on `model` (the law's stack), re-simulate on `stack` (the plant) until the target rates have
@@ -60,12 +82,19 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     from .result import build_result
 
     lower, upper = stack.force_box(bounds.joint_torque)
+    sim = sc.spec.simulation
+    thrusters = spec.kind == "thrusters"
+    seed, seed_s = None, 0.0
+    if spec.kind == "wheels" and target == "rest":
+        seed_started = time.perf_counter()
+        seed = qp_seed(model, bounds, control_step, target_v, tolerance, q0, v0, horizon, sim.rtol, sim.atol)
+        seed_s = time.perf_counter() - seed_started
     try:
         plan = plan_min_time(model.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
                              target_v=target_v, tolerance=tolerance, horizon_cap=horizon, node_dt=0.05,
                              grasp_frame=model.satellite_frame, grasp_inertia=model.satellite_body,
                              grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force,
-                             coupled=stack.hinge_v, resimulate_plan=False)
+                             coupled=stack.hinge_v, resimulate_plan=False, seed=seed)
     except Exception as error:
         if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
             raise
@@ -76,8 +105,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
                            f"(best plan's residual {plan.residual:.3g})")
     times = np.asarray(plan.times, float)
     law = _Replayed(model, plan, lower, upper)
-    sim = sc.spec.simulation
-    thrusters = spec.kind == "thrusters"
+    law.solve_s += seed_s
 
     def within(q, v):
         return float(np.abs(v[target_v]).max()) <= tolerance
