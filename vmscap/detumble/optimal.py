@@ -26,6 +26,12 @@ unknown dynamics", ICRA 2009 / AIAA GNC 2008: a body whose moment is bounded by 
 momentum h in |h| / tau at the earliest), so the cost does not ask for one: it only asks for the target, and
 the horizon makes the plan minimum-time.
 
+When the estimate misjudges the target (with wheels, the base's rotation has no actuator of its own), the
+search is seeded by another law's run that reaches it (`Seed`, the qp law's): its time to rest bounds the
+minimum from above, the search goes down from there, and each horizon starts from the last reached plan's
+states as well as its controls (FDDP's infeasible start: a closed-loop run's controls held open loop leave
+its path).
+
 An optimum is proven, not trusted: every plan is re-simulated by vmscap's own integrator (`vmscap.rk.dop853`
 with Pinocchio's ABA) under the controls held over each node plus the solver's feedback gains, on the
 configuration manifold, and the plan reports how far the two are apart.

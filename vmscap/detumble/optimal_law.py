@@ -22,6 +22,9 @@ from ..errors import NotConverged, UserError
 from .laws import QPLaw
 from .run import run_law, then
 
+#: the plan-re-simulation gap a plan owes (of the state's scale; issue #21)
+GAP_LIMIT = 1e-4
+
 
 class _Replayed:
     """The plan's controls with its feedback, held per node (a sampled law)."""
@@ -113,6 +116,10 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     samples = run_law(stack, law, q0, v0, float(times[1] - times[0]), float(times[-1]), lambda q, v: False,
                       np.inf, sim.rtol, sim.atol, thrusters=thrusters)
     inside = np.array([within(q, v) for q, v in zip(samples.Q, samples.V)])
+    xs = np.asarray(plan.xs, float)[: len(samples.t)]
+    scale = max(1.0, float(np.abs(xs).max()))
+    gap = float(max(np.abs(np.concatenate([stack.difference(x[: stack.nq], q), v - x[stack.nq:]])).max()
+                    for x, q, v in zip(xs, samples.Q, samples.V)) / scale)
     reached = None
     if inside[-1]:
         reached = float(samples.t[len(inside) - int(np.argmin(inside[::-1])) if not inside.all() else 0])
@@ -123,15 +130,13 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
         law.solve_s += qp.solve_s
         samples = then(samples, tail)
         if samples.reached is None:
+            # with the plan's model the plant itself, a replay off the plan is the plan's fault, not a mass's
+            why = (f"; the plan does not hold in vmscap's integrator (gap {gap:.3g} of the state's scale, the plan's "
+                   "RK4 nodes are too coarse for its motion)" if model is stack and gap > GAP_LIMIT else "")
             raise NotConverged(f"law optimal: the plant did not come within tolerance {tolerance:g} in the horizon "
                                f"{horizon:g} s (the plan of {times[-1]:.4g} s, then the qp law): residual max |rate| "
-                               f"= {np.abs(samples.V[-1, target_v]).max():.3g}")
+                               f"= {np.abs(samples.V[-1, target_v]).max():.3g}{why}")
         reached = samples.reached
-    n = min(len(times), len(samples.t))
-    xs = np.asarray(plan.xs, float)[:n]
-    scale = max(1.0, float(np.abs(xs).max()))
-    gap = float(max(np.abs(np.concatenate([stack.difference(x[: stack.nq], q), v - x[stack.nq:]])).max()
-                    for x, q, v in zip(xs, samples.Q, samples.V)) / scale)
     if spec.kind == "wheels":
         # the plan boxes the wheels' torques, not their momentum: a plan they cannot hold is no plan
         peak = np.max([np.abs(stack.wheel_momentum(q, v)) for q, v in zip(samples.Q, samples.V)], axis=0)
