@@ -93,7 +93,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     the plan ends short). The caller's control step and settling time are passed in, not imported from
     `core`, which imports this module (no cycle)."""
     try:
-        from .optimal import WEIGHTS, OptimalControlError, plan_min_time
+        from .optimal import WEIGHTS, plan_min_time
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
@@ -117,13 +117,6 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
                              grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force,
                              coupled=stack.hinge_v, resimulate_plan=False, seed=seed, **options)
     except Exception as error:
-        if isinstance(error, OptimalControlError) and stack.hinge_v.size > 1:
-            raise OptimalControlError(
-                f"{error.reason}: a ball hinge passes no moment, so the arm turns the satellite only through the lever "
-                "of the hinge's force (about the two axes across it at any instant, the third through the gyroscopic "
-                "coupling) and rigidising is a long swing of the satellite that the plan must follow on 0.01 s nodes; "
-                "use --law qp (the arm stopped, the satellite swinging on) or capture = \"weld\"",
-                error.residual, error.horizon) from None
         if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
             raise
         reason = str(error).strip().splitlines()[-1]
