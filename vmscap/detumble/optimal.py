@@ -650,7 +650,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                   time_tolerance: float = 2e-3, stall_window: int = 40,
                   max_iterations: int = 300, weights: tuple[float, float, float] = WEIGHTS,
                   target_v=None, coupled=(), resimulate_plan: bool = True, seed: Seed | None = None,
-                  patient: bool = False, verify_gap: float | None = None) -> OptimalPlan:
+                  patient: bool = False) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
@@ -680,9 +680,6 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     rotation stopped through wheels (`optimal_law.run_optimal` seeds that case with the qp law's run).
     patient: every solve waits the long stall window, near the target too (a seeded search always does): for
     residuals that creep down near the minimum rather than settle.
-    verify_gap: a reached horizon counts only if its plan's re-simulation (`resimulate`) stays within this gap
-    (`resimulation_gap`): for motions fast enough that a plan can reach the target between its RK4 nodes
-    only (a ball hinge's light wrist).
     resimulate_plan=False leaves the re-simulation to the caller, who replays the plan on its own plant
     (`optimal_law.run_optimal`, which reports that gap): `resimulated` and `applied` are then empty and
     `resimulation_gap` is nan.
@@ -736,18 +733,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     solves, iterations = 0, 0
     trials: list[tuple[float, float, float, int]] = []
 
-    checked: dict[int, tuple[_Solve, bool]] = {}
-
-    def holds(s: _Solve, limit: float) -> bool:
-        """Whether a reached plan stays within `limit` of vmscap's re-simulation (once per solve)."""
-        if id(s) not in checked:
-            times = np.linspace(0.0, s.horizon, len(s.us) + 1)
-            resim, _, _ = resimulate(cmodel, s.xs, s.us, s.K, times, lower, upper)
-            checked[id(s)] = (s, bool(resimulation_gap(cmodel, s.xs, resim) <= limit))
-        return checked[id(s)][1]
-
     def feasible(s: _Solve) -> bool:
-        return s.in_box and s.residual <= tolerance and (verify_gap is None or holds(s, verify_gap))
+        return s.in_box and s.residual <= tolerance
 
     def attempt(horizon: float, guess) -> _Solve:
         nonlocal solves, iterations

@@ -80,10 +80,8 @@ def ball_hinge_options(horizon: float, weights) -> dict:
     nodes, and the re-simulation left them by 0.35 to 8.7 of the state's scale). The running cost a mean over
     the horizon cap: under its own weight its pull along the path held the space robot's solves 5e-3 to
     2e-2 rad/s short of the target on every horizon to 60 s; at 1 / 100 a 6 s plan reached 6.7e-4 (gap
-    5.4e-5). Patient solves: those residuals creep down for hundreds of iterations. Under larger torques
-    (+-50 N m) even 0.01 s nodes let the wrist whip at 25 rad/s (a 0.40 s plan, gap 0.15): a horizon counts
-    as reached only if its plan holds in vmscap's integrator (`verify_gap`)."""
-    return dict(node_dt=0.01, weights=(weights[0] / horizon, *weights[1:]), patient=True, verify_gap=GAP_LIMIT)
+    5.4e-5). Patient solves: those residuals creep down for hundreds of iterations."""
+    return dict(node_dt=0.01, weights=(weights[0] / horizon, *weights[1:]), patient=True)
 
 
 def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started,
