@@ -75,9 +75,6 @@ REGULARISATION = 1e-1
 # window). Far from the target the long window stays: there BoxFDDP plateaus for tens of iterations before
 # a large drop
 NEAR, NEAR_WINDOW = 4.0, 6
-# the cost's weights (`plan_min_time`): the target's rates per unit time over the horizon, at its end, the
-# controls' regularisation per unit of each box
-WEIGHTS = (1.0, 1e4, 1e-6)
 
 
 class OptimalControlError(NotConverged):
@@ -648,9 +645,8 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
                   grasp_frame: int | None = None, grasp_moment_limit: float | None = None,
                   grasp_force_limit: float | None = None, grasp_inertia: pin.Inertia | BodyInertia | None = None,
                   time_tolerance: float = 2e-3, stall_window: int = 40,
-                  max_iterations: int = 300, weights: tuple[float, float, float] = WEIGHTS,
-                  target_v=None, coupled=(), resimulate_plan: bool = True, seed: Seed | None = None,
-                  patient: bool = False) -> OptimalPlan:
+                  max_iterations: int = 300, weights: tuple[float, float, float] = (1.0, 1e4, 1e-6),
+                  target_v=None, coupled=(), resimulate_plan: bool = True, seed: Seed | None = None) -> OptimalPlan:
     """The minimum-time plan bringing the target's rates within `tolerance`, controls inside [lower, upper].
 
     model: the post-capture stack (g = 0); q0, v0 its state after the capture; lower, upper (nv,) the box on
@@ -678,8 +674,6 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     warm-started from the last reached plan's states and controls (FDDP's infeasible start), not from the
     joint-momentum estimate and a rollout of controls alone. For a target the estimate misjudges: the base's
     rotation stopped through wheels (`optimal_law.run_optimal` seeds that case with the qp law's run).
-    patient: every solve waits the long stall window, near the target too (a seeded search always does): for
-    residuals that creep down near the minimum rather than settle.
     resimulate_plan=False leaves the re-simulation to the caller, who replays the plan on its own plant
     (`optimal_law.run_optimal`, which reports that gap): `resimulated` and `applied` are then empty and
     `resimulation_gap` is nan.
@@ -706,7 +700,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     # near the minimum a seeded search's residual creeps down, linearly, for ~100 iterations (0.5 to 1 % a
     # step on the space robot with wheels at 16.2 s, reached after 60): the short window would call it
     # settled after six
-    prob.near_stop = seed is None and not patient
+    prob.near_stop = seed is None
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows, coupled)
     if bounded:
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))

@@ -71,19 +71,6 @@ def qp_seed(model, bounds, control_step: float, target_v, tolerance: float, q0, 
     return Seed(run.t[: k + 1], np.hstack([run.Q, run.V])[: k + 1], run.U[:k])
 
 
-def ball_hinge_options(horizon: float, weights) -> dict:
-    """The search's settings for a ball hinge (the space robot's satellite on one at the grasp). The hinge
-    passes no moment: the arm turns the satellite only through the force's lever, about the two axes across
-    it at any instant (the third through the gyroscopic coupling), so rigidising takes seconds of swinging
-    it, with the light wrist and the hinge near 1-1.5 rad/s. Nodes of 0.01 s follow that motion (at 0.05 s
-    BoxFDDP's plans reached the target by whipping the wrist and the hinge at 5-14 rad/s between the RK4
-    nodes, and the re-simulation left them by 0.35 to 8.7 of the state's scale). The running cost a mean over
-    the horizon cap: under its own weight its pull along the path held the space robot's solves 5e-3 to
-    2e-2 rad/s short of the target on every horizon to 60 s; at 1 / 100 a 6 s plan reached 6.7e-4 (gap
-    5.4e-5). Patient solves: those residuals creep down for hundreds of iterations."""
-    return dict(node_dt=0.01, weights=(weights[0] / horizon, *weights[1:]), patient=True)
-
-
 def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_v, tolerance, horizon, started,
                 estimate, bound, control_step: float, settle: float):
     """Plan on `model` (the law's stack), re-simulate on `stack` (the plant) until the target rates have
@@ -91,7 +78,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     the plan ends short). The caller's control step and settling time are passed in, not imported from
     `core`, which imports this module (no cycle)."""
     try:
-        from .optimal import WEIGHTS, plan_min_time
+        from .optimal import plan_min_time
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
@@ -105,15 +92,12 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
         seed_started = time.perf_counter()
         seed = qp_seed(model, bounds, control_step, target_v, tolerance, q0, v0, horizon, sim.rtol, sim.atol)
         seed_s = time.perf_counter() - seed_started
-    options: dict = dict(node_dt=0.05)
-    if stack.hinge_v.size > 1:
-        options = ball_hinge_options(horizon, WEIGHTS)
     try:
         plan = plan_min_time(model.pinocchio_model, q0, v0, lower, upper, target=target, arm_v=stack.arm_v,
-                             target_v=target_v, tolerance=tolerance, horizon_cap=horizon,
+                             target_v=target_v, tolerance=tolerance, horizon_cap=horizon, node_dt=0.05,
                              grasp_frame=model.satellite_frame, grasp_inertia=model.satellite_body,
                              grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force,
-                             coupled=stack.hinge_v, resimulate_plan=False, seed=seed, **options)
+                             coupled=stack.hinge_v, resimulate_plan=False, seed=seed)
     except Exception as error:
         if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
             raise
