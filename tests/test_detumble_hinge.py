@@ -161,3 +161,23 @@ def test_a_hinge_at_the_satellite_s_centre_is_refused():
         _check_hinge_lever(sc, at_centre)
     off = SimpleNamespace(hinge_v=np.array([5]), hinge_offset=lambda: np.array([0.1, 0, 0]), satellite_body=body)
     _check_hinge_lever(sc, off)  # a lever: accepted
+
+
+def test_optimal_on_a_ball_hinge_says_why_no_plan_came(space, monkeypatch):
+    """The search's failure on the space robot's ball hinge (minutes of solves: stood in for here) reaches
+    the user with the reason that is the hinge's, and the laws that do work on it; the exit code stays 3."""
+    import vmscap.detumble.optimal as optimal
+    from vmscap.errors import NotConverged
+
+    seen = {}
+
+    def fake(model, q0, v0, lower, upper, **kw):
+        seen.update(kw)
+        raise optimal.OptimalControlError("the target is not reached within the horizon cap (60 s)", 0.019, 60.0)
+
+    monkeypatch.setattr(optimal, "plan_min_time", fake)
+    with pytest.raises(optimal.OptimalControlError, match="ball hinge passes no moment") as info:
+        space.detumble("optimal", joint_torque_limit=5.0)
+    assert isinstance(info.value, NotConverged) and "--law qp" in str(info.value)
+    assert info.value.residual == 0.019 and info.value.horizon == 60.0
+    assert set(_stack(space).hinge_v) <= set(seen["target_v"])  # the hinge's rates are the target's

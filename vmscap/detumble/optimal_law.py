@@ -78,7 +78,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     the plan ends short). The caller's control step and settling time are passed in, not imported from
     `core`, which imports this module (no cycle)."""
     try:
-        from .optimal import plan_min_time
+        from .optimal import OptimalControlError, plan_min_time
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
@@ -99,6 +99,16 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
                              grasp_moment_limit=bounds.grasp_moment, grasp_force_limit=bounds.grasp_force,
                              coupled=stack.hinge_v, resimulate_plan=False, seed=seed)
     except Exception as error:
+        if isinstance(error, OptimalControlError) and stack.hinge_v.size > 1:
+            # not physics: a 6 s plan of the space robot's ball hinge at +-5 N m exists (found on 0.01 s nodes
+            # under a running cost of 1/100, re-simulated within 5.4e-5), but a search over horizons on such
+            # nodes ran past 20 min; on 0.05 s nodes the lighter cost's plans reached the target only by
+            # whipping the wrist and the hinge at 5-14 rad/s between the nodes (re-simulation gap 0.35-8.7)
+            raise OptimalControlError(
+                f"{error.reason}: a ball hinge passes no moment, so the arm turns the satellite only through the "
+                "lever of the hinge's force (about the two axes across it at any instant, the third through the "
+                "gyroscopic coupling), a swing of seconds that the search's 0.05 s nodes do not resolve; use --law qp "
+                "(the arm stopped, the satellite swinging on) or capture = \"weld\"", error.residual, error.horizon) from None
         if type(error) is not Exception:  # crocoddyl's C++ errors reach Python as bare Exceptions
             raise
         reason = str(error).strip().splitlines()[-1]
