@@ -75,6 +75,8 @@ REGULARISATION = 1e-1
 # window). Far from the target the long window stays: there BoxFDDP plateaus for tens of iterations before
 # a large drop
 NEAR, NEAR_WINDOW = 4.0, 6
+# node counts whose problems a search keeps built (`_Problem.shooting`)
+BUILT_KEPT = 4
 
 
 class OptimalControlError(NotConverged):
@@ -340,8 +342,15 @@ class _Problem:
         """The problem on n nodes of horizon / n. One running model serves every node (crocoddyl gives each
         its own data), and a problem of n nodes is built once and kept: the search's horizons mostly share
         their node count, and building one (the nodes' data) took 65 ms on the space robot (loaded), a solve's
-        worth of iterations. Another horizon on it is one model's dt."""
-        if n not in self._built:
+        worth of iterations. Another horizon on it is one model's dt. Only the last BUILT_KEPT node counts are
+        kept: a search whose horizons each have their own count kept them all (the space robot with 20 N m
+        wheels peaked at 645 MB over 11 solves, 428 MB keeping four; a ball hinge's search on 0.01 s nodes
+        grew to 24 GB and was killed)."""
+        if n in self._built:
+            self._built[n] = self._built.pop(n)  # the most recent last
+        else:
+            while len(self._built) >= BUILT_KEPT:
+                self._built.pop(next(iter(self._built)))
             iam = crocoddyl.IntegratedActionModelRK(self._dam(False), crocoddyl.RKType.four, horizon / n)
             iam.u_lb, iam.u_ub = self.lower.copy(), self.upper.copy()
             terminal = crocoddyl.IntegratedActionModelRK(self._dam(True), crocoddyl.RKType.four, 0.0)
