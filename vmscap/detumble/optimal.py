@@ -864,7 +864,7 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     times = np.linspace(0.0, best.horizon, n + 1)
     if resimulate_plan:
         resim, applied, (_, between, node) = resimulate(cmodel, best.xs, best.us, best.K, times, lower, upper)
-        gap = resimulation_gap(cmodel, best.xs, resim)
+        gap = resimulation_gap(lambda a, b: pin.difference(cmodel, a, b), cmodel.nq, best.xs, resim)
         # the grasp's peaks over the re-simulated motion between the nodes too, each sample under its node's control
         peaks = {} if prob.grasp is None else dict(zip(prob.grasp.rows, map(float, _grasp_peaks(
             prob, np.vstack([between, resim[-1:]]), applied[node]))))
@@ -920,12 +920,14 @@ def resimulate(model: pin.Model, xs, us, K, times, lower, upper, rtol: float = 1
     return out, applied, (np.array(s_times), np.array(s_states), np.array(s_nodes, int))
 
 
-def resimulation_gap(model: pin.Model, xs, resim) -> float:
+def resimulation_gap(difference, nq: int, xs, resim) -> float:
     """max over nodes of the plan-re-simulation difference, positions over max(1, |q|), velocities over
-    the largest planned speed (so a plan that ends at rest is still judged by its own scale)."""
-    nq = model.nq
-    xs, resim = np.asarray(xs), np.asarray(resim)
-    dq = np.array([pin.difference(model, a[:nq], b[:nq]) for a, b in zip(xs, resim)])
+    the largest planned speed (so a plan that ends at rest is still judged by its own scale). difference:
+    q1 (-) q0 on the configuration manifold (Pinocchio's `difference` of the model the states are of);
+    xs and resim (N, nq + nv), row for row the same instants. One definition for the plan's own
+    re-simulation here and the replay on the plant (`optimal_law`)."""
+    xs, resim = np.asarray(xs, float), np.asarray(resim, float)
+    dq = np.array([difference(a[:nq], b[:nq]) for a, b in zip(xs, resim)])
     dv = resim[:, nq:] - xs[:, nq:]
     q_scale = max(1.0, float(np.max(np.abs(xs[:, :nq]))))
     v_scale = max(float(np.max(np.abs(xs[:, nq:]))), 1e-12)

@@ -78,7 +78,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     the plan ends short). The caller's control step and settling time are passed in, not imported from
     `core`, which imports this module (no cycle)."""
     try:
-        from .optimal import OptimalControlError, plan_min_time
+        from .optimal import OptimalControlError, plan_min_time, resimulation_gap
     except ImportError:
         raise UserError("--law optimal: crocoddyl's minimum-time law (vmscap.detumble.optimal) is not available in "
                         "this build; use --law qp, aghili or hold") from None
@@ -123,17 +123,14 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     def within(q, v):
         return float(np.abs(v[target_v]).max()) <= tolerance
 
-    samples = run_law(stack, law, q0, v0, float(times[1] - times[0]), float(times[-1]), lambda q, v: False,
-                      np.inf, sim.rtol, sim.atol, thrusters=thrusters)
-    inside = np.array([within(q, v) for q, v in zip(samples.Q, samples.V)])
-    xs = np.asarray(plan.xs, float)[: len(samples.t)]
-    scale = max(1.0, float(np.abs(xs).max()))
-    gap = float(max(np.abs(np.concatenate([stack.difference(x[: stack.nq], q), v - x[stack.nq:]])).max()
-                    for x, q, v in zip(xs, samples.Q, samples.V)) / scale)
-    reached = None
-    if inside[-1]:
-        reached = float(samples.t[len(inside) - int(np.argmin(inside[::-1])) if not inside.all() else 0])
-    else:  # the plant is not the plan's model (a guessed mass): the qp law finishes from the plan's end
+    # over the whole plan (no settling stops it early): reached is when the target rates last came within
+    samples = run_law(stack, law, q0, v0, float(times[1] - times[0]), float(times[-1]), within, np.inf, sim.rtol,
+                      sim.atol, thrusters=thrusters)
+    n = min(len(plan.xs), len(samples.t))
+    gap = resimulation_gap(stack.difference, stack.nq, np.asarray(plan.xs, float)[:n],
+                           np.hstack([samples.Q[:n], samples.V[:n]]))
+    reached = samples.reached
+    if reached is None:  # the plant is not the plan's model (a guessed mass): the qp law finishes from the plan's end
         qp = QPLaw(model, bounds, control_step, target_v, "qp")
         tail = run_law(stack, qp, samples.Q[-1], samples.V[-1], control_step, horizon - float(times[-1]), within,
                        settle, sim.rtol, sim.atol, thrusters=thrusters)
