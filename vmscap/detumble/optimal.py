@@ -800,8 +800,10 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
     # the search's grid (COARSE), decided once from the estimate: one grid for the residuals regula falsi
     # compares. Not under a grasp bound: there the minimum moves with the grid (the space robot under 3 N m:
     # 3.8778 s searched on coarse nodes, 3.8511 on the fine ones, 0.7 %, beyond the search's tolerance; the
-    # bounded moment is no bang-bang of the joints' box, and half as many controls follow it less closely)
-    coarse = not bounded and nodes(estimate, COARSE * node_dt) >= COARSE_MIN_NODES
+    # bounded moment is no bang-bang of the joints' box, and half as many controls follow it less closely).
+    # Nor from a seed: the space robot with wheels came to rest in 14.37 s searched on coarse nodes, 13.75 s
+    # on the fine ones (4.5 %), for 10 % less time
+    coarse = not bounded and seed is None and nodes(estimate, COARSE * node_dt) >= COARSE_MIN_NODES
 
     def attempt(horizon: float, guess, n: int | None = None, reach: float = 0.5) -> _Solve:
         nonlocal solves, iterations
