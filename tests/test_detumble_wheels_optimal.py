@@ -58,6 +58,10 @@ def test_optimal_with_wheels_rests_faster_than_qp_at_the_wheels_bound(runs):
     model = stack.pinocchio_model
     h_G = np.linalg.norm(pin.computeCentroidalMomentum(model, model.createData(), opt.q[0], opt.v[0]).angular)
     assert h_G > 10.0 and T >= h_G / (np.sqrt(3) * WHEEL_TORQUE)
+    # and the result reports that attitude-free bound, for either law
+    for result in (opt, qp):
+        assert result.bound == pytest.approx(h_G / (np.sqrt(3) * WHEEL_TORQUE), rel=1e-9)
+        assert result.time_to_rest >= result.bound
 
 
 def test_optimal_with_wheels_conserves_momentum_and_keeps_its_plan(runs):

@@ -481,6 +481,12 @@ class Multibody:
         linear = h.linear.copy()
         return linear, h.angular + np.cross(self._data.com[0], linear)
 
+    def centroidal_angular_momentum(self, q, v) -> np.ndarray:
+        """Angular momentum about the system's centre of mass (3,), world axes: what internal torques
+        (joints, wheels) redistribute but cannot change, whatever the system's drift."""
+        return pin.computeCentroidalMomentum(self._model, self._data, np.asarray(q, float),
+                                             np.asarray(v, float)).angular.copy()
+
     def energy_and_momenta_many(self, Q, V) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Kinetic energy (N,), linear momentum (N, 3) and angular momentum about the world origin
         (N, 3) of each row of (Q, V): one forward pass per state serves all three."""

@@ -149,7 +149,6 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
                         "the satellite's centre is r x F, never along the lever r, so Aghili's moment -tau_b h/|h| is "
                         "not there to apply: use capture = \"weld\", or --law qp (the arm stopped, the satellite swinging)")
     q0, v0 = stack.initial_state(*capture.initial_state(hit))
-    h0 = stack.momentum(q0, v0)[1]
     # rigidise: every relative rate, the arm's and a hinge's; rest: the base's rotation too, with
     # thrusters its translation as well (what their force is for). On a hinge, hold (4.30) and qp
     # stop the arm's joints only (target "arm"): the satellite swings on. A per-step law cannot stop
@@ -172,7 +171,9 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     stops_satellite = law == "aghili" or target == "rest"
     bound = float(np.linalg.norm(h_s0) / moment) if (moment is not None and stops_satellite) else None
     if spec.kind == "wheels" and target == "rest":
-        _check_capacity(stack, h0, spec)
+        h_G = stack.centroidal_angular_momentum(q0, v0)
+        _check_capacity(stack, h_G, spec)
+        bound = max(bound or 0.0, _wheel_bound(stack, h_G, spec))
     default = None
     if horizon is None:
         horizon = max(60.0, 5 * max(estimate, bound or 0.0))
@@ -182,7 +183,9 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
     horizon = _positive("horizon", horizon)
     _check_run_length(horizon, control_step, default)
     if bound is not None and horizon < bound:
-        raise UserError(f"infeasible: horizon {horizon:g} s is shorter than the bound |h_s| / tau_b = {bound:.4g} s")
+        what = "|h_s| / tau_b" if moment is not None and stops_satellite else "the wheels' |h_G| / |tau_w|"
+        raise UserError(f"infeasible: horizon {horizon:g} s is shorter than the bound on the time to rest "
+                        f"({what} = {bound:.4g} s)")
 
     # the controller's own stack: the plant's, or one holding a guessed satellite mass (the
     # identified one, chapter 5): the law then acts on what it believes, the plant moves as it is
@@ -261,8 +264,21 @@ def _check_hinge_lever(sc, stack) -> None:
                         "no force there turns it, so its spin cannot be stopped: use --law hold or capture = \"weld\"")
 
 
+def _wheel_bound(stack, h_G, spec) -> float:
+    """The wheels' lower bound on the time to rest: a wheel's axial momentum changes by its motor torque
+    alone (a symmetric rotor), from zero at the capture (the rotors start still in inertial space), and
+    at rest the wheels (on the base's axes) hold the whole angular momentum about the centre of mass,
+    |h_w(T)| = |h_G|. With |h_w,i(T)| <= tau_i T on each axis, |h_G| <= T |tau|: T >= |h_G| / |tau|
+    (in the plane |h_G,z| / tau_z)."""
+    tau = np.asarray(spec.wheel_torque, float)
+    if stack.planar:
+        return float(abs(h_G[2]) / tau[-1])
+    return float(np.linalg.norm(h_G) / np.linalg.norm(np.broadcast_to(tau, (3,))))
+
+
 def _check_capacity(stack, h0, spec) -> None:
-    """At rest the wheels hold the whole angular momentum: more than they can is infeasible."""
+    """At rest the wheels hold the whole angular momentum about the centre of mass: more than they can
+    is infeasible."""
     cap = np.asarray(spec.wheel_capacity)
     need = abs(h0[2]) if stack.planar else float(np.linalg.norm(h0))
     most = cap[0] if stack.planar else float(np.linalg.norm(cap))
