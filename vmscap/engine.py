@@ -29,6 +29,8 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LOCAL = pin.ReferenceFrame.LOCAL
 #: The in-plane rows (v_x, v_y, omega_z) of a 6D twist or Jacobian.
 PLANAR_ROWS = PLANE.twist_rows
+#: All six rows (v, omega).
+SPATIAL_ROWS = (0, 1, 2, 3, 4, 5)
 
 
 @cache
@@ -147,6 +149,21 @@ def spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 def reduced_dynamics(M: np.ndarray, C: np.ndarray, actuated: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
     """M~ and C~ of eq. (4.25) for the actuated indices; every other coordinate is unactuated."""
     return Partition(M.shape[0], actuated).reduce(M, C)
+
+
+def _take_rows(J: np.ndarray, rows) -> np.ndarray:
+    """The rows of a Jacobian Pinocchio returned (a new array, the caller's own): all six as they
+    are, a subset by fancy indexing (a copy already); the inverse kinematics' hot path, where a
+    second copy cost more than the Jacobian."""
+    rows = tuple(rows)
+    return J if rows == SPATIAL_ROWS and len(J) == 6 else J[list(rows)]
+
+
+def _position_and_rotation(placement: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+    """(translation (3,), rotation (3, 3)) of a placement, views of one new 4 x 4 array: a third of
+    the time of the two copies through Pinocchio's accessors."""
+    H = placement.homogeneous
+    return H[:3, 3], H[:3, :3]
 
 
 def _columns(rows: np.ndarray) -> np.ndarray:
@@ -422,20 +439,18 @@ class Multibody:
     def frame_placement(self, frame: int, q) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), rotation (3, 3)) of a frame in the world."""
         pin.framesForwardKinematics(self._model, self._data, np.asarray(q, float))
-        oMf = self._data.oMf[frame]
-        return oMf.translation.copy(), oMf.rotation.copy()
+        return _position_and_rotation(self._data.oMf[frame])
 
     def frame_jacobian(self, frame: int, q, rows=PLANAR_ROWS) -> np.ndarray:
         """Rows of the frame's Jacobian, world-aligned axes at the frame's origin."""
         J = pin.computeFrameJacobian(self._model, self._data, np.asarray(q, float), frame, LWA)
-        return J[list(rows)].copy()
+        return _take_rows(J, rows)
 
     def frame_placement_and_jacobian(self, frame: int, q, rows=PLANAR_ROWS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(`frame_placement`, `frame_jacobian`) from one pass of Pinocchio's kinematics (the
         Jacobian's pass places the frame too): what a Newton step of inverse kinematics needs."""
         J = pin.computeFrameJacobian(self._model, self._data, np.asarray(q, float), frame, LWA)
-        oMf = self._data.oMf[frame]
-        return oMf.translation.copy(), oMf.rotation.copy(), J[list(rows)].copy()
+        return (*_position_and_rotation(self._data.oMf[frame]), _take_rows(J, rows))
 
     def frame_velocity(self, frame: int, q, v) -> np.ndarray:
         """Twist (v, omega) of the frame's origin, world-aligned axes, (6,)."""
