@@ -148,7 +148,8 @@ class GraspKinematics:
         limits = self.vms.joint_limits()
         self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
         # the hot path's constants: the bounds with their 1e-12 slack, the joints without limits
-        self._low, self._high = self.lower - 1e-12, self.upper + 1e-12
+        # (as floats: the comparisons of 7 numbers cost numpy's calls more than they do Python's)
+        self._low, self._high = (self.lower - 1e-12).tolist(), (self.upper + 1e-12).tolist()
         self._free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
         self._all_rows = self.rows == list(range(6))  # a weld: every row, no copy by fancy indexing
 
@@ -170,8 +171,7 @@ class GraspKinematics:
         return self._error(p, R, target), J[:, self.arm_v]
 
     def within_limits(self, q) -> bool:
-        arm = q[self.arm_q]
-        return bool((arm >= self._low).all() and (arm <= self._high).all())
+        return all(lo <= x <= hi for lo, x, hi in zip(self._low, q[self.arm_q].tolist(), self._high))
 
     def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null

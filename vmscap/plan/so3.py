@@ -32,15 +32,17 @@ def log(R) -> np.ndarray:
     R = np.asarray(R, float)
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: the IK's hot path
     theta = math.acos(min(1.0, max(-1.0, 0.5 * (r00 + r11 + r22 - 1.0))))
-    axis = np.array([r21 - r12, r02 - r20, r10 - r01])
+    x, y, z = r21 - r12, r02 - r20, r10 - r01
     if theta < 1e-6:
-        return 0.5 * axis * (1 + theta**2 / 6)
+        c = 1 + theta**2 / 6
+        return np.array([0.5 * x * c, 0.5 * y * c, 0.5 * z * c])
     if theta > np.pi - 1e-6:  # near a half turn the antisymmetric part vanishes: read the axis from R + I
         B = 0.5 * (R + np.eye(3))
         i = int(np.argmax(np.diag(B)))
         a = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
-        return theta * a * (1.0 if a @ axis >= 0 else -1.0)
-    return theta / (2 * math.sin(theta)) * axis
+        return theta * a * (1.0 if a @ np.array([x, y, z]) >= 0 else -1.0)
+    f = theta / (2 * math.sin(theta))  # the same products as numpy's scalar times array, in floats
+    return np.array([f * x, f * y, f * z])
 
 
 def right_jacobian_inverse(w) -> np.ndarray:
