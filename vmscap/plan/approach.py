@@ -26,8 +26,10 @@ from ..results import frozen_arrays, readonly
 from ..simulate import integrate
 from . import so3
 
-#: The pose error (m, rad) at which the end configuration's correction stops, and its iterations.
-REACH_TOLERANCE, REACH_ITERATIONS = 1e-10, 25
+#: The pose error (m, rad) at which the end configuration's correction stops, and its iterations
+#: (1e-9: six orders inside a millimetre; a correction divides the miss by ~30, and at 1e-10 the
+#: space robot's 60 s plan flew 4 more of its 15 exact flights, which moved the plan by ~1e-10).
+REACH_TOLERANCE, REACH_ITERATIONS = 1e-9, 25
 #: The approach's integration tolerances, and samples per second kept for its record.
 RTOL, ATOL, SAMPLES_PER_SECOND = 1e-12, 1e-12, 20
 #: The correction's flights far from the grasp: the tolerance LEAD times the last pose error (the
