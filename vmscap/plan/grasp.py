@@ -397,6 +397,7 @@ class GraspSearch:
         self.self_motion = self.ik.redundancy >= 1 if self_motion is None else self_motion
         self._propagate = propagate
         self.start = np.asarray(scenario.p0, float)
+        self._start_arm, self._rate_limit = self.start[self.ik.arm_q].tolist(), np.asarray(self.ik.rate_limit, float).tolist()
         self._sat = scenario.satellite
         self._rest: tuple = (None, None)  # the last instant's `at_rest`, keyed by its (psi, twist)
 
@@ -419,8 +420,11 @@ class GraspSearch:
     def reachable_in_time(self, q, t: float) -> bool:
         """A rest-to-rest quintic from the start to q in t seconds peaks at 15/8 |dq| / t: within
         the joints' rate limits (the approach checks the real motion)."""
-        dq = np.abs(q[self.ik.arm_q] - self.start[self.ik.arm_q])
-        return bool(t > 0 and np.all(15.0 / 8.0 * dq <= self.ik.rate_limit * t))
+        if not t > 0:
+            return False
+        arm = self.ik.arm_q  # floats, as `GraspKinematics.within_limits`: the search's inner loop
+        return all(15.0 / 8.0 * abs(x - x0) <= limit * t
+                   for x, x0, limit in zip(q[arm].tolist(), self._start_arm, self._rate_limit))
 
     def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
         if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
