@@ -42,6 +42,14 @@ def _dposv():
     return dposv
 
 
+@cache
+def _dgesv():
+    """LAPACK's LU solve from scipy (numpy.linalg.solve's routine), imported on the first solve."""
+    from scipy.linalg.lapack import dgesv
+
+    return dgesv
+
+
 def default_threads() -> int:
     """Threads of Pinocchio's parallel algorithms (the batches of `*_many`): VMSCAP_THREADS if set
     (a sweep's workers set 1: their parallelism is the processes), else up to two cores."""
@@ -143,6 +151,16 @@ def spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     _, x, info = _dposv()(A, b)
     if info != 0:
         raise np.linalg.LinAlgError("the matrix is not positive definite")
+    return x
+
+
+def lu_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x of A x = b for a small square A by LAPACK's LU with partial pivoting (dgesv, what
+    numpy.linalg.solve calls, the same numbers) without numpy.linalg's per-call overhead (a 6 x 6
+    solve: 1.3 us instead of 6); LinAlgError for an exactly singular A, as numpy's."""
+    _, _, x, info = _dgesv()(A, b)
+    if info != 0:
+        raise np.linalg.LinAlgError("Singular matrix")
     return x
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.spec import plan_objective
+from ..engine import lu_solve
 from ..errors import UserError
 from ..impact import constrained_map, impact
 from ..results import frozen_arrays
@@ -108,7 +109,7 @@ def minimum_norm_step(J: np.ndarray, e: np.ndarray) -> np.ndarray:
     (a third of `lstsq`'s SVD in the IK's inner loop; Newton's next step corrects the round-off
     the normal matrix adds), the SVD's minimum-norm solution when it has not."""
     try:
-        return J.T @ np.linalg.solve(J @ J.T, e)
+        return J.T @ lu_solve(J @ J.T, e)
     except np.linalg.LinAlgError:
         return np.linalg.lstsq(J, e, rcond=None)[0]
 
@@ -120,8 +121,8 @@ def minimum_norm_steps(J: list[np.ndarray], e: list[np.ndarray]) -> np.ndarray:
         return minimum_norm_step(J[0], e[0])[None]
     A = np.array(J)
     At = A.transpose(0, 2, 1)
-    try:
-        return (At @ np.linalg.solve(A @ At, np.array(e)[:, :, None]))[:, :, 0]
+    try:  # the normal matrices by one batched product, solved one by one (numpy's batched solve's numbers)
+        return (At @ np.array([lu_solve(G, x) for G, x in zip(A @ At, e)])[:, :, None])[:, :, 0]
     except np.linalg.LinAlgError:
         return np.array([minimum_norm_step(j, x) for j, x in zip(J, e)])
 
