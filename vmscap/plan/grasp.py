@@ -160,7 +160,9 @@ class GraspKinematics:
         return self._error(p, R, target)
 
     def _error(self, p, R, target) -> np.ndarray:
-        e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
+        # one array from floats (the same differences; a concatenation costs more than them)
+        (tx, ty, tz), (px, py, pz) = np.asarray(target[0], float).tolist(), p.tolist()
+        e = np.array([tx - px, ty - py, tz - pz, *so3.log_floats(target[1] @ R.T)])
         return e if self._all_rows else e[self.rows]
 
     def jacobian(self, q) -> np.ndarray:

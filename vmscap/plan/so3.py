@@ -29,20 +29,25 @@ def exp(w) -> np.ndarray:
 
 def log(R) -> np.ndarray:
     """The rotation vector w of R (|w| <= pi), exp(w) = R."""
+    return np.array(log_floats(R))
+
+
+def log_floats(R) -> list[float]:
+    """`log` as three Python floats (the IK's hot path builds its error vector from them)."""
     R = np.asarray(R, float)
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()  # floats: the IK's hot path
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
     theta = math.acos(min(1.0, max(-1.0, 0.5 * (r00 + r11 + r22 - 1.0))))
     x, y, z = r21 - r12, r02 - r20, r10 - r01
     if theta < 1e-6:
         c = 1 + theta**2 / 6
-        return np.array([0.5 * x * c, 0.5 * y * c, 0.5 * z * c])
+        return [0.5 * x * c, 0.5 * y * c, 0.5 * z * c]
     if theta > np.pi - 1e-6:  # near a half turn the antisymmetric part vanishes: read the axis from R + I
         B = 0.5 * (R + np.eye(3))
         i = int(np.argmax(np.diag(B)))
         a = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
-        return theta * a * (1.0 if a @ np.array([x, y, z]) >= 0 else -1.0)
+        return (theta * a * (1.0 if a @ np.array([x, y, z]) >= 0 else -1.0)).tolist()
     f = theta / (2 * math.sin(theta))  # the same products as numpy's scalar times array, in floats
-    return np.array([f * x, f * y, f * z])
+    return [f * x, f * y, f * z]
 
 
 def right_jacobian_inverse(w) -> np.ndarray:
