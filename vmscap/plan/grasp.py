@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.spec import plan_objective
+from ..engine import lu_solve
 from ..errors import UserError
 from ..impact import constrained_map, impact
 from ..results import frozen_arrays
@@ -108,7 +109,7 @@ def minimum_norm_step(J: np.ndarray, e: np.ndarray) -> np.ndarray:
     (a third of `lstsq`'s SVD in the IK's inner loop; Newton's next step corrects the round-off
     the normal matrix adds), the SVD's minimum-norm solution when it has not."""
     try:
-        return J.T @ np.linalg.solve(J @ J.T, e)
+        return J.T @ lu_solve(J @ J.T, e)
     except np.linalg.LinAlgError:
         return np.linalg.lstsq(J, e, rcond=None)[0]
 
@@ -120,8 +121,8 @@ def minimum_norm_steps(J: list[np.ndarray], e: list[np.ndarray]) -> np.ndarray:
         return minimum_norm_step(J[0], e[0])[None]
     A = np.array(J)
     At = A.transpose(0, 2, 1)
-    try:
-        return (At @ np.linalg.solve(A @ At, np.array(e)[:, :, None]))[:, :, 0]
+    try:  # the normal matrices by one batched product, solved one by one (numpy's batched solve's numbers)
+        return (At @ np.array([lu_solve(G, x) for G, x in zip(A @ At, e)])[:, :, None])[:, :, 0]
     except np.linalg.LinAlgError:
         return np.array([minimum_norm_step(j, x) for j, x in zip(J, e)])
 
@@ -148,7 +149,8 @@ class GraspKinematics:
         limits = self.vms.joint_limits()
         self.lower, self.upper, self.rate_limit = limits.lower, limits.upper, limits.velocity
         # the hot path's constants: the bounds with their 1e-12 slack, the joints without limits
-        self._low, self._high = self.lower - 1e-12, self.upper + 1e-12
+        # (as floats: the comparisons of 7 numbers cost numpy's calls more than they do Python's)
+        self._low, self._high = (self.lower - 1e-12).tolist(), (self.upper + 1e-12).tolist()
         self._free = ~(np.isfinite(self.lower) & np.isfinite(self.upper))
         self._all_rows = self.rows == list(range(6))  # a weld: every row, no copy by fancy indexing
 
@@ -158,7 +160,9 @@ class GraspKinematics:
         return self._error(p, R, target)
 
     def _error(self, p, R, target) -> np.ndarray:
-        e = np.concatenate([target[0] - p, so3.log(target[1] @ R.T)])
+        # one array from floats (the same differences; a concatenation costs more than them)
+        (tx, ty, tz), (px, py, pz) = np.asarray(target[0], float).tolist(), p.tolist()
+        e = np.array([tx - px, ty - py, tz - pz, *so3.log_floats(target[1] @ R.T)])
         return e if self._all_rows else e[self.rows]
 
     def jacobian(self, q) -> np.ndarray:
@@ -170,8 +174,7 @@ class GraspKinematics:
         return self._error(p, R, target), J[:, self.arm_v]
 
     def within_limits(self, q) -> bool:
-        arm = q[self.arm_q]
-        return bool((arm >= self._low).all() and (arm <= self._high).all())
+        return all(lo <= x <= hi for lo, x, hi in zip(self._low, q[self.arm_q].tolist(), self._high))
 
     def solve(self, q, target, tolerance: float = IK_TOLERANCE) -> tuple[np.ndarray, float]:
         """Newton from q with minimum-norm steps J^+ e (the corrector: no motion along the null
@@ -397,6 +400,7 @@ class GraspSearch:
         self.self_motion = self.ik.redundancy >= 1 if self_motion is None else self_motion
         self._propagate = propagate
         self.start = np.asarray(scenario.p0, float)
+        self._start_arm, self._rate_limit = self.start[self.ik.arm_q].tolist(), np.asarray(self.ik.rate_limit, float).tolist()
         self._sat = scenario.satellite
         self._rest: tuple = (None, None)  # the last instant's `at_rest`, keyed by its (psi, twist)
 
@@ -419,8 +423,11 @@ class GraspSearch:
     def reachable_in_time(self, q, t: float) -> bool:
         """A rest-to-rest quintic from the start to q in t seconds peaks at 15/8 |dq| / t: within
         the joints' rate limits (the approach checks the real motion)."""
-        dq = np.abs(q[self.ik.arm_q] - self.start[self.ik.arm_q])
-        return bool(t > 0 and np.all(15.0 / 8.0 * dq <= self.ik.rate_limit * t))
+        if not t > 0:
+            return False
+        arm = self.ik.arm_q  # floats, as `GraspKinematics.within_limits`: the search's inner loop
+        return all(15.0 / 8.0 * abs(x - x0) <= limit * t
+                   for x, x0, limit in zip(q[arm].tolist(), self._start_arm, self._rate_limit))
 
     def evaluate(self, t, q, s, psi, twist) -> Grasp | None:
         if not (self.ik.within_limits(q) and self.reachable_in_time(q, t)):
