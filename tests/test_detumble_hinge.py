@@ -105,6 +105,33 @@ def test_aghili_on_a_planar_hinge_stops_the_satellite_through_the_lever(vyas):
     _check_the_hinge_wrench(sc, result, [2])
 
 
+def test_aghili_on_simulation_1_s_hinge_takes_the_spin_at_the_bound(sim1_hinge):
+    """Simulation 1's 3000 kg disk on a hinge 0.12 m from its centre, joints +-2000 N m, a 0.2 N m
+    bound: the hinge's force must decelerate the satellite's 0.9 m/s along the lever while its
+    perpendicular part, r x F, is the moment. Euler's law for the satellite alone: |h_s| falls by
+    at most tau_b per second, and Aghili's closed form |h_s(t)| = |h_0| - tau_b t when the moment
+    rides on the bound; the law stays within 10 % of that line at every sample until the spin is
+    within tolerance (the weighted objective before put +tau_b on it, the wrong sign: exit 3)."""
+    tau_b = 0.2
+    result = sim1_hinge.detumble("aghili", joint_torque_limit=2000.0, grasp_moment_limit=tau_b)
+    assert result.peak_grasp_moment <= tau_b * 1.01
+    assert np.all(result.peak_joint_torque <= 2000.0 * (1 + 1e-9))
+    assert np.abs(result.final_satellite_angular_velocity).max() <= result.tolerance
+    stack = _stack(sim1_hinge)
+    h = np.array([np.linalg.norm(stack.satellite_angular_momentum(q, v)) for q, v in zip(result.q, result.v)])
+    inertia = sim1_hinge.satellite.inertia.rotational[2, 2]
+    taking = result.t <= result.time_to_rest
+    line = h[0] - tau_b * result.t[taking]
+    assert np.all(h[taking] >= line - 0.01 * tau_b * result.t[taking] - 1e-12)  # no faster than the bound
+    assert np.all(h[taking] <= h[0] - 0.9 * tau_b * result.t[taking] + 1e-12)  # at >= 90 % of it
+    # the time to rest: Aghili's |h_0| / tau_b less what the tolerance leaves, I tol / tau_b
+    least = (h[0] - inertia * result.tolerance) / tau_b
+    assert least - 0.01 <= result.time_to_rest <= least / 0.9 + 0.01  # (one control step)
+    H = result.angular_momentum
+    assert np.abs(H - H[0]).max() <= 1e-9 * np.linalg.norm(H[0])
+    _check_the_hinge_wrench(sim1_hinge, result, [2])
+
+
 def test_aghili_on_a_ball_hinge_is_refused(robot_hinge, vyas):
     with pytest.raises(UserError, match="ball hinge") as info:
         robot_hinge.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
