@@ -132,6 +132,45 @@ def test_aghili_on_simulation_1_s_hinge_takes_the_spin_at_the_bound(sim1_hinge):
     _check_the_hinge_wrench(sim1_hinge, result, [2])
 
 
+def test_a_step_s_qp_that_proxsuite_calls_infeasible_is_solved():
+    """A step of Simulation 1's hinge (t = 0.12 s, the weighted objective of before): the moment
+    bound at the step's start and its end are near-parallel cuts, and proxsuite called the QP
+    primal-infeasible (the law then took the least moment, counted a violation). The answer must
+    meet box, power and both bounds, at the optimum SciPy's SLSQP finds from HiGHS's feasible point
+    (an independent solver: its objective no lower than ours)."""
+    from scipy.optimize import linprog, minimize
+
+    from vmscap.detumble.laws import QPLaw
+
+    A = np.array([[0.0, 0.0], [0.0, 0.0], [1.7632470101172805e-04, -1.9535051989905372e-01],
+                  [9.9999918530168971e-02, 9.0260603069501258e-05], [9.0260603069493073e-05, 8.1469831092465912e-08],
+                  [-1.2284091112920845e-19, -1.1087703753291418e-22]])
+    b = np.array([0.0, 0.0, -8.3864083002852627e+00, 6.8818757280527251e+01, -7.9732490726659365e+04,
+                  -1.6244209340634893e+03])
+    lo, hi = np.full(2, -2000.0), np.full(2, 2000.0)
+    rates = np.array([-0.07663258718804125, 0.15256979064893952])
+    maps = []
+    for row, offset in (([1.7632470101172806e-05, -1.9535051989905374e-02], 0.7386418300285263),
+                        ([1.9343420218122737e-05, -1.9536692347178964e-02], 0.7386801749201074)):
+        G, wc = np.zeros((6, 2)), np.zeros(6)
+        G[5], wc[5] = row, offset
+        maps.append((G, wc))
+    law = SimpleNamespace(bounds=SimpleNamespace(grasp_force=None, grasp_moment=0.1), violations=0)
+    u = QPLaw._solve(law, A, b, lo, hi, maps, 0.12, rates)
+    assert law.violations == 0
+    assert np.all(np.abs(u) <= 2000.0) and rates @ u <= 1e-9 * np.linalg.norm(rates) * np.linalg.norm(u)
+    assert all(abs(G[5] @ u + wc[5]) <= 0.1 * (1 + 1e-5) for G, wc in maps)
+    rows = [G[5] for G, _ in maps] + [-G[5] for G, _ in maps] + [rates]
+    ub = [0.1 - wc[5] for _, wc in maps] + [0.1 + wc[5] for _, wc in maps] + [0.0]
+    start = linprog(np.zeros(2), A_ub=np.array(rows), b_ub=np.array(ub), bounds=[(-2000, 2000)] * 2, method="highs").x
+    n = np.array(rows)
+    truth = minimize(lambda x: float(np.sum((A @ x - b) ** 2)), start, method="SLSQP", bounds=[(-2000, 2000)] * 2,
+                     constraints=[{"type": "ineq", "fun": lambda x: np.array(ub) - n @ x}], options={"ftol": 1e-14})
+    assert truth.success and np.all(n @ truth.x <= np.array(ub) + 1e-9)
+    cost = float(np.sum((A @ u - b) ** 2))
+    assert cost <= truth.fun * (1 + 1e-6)
+
+
 def test_aghili_on_a_ball_hinge_is_refused(robot_hinge, vyas):
     with pytest.raises(UserError, match="ball hinge") as info:
         robot_hinge.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
