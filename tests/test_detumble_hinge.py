@@ -105,6 +105,72 @@ def test_aghili_on_a_planar_hinge_stops_the_satellite_through_the_lever(vyas):
     _check_the_hinge_wrench(sc, result, [2])
 
 
+def test_aghili_on_simulation_1_s_hinge_takes_the_spin_at_the_bound(sim1_hinge):
+    """Simulation 1's 3000 kg disk on a hinge 0.12 m from its centre, joints +-2000 N m, a 0.2 N m
+    bound: the hinge's force must decelerate the satellite's 0.9 m/s along the lever while its
+    perpendicular part, r x F, is the moment. Euler's law for the satellite alone: |h_s| falls by
+    at most tau_b per second, and Aghili's closed form |h_s(t)| = |h_0| - tau_b t when the moment
+    rides on the bound; the law stays within 10 % of that line at every sample until the spin is
+    within tolerance (the weighted objective before put +tau_b on it, the wrong sign: exit 3)."""
+    tau_b = 0.2
+    result = sim1_hinge.detumble("aghili", joint_torque_limit=2000.0, grasp_moment_limit=tau_b)
+    assert result.peak_grasp_moment <= tau_b * 1.01
+    assert np.all(result.peak_joint_torque <= 2000.0 * (1 + 1e-9))
+    assert np.abs(result.final_satellite_angular_velocity).max() <= result.tolerance
+    stack = _stack(sim1_hinge)
+    h = np.array([np.linalg.norm(stack.satellite_angular_momentum(q, v)) for q, v in zip(result.q, result.v)])
+    inertia = sim1_hinge.satellite.inertia.rotational[2, 2]
+    taking = result.t <= result.time_to_rest
+    line = h[0] - tau_b * result.t[taking]
+    assert np.all(h[taking] >= line - 0.01 * tau_b * result.t[taking] - 1e-12)  # no faster than the bound
+    assert np.all(h[taking] <= h[0] - 0.9 * tau_b * result.t[taking] + 1e-12)  # at >= 90 % of it
+    # the time to rest: Aghili's |h_0| / tau_b less what the tolerance leaves, I tol / tau_b
+    least = (h[0] - inertia * result.tolerance) / tau_b
+    assert least - 0.01 <= result.time_to_rest <= least / 0.9 + 0.01  # (one control step)
+    H = result.angular_momentum
+    assert np.abs(H - H[0]).max() <= 1e-9 * np.linalg.norm(H[0])
+    _check_the_hinge_wrench(sim1_hinge, result, [2])
+
+
+def test_a_step_s_qp_that_proxsuite_calls_infeasible_is_solved():
+    """A step of Simulation 1's hinge (t = 0.12 s, the weighted objective of before): the moment
+    bound at the step's start and its end are near-parallel cuts, and proxsuite called the QP
+    primal-infeasible (the law then took the least moment, counted a violation). The answer must
+    meet box, power and both bounds, at the optimum SciPy's SLSQP finds from HiGHS's feasible point
+    (an independent solver: its objective no lower than ours)."""
+    from scipy.optimize import linprog, minimize
+
+    from vmscap.detumble.laws import QPLaw
+
+    A = np.array([[0.0, 0.0], [0.0, 0.0], [1.7632470101172805e-04, -1.9535051989905372e-01],
+                  [9.9999918530168971e-02, 9.0260603069501258e-05], [9.0260603069493073e-05, 8.1469831092465912e-08],
+                  [-1.2284091112920845e-19, -1.1087703753291418e-22]])
+    b = np.array([0.0, 0.0, -8.3864083002852627e+00, 6.8818757280527251e+01, -7.9732490726659365e+04,
+                  -1.6244209340634893e+03])
+    lo, hi = np.full(2, -2000.0), np.full(2, 2000.0)
+    rates = np.array([-0.07663258718804125, 0.15256979064893952])
+    maps = []
+    for row, offset in (([1.7632470101172806e-05, -1.9535051989905374e-02], 0.7386418300285263),
+                        ([1.9343420218122737e-05, -1.9536692347178964e-02], 0.7386801749201074)):
+        G, wc = np.zeros((6, 2)), np.zeros(6)
+        G[5], wc[5] = row, offset
+        maps.append((G, wc))
+    law = SimpleNamespace(bounds=SimpleNamespace(grasp_force=None, grasp_moment=0.1), violations=0)
+    u = QPLaw._solve(law, A, b, lo, hi, maps, 0.12, rates)
+    assert law.violations == 0
+    assert np.all(np.abs(u) <= 2000.0) and rates @ u <= 1e-9 * np.linalg.norm(rates) * np.linalg.norm(u)
+    assert all(abs(G[5] @ u + wc[5]) <= 0.1 * (1 + 1e-5) for G, wc in maps)
+    rows = [G[5] for G, _ in maps] + [-G[5] for G, _ in maps] + [rates]
+    ub = [0.1 - wc[5] for _, wc in maps] + [0.1 + wc[5] for _, wc in maps] + [0.0]
+    start = linprog(np.zeros(2), A_ub=np.array(rows), b_ub=np.array(ub), bounds=[(-2000, 2000)] * 2, method="highs").x
+    n = np.array(rows)
+    truth = minimize(lambda x: float(np.sum((A @ x - b) ** 2)), start, method="SLSQP", bounds=[(-2000, 2000)] * 2,
+                     constraints=[{"type": "ineq", "fun": lambda x: np.array(ub) - n @ x}], options={"ftol": 1e-14})
+    assert truth.success and np.all(n @ truth.x <= np.array(ub) + 1e-9)
+    cost = float(np.sum((A @ u - b) ** 2))
+    assert cost <= truth.fun * (1 + 1e-6)
+
+
 def test_aghili_on_a_ball_hinge_is_refused(robot_hinge, vyas):
     with pytest.raises(UserError, match="ball hinge") as info:
         robot_hinge.detumble("aghili", joint_torque_limit=5.0, grasp_moment_limit=5.0)
