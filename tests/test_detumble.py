@@ -181,7 +181,7 @@ def test_aghili_on_the_free_floating_space_robot_holds_its_moment_bound(robot):
     k = int(np.searchsorted(result.t, result.time_to_rest))
     h0, hT = (np.linalg.norm(stack.satellite_angular_momentum(result.q[i], result.v[i])) for i in (0, k))
     assert result.time_to_rest * 5.0 * 1.01 >= h0 - hT  # |dh_s / dt| = |moment| <= tau_b
-    assert result.time_to_rest <= 1.3 * h0 / 5.0  # measured 1.19 x Aghili's time (a greedy law)
+    assert result.time_to_rest <= 1.05 * h0 / 5.0  # measured 0.98 x Aghili's time (the 1e-3 rad/s tolerance ends it short)
     assert np.abs(result.final_satellite_angular_velocity).max() <= result.tolerance
     h = result.angular_momentum
     assert np.abs(h - h[0]).max() <= 1e-9 * np.linalg.norm(h[0])
