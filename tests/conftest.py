@@ -18,36 +18,21 @@ SCENARIOS = ROOT / "models" / "scenarios"
 # objects), and a robot's meshes make a load cost 1.5-2 s (the Panda, the UR5).
 
 
-@pytest.fixture(scope="session")
-def sim1():
-    return vmscap.Scenario.load(SCENARIOS / "thesis_sim1.toml")
+def _shipped(name: str, file: str, doc: str):
+    """A session fixture `name` loading the shipped scenario `file`."""
+    def load():
+        return vmscap.Scenario.load(SCENARIOS / file)
+
+    load.__doc__ = doc
+    return pytest.fixture(scope="session", name=name)(load)
 
 
-@pytest.fixture(scope="session")
-def sim2():
-    return vmscap.Scenario.load(SCENARIOS / "thesis_sim2.toml")
-
-
-@pytest.fixture(scope="session")
-def robot():
-    """The 7-DoF space robot and its box satellite (`space_robot_capture.toml`)."""
-    return vmscap.Scenario.load(SCENARIOS / "space_robot_capture.toml")
-
-
-@pytest.fixture(scope="session")
-def vyas():
-    """Vyas et al. 2022's planar chaser and target (`vyas_detumble.toml`)."""
-    return vmscap.Scenario.load(SCENARIOS / "vyas_detumble.toml")
-
-
-@pytest.fixture(scope="session")
-def panda():
-    return vmscap.Scenario.load(SCENARIOS / "panda_capture.toml")
-
-
-@pytest.fixture(scope="session")
-def ur5():
-    return vmscap.Scenario.load(SCENARIOS / "ur5_capture.toml")
+sim1 = _shipped("sim1", "thesis_sim1.toml", "The thesis's Simulation 1 (planar).")
+sim2 = _shipped("sim2", "thesis_sim2.toml", "The thesis's Simulation 2 (planar).")
+robot = _shipped("robot", "space_robot_capture.toml", "The 7-DoF space robot and its box satellite.")
+vyas = _shipped("vyas", "vyas_detumble.toml", "Vyas et al. 2022's planar chaser and target.")
+panda = _shipped("panda", "panda_capture.toml", "The Panda on its spacecraft.")
+ur5 = _shipped("ur5", "ur5_capture.toml", "The UR5 on its spacecraft.")
 
 
 def vms_urdf(k: Params) -> str:
