@@ -47,18 +47,12 @@ def picard(f, x0: np.ndarray, half_span: float, scale: np.ndarray, iterations: i
     (d,), its own absolute tolerance. None when it has not in `iterations`, or when the change
     grows after GROWTH_ALLOWED iterations (the segment is too long for the iteration to contract)."""
     _, _, S = nodes()
-    X = np.tile(x0, (len(S), 1))
-    change = np.inf
-    for k in range(iterations):
-        with np.errstate(over="ignore", invalid="ignore"):  # a diverging iteration: judged below, not warned of
-            X_new = x0 + half_span * (S @ f(X))
-            previous, change = change, float((np.abs(X_new - X) / scale).max())
-        X = X_new
-        if not np.isfinite(change) or (change > previous and k >= GROWTH_ALLOWED):
-            return None
-        if change <= 0.1:
-            return X
-    return None
+
+    def step(X):
+        X_new = x0 + half_span * (S @ f(X))
+        return X_new, float((np.abs(X_new - X) / scale).max())
+
+    return _contract(step, np.tile(x0, (len(S), 1)), iterations)
 
 
 def linear_picard(A: np.ndarray, b: np.ndarray, Y0: np.ndarray, half_span: float, rtol: float, atol: float,
@@ -68,17 +62,27 @@ def linear_picard(A: np.ndarray, b: np.ndarray, Y0: np.ndarray, half_span: float
     atol + rtol max |Y| (the columns grow along the segment)."""
     _, _, S = nodes()
     n, m, p = len(S), *Y0.shape
-    Y = np.broadcast_to(Y0, (n, m, p))
+
+    def step(Y):
+        Y_new = Y0 + half_span * (S @ (A @ Y + b).reshape(n, m * p)).reshape(n, m, p)
+        return Y_new, float(np.abs(Y_new - Y).max()) / (atol + rtol * float(np.abs(Y_new).max()))
+
+    return _contract(step, np.broadcast_to(Y0, (n, m, p)), iterations)
+
+
+def _contract(step, X: np.ndarray, iterations: int) -> np.ndarray | None:
+    """Picard's iteration X <- step(X) (the new nodal values and their change in tolerances) until the
+    change is at most a tenth; None when it has not in `iterations`, or when it grows after
+    GROWTH_ALLOWED iterations (the segment too long for the iteration to contract)."""
     change = np.inf
     for k in range(iterations):
-        with np.errstate(over="ignore", invalid="ignore"):
-            Y_new = Y0 + half_span * (S @ (A @ Y + b).reshape(n, m * p)).reshape(n, m, p)
-            previous, change = change, float(np.abs(Y_new - Y).max()) / (atol + rtol * float(np.abs(Y_new).max()))
-        Y = Y_new
+        previous = change
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging iteration: judged below, not warned of
+            X, change = step(X)
         if not np.isfinite(change) or (change > previous and k >= GROWTH_ALLOWED):
             return None
         if change <= 0.1:
-            return Y
+            return X
     return None
 
 
