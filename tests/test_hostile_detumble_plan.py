@@ -64,6 +64,26 @@ def test_run_lengths_beyond_the_caps_are_refused(vyas, options, words):
         vyas.detumble("qp", actuation="none", **options)
 
 
+@pytest.mark.parametrize("args, words", [
+    # 0.001 N m on the space robot: |dh| 11.8 N m s wants ~1.2e4 s; it searched to the 60 s cap, exit 3
+    (("--law", "optimal", "--joint-torque-limit", "5", "--grasp-moment-limit", "0.001"), "beyond the horizon cap 60 s"),
+    (("--law", "optimal", "--joint-torque-limit", "5", "--grasp-moment-limit", "1", "--horizon", "2"),
+     "beyond the horizon cap 2 s"),
+    (("--law", "qp", "--joint-torque-limit", "5", "--horizon", "-1"), "horizon = -1"),
+])
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # crocoddyl's import of meshcat's zmq server, under pytest
+def test_a_horizon_cap_a_grasp_bound_cannot_meet_is_refused(capsys, args, words):
+    code, err = _cli(capsys, "detumble", SPACE, *args)
+    assert code == 2 and words in err, err
+
+
+def test_the_horizon_option_reaches_the_law(capsys):
+    """--horizon shorter than Aghili's |h_s| / tau_b (1.335 s on Vyas's system at 0.1 N m): infeasible."""
+    code, err = _cli(capsys, "detumble", VYAS, "--law", "aghili", "--actuation", "none", "--grasp-moment-limit", "0.1",
+                     "--horizon", "1")
+    assert code == 2 and "shorter than the bound on the time to rest" in err and "1.335 s" in err
+
+
 @pytest.mark.parametrize("options, key", [
     ({"kp": float("nan")}, "kp"), ({"kp": -1.0}, "kp"), ({"kp": "x"}, "kp"),  # NaN, -1: hung; "x": ValueError
     ({"damping_ratio": -1.0}, "damping_ratio"), ({"damping_ratio": float("nan")}, "damping_ratio"),

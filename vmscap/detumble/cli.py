@@ -33,6 +33,8 @@ def add_parser(subs, numbers, scenario_argument) -> None:
                      "an unactuated base) or rest (the base's rotation too: needs wheels or thrusters)")
     det.add_argument("--tolerance", type=float, default=1e-3, metavar="RATE",
                      help="end tolerance on the target's rates, rad/s (default 1e-3)")
+    det.add_argument("--horizon", type=float, metavar="S", help="the longest run, s (default: 5 x the larger of the "
+                     "estimate and the bound, at least 60 s); for --law optimal the horizon cap of its search")
     det.add_argument("--guess-mass", type=float, metavar="M", help="the satellite's mass inside the law, kg (default: "
                      "the true one): how far off it may be")
     det.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -53,7 +55,8 @@ def run(args, load, check_outputs, check_file, print_json, output_set) -> int:
     limit = args.joint_torque_limit
     result = sc.detumble(args.law, actuation=args.actuation, joint_torque_limit=limit,
                          grasp_moment_limit=args.grasp_moment_limit, grasp_force_limit=args.grasp_force_limit,
-                         tolerance=args.tolerance, target=args.target, guess_mass=args.guess_mass)
+                         tolerance=args.tolerance, target=args.target, guess_mass=args.guess_mass,
+                         horizon=args.horizon)
     written = []
     with output_set() as files:
         if args.out is not None:

@@ -784,7 +784,15 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         if grasp_moment_limit is not None:
             # Aghili 2009: the satellite's angular momentum about its centre of mass changes no faster than
             # the bound; to rest it loses all of it, rigidised it ends turning with the stack
-            estimate = max(estimate, _satellite_momentum_change(prob.grasp, x0, target) / grasp_moment_limit)
+            change = _satellite_momentum_change(prob.grasp, x0, target)
+            needed = change / grasp_moment_limit
+            # an estimate (the configuration moves, and I_sys with it: 3.84 s against the 3.85 s found on the
+            # space robot under 3 N m), so refused only when it is twice the cap: no search, no exit 3 later
+            if needed > 2 * horizon_cap:
+                raise UserError(f"infeasible: under the grasp-moment bound {grasp_moment_limit:g} N m the satellite's "
+                                f"momentum change |dh| = {change:.4g} N m s takes about {needed:.4g} s (Euler's law), "
+                                f"beyond the horizon cap {horizon_cap:g} s: raise the bound or the horizon")
+            estimate = max(estimate, needed)
     if not np.isfinite(estimate):
         raise OptimalControlError("a dof the target stops has no actuation (box [0, 0]) and is moving",
                                   float(np.max(np.abs(x0[cmodel.nq:][rows]))), 0.0)
