@@ -26,7 +26,7 @@ from ..config.values import scalar_or_vector
 from ..errors import UserError
 from .laws import LAWS, Bounds, HoldLaw, QPLaw
 from .result import Detumble, build_result
-from .run import run_law
+from .run import rates_within, run_law
 from .stack import Stack
 
 #: Defaults: the end tolerance on the target rates (rad/s; Vyas et al. 2022 end at 1e-3 rad/s), the
@@ -208,8 +208,7 @@ def detumble(scenario, law: str = "qp", *, actuation: str | None = None, joint_t
         def within(q, v):
             return float(np.abs(stack.frame_velocity(sat, q, v)[3:]).max()) <= tolerance
     else:
-        def within(q, v):
-            return float(np.abs(v[target_v]).max()) <= tolerance
+        within = rates_within(target_v, tolerance)
 
     sim = sc.spec.simulation
     samples = run_law(stack, controller, q0, v0, control_step, horizon, within, settle, sim.rtol, sim.atol,

@@ -310,7 +310,8 @@ class _GraspWrenchData(crocoddyl.ResidualDataAbstract):
 class _Problem:
     """One horizon's optimal-control problem, built on crocoddyl's action models."""
 
-    def __init__(self, model, x0, lower, upper, rows, node_dt, weights, every_dof: bool = False):
+    def __init__(self, model, x0, lower, upper, rows, node_dt, weights, every_dof: bool = False,
+                 near_stop: bool = True):
         self.model = model
         self.state = crocoddyl.StateMultibody(model)
         self.x0, self.lower, self.upper = x0, lower, upper
@@ -343,7 +344,7 @@ class _Problem:
         self._built: dict[int, tuple] = {}  # node count -> (problem, its running model), see `shooting`
         # whether a solve near the target may end on the short window (NEAR_WINDOW); a seeded search waits
         # the long one (see `plan_min_time`)
-        self.near_stop = True
+        self.near_stop = near_stop
 
     def _dam(self, terminal: bool):
         costs = crocoddyl.CostModelSum(self.state, self.actuation.nu)
@@ -760,11 +761,10 @@ def plan_min_time(model: pin.Model, q0, v0, lower, upper, *, target: str = "rigi
         # pull along the path held the space robot with wheels 2.5e-3 to 4e-3 rad/s short of the target,
         # rising as a solve went on; at 1 / 18 the same solve reached 5e-4
         weights = (weights[0] / seed.horizon, *weights[1:])
-    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights, every_dof=bounded)
     # near the minimum a seeded search's residual creeps down, linearly, for ~100 iterations (0.5 to 1 % a
     # step on the space robot with wheels at 16.2 s, reached after 60): the short window would call it
     # settled after six
-    prob.near_stop = seed is None
+    prob = _Problem(cmodel, x0, lower, upper, rows, node_dt, weights, every_dof=bounded, near_stop=seed is None)
     estimate = momentum_estimate(cmodel, q0, v0, lower, upper, rows, coupled)
     if bounded:
         limits = [(r, lim) for r, lim in (("moment", grasp_moment_limit), ("force", grasp_force_limit))

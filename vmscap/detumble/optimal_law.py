@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import NotConverged, UserError
 from .laws import QPLaw
-from .run import run_law, then
+from .run import rates_within, run_law, then
 
 #: the plan-re-simulation gap a plan owes (of the state's scale; issue #21)
 GAP_LIMIT = 1e-4
@@ -60,11 +60,8 @@ def qp_seed(model, bounds, control_step: float, target_v, tolerance: float, q0, 
     up to 60 s."""
     from .optimal import Seed
 
-    def within(q, v):
-        return float(np.abs(v[target_v]).max()) <= tolerance
-
-    run = run_law(model, QPLaw(model, bounds, control_step, target_v, "qp"), q0, v0, control_step, horizon, within,
-                  1e-9, rtol, atol)
+    run = run_law(model, QPLaw(model, bounds, control_step, target_v, "qp"), q0, v0, control_step, horizon,
+                  rates_within(target_v, tolerance), 1e-9, rtol, atol)
     if run.reached is None:
         return None
     k = int(np.argmin(np.abs(run.t - run.reached)))
@@ -119,9 +116,7 @@ def run_optimal(sc, stack, model, capture, q0, v0, bounds, spec, target, target_
     times = np.asarray(plan.times, float)
     law = _Replayed(model, plan, lower, upper)
     law.solve_s += seed_s
-
-    def within(q, v):
-        return float(np.abs(v[target_v]).max()) <= tolerance
+    within = rates_within(target_v, tolerance)
 
     # over the whole plan (no settling stops it early): reached is when the target rates last came within
     samples = run_law(stack, law, q0, v0, float(times[1] - times[0]), float(times[-1]), within, np.inf, sim.rtol,

@@ -52,6 +52,14 @@ def thrust_wrench(stack, q, u) -> tuple[np.ndarray, np.ndarray]:
     return R @ u[stack.base_linear], R @ u[stack.base_angular]
 
 
+def rates_within(target_v, tolerance: float):
+    """within(q, v) for `run_law`: every target rate at most `tolerance`."""
+    def within(q, v) -> bool:
+        return float(np.abs(v[target_v]).max()) <= tolerance
+
+    return within
+
+
 def run_law(stack, law, q0, v0, dt: float, horizon: float, within, settle: float, rtol: float, atol: float,
             thrusters: bool = False) -> Samples:
     """Integrate the stack under `law` from (q0, v0) until within(q, v) has held for `settle` s or
