@@ -122,6 +122,17 @@ def _variational_maps(J: np.ndarray, Jinv: np.ndarray):
     return K[0].ravel(), K[1:].reshape(3, 36), F.reshape(9, 15)
 
 
+def _variational_terms(w: np.ndarray, maps, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A, b) of the variational equations Y' = A Y + b at body rates w (L, 3), Y = (Phi, W)'s p
+    integrated columns (6, p): A (L, 6, 6), b (L, 6, p) the ratios' forcing, from the polynomial
+    coefficients `maps` (`_variational_maps`). One form for both integrators."""
+    K0, Kw, Fww = maps
+    A = (K0 + w @ Kw).reshape(-1, 6, 6)
+    b = np.zeros((len(w), 6, p))
+    b[:, 3:, 3:] = -((w[:, :, None] * w[:, None, :]).reshape(-1, 9) @ Fww).reshape(-1, 3, 5)
+    return A, b
+
+
 @dataclass(frozen=True, eq=False)
 class TargetState:
     """The target at time `t` (s): attitude `rotation` (world <- body), body-axis angular velocity
@@ -282,8 +293,7 @@ def _spectral(J: np.ndarray, Jinv: np.ndarray, x0: np.ndarray, t0: float, times:
         out[:] = x0
         return out
     M = _state_map(J, Jinv)
-    if p:
-        K0, Kw, Fww = _variational_maps(J, Jinv)
+    maps = _variational_maps(J, Jinv) if p else None
 
     def f(X):
         w = X[:, 4:7]
@@ -297,10 +307,7 @@ def _spectral(J: np.ndarray, Jinv: np.ndarray, x0: np.ndarray, t0: float, times:
             return None
         if not p:
             return X
-        w = X[:, 4:7]
-        A = (K0 + w @ Kw).reshape(-1, 6, 6)
-        b = np.zeros((len(X), 6, p))
-        b[:, 3:, 3:] = -((w[:, :, None] * w[:, None, :]).reshape(-1, 9) @ Fww).reshape(-1, 3, 5)
+        A, b = _variational_terms(X[:, 4:7], maps, p)
         Y0 = x[7:].reshape(6, p)
         Y = chebyshev.linear_picard(A, b, Y0, half, rtol, atol, PICARD_ITERATIONS)
         if Y is None or not chebyshev.resolved(Y, atol + rtol * float(np.abs(Y).max())):
@@ -329,8 +336,7 @@ def _stepwise_rhs(J: np.ndarray, Jinv: np.ndarray, p: int):
     """The right-hand side for DOP853: (q, omega) and, p > 0, the variational equations' columns."""
     (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = J.tolist()
     (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = Jinv.tolist()
-    if p:
-        K0, Kw, Fww = _variational_maps(J, Jinv)
+    maps = _variational_maps(J, Jinv) if p else None
 
     def rhs(t, x):
         # Euler's equations and the quaternion's rate in floats: numpy's calls on 3-vectors cost
@@ -344,12 +350,10 @@ def _stepwise_rhs(J: np.ndarray, Jinv: np.ndarray, p: int):
                    0.5 * (qw * wz + qx * wy - qy * wx), -0.5 * (qx * wx + qy * wy + qz * wz),
                    i00 * tx + i01 * ty + i02 * tz, i10 * tx + i11 * ty + i12 * tz, i20 * tx + i21 * ty + i22 * tz)
         if p:
-            # (Phi, W) stacked (6, p): A(omega) (Phi, W) less the ratios' forcing, both polynomial
+            # (Phi, W) stacked (6, p): A(omega) (Phi, W) plus the ratios' forcing, both polynomial
             # in omega (`_variational_maps`): two small products, not a dozen 3 x 3 ones
-            w = x[4:7]
-            d = (K0 + w @ Kw).reshape(6, 6) @ x[7:].reshape(6, p)
-            d[3:, 3:] -= ((w[:, None] * w).ravel() @ Fww).reshape(3, 5)
-            out[7:] = d.ravel()
+            A, b = _variational_terms(x[None, 4:7], maps, p)
+            out[7:] = (A[0] @ x[7:].reshape(6, p) + b[0]).ravel()
         return out
 
     return rhs
